@@ -22,12 +22,12 @@ says whether the result can be trusted:
 - :func:`crosscheck` -> :class:`CrossCheck`: X from the pairs against X from the
   correspondence-free batch method on the unpaired streams, with a verdict that names the
   likely cause when they disagree (wrong offset, wrong eye convention, bad data).
-- :func:`simulate_streams` (in :mod:`association.simulate`): seeded synthetic sessions with a
+- :func:`simulate_streams` (in :mod:`axxb_cv.association.simulate`): seeded synthetic sessions with a
   known offset and X.
 
 Example::
 
-    from association import read_poses, realign, crosscheck
+    from axxb_cv.association import read_poses, realign, crosscheck
     hand = read_poses("hand.csv")                   # gripper2base
     eye = read_poses("eye.csv")                     # cam2target here
     r = realign(hand, eye, eye_convention="cam2target")

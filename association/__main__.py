@@ -1,4 +1,4 @@
-"""``python -m association HAND EYE ...``: the ``axxb-realign`` command (:mod:`association.cli`)."""
+"""``python -m axxb_cv.association HAND EYE ...``: the ``axxb-realign`` command (:mod:`axxb_cv.association.cli`)."""
 import sys
 
 from .cli import main

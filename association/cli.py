@@ -11,10 +11,10 @@ Usage::
 ``HAND`` holds gripper2base on the robot's clock, ``EYE`` the sensor's poses on its own
 clock (target2cam by default, as ``cv2.solvePnP`` gives; ``--eye-convention cam2target``
 for the camera's pose in the target frame, e.g. the ETH hand_eye_calibration files), both
-in the CSV or TUM layout of :func:`association.read_poses`.  The tool is a thin layer over
-the library: :func:`association.read_poses`, :func:`association.realign` (time offset from
+in the CSV or TUM layout of :func:`axxb_cv.association.read_poses`.  The tool is a thin layer over
+the library: :func:`axxb_cv.association.read_poses`, :func:`axxb_cv.association.realign` (time offset from
 the screw invariants, pairing, :func:`axxb_cv.calibrate_hand_eye`) and
-:func:`association.crosscheck` (the batch method on the unpaired streams).
+:func:`axxb_cv.association.crosscheck` (the batch method on the unpaired streams).
 
 Outputs
 -------
@@ -23,15 +23,15 @@ stdout
     taken at hand time ``t + delta``, DESIGN.md), the pairs used, X as a matrix and as
     translation + rotation vector, the residuals and the cross-check verdict.
 ``--json PATH``
-    :meth:`association.Realignment.to_dict` (``time_offset_s``, ``n_pairs``, ``X`` as 4x4
+    :meth:`axxb_cv.association.Realignment.to_dict` (``time_offset_s``, ``n_pairs``, ``X`` as 4x4
     nested lists, ``method``, ``setup``, ``eye_convention``, residuals, diagnostics, the
-    time-offset block) plus ``crosscheck`` (:meth:`association.CrossCheck.to_dict`:
+    time-offset block) plus ``crosscheck`` (:meth:`axxb_cv.association.CrossCheck.to_dict`:
     ``agree``, ``rotation_deviation_deg``, ``translation_deviation``, ``verdict``, ...),
     ``X_frame``, ``translation``, ``rotation_vector_rad``, ``inputs``, ``outputs`` and
     ``warnings``.  Strict JSON: non-finite numbers are written as null.
 ``-o PATH``
     The realigned pairs the calibration used, as two pose files in the project's CSV layout
-    (header ``t,x,y,z,qx,qy,qz,qw``, readable by :func:`association.read_poses`):
+    (header ``t,x,y,z,qx,qy,qz,qw``, readable by :func:`axxb_cv.association.read_poses`):
     ``<stem>_gripper2base<ext>`` and ``<stem>_target2cam<ext>`` beside ``PATH``
     (``-o out/aligned.csv`` writes ``out/aligned_gripper2base.csv`` and
     ``out/aligned_target2cam.csv``).  Row ``k`` of one is paired with row ``k`` of the
@@ -55,7 +55,7 @@ Exit codes
     written, or ``--strict`` and the cross-check disagrees.
 2
     Bad input: command line errors, missing or malformed files
-    (:class:`association.PoseFileError`: the message names the file, the line and the
+    (:class:`axxb_cv.association.PoseFileError`: the message names the file, the line and the
     rule), or other :class:`axxb_cv.errors.InvalidInputError` (streams that do not
     overlap within ``--max-offset``, ...).
 
@@ -68,7 +68,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.util
 import json
 import math
 import os
@@ -79,6 +78,7 @@ import numpy as np
 
 from axxb_cv import geometry as geo
 from axxb_cv.errors import HandEyeError, InvalidInputError
+from axxb_cv.optional_dependencies import require_extra
 
 from .crosscheck import crosscheck
 from .io import FORMATS, PoseFileError, _current_umask, _publish, _temp_file_beside, read_poses, write_poses
@@ -212,8 +212,8 @@ def _check_outputs(args) -> dict:
         if full in seen:
             raise InvalidInputError(f"{path}: the {role} output would overwrite {seen[full]}")
         seen[full] = role
-    if "plot" in outputs and importlib.util.find_spec("matplotlib") is None:
-        raise InvalidInputError("--plot needs matplotlib, which is not installed (pip install matplotlib)")
+    if "plot" in outputs:
+        require_extra("plot", "--plot")
     return outputs
 
 

@@ -265,7 +265,7 @@ def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None
     Parameters
     ----------
     realignment : Realignment or PoseStream
-        The result of :func:`association.realign`, or the hand stream (gripper2base).
+        The result of :func:`axxb_cv.association.realign`, or the hand stream (gripper2base).
     eye : PoseStream, optional
         The eye stream, for the second form.
     X : array_like, shape (4, 4), optional

@@ -3,7 +3,7 @@
 For ``A = X B X^-1`` (the hand-eye equation ``A X = X B``) the motions ``A`` and ``B`` are
 the same screw seen from two frames: they share the rotation angle ``theta`` and the
 translation ``d`` along the screw axis (the review's "pitch", section 3.4, eq. 22),
-whatever X is.  :func:`screw_invariants` is :func:`selection.invariants.screw_invariants`,
+whatever X is.  :func:`screw_invariants` is :func:`axxb_cv.selection.invariants.screw_invariants`,
 re-exported (``(angle, pitch)`` with ``pitch = d`` in length units); this module adds the
 quaternion kernel :func:`relative_invariants` used on whole streams, and the windowed-motion
 signals.  The two numbers can be compared across a hand stream and an eye stream before X
@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from axxb_cv import geometry as geo
-from selection.invariants import screw_invariants
+from axxb_cv.selection.invariants import screw_invariants
 
 __all__ = ["screw_invariants", "windowed_invariants", "relative_invariants"]
 

@@ -3,7 +3,7 @@
 :func:`realign` turns a hand stream and an eye stream into the synchronous pose pairs that
 every hand-eye solver needs: at each eye timestamp ``t`` (a real measurement, never
 interpolated) the hand pose is interpolated at ``t + delta`` (SLERP + linear, no
-extrapolation), with ``delta`` estimated by :func:`association.estimate_time_offset`
+extrapolation), with ``delta`` estimated by :func:`axxb_cv.association.estimate_time_offset`
 unless given.  Pairs whose hand time falls outside the hand stream, inside a gap of it or
 within ``gap_margin`` of one are dropped, and so are eye samples within ``gap_margin`` of
 an eye gap (trackers often report wrong poses just before losing and just after
@@ -64,7 +64,7 @@ class Realignment:
         Eye samples dropped for lack of a trustworthy hand pose (outside the hand stream,
         in or near a gap) or near an eye gap.
     hand, eye : PoseStream
-        The input streams (kept for :func:`association.crosscheck`).
+        The input streams (kept for :func:`axxb_cv.association.crosscheck`).
     """
 
     delta: float
@@ -170,14 +170,14 @@ def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2ca
     delta : float, optional
         Clock offset in seconds (the eye sample stamped ``t`` was taken at hand time
         ``t + delta``).  None (default): estimated by
-        :func:`association.estimate_time_offset` over ``[-max_offset, max_offset]``.
+        :func:`axxb_cv.association.estimate_time_offset` over ``[-max_offset, max_offset]``.
     max_offset : float
         Admissible offsets for the estimate, seconds.
     eye_convention : {"target2cam", "cam2target"}
         What the eye stream holds: OpenCV's target2cam (the target's pose in the camera
         frame, e.g. from ``cv2.solvePnP``) or cam2target (the camera's pose in the target
         frame, e.g. the ETH hand_eye_calibration files).  The time offset does not depend
-        on it (:mod:`association.invariants`); X does, and :func:`association.crosscheck`
+        on it (:mod:`axxb_cv.association.invariants`); X does, and :func:`axxb_cv.association.crosscheck`
         detects the wrong choice.
     subsample : int, optional
         Keep every ``subsample``-th candidate pair before the ``max_pairs`` cap.
@@ -203,7 +203,7 @@ def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2ca
         likelihood only the residuals and diagnostics use them).  With ``max_pairs`` =
         1,000, "all" is 499,500 motions, about a second.
     time_offset_options : dict, optional
-        Keyword arguments for :func:`association.estimate_time_offset` (``window``,
+        Keyword arguments for :func:`axxb_cv.association.estimate_time_offset` (``window``,
         ``grid_step``, ...).
     **options
         Passed to the solver.

@@ -4,7 +4,7 @@ A :class:`PoseStream` is what a robot controller, a tracker or a camera logs: st
 increasing timestamps ``t (n,)`` in seconds on the logger's own clock and one rigid
 transform ``T (n, 4, 4)`` per timestamp.  The stream knows nothing about what its
 transforms mean (gripper2base, target2cam, cam2target): the caller says so where it
-matters (:func:`association.realign`'s ``eye_convention``).
+matters (:func:`axxb_cv.association.realign`'s ``eye_convention``).
 
 Interpolation (:meth:`PoseStream.interpolate`) is SLERP for the rotation and linear for
 the translation between the two samples around each query (the same rule as

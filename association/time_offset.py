@@ -1,7 +1,7 @@
 """The time offset between a hand stream and an eye stream, from motion invariants.
 
 The hand-eye transform X is unknown, but the rotation angle and the axial translation of
-a motion survive conjugation by it (:mod:`association.invariants`).  So the windowed
+a motion survive conjugation by it (:mod:`axxb_cv.association.invariants`).  So the windowed
 motions of the two streams, ``inv(T(t)) T(t + w)``, carry the same two scalar signals once
 the clocks are aligned: ``eye(t) = hand(t + delta)`` with DESIGN.md's ``delta`` (the eye
 sample stamped ``t`` was taken at hand time ``t + delta``).  :func:`estimate_time_offset`
@@ -28,7 +28,7 @@ warnings.
 
 Signals: channel 1 is the rotation angle ``theta`` of the windowed motion; channel 2 is
 ``sin(theta / 2) d`` with ``d`` the translation along the screw axis (the pitch of
-:func:`association.screw_invariants`): the same invariant weighted so that it fades out
+:func:`axxb_cv.association.screw_invariants`): the same invariant weighted so that it fades out
 smoothly where the window hardly rotates (``d`` itself rests on an axis that is pure noise
 there and would dominate the correlation).  It is ``-2`` times the scalar dual part of the
 motion's dual quaternion (Daniilidis' screw congruence).  Pearson's r does not see scale,

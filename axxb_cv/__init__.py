@@ -11,10 +11,11 @@ names); motions satisfy ``A_i X = X B_i``; eye-in-hand ``A_ij = inv(G_j) G_i``,
 """
 from .constants import *  # noqa: F401,F403  (the method constants)
 from .constants import METHOD_NAMES
-from .errors import DegenerateMotionError, HandEyeError, InvalidInputError
+from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .opencv import calibrateHandEye, patch_cv2, unpatch_cv2
 from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
 from .online import OnlineHandEye
+from .solvers import available_methods
 from . import metrics  # noqa: F401  (axxb_cv.metrics: the review's error metrics)
 
 __version__ = "0.1.0"
@@ -22,5 +23,6 @@ __version__ = "0.1.0"
 __all__ = [
     "calibrateHandEye", "patch_cv2", "unpatch_cv2",
     "calibrate_hand_eye", "solve_axxb", "HandEyeResult", "OnlineHandEye", "metrics",
-    "HandEyeError", "InvalidInputError", "DegenerateMotionError", "METHOD_NAMES",
+    "HandEyeError", "InvalidInputError", "DegenerateMotionError", "HandEyeWarning", "METHOD_NAMES",
+    "available_methods",
 ] + [name for name in dir() if name.startswith("CALIB_HAND_EYE_")]

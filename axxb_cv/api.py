@@ -12,7 +12,7 @@ from .errors import DegenerateMotionError, InvalidInputError
 from .constants import method_name
 from .motions import PoseMotions
 from .residuals import motion_residuals
-from .solvers import available_methods, solve_full, solve_sets
+from .solvers import solve_full, solve_sets
 
 __all__ = ["HandEyeResult", "calibrate_hand_eye", "solve_axxb"]
 
@@ -142,11 +142,11 @@ def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likeliho
         recordings), or explicit ``(i, j)`` rows with ``A = inv(G_j) G_i``.
     select : {None, "ransac", "vq"} or a selector instance
         Which of those motions to calibrate on.  ``None`` (default): all of them.
-        ``"ransac"``: :class:`selection.DualQuaternionRANSAC` (Schmidt, Vogt & Niemann 2003)
+        ``"ransac"``: :class:`axxb_cv.selection.DualQuaternionRANSAC` (Schmidt, Vogt & Niemann 2003)
         on the motions in the input's length unit, then ``method`` on the inlier motions
         only; a pose most of whose motions are outliers is an *outlier pose* and every
         motion it takes part in is dropped too.  ``"vq"``:
-        :class:`selection.VectorQuantizationSelector` (Schmidt & Niemann 2008), then
+        :class:`axxb_cv.selection.VectorQuantizationSelector` (Schmidt & Niemann 2008), then
         ``method`` on the selected motions.  An instance of either class (or any object
         whose ``fit(A, B)`` sets ``inlier_mask_`` or ``selected_``) is used as given, e.g.
         ``select=DualQuaternionRANSAC(random_state=0)`` for a reproducible RANSAC.  With a
@@ -167,7 +167,7 @@ def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likeliho
     DegenerateMotionError
         When the (selected) motions cannot determine X.
     """
-    name = method_name(method, available=available_methods())
+    name = method_name(method)
     if setup not in _SETUPS:
         raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
     G = as_transform_batch(T_gripper2base, "T_gripper2base")
@@ -208,10 +208,10 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         # axxb_cv never imports selection at import time), so a top-level import would be
         # circular, and every `import axxb_cv` would pay for scikit-learn.
         if select == "ransac":
-            from selection.ransac import DualQuaternionRANSAC
+            from axxb_cv.selection.ransac import DualQuaternionRANSAC
             estimator = DualQuaternionRANSAC()
         else:
-            from selection.vector_quantization import VectorQuantizationSelector
+            from axxb_cv.selection.vector_quantization import VectorQuantizationSelector
             estimator = VectorQuantizationSelector()
     elif callable(getattr(select, "fit", None)):
         estimator = select
@@ -236,7 +236,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         # A bad pose spoils every motion it takes part in: a pose most of whose motions are
         # outliers (selection.ransac.outlier_poses, which discounts the motions of poses already
         # flagged from their partners) is dropped with all its motions, chance inliers included.
-        from selection.ransac import outlier_poses as flag_outlier_poses
+        from axxb_cv.selection.ransac import outlier_poses as flag_outlier_poses
 
         outlier_poses = np.flatnonzero(flag_outlier_poses(candidates, inlier, n))
         keep = inlier & ~np.isin(candidates, outlier_poses).any(axis=1)
@@ -296,7 +296,7 @@ def solve_axxb(A, B, *, method="park", **options) -> np.ndarray:
     -------
     X : ndarray, shape (4, 4)
     """
-    name = method_name(method, available=available_methods())
+    name = method_name(method)
     A = as_transform_batch(A, "A")
     B = as_transform_batch(B, "B")
     if name == "batch":

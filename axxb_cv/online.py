@@ -23,6 +23,7 @@ import numpy as np
 
 from . import geometry as geo
 from ._validation import as_transform_batch, check_pose_count
+from .optional_dependencies import require_extra
 from .errors import DegenerateMotionError, InvalidInputError
 from .solvers._common import unvec, vec
 from .solvers.gradient import (
@@ -290,7 +291,9 @@ class OnlineHandEye:
     def _update_kalman(self, batch: MotionMoments, scale):
         opts = self.options
         if self.kf is None:
-            # filterpy pulls in matplotlib: import it only when a Kalman filter is made.
+            # filterpy (the [kalman] extra) pulls in matplotlib: import it only when a
+            # Kalman filter is made.
+            require_extra("kalman", 'OnlineHandEye(method="kalman")')
             from filterpy.kalman import KalmanFilter
 
             kf = KalmanFilter(dim_x=12, dim_z=12)

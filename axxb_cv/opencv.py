@@ -13,7 +13,8 @@ from . import geometry as geo
 from ._validation import as_rotation_batch, as_translation_batch, check_pose_count
 from .constants import CALIB_HAND_EYE_TSAI, METHOD_NAMES, method_name
 from .motions import PoseMotions
-from .solvers import available_methods, solve
+from .optional_dependencies import require_extra
+from .solvers import solve
 
 __all__ = ["calibrateHandEye", "patch_cv2", "unpatch_cv2"]
 
@@ -67,7 +68,7 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     TypeError
         For non-numeric inputs.
     """
-    name = method_name(method, available=available_methods())
+    name = method_name(method)
     RG = as_rotation_batch(R_gripper2base, "R_gripper2base")
     tG = as_translation_batch(t_gripper2base, "t_gripper2base")
     RC = as_rotation_batch(R_target2cam, "R_target2cam")
@@ -108,7 +109,13 @@ def patch_cv2():
     Unchanged code that calls ``cv2.calibrateHandEye`` then gets our answers and errors, and
     the new method constants (``cv2.CALIB_HAND_EYE_KRONECKER``, ...) exist on ``cv2``.
     Calling it twice is harmless; :func:`unpatch_cv2` restores OpenCV's own.
+
+    Raises
+    ------
+    InvalidInputError
+        When OpenCV is not installed (the message names the ``pip install`` line).
     """
+    require_extra("opencv", "patch_cv2()")
     import cv2
 
     if "calibrateHandEye" not in _SAVED:
@@ -122,6 +129,7 @@ def patch_cv2():
 
 def unpatch_cv2():
     """Restore ``cv2.calibrateHandEye`` and remove the constants :func:`patch_cv2` added."""
+    require_extra("opencv", "unpatch_cv2()")
     import cv2
 
     if "calibrateHandEye" not in _SAVED:

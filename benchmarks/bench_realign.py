@@ -3,23 +3,23 @@
 The target (issue 8): 360,000 hand samples at 100 Hz and 108,000 eye samples at 30 Hz
 realigned and calibrated in at most 10 s.
 
-Data: :func:`association.simulate.simulate_streams` with its default impairments (0.5 ms
+Data: :func:`axxb_cv.association.simulate.simulate_streams` with its default impairments (0.5 ms
 timestamp jitter, 5 % of the samples of each stream dropped, a 2 s gap in the eye stream,
 0.1 deg / 0.5 mm pose noise on both streams), an eye clock ``--delta`` seconds behind
 (default 3.21 s), epoch timestamps, seeded; simulated over slightly more than an hour
 and cut to exactly ``--hand-samples`` and ``--eye-samples`` so the counts are those of the
 target (5 % drops leave 95 samples a second at 100 Hz).  Both streams are written with
-:func:`association.write_poses` (CSV, ``%.17g``: the largest files the project writes,
+:func:`axxb_cv.association.write_poses` (CSV, ``%.17g``: the largest files the project writes,
 58 MB for the hand) to a temporary folder; writing them is set-up, not timed.
 
 Timed (wall clock, ``time.perf_counter``, best and median of ``--repeat`` runs):
 
-- **full CLI**: ``association.cli.main([HAND, EYE, --json ..., -o ..., --no-progress])`` in
+- **full CLI**: ``axxb_cv.association.cli.main([HAND, EYE, --json ..., -o ..., --no-progress])`` in
   this process, stdout discarded: reading both files, the time offset, pairing, Park on the
   1,000 pairs (499,500 motions), the residuals, the cross-check against the batch method,
   and writing the JSON and the two aligned CSV files atomically.  And the same with
   ``--plot`` (matplotlib's import included in the first run only).
-- **as a command**: ``python -m association.cli`` in a subprocess, i.e. the above plus the
+- **as a command**: ``python -m axxb_cv.association.cli`` in a subprocess, i.e. the above plus the
   interpreter's start and the imports (numpy, scipy, OpenCV, ...: about 0.7 s here).
 - **each step** of it through the library calls the CLI makes: ``read_poses`` (hand,
   eye), ``estimate_time_offset``, ``realign(delta=...)`` (pairing and calibration),
@@ -50,10 +50,10 @@ if str(_REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(_REPO_ROOT))
 
 from axxb_cv import geometry as geo  # noqa: E402
-from association import (PoseStream, crosscheck, estimate_time_offset, read_poses,  # noqa: E402
+from axxb_cv.association import (PoseStream, crosscheck, estimate_time_offset, read_poses,  # noqa: E402
                          realign, write_poses)
-from association.cli import main as cli_main  # noqa: E402
-from association.simulate import simulate_streams  # noqa: E402
+from axxb_cv.association.cli import main as cli_main  # noqa: E402
+from axxb_cv.association.simulate import simulate_streams  # noqa: E402
 
 TARGET_S = 10.0
 
@@ -122,10 +122,10 @@ def main(argv=None) -> int:
         rows.append(("full CLI (--json, -o, --plot)", best_p, med_p))
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             [str(_REPO_ROOT)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
-        command = [sys.executable, "-m", "association.cli"] + base
+        command = [sys.executable, "-m", "axxb_cv.association.cli"] + base
         best_s, med_s, _ = timed(lambda: subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL),
                                  args.repeat)
-        rows.append(("python -m association.cli (subprocess)", best_s, med_s))
+        rows.append(("python -m axxb_cv.association.cli (subprocess)", best_s, med_s))
 
         steps = {}
         b, m, h = timed(lambda: read_poses(hand_path), args.repeat)

@@ -49,8 +49,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import axxb_cv  # noqa: E402
 from axxb_cv import geometry as geo  # noqa: E402
 from axxb_cv.errors import DegenerateMotionError  # noqa: E402
-from selection.trajectory import continuous_trajectory  # noqa: E402
-from selection.vector_quantization import VectorQuantizationSelector, candidate_motions  # noqa: E402
+from axxb_cv.selection.trajectory import continuous_trajectory  # noqa: E402
+from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, candidate_motions  # noqa: E402
 
 ROWS = ("VQ selected", "VQ, no pairs", "consecutive", "random (median)", "all candidates")
 

@@ -1,6 +1,6 @@
 """Write the sample pose streams ``hand_stream.csv`` and ``eye_stream.csv`` (seeded, reproducible).
 
-One minute of a synthetic eye-in-hand session from :func:`association.simulate.simulate_streams`:
+One minute of a synthetic eye-in-hand session from :func:`axxb_cv.association.simulate.simulate_streams`:
 the robot logs gripper2base at 100 Hz on its clock, a camera on the gripper logs target2cam
 at 30 Hz on another clock that runs ``DELTA`` seconds behind (DESIGN.md: the eye sample
 stamped ``t`` was taken at hand time ``t + DELTA``), with 0.5 ms timestamp jitter, 5 % of
@@ -36,7 +36,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from axxb_cv import geometry as geo  # noqa: E402
-from association.simulate import simulate_streams  # noqa: E402
+from axxb_cv.association.simulate import simulate_streams  # noqa: E402
 
 SEED = 20240605
 #: Seconds; the eye sample stamped t was taken at hand time t + DELTA.

@@ -92,12 +92,12 @@ class MotionDiagnosis:
         ``|t_A|`` and ``|t_B|``.
     pitch_A, pitch_B : ndarray, shape (m,)
         The screw pitches ``d = n . t`` (translation along the screw axis, length unit) of
-        :func:`selection.invariants.screw_invariants` (``|t|`` for pure translations).
+        :func:`axxb_cv.selection.invariants.screw_invariants` (``|t|`` for pure translations).
     angle_gap_deg : ndarray, shape (m,)
         ``|angle_A - angle_B|``: zero for exact data whatever X is.
     pitch_gap : ndarray, shape (m,)
         ``|pitch_A - pitch_B|`` (zero for exact data), up to sign near 180 deg
-        (:func:`selection.invariants.invariant_gaps`); 0 for motions rotating less than
+        (:func:`axxb_cv.selection.invariants.invariant_gaps`); 0 for motions rotating less than
         :data:`AXIS_MIN_ROTATION_DEG`, whose axes (and so pitches) are noise.
     axes_A, axes_B : ndarray, shape (m, 3)
         Unit rotation axes (zero for motions without rotation).

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from axxb_cv import calibrate_hand_eye, geometry as geo
-from association import read_poses
-from association import cli
+from axxb_cv.association import read_poses
+from axxb_cv.association import cli
 
 from datasets import dataset_path, require
 
@@ -50,8 +50,8 @@ def _env():
     return dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO)] + ([extra] if extra else [])))
 
 
-def run_module(*args, module="association.cli"):
-    """``python -m association.cli ARGS`` -> CompletedProcess (text, captured)."""
+def run_module(*args, module="axxb_cv.association.cli"):
+    """``python -m axxb_cv.association.cli ARGS`` -> CompletedProcess (text, captured)."""
     return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
                           env=_env(), cwd=REPO, timeout=300)
 
@@ -167,7 +167,7 @@ def test_installed_script_gives_the_same_answer(tmp_path, sample_run):
 
 
 def test_python_dash_m_association_runs_the_cli():
-    proc = run_module("--help", module="association")
+    proc = run_module("--help", module="axxb_cv.association")
     assert proc.returncode == 0
     assert proc.stdout.startswith("usage: axxb-realign") and "--eye-convention" in proc.stdout
 

@@ -1,4 +1,4 @@
-"""selection.diagnose (what motions can and cannot determine) and calibrate_hand_eye(select=...).
+"""axxb_cv.selection.diagnose (what motions can and cannot determine) and calibrate_hand_eye(select=...).
 
 Synthetic cases with a known answer (parallel axes, planar motion, a spindle, pure translations,
 small rotations, an outlier pose, a unit mix-up, shuffled pairs), then the four real datasets
@@ -16,8 +16,8 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.diagnostics import format_axis
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
-from selection import diagnostics as diag_module
-from selection.diagnostics import MotionDiagnosis, diagnose
+from axxb_cv.selection import diagnostics as diag_module
+from axxb_cv.selection.diagnostics import MotionDiagnosis, diagnose
 
 from datasets import load_camodocal, load_eth_streams, load_moveit, load_visp, require
 
@@ -101,7 +101,9 @@ def test_parallel_axes_name_the_axis(axis):
     a = np.asarray(axis) / np.linalg.norm(axis)
     a = a if a[np.argmax(np.abs(a))] > 0 else -a
     np.testing.assert_allclose(d.principal_axis, a, atol=1e-9)
-    assert d.axis_spread_deg < 1e-6 and d.max_axis_angle_deg < 1e-5
+    # Angles near 0 come from arccos/arcsin of rounded unit vectors: about sqrt(eps) rad
+    # (1e-6 deg) of rounding, so the bound sits one decade above that.
+    assert d.axis_spread_deg < 1e-5 and d.max_axis_angle_deg < 1e-5
     where = f"{format_axis(a)} (gripper frame)"
     assert f"translation along {where}" in d.undetermined
     # parallel_axis_scene translates in a box: the screw axes are distinct lines, which fix the
@@ -391,11 +393,11 @@ def test_select_eye_to_hand_and_too_few_kept():
 
 
 def _ransac(**kw):
-    return pytest.importorskip("selection.ransac").DualQuaternionRANSAC(**kw)
+    return pytest.importorskip("axxb_cv.selection.ransac").DualQuaternionRANSAC(**kw)
 
 
 def _vq(*args, **kw):
-    return pytest.importorskip("selection.vector_quantization").VectorQuantizationSelector(*args, **kw)
+    return pytest.importorskip("axxb_cv.selection.vector_quantization").VectorQuantizationSelector(*args, **kw)
 
 
 @pytest.mark.parametrize("method", ["park", "maximum_likelihood"])
@@ -455,8 +457,8 @@ def test_select_strings_run_with_the_default_estimators():
     scene = random_scene(20, rotation_noise=1e-3, translation_noise=1e-3, max_angle_deg=45,
                          random_state=2)
     G, C = scene.T_gripper2base, scene.T_target2cam
-    pytest.importorskip("selection.ransac")
-    pytest.importorskip("selection.vector_quantization")
+    pytest.importorskip("axxb_cv.selection.ransac")
+    pytest.importorskip("axxb_cv.selection.vector_quantization")
     for select in ("ransac", "vq"):
         result = axxb_cv.calibrate_hand_eye(G, C, method="park", select=select)
         assert result.extras["selection"]["method"] == select

@@ -304,7 +304,9 @@ def test_online_answer_does_not_depend_on_the_unit(method):
         est_m.update(A[s], B[s])
         est_mm.update(Amm[s], Bmm[s])
     assert geo.rotation_distance_deg(est_m.X[:3, :3], est_mm.X[:3, :3]) < 1e-8
-    np.testing.assert_allclose(est_mm.X[:3, 3], 1000 * est_m.X[:3, 3], rtol=1e-8, atol=1e-9)
+    # The gradient form stops at a step tolerance, so the two runs agree to about 1e-8
+    # relative, not to rounding.
+    np.testing.assert_allclose(est_mm.X[:3, 3], 1000 * est_m.X[:3, 3], rtol=1e-7, atol=1e-9)
 
 
 def test_solve_axxb_gradient_does_not_depend_on_the_unit():

@@ -1,6 +1,6 @@
 """Pairing asynchronous streams, calibrating on the pairs, and the batch cross-check.
 
-Synthetic sessions (``association.simulate``) have a known offset and X; the real ETH
+Synthetic sessions (``axxb_cv.association.simulate``) have a known offset and X; the real ETH
 recording (``../shared/datasets/ethz_robot_arm_real_streams``, eye stream stored as
 cam2target) is checked against EXPECTED.txt: the offset of best consistency near -0.02 s
 and Park's X at dt = -0.02 s within 0.5 deg and 5 mm.
@@ -12,9 +12,9 @@ import pytest
 
 from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from association import PoseStream, crosscheck, realign
-from association.crosscheck import batch_motion_sets
-from association.simulate import simulate_streams
+from axxb_cv.association import PoseStream, crosscheck, realign
+from axxb_cv.association.crosscheck import batch_motion_sets
+from axxb_cv.association.simulate import simulate_streams
 
 from datasets import load_eth_streams, require
 

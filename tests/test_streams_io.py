@@ -16,9 +16,9 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
-from association import PoseFileError, PoseFileWarning, PoseStream, read_poses, screw_invariants, write_poses
-from association.invariants import relative_invariants, windowed_invariants
-from association.simulate import simulate_streams
+from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, read_poses, screw_invariants, write_poses
+from axxb_cv.association.invariants import relative_invariants, windowed_invariants
+from axxb_cv.association.simulate import simulate_streams
 
 from datasets import load_eth_streams, require
 

@@ -13,8 +13,8 @@ import pytest
 
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from association import PoseStream, estimate_time_offset
-from association.simulate import simulate_streams
+from axxb_cv.association import PoseStream, estimate_time_offset
+from axxb_cv.association.simulate import simulate_streams
 
 from datasets import load_eth_streams, require
 

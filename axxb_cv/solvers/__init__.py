@@ -24,12 +24,14 @@ whose value is a length must be divided by ``motions.length_scale`` by the solve
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import inspect
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import geometry as geo
+from ..optional_dependencies import has_extra, require_extra
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..motions import PoseMotions
 
@@ -47,12 +49,19 @@ class SolverSpec:
     module: str
     function: str
     kind: str
+    #: the extra of the distribution that the solver needs (``"convex"``), or None.
+    requires: str | None = None
 
     def load(self):
+        if self.requires is not None:
+            require_extra(self.requires, f"method {self.name!r}")
         mod = importlib.import_module(f"{__name__}.{self.module}")
         return getattr(mod, self.function)
 
     def is_available(self) -> bool:
+        """Whether the solver and the optional libraries it needs are installed."""
+        if self.requires is not None and not has_extra(self.requires):
+            return False
         return importlib.util.find_spec(f"{__name__}.{self.module}") is not None
 
 
@@ -66,9 +75,10 @@ _SPECS = [
     SolverSpec("chou_kamel", "chou_kamel", "solve_chou_kamel", "motions"),
     SolverSpec("kronecker", "kronecker", "solve_kronecker", "motions"),
     SolverSpec("nonlinear", "nonlinear", "solve_nonlinear", "motions"),
-    SolverSpec("polynomial", "polynomial", "solve_polynomial", "motions"),
-    SolverSpec("convex_kronecker", "convex", "solve_convex_kronecker", "motions"),
-    SolverSpec("convex_dual_quaternion", "convex", "solve_convex_dual_quaternion", "motions"),
+    SolverSpec("polynomial", "polynomial", "solve_polynomial", "motions", requires="convex"),
+    SolverSpec("convex_kronecker", "convex", "solve_convex_kronecker", "motions", requires="convex"),
+    SolverSpec("convex_dual_quaternion", "convex", "solve_convex_dual_quaternion", "motions",
+               requires="convex"),
     SolverSpec("gradient", "gradient", "solve_gradient", "motions"),
     SolverSpec("batch", "batch", "solve_batch", "sets"),
     SolverSpec("maximum_likelihood", "maximum_likelihood", "solve_maximum_likelihood", "poses"),

@@ -63,6 +63,7 @@ import warnings
 import numpy as np
 
 from .. import geometry as geo
+from ..optional_dependencies import require_extra
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..motions import HAMILTON
 
@@ -97,13 +98,9 @@ _E_QQD = np.block([[np.zeros((4, 4)), 0.5 * np.eye(4)], [0.5 * np.eye(4), np.zer
 # ----------------------------------------------------------------------------------
 def import_cvxpy():
     """cvxpy, imported on first use (it takes most of a second to import)."""
-    try:
-        import cvxpy
-    except ImportError as exc:  # pragma: no cover - cvxpy is a runtime dependency
-        raise ImportError(
-            "the polynomial and convex hand-eye methods need cvxpy and a conic solver: "
-            "pip install cvxpy clarabel"
-        ) from exc
+    require_extra("convex", "the polynomial and convex hand-eye methods")
+    import cvxpy
+
     return cvxpy
 
 

@@ -5,7 +5,7 @@ Convention: the covariance is that of the *right perturbation* ``X_hat = X exp(x
 source (camera) frame, ``v`` in the input's length unit, ``t_hat = t_X + R_X v`` to first order.
 
 How.  The maximum-likelihood solver reports its own covariance, the inverse Fisher information
-of the absolute poses (``extras["covariance_normalised"]``); it is only rescaled here.  For
+of the absolute poses (``extras["covariance"]``); it is only rescaled here.  For
 every other method the covariance is the first-order (Gauss-Newton) one of the SE(3) residuals
 of the motions at the solution,
 
@@ -78,8 +78,8 @@ def covariance(motions: PoseMotions, X: np.ndarray, method: str, extras: dict | 
     method : str
         The lower-case method name; selects the estimator structure (module docstring).
     extras : dict, optional
-        The solver's extras; a ``"covariance_normalised"`` entry (the maximum-likelihood
-        solver's) is used as it is, rescaled to the input's unit.
+        The solver's extras; a ``"covariance"`` entry (the maximum-likelihood solver's, in the
+        input's unit) is used as it is.
     noise : tuple of float, optional
         ``(s_w (rad), s_n (input length unit))``, the camera noise levels, when known; default
         estimated from the residuals.
@@ -95,8 +95,10 @@ def covariance(motions: PoseMotions, X: np.ndarray, method: str, extras: dict | 
         Symmetric positive semi-definite; rows/columns ``[omega (rad), v (length)]``.
     """
     s = motions.length_scale
-    if extras and "covariance_normalised" in extras:
-        cov = np.asarray(extras["covariance_normalised"], dtype=float)
+    if extras and "covariance" in extras:
+        # The solver's own (maximum likelihood), already in the input's unit.
+        cov = np.asarray(extras["covariance"], dtype=float)
+        return 0.5 * (cov + cov.T)
     else:
         Xn = np.array(X, dtype=float, copy=True)
         Xn[:3, 3] /= s

@@ -174,7 +174,7 @@ def test_convex_kronecker_minimax_is_below_park(seed):
     x = extras["x"]
     # The reported optimum is the largest residual of the reported minimiser (eq. 40):
     # equal up to the solver's feasibility tolerance (1e-9).
-    raw = _kronecker_residuals(x[:9].reshape(3, 3, order="F"), x[9:], A, B)
+    raw = _kronecker_residuals(x[:9].reshape(3, 3, order="F"), x[9:] / scale, A, B)
     assert raw.max() == pytest.approx(delta, rel=1e-6, abs=1e-8)
     # Park's X (with its rotation exactly orthonormal) is one feasible x of eq. 40.
     park_max = _kronecker_residuals(park.R, park.t / scale, A, B).max()
@@ -194,7 +194,8 @@ def test_convex_dual_quaternion_minimax_is_below_park(seed):
     extras = result.extras
     delta, x, q_ref = extras["max_residual"], extras["x"], extras["reference_quaternion"]
     assert q_ref @ x[:4] == pytest.approx(1.0, abs=1e-7)  # the scale constraint is active
-    assert _dual_quaternion_residuals(x, A, B).max() == pytest.approx(delta, rel=1e-6,
+    x_normalised = np.concatenate([x[:4], x[4:] / scale])   # extras are in the input's unit
+    assert _dual_quaternion_residuals(x_normalised, A, B).max() == pytest.approx(delta, rel=1e-6,
                                                                       abs=1e-8)
     # Park's dual quaternion, scaled onto q_ref^T q = 1, is one feasible x of eq. 41.
     Xp = geo.make_transform(park.R, park.t / scale)

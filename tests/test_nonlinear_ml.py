@@ -5,15 +5,12 @@ the maximum-likelihood accuracy target against cv2's five methods on OpenCV's no
 """
 from __future__ import annotations
 
-import inspect
-
 import cv2
 import numpy as np
 import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.motions import PoseMotions
 from axxb_cv.solvers.nonlinear import (solve_nonlinear, so3_right_jacobian,
                                        so3_right_jacobian_inverse)
 from axxb_cv.synthetic import (opencv_scene, parallel_axis_scene, pure_translation_scene,
@@ -25,14 +22,6 @@ SETUPS = ["eye_in_hand", "eye_to_hand"]
 ROT_TOL_DEG = 1e-6
 TRANS_RTOL = 1e-6
 
-# The maximum-likelihood noise model refers to the target origin of the input, which
-# PoseMotions.poses() moves (it centres the camera positions); until PoseMotions can return
-# the un-centred poses the model is misspecified and the accuracy target is out of reach.
-UNCENTRED = "centred" in inspect.signature(PoseMotions.poses).parameters
-needs_uncentred = pytest.mark.xfail(
-    not UNCENTRED, strict=True,
-    reason="needs PoseMotions.poses(centred=False): the ML noise model is that of the input's "
-           "target origin, which poses() centres away")
 
 
 def _relative(scene, pairs):
@@ -95,7 +84,7 @@ def test_maximum_likelihood_exact(setup, pairs):
                                     method=axxb_cv.CALIB_HAND_EYE_MAXIMUM_LIKELIHOOD)
     _assert_exact(geo.make_transform(R, t.ravel()), scene.X_true)
     assert result.extras["Y"].shape == (4, 4)
-    assert result.extras["covariance_normalised"].shape == (6, 6)
+    assert result.extras["covariance"].shape == (6, 6)
 
 
 def test_maximum_likelihood_Y_is_the_other_fixed_transform():
@@ -105,9 +94,8 @@ def test_maximum_likelihood_Y_is_the_other_fixed_transform():
     Y = result.extras["Y"]
     # The rotation of Y (target2base) does not depend on the centring; exact data: rounding.
     assert geo.rotation_distance_deg(Y[:3, :3], scene.Y_true[:3, :3]) < 1e-9
-    if UNCENTRED:
-        np.testing.assert_allclose(Y[:3, 3] * result._motions.length_scale, scene.Y_true[:3, 3],
-                                   atol=1e-9)
+    # Its translation is in the input's unit and frames, like X's.
+    np.testing.assert_allclose(Y[:3, 3], scene.Y_true[:3, 3], atol=1e-9)
 
 
 def test_solve_axxb_rejects_maximum_likelihood():
@@ -140,9 +128,7 @@ def test_maximum_likelihood_estimates_the_noise():
                                         method="maximum_likelihood")
     sig_r, sig_t = result.extras["noise"]
     assert abs(sig_r / 2e-3 - 1) < 0.2, sig_r
-    if UNCENTRED:
-        # (Centred poses mix ~1 mm of rotation noise times lever arm into it.)
-        assert abs(sig_t * result._motions.length_scale / 2e-3 - 1) < 0.2, sig_t
+    assert abs(sig_t / 2e-3 - 1) < 0.2, sig_t     # in the input's unit
     assert 1 < result.extras["n_fits"] <= 8
 
 
@@ -236,7 +222,6 @@ def _rms_table(eye_to_hand, n_trials=100):
     return {m: np.sqrt(np.mean(np.square(e), axis=0)) for m, e in errors.items()}
 
 
-@needs_uncentred
 def test_maximum_likelihood_accuracy_target_eye_in_hand():
     # The target: RMS errors 1.5x (rotation) and 1.3x (translation) below the best of cv2's
     # five methods over 100 trials (camera noise 2 mrad on the rotation vector, 5 mm).
@@ -249,7 +234,6 @@ def test_maximum_likelihood_accuracy_target_eye_in_hand():
     assert best_trans / rms["ml"][1] >= 1.3, (best_trans, rms["ml"])
 
 
-@needs_uncentred
 def test_maximum_likelihood_accuracy_eye_to_hand():
     # Eye-to-hand the robot poses carry noise too (1 mrad, 1 mm), which the default trusts;
     # measured ML 0.1088 deg, 0.01088 vs the best cv2 0.1431 deg, 0.01248 (both Daniilidis):

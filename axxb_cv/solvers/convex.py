@@ -191,11 +191,12 @@ def solve_convex_kronecker(A, B, *, solver=None, refine_translation=True, length
         Normalised length unit.
     extras : dict
         ``max_residual``: eq. 40's optimum ``delta`` (normalised units; rotation entries
-        are dimensionless, translation entries lengths); ``x``: its minimiser
-        ``[vec(R); t]`` (12,) before the projection; ``max_residual_final``: eq. 40's
-        largest residual at the returned X; ``translation_max_residual``: the optimum of
-        the translation SOCP (None when not refined); ``solver``, ``status``,
-        ``length_scale``.
+        are dimensionless, translation entries lengths over ``length_scale``); ``x``: its
+        minimiser ``[vec(R); t]`` (12,) before the projection, ``t`` in the input's unit;
+        ``max_residual_final``: eq. 40's largest residual at the returned X (normalised
+        units); ``translation_max_residual``: the optimum of the translation SOCP, a length
+        in the input's unit (None when not refined); ``solver``, ``status``,
+        ``length_scale`` (the input's unit).
 
     Raises
     ------
@@ -233,8 +234,10 @@ def solve_convex_kronecker(A, B, *, solver=None, refine_translation=True, length
         rhs = A[:, :3, 3] - np.einsum("ij,mj->mi", R, B[:, :3, 3])
         t, t_delta, _, _ = _minimax(_I3 - RA, rhs, 3, name, "the translation SOCP (eq. 31)")
     final = _max_residual(C, d, np.concatenate([vec(R), t]))
-    extras = {"max_residual": delta, "x": x, "max_residual_final": final,
-              "translation_max_residual": t_delta, "solver": name, "status": status,
+    x_input = np.concatenate([x[:9], x[9:] * length_scale])
+    extras = {"max_residual": delta, "x": x_input, "max_residual_final": final,
+              "translation_max_residual": None if t_delta is None else t_delta * length_scale,
+              "solver": name, "status": status,
               "length_scale": float(length_scale)}
     return R, t, extras
 
@@ -258,8 +261,9 @@ def solve_convex_dual_quaternion(A, B, *, solver=None, length_scale=1.0):
         Normalised length unit: ``(0, t) = 2 q' conj(q)`` after normalisation (eq. 22).
     extras : dict
         ``max_residual``: eq. 41's optimum ``delta`` for the scale ``q_ref^T q = 1``;
-        ``x``: its minimiser (8,) before normalisation; ``reference_quaternion``:
-        ``q_ref`` (4,); ``solver``, ``status``, ``length_scale``.
+        ``x``: its minimiser (8,) before normalisation, the dual part in the input's unit;
+        ``reference_quaternion``: ``q_ref`` (4,); ``solver``, ``status``, ``length_scale``
+        (the input's unit).
 
     Raises
     ------
@@ -294,6 +298,7 @@ def solve_convex_dual_quaternion(A, B, *, solver=None, length_scale=1.0):
     if not np.linalg.norm(x[:4]) > 0:
         raise DegenerateMotionError("eq. 41's minimiser has a zero rotation quaternion")
     T = geo.transform_from_dualquat(x)
-    extras = {"max_residual": delta, "x": x, "reference_quaternion": q_ref, "solver": name,
+    x_input = np.concatenate([x[:4], x[4:] * length_scale])
+    extras = {"max_residual": delta, "x": x_input, "reference_quaternion": q_ref, "solver": name,
               "status": status, "length_scale": float(length_scale)}
     return T[:3, :3], T[:3, 3], extras

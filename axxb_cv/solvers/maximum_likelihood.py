@@ -19,7 +19,6 @@ nonlinear least-squares problem on SE(3) x SE(3).
 """
 from __future__ import annotations
 
-import inspect
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -49,13 +48,10 @@ def absolute_poses(motions: PoseMotions):
     :meth:`PoseMotions.poses` centres the camera positions in the target frame (harmless for
     the motions, which do not see it), and that moves the point whose error the translation
     residual measures by the mean camera-target distance, mixing the rotation noise, times
-    that lever arm, into it.  So the un-centred poses are used when :class:`PoseMotions`
-    offers them (``poses(centred=False)``; lengths still divided by ``length_scale``), and the
-    centred ones otherwise, at the price of a misspecified noise model.
+    that lever arm, into it.  So the un-centred poses are used (``poses(centred=False)``;
+    lengths still divided by ``length_scale``).
     """
-    if "centred" in inspect.signature(motions.poses).parameters:
-        return motions.poses(centred=False)
-    return motions.poses()
+    return motions.poses(centred=False)
 
 
 def _rotation_mean(R: np.ndarray) -> np.ndarray:
@@ -233,16 +229,15 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     t : ndarray, shape (3,)
         Normalised length unit.
     extras : dict
-        ``"covariance_normalised"``: (6, 6) covariance of X's right perturbation ``X exp(xi)``,
-        ``xi = [omega (rad), v (normalised length)]``, the inverse Fisher information ``(J^T W
-        J)^-1`` at the solution marginalised over Y (with a robust loss, rows weighted by the
-        loss's IRLS weights); :func:`axxb_cv.uncertainty.covariance` rescales it to the input's
-        unit.  ``"Y"``: the other fixed transform (target2base eye-in-hand, target2gripper
-        eye-to-hand), translation in the normalised length unit, in the frames of
+        Every length in the input's unit.  ``"covariance"``: (6, 6) covariance of X's right
+        perturbation ``X exp(xi)``, ``xi = [omega (rad), v (length)]``, the inverse Fisher
+        information ``(J^T W J)^-1`` at the solution marginalised over Y (with a robust loss,
+        rows weighted by the loss's IRLS weights).  ``"Y"``: the other fixed transform
+        (target2base eye-in-hand, target2gripper eye-to-hand) in the frames of
         :func:`absolute_poses` (the input's, when :class:`PoseMotions` provides un-centred
-        poses).  ``"noise"``: ``(rotation sigma (rad), translation sigma
-        (normalised length))``, given or estimated, at the solution.  ``"initial"``: the Park
-        start (4, 4, normalised).  ``"n_fits"``: fits run.
+        poses).  ``"noise"``: ``(rotation sigma (rad), translation sigma (length))``, given or
+        estimated, at the solution.  ``"initial"``: the Park start (4, 4).  ``"n_fits"``: fits
+        run.
 
     Raises
     ------
@@ -294,9 +289,28 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
         w = _robust_weights(problem.residuals(np.zeros(12)), loss, float(f_scale))
         J = np.sqrt(w)[:, None] * J
     cov = np.linalg.inv(J.T @ J)[:6, :6]
-    extras = {"covariance_normalised": 0.5 * (cov + cov.T), "Y": Y, "noise": (sig_r, sig_t),
-              "initial": X_start, "n_fits": fits}
+    # Every length handed back is in the input's unit (only X itself stays normalised: the
+    # registry rescales it).
+    s = float(length_scale)
+    extras = {"covariance": _covariance_to_input_unit(cov, s), "Y": _to_input_unit(Y, s),
+              "noise": (float(sig_r), float(sig_t) * s), "initial": _to_input_unit(X_start, s),
+              "n_fits": fits}
     return X[:3, :3], X[:3, 3], extras
+
+
+def _to_input_unit(T: np.ndarray, s: float) -> np.ndarray:
+    """A transform (4, 4) with its translation multiplied by the length scale ``s``."""
+    out = np.array(T, dtype=float, copy=True)
+    out[:3, 3] *= s
+    return out
+
+
+def _covariance_to_input_unit(cov: np.ndarray, s: float) -> np.ndarray:
+    """A (6, 6) ``[omega, v]`` covariance with ``v`` in normalised units -> input units."""
+    out = np.array(cov, dtype=float, copy=True)
+    out[3:, :] *= s
+    out[:, 3:] *= s
+    return 0.5 * (out + out.T)
 
 
 def _initial(G, C):

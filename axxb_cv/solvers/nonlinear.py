@@ -131,7 +131,7 @@ def _rotation_features(R, kind):
 
 def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambda2: float = 1.0,
                     rotation_term: str = "axis", loss: str = "linear", f_scale=None,
-                    initial: str = "park", max_nfev: int = 200):
+                    initial: str = "park", max_nfev: int = 200, length_scale: float = 1.0):
     """Minimise the review's eq. 34 over ``(R_X, t_X)`` with :func:`scipy.optimize.least_squares`.
 
     For motions ``A_k X = X B_k`` (``k = 1..m``) the residual of motion ``k`` is
@@ -177,8 +177,9 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
     t : ndarray, shape (3,)
         Normalised length unit.
     extras : dict
-        ``"initial"``: the Park start ``(4, 4)``, normalised; ``"cost"``: the final cost (half
-        the weighted sum of squares, after the loss); ``"nfev"``: residual evaluations;
+        ``"initial"``: the Park start ``(4, 4)``, translation in the input's unit; ``"cost"``:
+        the final cost (half the weighted sum of squares, after the loss; dimensionless, on the
+        normalised motions); ``"nfev"``: residual evaluations;
         ``"status"``: the optimiser's status.
 
     Raises
@@ -250,7 +251,7 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
                         xtol=1e-12, ftol=1e-12, gtol=1e-12)
     _require_full_rank(jacobian(sol.x), "nonlinear (Horaud-Dornaika eq. 34)")
     R, t = unpack(sol.x)
-    extras = {"initial": geo.make_transform(R0, t0), "cost": float(sol.cost),
+    extras = {"initial": geo.make_transform(R0, np.asarray(t0) * length_scale), "cost": float(sol.cost),
               "nfev": int(sol.nfev), "status": int(sol.status)}
     return R, t, extras
 

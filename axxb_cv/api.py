@@ -1,18 +1,20 @@
 """The pythonic entry points: :func:`calibrate_hand_eye` and :func:`solve_axxb`."""
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import geometry as geo
 from ._validation import as_pairs, as_transform_batch, check_pose_count
-from .diagnostics import motion_diagnostics
-from .errors import DegenerateMotionError, InvalidInputError
+from .consistency import explain_misfit, failure_hint, tsai_in_rotated_frame, tsai_singularity_note
 from .constants import method_name
+from .diagnostics import motion_diagnostics
+from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import PoseMotions
 from .residuals import motion_residuals
-from .solvers import solve_full, solve_sets
+from .solvers import Solution, solve_full, solve_sets
 
 __all__ = ["HandEyeResult", "calibrate_hand_eye", "solve_axxb"]
 
@@ -118,7 +120,7 @@ class HandEyeResult:
 
 
 def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likelihood", setup="eye_in_hand",
-                       pairs="all", select=None, **options) -> HandEyeResult:
+                       pairs="all", select=None, random_state=None, **options) -> HandEyeResult:
     """Calibrate from absolute poses and report residuals and diagnostics.
 
     Parameters
@@ -155,10 +157,17 @@ def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likeliho
         dropped poses.  ``"maximum_likelihood"`` uses absolute poses: with a selection it
         uses only the poses that appear in the kept pairs (so RANSAC's outlier poses are
         left out).
+    random_state : None, int or numpy.random.Generator
+        Seeds the stochastic steps: the selector that ``select="ransac"`` or ``"vq"`` makes
+        (give a selector instance its own).  The methods themselves are deterministic.
+    **options
+        The method's options (e.g. ``loss="huber"`` for ``"nonlinear"``); an unknown one raises.
 
     Returns
     -------
     HandEyeResult
+        Every diagnostic (except the selection summary) is also issued as a
+        :class:`~axxb_cv.errors.HandEyeWarning`.
 
     Raises
     ------
@@ -179,20 +188,88 @@ def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likeliho
     dense = isinstance(pairs, str) and pairs == "all"
     motions = PoseMotions(G, C, None if dense else pair_index)
     if select is not None:
-        return _calibrate_selected(G, C, motions, select, name, setup, options)
-    solution = solve_full(motions, name, **options)
-    X = solution.X
-    result = HandEyeResult(X=X, method=name, setup=setup, n_motions=motions.n_motions,
-                           extras=solution.extras, _motions=motions)
-    # The diagnostics' fit check fills the result's residual cache instead of its own copy.
-    result.diagnostics = motion_diagnostics(motions, X, name, residuals=result._ensure_residuals)
+        result = _calibrate_selected(G, C, motions, select, name, setup, options, random_state)
+    else:
+        try:
+            solution, note = _solve_regular(motions, G, C, None if dense else pair_index, name, options)
+        except DegenerateMotionError as exc:
+            hint = failure_hint(G, C, api="pythonic", setup=setup)
+            if hint is None:
+                raise
+            raise DegenerateMotionError(f"{exc}; {hint}") from exc
+        result = HandEyeResult(X=solution.X, method=name, setup=setup, n_motions=motions.n_motions,
+                               extras=solution.extras, _motions=motions)
+        result.diagnostics = _diagnostics(result, G, C, name, setup) + ([note] if note else [])
+    for line in result.diagnostics:
+        if not line.startswith("selection ("):
+            warnings.warn(line, HandEyeWarning, stacklevel=2)
     return result
+
+
+def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
+    """:func:`solve_full`, and for Tsai near its singular point a regular re-solve.
+
+    Returns the solution and a diagnostic line (or None).  Tsai's parameterisation is
+    singular when X rotates by 180 deg; there the pythonic entry re-solves Tsai's equations in
+    a camera frame turned by Park's estimate (:func:`consistency.tsai_in_rotated_frame`), where
+    X is near the identity, and keeps that answer when it fits the motions better.
+    """
+    if name != "tsai":
+        return solve_full(motions, name, **options), None
+    try:
+        solution = solve_full(motions, name, **options)
+    except DegenerateMotionError:
+        # At exactly 180 deg Tsai's equations are singular; if Park says X is there, Tsai's
+        # equations in a turned frame are regular.
+        start = solve_full(motions, "park").X[:3, :3]
+        if tsai_singularity_note(start) is None:
+            raise
+        X_rot = tsai_in_rotated_frame(G, C, pairs, start)
+        return Solution(X_rot, {}), (
+            "Tsai's method is singular here (X rotates by 180 deg, where tan(theta/2) is "
+            "infinite): solved in a camera frame turned by Park's estimate instead, where it is "
+            "regular; cv2.calibrateHandEye and calibrateHandEye raise")
+    near = tsai_singularity_note(solution.X[:3, :3])
+    misfit = explain_misfit(G, C, solution.X, name) is not None
+    if near is None and not misfit:
+        return solution, None
+    try:
+        start = solve_full(motions, "park").X[:3, :3]
+        X_rot = tsai_in_rotated_frame(G, C, pairs, start)
+    except HandEyeError:
+        return solution, near
+    before = motion_residuals(motions, solution.X)[0]
+    after = motion_residuals(motions, X_rot)[0]
+    # On a misfit, the turned frame must explain the motions (a wrong setup fits in no frame).
+    fits = explain_misfit(G, C, X_rot, name) is None
+    if np.mean(after * after) >= np.mean(before * before) or (misfit and not fits):
+        return solution, near
+    angle = np.degrees(geo.rotation_angle(solution.X[None, :3, :3])[0])
+    return Solution(X_rot, solution.extras), (
+        f"Tsai's method was near its singular point (X rotates by about "
+        f"{np.degrees(geo.rotation_angle(X_rot[None, :3, :3])[0]):.1f} deg, where tan(theta/2) is "
+        f"infinite; its direct answer rotates by {angle:.1f} deg): solved in a camera frame turned "
+        "by Park's estimate instead, where it is regular; cv2.calibrateHandEye and "
+        "calibrateHandEye return the direct answer")
+
+
+def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
+    """motion_diagnostics, with the misfit line replaced by its probable cause."""
+    # The diagnostics' fit check fills the result's residual cache instead of its own copy.
+    notes = motion_diagnostics(result._motions, result.X, name, residuals=result._ensure_residuals)
+    for k, line in enumerate(notes):
+        if line.startswith("X does not fit the motions"):
+            cause = explain_misfit(G, C, result.X, name, api="pythonic", setup=setup)
+            if cause is not None:
+                notes[k] = cause
+    return notes
 
 
 _SELECTORS = ("ransac", "vq")
 
 
-def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options) -> HandEyeResult:
+def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options,
+                        random_state=None) -> HandEyeResult:
     """``calibrate_hand_eye(select=...)``: choose motions, then calibrate on them alone.
 
     ``G`` are the poses as the solvers take them (base2gripper for eye-to-hand), ``motions`` the
@@ -209,11 +286,14 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         # circular, and every `import axxb_cv` would pay for scikit-learn.
         if select == "ransac":
             from axxb_cv.selection.ransac import DualQuaternionRANSAC
-            estimator = DualQuaternionRANSAC()
+            estimator = DualQuaternionRANSAC(random_state=random_state)
         else:
             from axxb_cv.selection.vector_quantization import VectorQuantizationSelector
-            estimator = VectorQuantizationSelector()
+            estimator = VectorQuantizationSelector(random_state=random_state)
     elif callable(getattr(select, "fit", None)):
+        if random_state is not None:
+            raise InvalidInputError("random_state is for select='ransac' or 'vq'; a selector "
+                                    "instance takes its own (e.g. DualQuaternionRANSAC(random_state=0))")
         estimator = select
     else:
         raise InvalidInputError(f"select={select!r}; expected None, one of {_SELECTORS}, or an object "
@@ -260,7 +340,10 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         solving = PoseMotions(G[used], C[used], np.searchsorted(used, chosen))
     else:
         solving = report
-    solution = solve_full(solving, name, **options)
+    solving_G = G[used] if solving is not report else G
+    solving_C = C[used] if solving is not report else C
+    solving_pairs = solving.pairs.index_pairs()
+    solution, note = _solve_regular(solving, solving_G, solving_C, solving_pairs, name, options)
     X = solution.X
     record = {"method": kind, "n_candidates": m, "inlier_pairs": chosen,
               "outlier_poses": [int(p) for p in outlier_poses], "used_poses": used,
@@ -277,8 +360,8 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     extras = dict(solution.extras, selection=record)
     result = HandEyeResult(X=X, method=name, setup=setup, n_motions=len(chosen), extras=extras,
                            _motions=report)
-    result.diagnostics = motion_diagnostics(report, X, name,
-                                            residuals=result._ensure_residuals) + [line]
+    result.diagnostics = (_diagnostics(result, G[used], C[used], name, setup) + ([note] if note else [])
+                          + [line])
     return result
 
 

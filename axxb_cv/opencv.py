@@ -7,11 +7,15 @@ for code that cannot be edited.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from . import geometry as geo
 from ._validation import as_rotation_batch, as_translation_batch, check_pose_count
+from .consistency import explain_misfit, failure_hint, tsai_singularity_note
 from .constants import CALIB_HAND_EYE_TSAI, METHOD_NAMES, method_name
+from .errors import DegenerateMotionError, HandEyeWarning
 from .motions import PoseMotions
 from .optional_dependencies import require_extra
 from .solvers import solve
@@ -67,6 +71,14 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
         closed form breaks down (OpenCV returns NaN).
     TypeError
         For non-numeric inputs.
+
+    Warns
+    -----
+    HandEyeWarning
+        With OpenCV's answer still returned: when the motions' rotation angles agree but no X
+        fits them, naming the probable cause (the robot poses inverted for the setup - the
+        common eye-to-hand mistake - or the camera poses inverted); and for Tsai when X
+        rotates by nearly 180 deg, the singular point of its parameterisation.
     """
     name = method_name(method)
     RG = as_rotation_batch(R_gripper2base, "R_gripper2base")
@@ -79,8 +91,20 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     # consecutive poses; every other method uses all pairs i < j, as OpenCV does.
     n = len(RG)
     pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1) if name == "batch" else None
-    motions = PoseMotions(geo.make_transform(RG, tG), geo.make_transform(RC, tC), pairs)
-    X = solve(motions, name)
+    G, C = geo.make_transform(RG, tG), geo.make_transform(RC, tC)
+    try:
+        X = solve(PoseMotions(G, C, pairs), name)
+    except DegenerateMotionError as exc:
+        # Inconsistent data break some closed forms (cv2 returns NaN there): say why if known.
+        hint = failure_hint(G, C, api="cv2")
+        if hint is None:
+            raise
+        raise DegenerateMotionError(f"{exc}; {hint}") from exc
+    # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
+    note = tsai_singularity_note(X[:3, :3]) if name == "tsai" else None
+    note = note or explain_misfit(G, C, X, name, api="cv2")
+    if note:
+        warnings.warn(note, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])
     t = np.ascontiguousarray(X[:3, 3:4])
     return _fill(R_cam2gripper, R), _fill(t_cam2gripper, t)

@@ -93,6 +93,17 @@ def solve_tsai(motions: PoseMotions):
     rhs = -8.0 * np.einsum("kab,ab->k", LEVI_CIVITA, Mgc)
     lam = np.linalg.eigvalsh(N)
     if lam[0] <= 1e-12 * lam[-1]:
+        # Parallel gripper axes make the scatter of the P_A rank one.  If they are not
+        # parallel, the sums P_A + P_B are: that happens when X rotates by exactly 180 deg
+        # about u (R_X^T v = 2 (u.v) u - v makes every P_A + P_B parallel to u), where
+        # P' = tan(theta/2) n is infinite - the singular point of Tsai's parameterisation.
+        spread = np.linalg.eigvalsh(Mgg)
+        if spread[1] > 1e-9 * spread[2]:
+            raise DegenerateMotionError(
+                "Tsai's rotation equations are singular: X rotates by 180 deg, where Tsai's "
+                "parameterisation tan(theta/2) n is infinite (a camera mounted upside down about "
+                "one axis); use a method without that point: park, horaud, andreff or daniilidis"
+            )
         raise DegenerateMotionError(
             "Tsai's rotation equations are rank deficient: the informative motions' rotation "
             "axes are parallel"

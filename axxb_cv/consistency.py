@@ -1,0 +1,227 @@
+"""Does X explain the motions, and when it does not, what is the probable cause?
+
+A motion and its conjugate keep their rotation angle (``A = X B X^-1``), so the gap between
+the gripper's and the camera's rotation angle of a motion measures the data's noise whatever
+X is.  When X's rotation residuals are many times that gap, X is wrong as a whole, and the
+usual causes leave the angles untouched:
+
+- the robot poses inverted for the setup (the most common eye-to-hand mistake: gripper2base
+  passed where ``cv2.calibrateHandEye`` wants base2gripper, or the reverse), or the camera
+  poses inverted (cam2target given instead of target2cam): the motions cannot tell these
+  two apart, so the warning names both;
+- Tsai's parameterisation near its singularity (X rotating by 180 degrees), where the modified
+  Rodrigues vector ``P' = tan(theta / 2) n`` of X is infinite.
+
+:func:`explain_misfit` tries each alternative on a small, fixed subset of the motions (O(n)
+work) and names the one that fits.  The checks run only after a calibration, on data the
+solver already accepted; they never change an answer of the OpenCV façade.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import geometry as geo
+from .errors import HandEyeError
+from .motions import PoseMotions
+from .residuals import motion_residuals
+
+__all__ = ["Fit", "check_pairs", "fit_of", "explain_misfit", "failure_hint", "tsai_singularity_note",
+           "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG"]
+
+#: X does not fit when its RMS rotation residual exceeds both FIT_RATIO times the motions'
+#: own RMS angle gap and FIT_MIN_DEG degrees.
+FIT_RATIO = 10.0
+FIT_MIN_DEG = 2.0
+#: Tsai's answer is flagged when X rotates by more than 180 deg minus this margin.  Measured
+#: on 30 noisy scenes per angle (2 mrad / 2 mm camera noise, 10 poses): Tsai's RMS rotation
+#: error is 1.4x Park's at 178 deg, 2.5x at 179.5 deg and 9x at 179.8 deg; with larger noise
+#: the bad region widens, so the warning starts well before it.
+TSAI_SINGULAR_MARGIN_DEG = 10.0
+#: Methods without Tsai's singular point, named in its warning.
+NON_SINGULAR_METHODS = ("park", "horaud", "andreff", "daniilidis")
+
+
+@dataclass(frozen=True)
+class Fit:
+    """How well an X explains a set of motions.
+
+    Attributes
+    ----------
+    rms_residual_deg : float
+        RMS angle between ``R_A R_X`` and ``R_X R_B`` over the motions.
+    angle_consistency_deg : float
+        RMS of ``|theta_A - theta_B|``: the noise level of the motions, independent of X.
+    """
+
+    rms_residual_deg: float
+    angle_consistency_deg: float
+
+    @property
+    def fits(self) -> bool:
+        return not (self.rms_residual_deg > max(FIT_RATIO * self.angle_consistency_deg, FIT_MIN_DEG))
+
+
+def check_pairs(n: int) -> np.ndarray:
+    """The pose pairs the checks use: consecutive ones and ones half a recording apart.
+
+    ``(i, i + 1)`` and ``(i, i + n // 2)``: about ``1.5 n`` motions, O(n), with both short and
+    long baselines so that a slowly moving recording still rotates between some of them.
+    """
+    i = np.arange(n - 1)
+    near = np.stack([i, i + 1], axis=1)
+    half = max(n // 2, 2)
+    k = np.arange(n - half)
+    far = np.stack([k, k + half], axis=1)
+    return np.concatenate([near, far]) if half < n else near
+
+
+def _angle_gap_rms_deg(motions: PoseMotions) -> float:
+    pairs = motions.pairs.index_pairs()
+    i, j = pairs[:, 0], pairs[:, 1]
+    wa = np.abs(np.einsum("md,md->m", motions.qG[j], motions.qG[i]))
+    wb = np.abs(np.einsum("md,md->m", motions.qC[j], motions.qC[i]))
+    gap = np.degrees(2.0 * np.abs(np.arccos(np.minimum(wa, 1.0)) - np.arccos(np.minimum(wb, 1.0))))
+    return float(np.sqrt(np.mean(gap * gap)))
+
+
+def fit_of(motions: PoseMotions, X: np.ndarray) -> Fit:
+    """:class:`Fit` of ``X`` (input unit) on ``motions``."""
+    rot, _ = motion_residuals(motions, X)
+    return Fit(float(np.sqrt(np.mean(rot * rot))), _angle_gap_rms_deg(motions))
+
+
+def _park_fit(G, C, pairs) -> Fit | None:
+    from .solvers import solve  # the registry imports this package's solvers lazily
+
+    motions = PoseMotions(G, C, pairs)
+    try:
+        X = solve(motions, "park")
+    except HandEyeError:
+        return None
+    return fit_of(motions, X)
+
+
+def _rotated_tsai_fit(G, C, pairs, R_start) -> Fit | None:
+    """Tsai in a camera frame rotated so that X is near the identity (see :func:`tsai_in_rotated_frame`)."""
+    motions = PoseMotions(G, C, pairs)
+    try:
+        X = tsai_in_rotated_frame(G, C, pairs, R_start)
+    except HandEyeError:
+        return None
+    return fit_of(motions, X)
+
+
+def tsai_in_rotated_frame(G, C, pairs, R_start) -> np.ndarray:
+    """Tsai's method on a camera frame turned by ``R_start^T``, then turned back.
+
+    With ``Q = R_start^T`` (as a rotation-only transform), ``C'_i = Q^T C_i`` gives the motions
+    ``B' = Q^T B Q`` and ``A (X Q) = (X Q) B'``: Tsai solves for ``X' = X Q``, which is near
+    the identity when ``R_start`` is near ``R_X``, far from the 180-degree singularity of its
+    parameterisation; ``X = X' Q^T``.
+    """
+    from .solvers import solve
+
+    Q = np.eye(4)
+    Q[:3, :3] = np.asarray(R_start).T
+    C_rot = np.einsum("ba,nbc->nac", Q, C)     # Q^T C_i
+    X_rot = solve(PoseMotions(G, C_rot, pairs), "tsai")
+    return X_rot @ Q.T
+
+
+def tsai_singularity_note(R_X: np.ndarray) -> str | None:
+    """A warning when Tsai's X rotates within :data:`TSAI_SINGULAR_MARGIN_DEG` of 180 deg."""
+    angle = float(np.degrees(geo.rotation_angle(np.asarray(R_X)[None])[0]))
+    if angle <= 180.0 - TSAI_SINGULAR_MARGIN_DEG:
+        return None
+    return _tsai_message(f"X rotates by {angle:.1f} deg")
+
+
+def _tsai_message(what: str) -> str:
+    return (f"Tsai's method is near its singular point: {what}, and its modified Rodrigues "
+            "parameterisation tan(theta/2) n is infinite at 180 deg (a camera mounted upside "
+            "down about one axis), so its answer can be far off; use a method without that "
+            "point: " + ", ".join(NON_SINGULAR_METHODS))
+
+
+def explain_misfit(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
+                   api: str = "cv2", setup: str = "eye_in_hand") -> str | None:
+    """A warning naming the probable cause when ``X`` does not explain the motions.
+
+    Parameters
+    ----------
+    G, C : ndarray, shape (n, 4, 4)
+        The poses as the solver took them (``G`` gripper2base eye-in-hand, base2gripper
+        eye-to-hand; ``C`` target2cam), input length unit.
+    X : ndarray, shape (4, 4)
+        The calibrated transform, input length unit.
+    method : str
+    api : {"cv2", "pythonic"}
+        Which entry point the fix is phrased for: ``calibrateHandEye``'s arguments or
+        ``calibrate_hand_eye``'s ``setup=``.
+    setup : str
+        The pythonic entry's setup (for ``api="pythonic"``).
+
+    Returns
+    -------
+    str or None
+        None when X fits; otherwise the cause and the fix, or, when no alternative fits
+        either, a plain statement of the misfit.
+    """
+    n = len(G)
+    if n < 3:
+        return None
+    pairs = check_pairs(n)
+    fit = fit_of(PoseMotions(G, C, pairs), X)
+    if fit.fits:
+        return None
+    seen = (f"X does not fit the motions: RMS rotation residual {fit.rms_residual_deg:.3g} deg, "
+            f"while the motions' own angle consistency is {fit.angle_consistency_deg:.2g} deg RMS")
+    if method == "tsai":
+        alt = _rotated_tsai_fit(G, C, pairs, _park_rotation(G, C, pairs))
+        if alt is not None and alt.fits:
+            return _tsai_message("Tsai's answer does not fit the motions, while Tsai's own "
+                                 "equations in a turned camera frame do")
+    # Inverting the robot poses and inverting the camera poses explain the same motions
+    # (with G_i X C_i = Y, inv(C) makes the motions fit X' = Y once G is inverted too), so
+    # one fit names both causes.
+    inverted_G = _park_fit(geo.se3_inverse(G), C, pairs)
+    if inverted_G is not None and inverted_G.fits:
+        camera = "R_target2cam/t_target2cam" if api == "cv2" else "T_target2cam"
+        if api == "cv2":
+            fix = ("for eye-to-hand (camera fixed, target on the gripper) pass base2gripper, the "
+                   "inverse of the robot's gripper2base poses, as R_gripper2base/t_gripper2base "
+                   "and read the result as cam2base; for eye-in-hand pass gripper2base")
+        else:
+            other = "eye_to_hand" if setup == "eye_in_hand" else "eye_in_hand"
+            fix = (f"pass setup={other!r} (T_gripper2base is always gripper2base; "
+                   "calibrate_hand_eye inverts it itself for eye-to-hand)")
+        return (f"{seen}; with the robot poses inverted it does: probably the wrong setup - {fix}; "
+                f"or {camera} holds cam2target (the camera's pose in the target frame), "
+                "whose inverse is wanted")
+    return (f"{seen} - check the setup (eye-in-hand vs eye-to-hand) and that the poses are "
+            "gripper2base and target2cam, not their inverses")
+
+
+def failure_hint(G: np.ndarray, C: np.ndarray, *, api: str = "cv2",
+                 setup: str = "eye_in_hand") -> str | None:
+    """:func:`explain_misfit` for a method that raised: judged on Park's X (None if it fits)."""
+    from .solvers import solve
+
+    if len(G) < 3:
+        return None
+    try:
+        X = solve(PoseMotions(G, C, check_pairs(len(G))), "park")
+    except HandEyeError:
+        return None
+    return explain_misfit(G, C, X, "park", api=api, setup=setup)
+
+
+def _park_rotation(G, C, pairs) -> np.ndarray:
+    from .solvers import solve
+
+    try:
+        return solve(PoseMotions(G, C, pairs), "park")[:3, :3]
+    except HandEyeError:
+        return np.eye(3)

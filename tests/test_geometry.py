@@ -233,7 +233,7 @@ def test_series_coefficients_match_high_precision():
     # The Taylor branches below 1e-2 rad and the closed forms above must agree with
     # the true functions; mpmath evaluates them with 50 digits on both sides of the
     # switch and at angles where cancellation would ruin a float64 closed form.
-    mpmath = pytest.importorskip("mpmath")
+    import mpmath   # a test dependency ([test] extra)
     mpmath.mp.dps = 50
     ts = [1e-9, 1e-5, 3e-3, 0.999e-2, 1.001e-2, 0.3, 2.0, np.pi]
     funcs = {

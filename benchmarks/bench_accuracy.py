@@ -20,14 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import cv2  # noqa: E402
+import cv2
 
-import axxb_cv  # noqa: E402
-from axxb_cv import geometry as geo  # noqa: E402
-from axxb_cv.solvers import available_methods  # noqa: E402
-from axxb_cv.synthetic import opencv_scene  # noqa: E402
+import axxb_cv
+from axxb_cv import geometry as geo
+from axxb_cv.solvers import available_methods
+from axxb_cv.synthetic import opencv_scene
 
 CV2_METHODS = {
     "cv2 tsai": cv2.CALIB_HAND_EYE_TSAI,

@@ -30,20 +30,15 @@ Run ``python benchmarks/bench_batch_scrambled.py`` from the repository root
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-# Benchmark the checkout this file lives in, whether or not the package is installed.
-_REPO_ROOT = Path(__file__).resolve().parent.parent
-if str(_REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(_REPO_ROOT))
 
-import axxb_cv  # noqa: E402
-from axxb_cv import geometry as geo  # noqa: E402
-from axxb_cv.solvers import available_methods  # noqa: E402
+import axxb_cv
+from axxb_cv import geometry as geo
+from axxb_cv.solvers import available_methods
 
 ROTATION_STD = np.array([0.05, 0.1, 0.2])       # rad, about three random orthogonal axes
 TRANSLATION_STD = np.array([0.01, 0.02, 0.03])  # m

@@ -31,15 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-# Benchmark the checkout this file lives in, whether or not the package is installed.
-_REPO_ROOT = Path(__file__).resolve().parent.parent
-if str(_REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(_REPO_ROOT))
 
-import cv2  # noqa: E402
+import cv2
 
-import axxb_cv  # noqa: E402
-from axxb_cv.synthetic import random_scene  # noqa: E402
+import axxb_cv
+from axxb_cv.synthetic import random_scene
 
 #: OpenCV's five methods, in the order of its enum: (name, cv2 constant).
 METHODS = (

@@ -34,15 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import cv2  # noqa: E402
+import cv2
 
-import axxb_cv  # noqa: E402
-from axxb_cv import geometry as geo  # noqa: E402
-from axxb_cv.solvers import SOLVERS, available_methods  # noqa: E402
-from axxb_cv.synthetic import random_scene  # noqa: E402
-from axxb_cv.selection.ransac import DualQuaternionRANSAC, corrupt_poses  # noqa: E402
+import axxb_cv
+from axxb_cv import geometry as geo
+from axxb_cv.solvers import SOLVERS, available_methods
+from axxb_cv.synthetic import random_scene
+from axxb_cv.selection.ransac import DualQuaternionRANSAC, corrupt_poses
 
 CV2_METHODS = {
     "cv2 tsai": cv2.CALIB_HAND_EYE_TSAI,

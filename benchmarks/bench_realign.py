@@ -44,16 +44,12 @@ from pathlib import Path
 
 import numpy as np
 
-# Benchmark the checkout this file lives in, whether or not the package is installed.
-_REPO_ROOT = Path(__file__).resolve().parent.parent
-if str(_REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(_REPO_ROOT))
 
-from axxb_cv import geometry as geo  # noqa: E402
-from axxb_cv.association import (PoseStream, crosscheck, estimate_time_offset, read_poses,  # noqa: E402
+from axxb_cv import geometry as geo
+from axxb_cv.association import (PoseStream, crosscheck, estimate_time_offset, read_poses,
                          realign, write_poses)
-from axxb_cv.association.cli import main as cli_main  # noqa: E402
-from axxb_cv.association.simulate import simulate_streams  # noqa: E402
+from axxb_cv.association.cli import main as cli_main
+from axxb_cv.association.simulate import simulate_streams
 
 TARGET_S = 10.0
 
@@ -120,10 +116,8 @@ def main(argv=None) -> int:
         rows.append(("full CLI (--json, -o)", best, med))
         best_p, med_p, _ = timed(lambda: run_cli(base + ["--plot", os.path.join(out, "f.png")]), args.repeat)
         rows.append(("full CLI (--json, -o, --plot)", best_p, med_p))
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-            [str(_REPO_ROOT)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
         command = [sys.executable, "-m", "axxb_cv.association.cli"] + base
-        best_s, med_s, _ = timed(lambda: subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL),
+        best_s, med_s, _ = timed(lambda: subprocess.run(command, check=True, stdout=subprocess.DEVNULL),
                                  args.repeat)
         rows.append(("python -m axxb_cv.association.cli (subprocess)", best_s, med_s))
 

@@ -44,13 +44,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import axxb_cv  # noqa: E402
-from axxb_cv import geometry as geo  # noqa: E402
-from axxb_cv.errors import DegenerateMotionError  # noqa: E402
-from axxb_cv.selection.trajectory import continuous_trajectory  # noqa: E402
-from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, candidate_motions  # noqa: E402
+import axxb_cv
+from axxb_cv import geometry as geo
+from axxb_cv.errors import DegenerateMotionError
+from axxb_cv.selection.trajectory import continuous_trajectory
+from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, candidate_motions
 
 ROWS = ("VQ selected", "VQ, no pairs", "consecutive", "random (median)", "all candidates")
 

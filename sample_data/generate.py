@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))  # import axxb_cv from the checkout, installed or not
+from axxb_cv.synthetic import random_scene
 
-from axxb_cv.synthetic import random_scene  # noqa: E402
+HERE = Path(__file__).resolve().parent
 
 SEED = 20240517
 N_POSES = 20

@@ -31,12 +31,9 @@ from pathlib import Path
 import numpy as np
 
 # Runnable as a plain script from a source checkout: the repository root on the path.
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
-from axxb_cv import geometry as geo  # noqa: E402
-from axxb_cv.association.simulate import simulate_streams  # noqa: E402
+from axxb_cv import geometry as geo
+from axxb_cv.association.simulate import simulate_streams
 
 SEED = 20240605
 #: Seconds; the eye sample stamped t was taken at hand time t + DELTA.

@@ -281,7 +281,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         if select not in _SELECTORS:
             raise InvalidInputError(f"select={select!r}; expected None, one of {_SELECTORS}, or a "
                                     "selector instance (DualQuaternionRANSAC, VectorQuantizationSelector)")
-        # Imported here, not at module level: selection builds on axxb_cv (DESIGN.md's layering:
+        # Imported here, not at module level: selection builds on axxb_cv (the layering:
         # axxb_cv never imports selection at import time), so a top-level import would be
         # circular, and every `import axxb_cv` would pay for scikit-learn.
         if select == "ransac":

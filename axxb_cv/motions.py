@@ -1,6 +1,6 @@
 """Relative motions ``A_ij X = X B_ij`` of a hand-eye recording, as per-pose features.
 
-Conventions (DESIGN.md): ``G_i`` = gripper2base, ``C_i`` = target2cam,
+Conventions (the README's): ``G_i`` = gripper2base, ``C_i`` = target2cam,
 ``A_ij = inv(G_j) G_i`` (gripper motion), ``B_ij = C_j inv(C_i)`` (camera motion), and
 ``X`` = cam2gripper.  :class:`PoseMotions` never forms the ``n (n - 1) / 2`` motions of an
 all-pairs recording: it exposes each motion quantity as a :class:`~axxb_cv.pairs.Bilinear`

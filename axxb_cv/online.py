@@ -11,7 +11,7 @@ Two estimators behind one class, :class:`OnlineHandEye`:
     ``filterpy.kalman.KalmanFilter`` on the state ``[vec(R_X); t_X]``; the review notes that
     the Kronecker method is the other one of its methods that works on-line.
 
-Conventions (DESIGN.md): motions satisfy ``A_i X = X B_i``; for eye-in-hand
+Conventions (the README's): motions satisfy ``A_i X = X B_i``; for eye-in-hand
 ``A_ij = inv(G_j) G_i`` (gripper2base ``G``), ``B_ij = C_j inv(C_i)`` (target2cam ``C``) and
 ``X`` is cam2gripper.  ``vec`` stacks columns, as in review eq. 29.  Lengths are in the
 user's unit; internally they are divided by a length scale so that the answer does not

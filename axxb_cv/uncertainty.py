@@ -1,7 +1,7 @@
 """The covariance of a calibrated X, for every method.
 
 Convention: the covariance is that of the *right perturbation* ``X_hat = X exp(xi)``,
-``xi = [omega, v]`` (rotation first, DESIGN.md): ``omega`` a rotation vector in radians in X's
+``xi = [omega, v]`` (rotation first, as in the README): ``omega`` a rotation vector in radians in X's
 source (camera) frame, ``v`` in the input's length unit, ``t_hat = t_X + R_X v`` to first order.
 
 How.  The maximum-likelihood solver reports its own covariance, the inverse Fisher information

@@ -2,7 +2,7 @@
 
 One minute of a synthetic eye-in-hand session from :func:`axxb_cv.association.simulate.simulate_streams`:
 the robot logs gripper2base at 100 Hz on its clock, a camera on the gripper logs target2cam
-at 30 Hz on another clock that runs ``DELTA`` seconds behind (DESIGN.md: the eye sample
+at 30 Hz on another clock that runs ``DELTA`` seconds behind (the README's convention: the eye sample
 stamped ``t`` was taken at hand time ``t + DELTA``), with 0.5 ms timestamp jitter, 5 % of
 the samples of each stream dropped, a 2 s gap in the eye stream (the target lost) and pose
 noise of 0.1 deg / 0.5 mm per axis on both streams.  Timestamps are Unix epoch seconds.

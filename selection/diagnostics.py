@@ -1,7 +1,7 @@
 """What a set of motions can and cannot determine about X: :func:`diagnose`.
 
 Given corresponding motions ``A_k X = X B_k`` (gripper and camera motions, eye-in-hand
-``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)``, ``X`` = cam2gripper; DESIGN.md), this module
+``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)``, ``X`` = cam2gripper; the README's conventions), this module
 reports, before any solver runs,
 
 * per motion the rotation angles and translation lengths of A and B, and their screw

@@ -14,7 +14,7 @@ parts ``cos(theta / 2)`` and ``-(d / 2) sin(theta / 2)`` of the dual quaternions
 single motions (:mod:`axxb_cv.selection.ransac`) and a frame-free signal for realigning pose
 streams in time (the ``association`` package).
 
-Conventions follow the project's (DESIGN.md): transforms are float64 ``(..., 4, 4)`` with
+Conventions follow the project's (README, Conventions): transforms are float64 ``(..., 4, 4)`` with
 ``p_a = R p_b + t``; angles in radians; lengths in the input's unit.
 """
 from __future__ import annotations

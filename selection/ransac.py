@@ -6,7 +6,7 @@ hypotheses of X from minimal samples of motions solved by Daniilidis' dual-quate
 inconsistent samples rejected cheaply by the screw invariants, the consensus found by residuals
 on SE(3), and X refitted on it.
 
-Conventions (DESIGN.md): motions satisfy ``A_k X = X B_k``; eye-in-hand ``A_ij = inv(G_j) G_i``,
+Conventions (the README's): motions satisfy ``A_k X = X B_k``; eye-in-hand ``A_ij = inv(G_j) G_i``,
 ``B_ij = C_j inv(C_i)`` with ``G`` = gripper2base, ``C`` = target2cam and ``X`` = cam2gripper;
 transforms are float64 ``(m, 4, 4)``; quaternions ``(w, x, y, z)``; dual quaternions
 ``[real, dual]`` with ``dual = 0.5 (0, t) real``.  Lengths keep the input's unit in every

@@ -6,7 +6,7 @@ consecutive ones nearly alike, so that motions between neighbours in time rotate
 to determine X, while the set of all pairs is huge.  :func:`continuous_trajectory` draws such
 a recording; :func:`axxb_cv.selection.vector_quantization.candidate_motions` turns it into motions.
 
-Conventions (DESIGN.md)
+Conventions (the README's)
 -----------------------
 - Frames use OpenCV's names: ``T_gripper2base`` maps gripper coordinates to base
   coordinates.  Eye-in-hand: ``G_i X C_i = Y`` for every pose ``i``, with ``G_i`` =

@@ -10,7 +10,7 @@ the larger the rotations, the less the noise matters.  So: quantize the rotation
 the candidate motions into clusters (a codebook on the sphere of axes), and keep from each
 cluster one large, self-consistent rotation.
 
-Conventions (DESIGN.md): motions ``A_k X = X B_k``; eye-in-hand ``A_ij = inv(G_j) G_i``
+Conventions (the README's): motions ``A_k X = X B_k``; eye-in-hand ``A_ij = inv(G_j) G_i``
 (gripper), ``B_ij = C_j inv(C_i)`` (camera), ``G`` = gripper2base, ``C`` = target2cam,
 ``X`` = cam2gripper.  Arrays are float64, transforms ``(m, 4, 4)``; angles in radians
 unless a name ends in ``_deg``; lengths in the input's unit.

@@ -1,6 +1,6 @@
 """Tests of the seeded scene generators in axxb_cv.synthetic.
 
-Conventions (see DESIGN.md): eye-in-hand A_ij = inv(G_j) G_i, B_ij = C_j inv(C_i) with
+Conventions (the README's): eye-in-hand A_ij = inv(G_j) G_i, B_ij = C_j inv(C_i) with
 G = gripper2base, C = target2cam and X = cam2gripper; for eye-to-hand the same formulas
 on G' = base2gripper (what cv2 is given) give X = cam2base.
 """

@@ -1,6 +1,6 @@
 """Tests of selection.vector_quantization and selection.trajectory.
 
-Conventions (DESIGN.md): eye-in-hand ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)`` with
+Conventions (the README's): eye-in-hand ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)`` with
 ``G`` = gripper2base, ``C`` = target2cam, ``X`` = cam2gripper, so ``A X = X B``.
 Errors of X: the geodesic angle to the truth (degrees) and the translation error (mm; the
 synthetic recording is in metres).

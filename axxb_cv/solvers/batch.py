@@ -14,7 +14,7 @@ whatever the correspondence.  ``R_X`` comes from the eigenvectors of the rotatio
 the covariances, up to four sign choices; the translation from the rotation-translation
 block; the right choice of the four from the mean relation.
 
-Conventions (DESIGN.md): motions ``A_i X = X B_i``; se(3) vectors ``[omega, v]`` with
+Conventions (the README's): motions ``A_i X = X B_i``; se(3) vectors ``[omega, v]`` with
 ``Ad(T) = [[R, 0], [hat(t) R, R]]``.  The paper orders ``log^v(H) = [omega^T, v^T]^T`` and
 writes ``Ad(H) = [[R, 0], [hat(t) R, R]]`` (its eq. 10, the review's eq. 53) too, so its
 covariance blocks are ours without reordering: block 1 (top left) is the rotation block,

@@ -15,7 +15,7 @@ from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, Invalid
 from .opencv import calibrateHandEye, patch_cv2, unpatch_cv2
 from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
 from .online import OnlineHandEye
-from .solvers import available_methods
+from .registry import available_methods, register_method
 from . import metrics  # noqa: F401  (axxb_cv.metrics: the review's error metrics)
 
 __version__ = "0.1.0"
@@ -24,5 +24,5 @@ __all__ = [
     "calibrateHandEye", "patch_cv2", "unpatch_cv2",
     "calibrate_hand_eye", "solve_axxb", "HandEyeResult", "OnlineHandEye", "metrics",
     "HandEyeError", "InvalidInputError", "DegenerateMotionError", "HandEyeWarning", "METHOD_NAMES",
-    "available_methods",
+    "available_methods", "register_method",
 ] + [name for name in dir() if name.startswith("CALIB_HAND_EYE_")]

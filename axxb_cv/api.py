@@ -8,8 +8,8 @@ import numpy as np
 
 from . import geometry as geo
 from ._validation import as_pairs, as_transform_batch, check_pose_count
-from .consistency import explain_misfit, failure_hint, tsai_in_rotated_frame, tsai_singularity_note
-from .constants import method_name
+from .consistency import explain_misfit, failure_hint, solve_in_turned_frame, half_turn_singularity_note
+from .registry import Kind, get_method, method_name
 from .diagnostics import motion_diagnostics
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import PoseMotions
@@ -211,31 +211,31 @@ def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
 
     Returns the solution and a diagnostic line (or None).  Tsai's parameterisation is
     singular when X rotates by 180 deg; there the pythonic entry re-solves Tsai's equations in
-    a camera frame turned by Park's estimate (:func:`consistency.tsai_in_rotated_frame`), where
+    a camera frame turned by Park's estimate (:func:`consistency.solve_in_turned_frame`), where
     X is near the identity, and keeps that answer when it fits the motions better.
     """
-    if name != "tsai":
+    if not get_method(name).singular_at_half_turn:
         return solve_full(motions, name, **options), None
     try:
         solution = solve_full(motions, name, **options)
     except DegenerateMotionError:
-        # At exactly 180 deg Tsai's equations are singular; if Park says X is there, Tsai's
+        # At exactly 180 deg the equations are singular; if Park says X is there, the same
         # equations in a turned frame are regular.
         start = solve_full(motions, "park").X[:3, :3]
-        if tsai_singularity_note(start) is None:
+        if half_turn_singularity_note(start, name) is None:
             raise
-        X_rot = tsai_in_rotated_frame(G, C, pairs, start)
+        X_rot = solve_in_turned_frame(G, C, pairs, start, name)
         return Solution(X_rot, {}), (
-            "Tsai's method is singular here (X rotates by 180 deg, where tan(theta/2) is "
+            f"{name.title()}'s method is singular here (X rotates by 180 deg, where tan(theta/2) is "
             "infinite): solved in a camera frame turned by Park's estimate instead, where it is "
             "regular; cv2.calibrateHandEye and calibrateHandEye raise")
-    near = tsai_singularity_note(solution.X[:3, :3])
+    near = half_turn_singularity_note(solution.X[:3, :3], name)
     misfit = explain_misfit(G, C, solution.X, name) is not None
     if near is None and not misfit:
         return solution, None
     try:
         start = solve_full(motions, "park").X[:3, :3]
-        X_rot = tsai_in_rotated_frame(G, C, pairs, start)
+        X_rot = solve_in_turned_frame(G, C, pairs, start, name)
     except HandEyeError:
         return solution, near
     before = motion_residuals(motions, solution.X)[0]
@@ -246,7 +246,7 @@ def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
         return solution, near
     angle = np.degrees(geo.rotation_angle(solution.X[None, :3, :3])[0])
     return Solution(X_rot, solution.extras), (
-        f"Tsai's method was near its singular point (X rotates by about "
+        f"{name.title()}'s method was near its singular point (X rotates by about "
         f"{np.degrees(geo.rotation_angle(X_rot[None, :3, :3])[0]):.1f} deg, where tan(theta/2) is "
         f"infinite; its direct answer rotates by {angle:.1f} deg): solved in a camera frame turned "
         "by Park's estimate instead, where it is regular; cv2.calibrateHandEye and "
@@ -275,7 +275,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     ``G`` are the poses as the solvers take them (base2gripper for eye-to-hand), ``motions`` the
     candidate pairs; see :func:`calibrate_hand_eye` for what is kept and reported.
     """
-    from .solvers import MAX_MATERIALISED_MOTIONS, SOLVERS
+    from .solvers import MAX_MATERIALISED_MOTIONS
 
     if isinstance(select, str):
         if select not in _SELECTORS:
@@ -334,7 +334,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
 
     report = PoseMotions(G, C, chosen)
     used = np.unique(chosen)
-    if SOLVERS[name].kind == "poses":
+    if get_method(name).kind is Kind.POSES:
         # Absolute-pose methods use every pose they are given: give them only the kept poses.
         # The pair differences are the same, so the normalised unit (and extras) are too.
         solving = PoseMotions(G[used], C[used], np.searchsorted(used, chosen))
@@ -382,7 +382,7 @@ def solve_axxb(A, B, *, method="park", **options) -> np.ndarray:
     name = method_name(method)
     A = as_transform_batch(A, "A")
     B = as_transform_batch(B, "B")
-    if name == "batch":
+    if get_method(name).kind is Kind.SETS:
         # Unordered sets: no correspondence, lengths may differ.
         _require_motions(len(A), "A", 2)
         _require_motions(len(B), "B", 2)

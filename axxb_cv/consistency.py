@@ -25,9 +25,11 @@ import numpy as np
 from . import geometry as geo
 from .errors import HandEyeError
 from .motions import PoseMotions
+from .registry import get_method
 from .residuals import motion_residuals
 
-__all__ = ["Fit", "check_pairs", "fit_of", "explain_misfit", "failure_hint", "tsai_singularity_note",
+__all__ = ["Fit", "check_pairs", "fit_of", "explain_misfit", "failure_hint", "half_turn_singularity_note",
+           "solve_in_turned_frame",
            "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG"]
 
 #: X does not fit when its RMS rotation residual exceeds both FIT_RATIO times the motions'
@@ -103,46 +105,54 @@ def _park_fit(G, C, pairs) -> Fit | None:
     return fit_of(motions, X)
 
 
-def _rotated_tsai_fit(G, C, pairs, R_start) -> Fit | None:
-    """Tsai in a camera frame rotated so that X is near the identity (see :func:`tsai_in_rotated_frame`)."""
+def _turned_fit(G, C, pairs, R_start, method) -> Fit | None:
+    """``method`` in a camera frame turned so that X is near the identity (:func:`solve_in_turned_frame`)."""
     motions = PoseMotions(G, C, pairs)
     try:
-        X = tsai_in_rotated_frame(G, C, pairs, R_start)
+        X = solve_in_turned_frame(G, C, pairs, R_start, method)
     except HandEyeError:
         return None
     return fit_of(motions, X)
 
 
-def tsai_in_rotated_frame(G, C, pairs, R_start) -> np.ndarray:
-    """Tsai's method on a camera frame turned by ``R_start^T``, then turned back.
+def solve_in_turned_frame(G, C, pairs, R_start, method) -> np.ndarray:
+    """``method`` on a camera frame turned by ``R_start^T``, then turned back.
 
     With ``Q = R_start^T`` (as a rotation-only transform), ``C'_i = Q^T C_i`` gives the motions
-    ``B' = Q^T B Q`` and ``A (X Q) = (X Q) B'``: Tsai solves for ``X' = X Q``, which is near
-    the identity when ``R_start`` is near ``R_X``, far from the 180-degree singularity of its
-    parameterisation; ``X = X' Q^T``.
+    ``B' = Q^T B Q`` and ``A (X Q) = (X Q) B'``: the method solves for ``X' = X Q``, which is
+    near the identity when ``R_start`` is near ``R_X``, far from a 180-degree singularity of
+    its parameterisation (Tsai's); ``X = X' Q^T``.
     """
     from .solvers import solve
 
     Q = np.eye(4)
     Q[:3, :3] = np.asarray(R_start).T
     C_rot = np.einsum("ba,nbc->nac", Q, C)     # Q^T C_i
-    X_rot = solve(PoseMotions(G, C_rot, pairs), "tsai")
+    X_rot = solve(PoseMotions(G, C_rot, pairs), method)
     return X_rot @ Q.T
 
 
-def tsai_singularity_note(R_X: np.ndarray) -> str | None:
-    """A warning when Tsai's X rotates within :data:`TSAI_SINGULAR_MARGIN_DEG` of 180 deg."""
+def half_turn_singularity_note(R_X: np.ndarray, method: str = "tsai") -> str | None:
+    """A warning when X rotates within :data:`TSAI_SINGULAR_MARGIN_DEG` of 180 deg.
+
+    For the methods registered with ``singular_at_half_turn`` (Tsai's).
+    """
     angle = float(np.degrees(geo.rotation_angle(np.asarray(R_X)[None])[0]))
     if angle <= 180.0 - TSAI_SINGULAR_MARGIN_DEG:
         return None
-    return _tsai_message(f"X rotates by {angle:.1f} deg")
+    return _half_turn_message(method, f"X rotates by {angle:.1f} deg")
 
 
-def _tsai_message(what: str) -> str:
-    return (f"Tsai's method is near its singular point: {what}, and its modified Rodrigues "
-            "parameterisation tan(theta/2) n is infinite at 180 deg (a camera mounted upside "
-            "down about one axis), so its answer can be far off; use a method without that "
-            "point: " + ", ".join(NON_SINGULAR_METHODS))
+def _half_turn_message(method: str, what: str) -> str:
+    return (f"{_display(method)} method is near its singular point: {what}, and its "
+            "parameterisation (Tsai's modified Rodrigues vector tan(theta/2) n) is infinite at "
+            "180 deg (a camera mounted upside down about one axis), so its answer can be far "
+            "off; use a method without that point: " + ", ".join(NON_SINGULAR_METHODS))
+
+
+def _display(method: str) -> str:
+    """``"tsai"`` -> ``"Tsai's"``."""
+    return method.replace("_", " ").title() + "'s"
 
 
 def explain_misfit(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
@@ -178,11 +188,11 @@ def explain_misfit(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
         return None
     seen = (f"X does not fit the motions: RMS rotation residual {fit.rms_residual_deg:.3g} deg, "
             f"while the motions' own angle consistency is {fit.angle_consistency_deg:.2g} deg RMS")
-    if method == "tsai":
-        alt = _rotated_tsai_fit(G, C, pairs, _park_rotation(G, C, pairs))
+    if get_method(method).singular_at_half_turn:
+        alt = _turned_fit(G, C, pairs, _park_rotation(G, C, pairs), method)
         if alt is not None and alt.fits:
-            return _tsai_message("Tsai's answer does not fit the motions, while Tsai's own "
-                                 "equations in a turned camera frame do")
+            return _half_turn_message(method, "its answer does not fit the motions, while its own "
+                                      "equations in a turned camera frame do")
     # Inverting the robot poses and inverting the camera poses explain the same motions
     # (with G_i X C_i = Y, inv(C) makes the motions fit X' = Y once G is inverted too), so
     # one fit names both causes.

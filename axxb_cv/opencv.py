@@ -13,8 +13,9 @@ import numpy as np
 
 from . import geometry as geo
 from ._validation import as_rotation_batch, as_translation_batch, check_pose_count
-from .consistency import explain_misfit, failure_hint, tsai_singularity_note
-from .constants import CALIB_HAND_EYE_TSAI, METHOD_NAMES, method_name
+from .consistency import explain_misfit, failure_hint, half_turn_singularity_note
+from .constants import CALIB_HAND_EYE_TSAI
+from .registry import METHOD_NAMES, Kind, get_method, method_name
 from .errors import DegenerateMotionError, HandEyeWarning
 from .motions import PoseMotions
 from .optional_dependencies import require_extra
@@ -87,10 +88,12 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     tC = as_translation_batch(t_target2cam, "t_target2cam")
     check_pose_count({"R_gripper2base": len(RG), "t_gripper2base": len(tG),
                       "R_target2cam": len(RC), "t_target2cam": len(tC)}, minimum=3)
-    # The correspondence-free batch method forms each stream's motions from its own
-    # consecutive poses; every other method uses all pairs i < j, as OpenCV does.
+    # A correspondence-free method forms each stream's motions from its own consecutive
+    # poses (all pairs of a recording do not scatter about one mean); every other method uses
+    # all pairs i < j, as OpenCV does.
     n = len(RG)
-    pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1) if name == "batch" else None
+    correspondence_free = get_method(name).kind is Kind.SETS
+    pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1) if correspondence_free else None
     G, C = geo.make_transform(RG, tG), geo.make_transform(RC, tC)
     try:
         X = solve(PoseMotions(G, C, pairs), name)
@@ -101,7 +104,7 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
             raise
         raise DegenerateMotionError(f"{exc}; {hint}") from exc
     # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
-    note = tsai_singularity_note(X[:3, :3]) if name == "tsai" else None
+    note = half_turn_singularity_note(X[:3, :3], name) if get_method(name).singular_at_half_turn else None
     note = note or explain_misfit(G, C, X, name, api="cv2")
     if note:
         warnings.warn(note, HandEyeWarning, stacklevel=2)

@@ -49,14 +49,16 @@ from scipy.optimize import nnls
 
 from . import geometry as geo
 from .motions import PoseMotions
+from .registry import get_method
 from .solvers.maximum_likelihood import absolute_poses
 from .solvers.nonlinear import so3_right_jacobian_inverse
 
-__all__ = ["covariance", "motion_covariance", "SEPARABLE_METHODS", "MAX_COVARIANCE_MOTIONS"]
+__all__ = ["covariance", "motion_covariance", "MAX_COVARIANCE_MOTIONS"]
 
-#: Methods that estimate the rotation from the rotations alone, then the translation given it.
-SEPARABLE_METHODS = frozenset({"tsai", "park", "horaud", "shiu_ahmad", "chou_kamel", "kronecker",
-                               "batch"})
+
+def _separable(method: str) -> bool:
+    """The method estimates the rotation from the rotations alone, then the translation given it."""
+    return get_method(method).separable
 
 #: Motions used at most; beyond, a fixed pseudo-random subsample of this many pairs.
 MAX_COVARIANCE_MOTIONS = 200_000
@@ -103,7 +105,7 @@ def covariance(motions: PoseMotions, X: np.ndarray, method: str, extras: dict | 
         Xn = np.array(X, dtype=float, copy=True)
         Xn[:3, 3] /= s
         levels = None if noise is None else (float(noise[0]), float(noise[1]) / s)
-        cov = motion_covariance(motions, Xn, separable=method in SEPARABLE_METHODS,
+        cov = motion_covariance(motions, Xn, separable=_separable(method),
                                 noise=levels, max_motions=max_motions)
     return _to_input_unit(cov, s)
 

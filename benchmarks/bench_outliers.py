@@ -39,7 +39,7 @@ import cv2
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.solvers import SOLVERS, available_methods
+from axxb_cv.registry import Kind, available_methods, get_method
 from axxb_cv.synthetic import random_scene
 from axxb_cv.selection.ransac import DualQuaternionRANSAC, corrupt_poses
 
@@ -54,7 +54,7 @@ CV2_METHODS = {
 
 def _final_methods():
     # Every method RANSAC can refit with: the motion methods and, through fit_poses, ML.
-    return [m for m in available_methods() if SOLVERS[m].kind != "sets"]
+    return [m for m in available_methods() if get_method(m).kind is not Kind.SETS]
 
 
 def _errors(X, X_true):

@@ -57,10 +57,10 @@ import numpy as np
 from axxb_cv import geometry as geo
 from axxb_cv._validation import as_pairs, as_transform_batch
 from axxb_cv.api import calibrate_hand_eye
-from axxb_cv.constants import method_name
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.motions import PoseMotions
-from axxb_cv.solvers import SOLVERS, available_methods, solve_full
+from axxb_cv.registry import Kind, get_method, method_name
+from axxb_cv.solvers import solve_full
 
 from .invariants import _gaps, screw_invariants
 
@@ -490,7 +490,7 @@ class DualQuaternionRANSAC:
         A = Ginv[j] @ G[i]
         B = C[j] @ geo.se3_inverse(C)[i]
         motions = _Motions(A, B)
-        pose_only = SOLVERS[params["final"]].kind == "poses"
+        pose_only = get_method(params["final"]).kind is Kind.POSES
         if pose_only:
             params = dict(params, final="park", final_options={})
         self._fit_motions(motions, params)
@@ -516,15 +516,15 @@ class DualQuaternionRANSAC:
             delattr(self, name)
 
     def _method_name(self):
-        return method_name(self.final_method, available=available_methods())
+        return method_name(self.final_method)
 
     def _checked_params(self, poses: bool) -> dict:
         final = self._method_name()
-        if SOLVERS[final].kind == "sets":
+        if get_method(final).kind is Kind.SETS:
             raise InvalidInputError(
                 f"final_method={self.final_method!r} is correspondence-free; RANSAC refits on "
                 "corresponding motions: use 'park', 'daniilidis', ...")
-        if SOLVERS[final].kind == "poses" and not poses:
+        if get_method(final).kind is Kind.POSES and not poses:
             raise InvalidInputError(
                 f"final_method={self.final_method!r} estimates X from absolute poses: call "
                 "fit_poses(T_gripper2base, T_target2cam), or choose a motion method such as 'park'")

@@ -7,11 +7,10 @@ import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.constants import METHOD_NAMES
-from axxb_cv.solvers import SOLVERS, available_methods
+from axxb_cv.registry import METHOD_NAMES, available_methods, methods
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
-ALL = list(SOLVERS)
+ALL = [m.name for m in methods()]
 CODE = {name: code for code, name in METHOD_NAMES.items()}
 # The bounds: 1e-6 deg and 1e-6 relative translation; gradient descent 1e-4.
 ROT_TOL_DEG = {name: 1e-6 for name in ALL} | {"gradient": 1e-4}

@@ -81,12 +81,19 @@ def test_no_top_level_name_but_axxb_cv(tmp_path):
             else:
                 raise AssertionError(f'top-level {name} is importable')
     """, tmp_path)
+    assert _installed_top_level_names() == {"axxb_cv"}
+
+
+def _installed_top_level_names() -> set:
+    """The top-level import names the installed distribution provides."""
+    finders = [m for name, m in sys.modules.items()
+               if name.startswith("__editable___axxb_cv") and hasattr(m, "MAPPING")]
+    if finders:   # an editable install: setuptools' finder maps names to the checkout's folders
+        return {name.split(".")[0] for f in finders for name in f.MAPPING}
     files = importlib.metadata.distribution("axxb-cv").files or []
-    top = {f.parts[0] for f in files if len(f.parts) > 0}
-    # Editable installs add a .pth and a finder module; scripts live in bin/ (../../../bin).
-    top = {t for t in top if not (t.endswith((".dist-info", ".pth")) or t.startswith("__editable__")
-                                   or t in ("..", "__pycache__"))}
-    assert top == {"axxb_cv"}, top
+    # RECORD also lists the .dist-info folder and the console script (in ../../../bin).
+    return {f.parts[0] for f in files
+            if f.parts and not (f.parts[0].endswith(".dist-info") or f.parts[0] in ("..", "__pycache__"))}
 
 
 def test_metadata_a_user_sees():

@@ -1,96 +1,31 @@
-"""The solvers: pure functions of the motions, returning the rotation and translation of X.
+"""Running a registered solver: normalisation, dispatch by kind, and the check of its answer.
 
-Every solver is registered here with the *kind* of data it needs:
-
-``"pairs"``
-    ``func(motions: PoseMotions, **options)``; works on the pair sums of
-    :mod:`axxb_cv.pairs` without forming the motions (OpenCV's five methods).
-``"motions"``
-    ``func(A, B, **options)`` on explicit motions ``A, B (m, 4, 4)`` with ``A_k X = X B_k``,
-    materialised from the pose pairs (all pairs of 2,000 poses at most).
-``"sets"``
-    like ``"motions"`` but correspondence-free: ``A (m, 4, 4)`` and ``B (k, 4, 4)`` are
-    unordered sets that may differ in length (the batch method).
-``"poses"``
-    ``func(motions: PoseMotions, **options)`` using the absolute poses (``motions.RG``,
-    ``motions.tG``, ``motions.RC``, ``motions.tC``); not available from relative motions.
-
-Every solver works in the motions' *normalised* length unit (``motions.length_scale``) and
-returns ``(R (3, 3), t (3,))`` or ``(R, t, extras: dict)``; :func:`solve_full` rescales,
-checks the answer and passes ``extras`` (a covariance, a certificate, ...) on.  Options
-whose value is a length must be divided by ``motions.length_scale`` by the solver (it gets
-``length_scale`` as a keyword when its signature has one).
+The solvers themselves are pure functions of the motions, one module each; which function
+serves which method, and what data it needs (its :class:`~axxb_cv.registry.Kind`), is declared
+in :mod:`axxb_cv.registry`.  Every solver works in the motions' *normalised* length unit
+(``motions.length_scale``) and returns ``(R (3, 3), t (3,))`` or ``(R, t, extras: dict)``;
+:func:`solve_full` rescales, checks the answer and passes ``extras`` (a covariance, a
+certificate, ...) on.  Extras that are lengths are returned by the solver in the input's unit;
+a solver that needs the scale for that (or for options that are lengths) is registered with
+``takes_length_scale=True`` and is given ``length_scale=``.
 """
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import inspect
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import geometry as geo
-from ..optional_dependencies import has_extra, require_extra
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..motions import PoseMotions
+from ..registry import Kind, Method, available_methods, get_method
 
-__all__ = ["SolverSpec", "SOLVERS", "available_methods", "solve", "solve_full", "solve_sets", "Solution"]
+__all__ = ["available_methods", "solve", "solve_full", "solve_sets", "Solution",
+           "MAX_MATERIALISED_MOTIONS"]
 
 # Explicit motions materialised at most (two (m, 4, 4) float64 arrays: 256 MB).
 MAX_MATERIALISED_MOTIONS = 2_000_000
-
-
-@dataclass(frozen=True)
-class SolverSpec:
-    """A registered solver: its name, where it lives and what data it needs."""
-
-    name: str
-    module: str
-    function: str
-    kind: str
-    #: the extra of the distribution that the solver needs (``"convex"``), or None.
-    requires: str | None = None
-
-    def load(self):
-        if self.requires is not None:
-            require_extra(self.requires, f"method {self.name!r}")
-        mod = importlib.import_module(f"{__name__}.{self.module}")
-        return getattr(mod, self.function)
-
-    def is_available(self) -> bool:
-        """Whether the solver and the optional libraries it needs are installed."""
-        if self.requires is not None and not has_extra(self.requires):
-            return False
-        return importlib.util.find_spec(f"{__name__}.{self.module}") is not None
-
-
-_SPECS = [
-    SolverSpec("tsai", "tsai", "solve_tsai", "pairs"),
-    SolverSpec("park", "park", "solve_park", "pairs"),
-    SolverSpec("horaud", "horaud", "solve_horaud", "pairs"),
-    SolverSpec("andreff", "andreff", "solve_andreff", "pairs"),
-    SolverSpec("daniilidis", "daniilidis", "solve_daniilidis", "pairs"),
-    SolverSpec("shiu_ahmad", "shiu_ahmad", "solve_shiu_ahmad", "motions"),
-    SolverSpec("chou_kamel", "chou_kamel", "solve_chou_kamel", "motions"),
-    SolverSpec("kronecker", "kronecker", "solve_kronecker", "motions"),
-    SolverSpec("nonlinear", "nonlinear", "solve_nonlinear", "motions"),
-    SolverSpec("polynomial", "polynomial", "solve_polynomial", "motions", requires="convex"),
-    SolverSpec("convex_kronecker", "convex", "solve_convex_kronecker", "motions", requires="convex"),
-    SolverSpec("convex_dual_quaternion", "convex", "solve_convex_dual_quaternion", "motions",
-               requires="convex"),
-    SolverSpec("gradient", "gradient", "solve_gradient", "motions"),
-    SolverSpec("batch", "batch", "solve_batch", "sets"),
-    SolverSpec("maximum_likelihood", "maximum_likelihood", "solve_maximum_likelihood", "poses"),
-]
-
-#: name -> SolverSpec, for every method the library registers.
-SOLVERS = {spec.name: spec for spec in _SPECS}
-
-
-def available_methods() -> list[str]:
-    """Names of the registered methods whose implementation is installed."""
-    return [name for name, spec in SOLVERS.items() if spec.is_available()]
 
 
 @dataclass
@@ -101,17 +36,19 @@ class Solution:
     extras: dict
 
 
-def _call(func, args, options, length_scale):
+def _call(method: Method, args, options, length_scale):
+    func = method.load()
     params = inspect.signature(func).parameters
     accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-    unknown = [k for k in options if k not in params and not accepts_any]
+    # The user's options are checked against the solver's keywords (length_scale is ours).
+    unknown = [k for k in options if k == "length_scale" or (k not in params and not accepts_any)]
     if unknown:
         allowed = [k for k, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY
                    and k != "length_scale"]
         raise InvalidInputError(
-            f"unknown option(s) {sorted(unknown)} for this method; it takes {allowed or 'none'}"
+            f"unknown option(s) {sorted(unknown)} for method {method.name!r}; it takes {allowed or 'none'}"
         )
-    if "length_scale" in params:
+    if method.takes_length_scale:
         options = dict(options, length_scale=length_scale)
     return func(*args, **options)
 
@@ -122,20 +59,19 @@ def solve_full(motions: PoseMotions, method: str, **options) -> Solution:
     Raises :class:`DegenerateMotionError` before solving when the rotations cannot determine
     X, and after when a solver produced a non-finite or improper rotation.
     """
-    spec = SOLVERS[method]
-    if spec.kind == "poses" and motions.from_relative:
+    spec = get_method(method)
+    if spec.kind is Kind.POSES and motions.from_relative:
         raise InvalidInputError(
             f"method {method!r} estimates X from absolute poses (it also estimates the other "
             "fixed transform): call calibrate_hand_eye or calibrateHandEye, not solve_axxb"
         )
-    if spec.kind != "sets":
+    if spec.kind is not Kind.SETS:
         motions.require_informative_rotations()
-    func = spec.load()
-    if spec.kind in ("pairs", "poses"):
-        out = _call(func, (motions,), options, motions.length_scale)
+    if spec.kind in (Kind.PAIRS, Kind.POSES):
+        out = _call(spec, (motions,), options, motions.length_scale)
     else:
         A, B = motions.materialise(MAX_MATERIALISED_MOTIONS)
-        out = _call(func, (A, B), options, motions.length_scale)
+        out = _call(spec, (A, B), options, motions.length_scale)
     R, t = out[0], out[1]
     extras = dict(out[2]) if len(out) > 2 else {}
     return Solution(_checked_transform(R, t, motions.length_scale, method), extras)
@@ -148,8 +84,8 @@ def solve_sets(A: np.ndarray, B: np.ndarray, method: str, **options) -> np.ndarr
     translation of all motions of both sets) before solving, so the answer does not depend
     on the user's unit; X (4, 4) is returned in the input's unit.
     """
-    spec = SOLVERS[method]
-    if spec.kind != "sets":
+    spec = get_method(method)
+    if spec.kind is not Kind.SETS:
         raise InvalidInputError(f"method {method!r} needs corresponding motions")
     t = np.concatenate([A[:, :3, 3], B[:, :3, 3]])
     big = max(float(np.abs(t).max(initial=0.0)), 1e-300)
@@ -158,7 +94,7 @@ def solve_sets(A: np.ndarray, B: np.ndarray, method: str, **options) -> np.ndarr
     An, Bn = A.copy(), B.copy()
     An[:, :3, 3] /= scale
     Bn[:, :3, 3] /= scale
-    out = _call(spec.load(), (An, Bn), options, scale)
+    out = _call(spec, (An, Bn), options, scale)
     return _checked_transform(out[0], out[1], scale, method)
 
 

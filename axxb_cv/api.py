@@ -13,7 +13,9 @@ from .registry import Kind, get_method, method_name
 from .diagnostics import motion_diagnostics
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import PoseMotions
+from .outliers import outlier_poses as flag_outlier_poses
 from .residuals import motion_residuals
+from .selectors import make_selector, selector_label, selector_names
 from .solvers import Solution, solve_full, solve_sets
 
 __all__ = ["HandEyeResult", "calibrate_hand_eye", "solve_axxb"]
@@ -149,9 +151,12 @@ def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likeliho
         only; a pose most of whose motions are outliers is an *outlier pose* and every
         motion it takes part in is dropped too.  ``"vq"``:
         :class:`axxb_cv.selection.VectorQuantizationSelector` (Schmidt & Niemann 2008), then
-        ``method`` on the selected motions.  An instance of either class (or any object
-        whose ``fit(A, B)`` sets ``inlier_mask_`` or ``selected_``) is used as given, e.g.
-        ``select=DualQuaternionRANSAC(random_state=0)`` for a reproducible RANSAC.  With a
+        ``method`` on the selected motions.  The names are plug-ins of the entry-point group
+        ``axxb_cv.selectors`` (:mod:`axxb_cv.selectors`).  An instance of either class, or any
+        object with ``fit(A, B)`` and ``get_support()`` (scikit-learn's ``SelectorMixin``
+        contract; with ``inlier_mask_`` its choice is an inlier verdict, and outlier poses
+        are dropped as for RANSAC), is used as given, e.g.
+        ``select=DualQuaternionRANSAC(random_state=0)``.  With a
         selection, ``result.pairs`` are the kept pairs, ``result.extras["selection"]`` says
         what was kept and dropped, and ``result.diagnostics`` ends with a line naming the
         dropped poses.  ``"maximum_likelihood"`` uses absolute poses: with a selection it
@@ -265,9 +270,6 @@ def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
     return notes
 
 
-_SELECTORS = ("ransac", "vq")
-
-
 def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options,
                         random_state=None) -> HandEyeResult:
     """``calibrate_hand_eye(select=...)``: choose motions, then calibrate on them alone.
@@ -278,26 +280,17 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     from .solvers import MAX_MATERIALISED_MOTIONS
 
     if isinstance(select, str):
-        if select not in _SELECTORS:
-            raise InvalidInputError(f"select={select!r}; expected None, one of {_SELECTORS}, or a "
-                                    "selector instance (DualQuaternionRANSAC, VectorQuantizationSelector)")
-        # Imported here, not at module level: selection builds on axxb_cv (the layering:
-        # axxb_cv never imports selection at import time), so a top-level import would be
-        # circular, and every `import axxb_cv` would pay for scikit-learn.
-        if select == "ransac":
-            from axxb_cv.selection.ransac import DualQuaternionRANSAC
-            estimator = DualQuaternionRANSAC(random_state=random_state)
-        else:
-            from axxb_cv.selection.vector_quantization import VectorQuantizationSelector
-            estimator = VectorQuantizationSelector(random_state=random_state)
-    elif callable(getattr(select, "fit", None)):
+        estimator = make_selector(select, random_state=random_state)
+    elif callable(getattr(select, "fit", None)) and callable(getattr(select, "get_support", None)):
         if random_state is not None:
-            raise InvalidInputError("random_state is for select='ransac' or 'vq'; a selector "
-                                    "instance takes its own (e.g. DualQuaternionRANSAC(random_state=0))")
+            raise InvalidInputError("random_state is for a named selector (select='ransac'); a "
+                                    "selector instance takes its own (e.g. DualQuaternionRANSAC(random_state=0))")
         estimator = select
     else:
-        raise InvalidInputError(f"select={select!r}; expected None, one of {_SELECTORS}, or an object "
-                                "with fit(A, B) (DualQuaternionRANSAC, VectorQuantizationSelector)")
+        raise InvalidInputError(f"select={select!r}; expected None, one of {selector_names()}, or "
+                                "a selector instance with fit(A, B) and get_support() "
+                                "(DualQuaternionRANSAC, VectorQuantizationSelector)")
+    kind = select if isinstance(select, str) else selector_label(estimator)
 
     # The selectors take explicit motions in the user's length unit (so that a threshold given
     # to an instance means what the user measured): materialise and undo the normalisation.
@@ -307,26 +300,20 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     candidates = motions.pairs.index_pairs()
     m, n = len(candidates), len(G)
     estimator.fit(A, B)
+    support = np.asarray(estimator.get_support(), dtype=bool).reshape(-1)
+    if support.shape != (m,):
+        raise InvalidInputError(f"select: get_support() has shape {support.shape}; expected ({m},), "
+                                "one flag per motion given to fit")
+    robust = hasattr(estimator, "inlier_mask_")
     outlier_poses = np.zeros(0, dtype=np.intp)
-    if hasattr(estimator, "inlier_mask_"):
-        kind = "ransac"
-        inlier = np.asarray(estimator.inlier_mask_, dtype=bool).reshape(-1)
-        if inlier.shape != (m,):
-            raise InvalidInputError(f"select: inlier_mask_ has shape {inlier.shape}; expected ({m},)")
-        # A bad pose spoils every motion it takes part in: a pose most of whose motions are
-        # outliers (selection.ransac.outlier_poses, which discounts the motions of poses already
-        # flagged from their partners) is dropped with all its motions, chance inliers included.
-        from axxb_cv.selection.ransac import outlier_poses as flag_outlier_poses
-
-        outlier_poses = np.flatnonzero(flag_outlier_poses(candidates, inlier, n))
-        keep = inlier & ~np.isin(candidates, outlier_poses).any(axis=1)
-        chosen = candidates[keep]
-    elif hasattr(estimator, "selected_"):
-        kind = "vq"
-        chosen = candidates[np.asarray(estimator.selected_, dtype=np.intp).reshape(-1)]
-    else:
-        raise InvalidInputError("select: the selector's fit(A, B) set neither inlier_mask_ (RANSAC) "
-                                "nor selected_ (vector quantization)")
+    if robust:
+        # An inlier/outlier verdict: a bad pose spoils every motion it takes part in, so a
+        # pose most of whose motions are outliers (outliers.outlier_poses, which discounts the
+        # motions of poses already flagged from their partners) is dropped with all its
+        # motions, chance inliers included.
+        outlier_poses = np.flatnonzero(flag_outlier_poses(candidates, support, n))
+        support = support & ~np.isin(candidates, outlier_poses).any(axis=1)
+    chosen = candidates[support]
     if len(chosen) < 2:
         raise DegenerateMotionError(
             f"select={kind!r} kept {len(chosen)} of {m} motions; at least 2 motions with "
@@ -348,15 +335,17 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     record = {"method": kind, "n_candidates": m, "inlier_pairs": chosen,
               "outlier_poses": [int(p) for p in outlier_poses], "used_poses": used,
               "estimator": estimator}
-    if kind == "ransac":
+    if robust:
         record["n_trials"] = getattr(estimator, "n_trials_", None)
         dropped = (f"dropped poses {record['outlier_poses']}, most of whose motions are outliers"
                    if len(outlier_poses) else "no pose dropped")
-        line = (f"selection (ransac): calibrated on {len(chosen)} of {m} motions, the dual-quaternion "
-                f"RANSAC's inliers; {dropped}")
+        which = "the dual-quaternion RANSAC's" if kind == "ransac" else "the selector's"
+        line = (f"selection ({kind}): calibrated on {len(chosen)} of {m} motions, {which} "
+                f"inliers; {dropped}")
     else:
-        line = (f"selection (vq): calibrated on {len(chosen)} of {m} motions, one per cluster of "
-                f"rotation axes, from {len(used)} of {n} poses")
+        how = "one per cluster of rotation axes, " if kind == "vq" else ""
+        line = (f"selection ({kind}): calibrated on {len(chosen)} of {m} motions, {how}from "
+                f"{len(used)} of {n} poses")
     extras = dict(solution.extras, selection=record)
     result = HandEyeResult(X=X, method=name, setup=setup, n_motions=len(chosen), extras=extras,
                            _motions=report)

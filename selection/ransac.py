@@ -48,7 +48,6 @@ the two ratios residual / threshold (an inlier has ``residuals_ <= 1``).
 """
 from __future__ import annotations
 
-import inspect
 import math
 from itertools import combinations
 
@@ -59,6 +58,8 @@ from axxb_cv._validation import as_pairs, as_transform_batch
 from axxb_cv.api import calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.motions import PoseMotions
+from axxb_cv.estimator import SelectorMixin
+from axxb_cv.outliers import outlier_poses
 from axxb_cv.registry import Kind, get_method, method_name
 from axxb_cv.solvers import solve_full
 
@@ -305,7 +306,7 @@ class _Motions:
 
 
 # --------------------------------------------------------------------------- estimator
-class DualQuaternionRANSAC:
+class DualQuaternionRANSAC(SelectorMixin):
     """RANSAC hand-eye calibration: hypotheses from minimal samples by the dual-quaternion method.
 
     Schmidt, Vogt & Niemann (2003), review section 4.1; the trial loop follows scikit-learn's
@@ -403,31 +404,9 @@ class DualQuaternionRANSAC:
         self.min_inliers = min_inliers
         self.random_state = random_state
 
-    # ------------------------------------------------------------ scikit-learn protocol
-    @classmethod
-    def _param_names(cls):
-        return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
-
-    def get_params(self, deep=True):
-        """The constructor parameters, as scikit-learn's ``BaseEstimator.get_params``."""
-        return {name: getattr(self, name) for name in self._param_names()}
-
-    def set_params(self, **params):
-        """Set constructor parameters; unknown names raise :class:`InvalidInputError`."""
-        valid = self._param_names()
-        for name, value in params.items():
-            if name not in valid:
-                raise InvalidInputError(f"unknown parameter {name!r} for DualQuaternionRANSAC; "
-                                        f"expected one of {valid}")
-            setattr(self, name, value)
-        return self
-
-    def __repr__(self):
-        defaults = {p.name: p.default for p in inspect.signature(type(self).__init__).parameters.values()
-                    if p.name != "self"}
-        changed = [f"{k}={v!r}" for k, v in self.get_params().items() if v is not defaults[k]
-                   and not (isinstance(v, (int, float, str)) and v == defaults[k])]
-        return f"DualQuaternionRANSAC({', '.join(changed)})"
+    def _get_support_mask(self):
+        """The consensus (``inlier_mask_``): scikit-learn's ``SelectorMixin.get_support``."""
+        return self.inlier_mask_
 
     # ------------------------------------------------------------ fitting
     def fit(self, A, B):
@@ -752,74 +731,6 @@ def _draw_samples(rng, P: int, s: int, b: int) -> np.ndarray:
         if not dup.any():
             return idx
         idx[dup] = rng.integers(0, P, size=(int(dup.sum()), s))
-
-
-# --------------------------------------------------------------------------- poses
-def outlier_poses(pairs, inlier_mask, n_poses=None) -> np.ndarray:
-    """Which poses are outliers, from which of their motions are: a pose is an outlier when
-    most of its motions to the poses kept are.
-
-    A corrupted pose spoils every motion it takes part in, and so each of its partners sees a
-    bad motion too.  Poses are therefore flagged one at a time and each flagged pose's motions
-    are discounted from its partners before the next is chosen.  A pose is a *suspect* when
-    more than half of its remaining motions are outliers; the suspect flagged next is the one
-    with the most outlier motions to partners that are not suspects themselves (evidence that
-    the pose, not its partner, is at fault), then the highest outlier fraction, then the most
-    outlier motions, then the lowest index.  Flagging stops when no suspect is left.
-
-    With all pairs and 40 % of the poses corrupted a good pose starts with about 40 % outlier
-    motions, all of them to suspects, and ends with only its own false rejections.  With
-    consecutive pairs a good pose between two bad ones has only outlier motions, but no
-    evidence against it: its neighbours are flagged first and it is kept (the most economical
-    explanation; the motions cannot tell more).
-
-    Parameters
-    ----------
-    pairs : array_like of int, shape (m, 2)
-        The ``(i, j)`` poses of each motion.
-    inlier_mask : array_like of bool, shape (m,)
-        The motion consensus (``DualQuaternionRANSAC.inlier_mask_``).
-    n_poses : int, optional
-        Number of poses; default ``max(pairs) + 1``.
-
-    Returns
-    -------
-    ndarray of bool, shape (n_poses,)
-        True for an outlier pose.  A pose in no motion is not flagged.
-    """
-    pairs = np.asarray(pairs)
-    mask = np.asarray(inlier_mask)
-    if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.dtype.kind not in "iu":
-        raise InvalidInputError(f"pairs has shape {pairs.shape} and dtype {pairs.dtype}; expected (m, 2) "
-                                "integer pose indices")
-    if mask.shape != (len(pairs),) or mask.dtype != bool:
-        raise InvalidInputError(f"inlier_mask has shape {mask.shape} and dtype {mask.dtype}; expected "
-                                f"({len(pairs)},) booleans, one per pair")
-    n = int(pairs.max(initial=-1)) + 1 if n_poses is None else int(n_poses)
-    if len(pairs) and (pairs.min() < 0 or pairs.max() >= n):
-        raise InvalidInputError(f"pairs index poses outside 0..{n - 1}")
-    i, j = pairs[:, 0], pairs[:, 1]
-    bad = ~mask
-    alive = np.ones(len(i), dtype=bool)
-    flagged = np.zeros(n, dtype=bool)
-    index = np.arange(n)
-    # One round per flagged pose (not per motion), each O(m) in bincounts.
-    while True:
-        total = np.bincount(i[alive], minlength=n) + np.bincount(j[alive], minlength=n)
-        live_bad = alive & bad
-        n_bad = np.bincount(i[live_bad], minlength=n) + np.bincount(j[live_bad], minlength=n)
-        frac = n_bad / np.maximum(total, 1)
-        suspect = (frac > 0.5) & ~flagged
-        if not suspect.any():
-            break
-        evidence = (np.bincount(i[live_bad & ~suspect[j]], minlength=n)
-                    + np.bincount(j[live_bad & ~suspect[i]], minlength=n))
-        cand = np.flatnonzero(suspect)
-        order = np.lexsort((-index[cand], n_bad[cand], frac[cand], evidence[cand]))
-        p = int(cand[order[-1]])
-        flagged[p] = True
-        alive &= (i != p) & (j != p)
-    return flagged
 
 
 def corrupt_poses(T_target2cam, fraction=0.2, *, swap_share=0.5, flip_deg=(20.0, 180.0),

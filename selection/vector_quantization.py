@@ -25,6 +25,7 @@ import numpy as np
 from axxb_cv import geometry as geo
 from axxb_cv._validation import as_pairs, as_transform_batch, check_pose_count
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
+from axxb_cv.estimator import SelectorMixin
 
 __all__ = ["VectorQuantizationSelector", "candidate_motions", "axis_embedding"]
 
@@ -161,7 +162,7 @@ def _robust_inliers(residual, tolerance_sigmas, floor):
     return np.abs(residual - med) <= tolerance_sigmas * sigma + floor
 
 
-class VectorQuantizationSelector:
+class VectorQuantizationSelector(SelectorMixin):
     """Keep one well-conditioned motion per cluster of rotation axes (Schmidt & Niemann 2008).
 
     1. *Eligibility.*  A candidate is eligible when its gripper rotation is within
@@ -283,6 +284,12 @@ class VectorQuantizationSelector:
         self.max_pose_uses = max_pose_uses
         self.max_fit_samples = max_fit_samples
         self.n_init = n_init
+
+    def _get_support_mask(self):
+        """The selected motions as a mask over the candidates given to ``fit``."""
+        mask = np.zeros(len(self.eligible_mask_), dtype=bool)
+        mask[self.selected_] = True
+        return mask
 
     # ------------------------------------------------------------------ parameters
     def _validated_params(self):

@@ -329,19 +329,29 @@ def test_select_none_is_todays_behaviour_and_bad_select_raises():
 
 
 class _InvariantFilter:
-    """A minimal RANSAC-like selector: inliers are the motions diagnose does not flag."""
+    """A minimal RANSAC-like selector: inliers are the motions diagnose does not flag.
+
+    The contract is scikit-learn's SelectorMixin's (``get_support``); ``inlier_mask_`` marks the
+    choice as an inlier verdict, so that outlier poses are dropped.
+    """
 
     def fit(self, A, B):
         self.inlier_mask_ = ~diagnose(A, B).outlier_mask
         return self
+
+    def get_support(self):
+        return self.inlier_mask_
 
 
 class _Every3rd:
     """A minimal VQ-like selector: every third candidate."""
 
     def fit(self, A, B):
-        self.selected_ = np.arange(0, len(A), 3)
+        self.support_ = np.arange(len(A)) % 3 == 0
         return self
+
+    def get_support(self):
+        return self.support_
 
 
 @pytest.mark.parametrize("method", ["park", "maximum_likelihood"])
@@ -352,11 +362,11 @@ def test_select_accepts_any_fitted_selector(method):
     G, C = _corrupt(scene, 5)
     result = axxb_cv.calibrate_hand_eye(G, C, method=method, select=_InvariantFilter())
     sel = result.extras["selection"]
-    assert sel["method"] == "ransac" and sel["outlier_poses"] == [5] and sel["n_candidates"] == 66
+    assert sel["method"] == "_InvariantFilter" and sel["outlier_poses"] == [5] and sel["n_candidates"] == 66
     assert result.n_motions == 55 and not np.any(result.pairs == 5)
     assert result.rotation_residuals_deg.shape == (55,)
-    assert result.diagnostics[-1] == ("selection (ransac): calibrated on 55 of 66 motions, the "
-                                      "dual-quaternion RANSAC's inliers; dropped poses [5], most of "
+    assert result.diagnostics[-1] == ("selection (_InvariantFilter): calibrated on 55 of 66 motions, "
+                                      "the selector's inliers; dropped poses [5], most of "
                                       "whose motions are outliers")
     keep = np.delete(np.arange(12), 5)
     np.testing.assert_array_equal(sel["used_poses"], keep)
@@ -371,7 +381,7 @@ def test_select_accepts_any_fitted_selector(method):
     assert geo.rotation_distance_deg(result.R, scene.R_true) < 0.3
     every = axxb_cv.calibrate_hand_eye(G, C, method="park", pairs="consecutive", select=_Every3rd())
     np.testing.assert_array_equal(every.pairs, np.stack([np.arange(0, 11, 3), np.arange(1, 12, 3)], 1))
-    assert every.diagnostics[-1].startswith("selection (vq): calibrated on 4 of 11 motions")
+    assert every.diagnostics[-1].startswith("selection (_Every3rd): calibrated on 4 of 11 motions")
 
 
 def test_select_eye_to_hand_and_too_few_kept():
@@ -384,8 +394,11 @@ def test_select_eye_to_hand_and_too_few_kept():
 
     class _One:
         def fit(self, A, B):
-            self.selected_ = np.array([0])
+            self.support_ = np.arange(len(A)) == 0
             return self
+
+        def get_support(self):
+            return self.support_
 
     with pytest.raises(axxb_cv.DegenerateMotionError, match="kept 1 of 45 motions"):
         axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup="eye_to_hand",
@@ -445,7 +458,7 @@ def test_select_vq_calibrates_on_the_selected_pairs(method):
     result = axxb_cv.calibrate_hand_eye(G, C, method=method, select=selector)
     sel = result.extras["selection"]
     candidates = np.stack(np.triu_indices(25, 1), axis=1)
-    np.testing.assert_array_equal(result.pairs, candidates[selector.selected_])
+    np.testing.assert_array_equal(result.pairs, candidates[np.sort(selector.selected_)])
     assert sel["method"] == "vq" and result.n_motions == len(selector.selected_) <= 12
     assert result.diagnostics[-1].startswith("selection (vq)")
     # 12 well-spread motions of 1 mrad noise: within a few tenths of a degree.

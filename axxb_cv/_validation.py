@@ -16,6 +16,12 @@ Conventions
   rotations; a plain :class:`TypeError` for objects that are not numbers at all
   (strings, ``None``, dicts, object arrays of non-numbers). Messages name the
   argument, the index of the first bad element, what was expected and what came.
+* Rotation matrices read from files are orthonormal only to the digits they were
+  printed with (6 significant digits, the default of C++ streams, give errors of
+  1e-6 to 2e-6). They are projected onto the nearest rotation: quietly up to the
+  rounding of 4 significant digits (:data:`ROUNDING_TOL`), with one
+  :class:`~axxb_cv.errors.HandEyeWarning` per argument up to :data:`REFUSE_TOL`, and
+  refused beyond (see :func:`as_rotation_batch`).
 
 Accepted forms (those of ``cv2.calibrateHandEye``)
 --------------------------------------------------
@@ -38,11 +44,14 @@ and reads the latter correctly.
 from __future__ import annotations
 
 import numbers
+import sys
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
 
-from .errors import InvalidInputError
+from . import geometry as geo
+from .errors import HandEyeWarning, InvalidInputError
 
 __all__ = [
     "as_rotation_batch",
@@ -56,11 +65,35 @@ __all__ = [
 MAX_TRANSLATION = 1e12
 #: Orthonormality errors up to this are left alone; larger ones are projected.
 PROJECTION_THRESHOLD = 1e-12
+#: Orthonormality errors ``max |R R^T - I|`` up to this are projected without a word
+#: (float64, float32, integer input): they are what rounding every entry of a rotation to
+#: 4 significant digits can give.  Rounding to d significant digits moves an entry of
+#: magnitude below 1 by at most h = 0.5e-d (an entry that rounds to 1.000 moves by less
+#: too).  With R' = R + D, (R' R'^T - I)_ij = r_i.d_j + d_i.r_j + d_i.d_j for the rows
+#: r_i of R and d_i of D, and |r_i.d_j| <= |r_i|_1 h <= sqrt(3) h for a unit row, so
+#: max |R' R'^T - I| <= 2 sqrt(3) h + 3 h^2.  For 4 digits (h = 5e-5): 1.7321e-4
+#: (measured on 200,000 random rotations: 1.66e-4); the threshold sits just above it.
+#: Rounding to 3 digits can give ten times more (bound 1.73e-3, median 8.1e-4; 99.9 % of
+#: such matrices exceed 2e-4) and is warned about; float32's own rounding (at most
+#: 2 sqrt(3) 2^-25 = 1e-7) is far below it, so float32 input follows the float64 rule.
+ROUNDING_TOL = 2e-4
+#: Largest orthonormality error accepted (projected, with a HandEyeWarning); larger errors
+#: are refused as "not a rotation".  About three times the 3-digit rounding bound (1.73e-3),
+#: so that any rotation printed with 3 or more digits is still accepted, and half the
+#: error of a 0.5 % scale (1.005^2 - 1 = 1e-2): scaled or sheared matrices and errors of
+#: the order of 1e-2 are not rotations a measurement pipeline produces.
+REFUSE_TOL = 5e-3
+#: float16 input: its 11-bit significand rounds entries in [0.5, 1) by up to 2^-12, an
+#: error of up to 2 sqrt(3) 2^-12 + 3 2^-24 = 8.5e-4, projected quietly below 1e-3;
+#: float16 arithmetic accumulates several such roundings, accepted up to 1e-2.
+FLOAT16_ROUNDING_TOL = 1e-3
+FLOAT16_REFUSE_TOL = 1e-2
 #: Largest deviation of a transform's bottom row from ``[0, 0, 0, 1]``.
 BOTTOM_ROW_TOL = 1e-9
 # Newton-Schulz iterations are used for projections of errors up to this value,
 # where three iterations reach machine precision; larger errors go through an SVD.
 _NEWTON_MAX_ERROR = 1e-3
+_ONE_AND_A_HALF_I = 1.5 * np.eye(3)
 
 _MATRIX_SHAPES = frozenset({(3, 3), (3, 3, 1)})
 _VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3), (3, 1, 1), (1, 3, 1), (1, 1, 3)})
@@ -101,15 +134,15 @@ def _item_dtype(item):
         return np.asarray(item).dtype
 
 
-def _default_tol(dtype) -> float:
-    """Default orthonormality tolerance for input of `dtype` (None: Python numbers)."""
-    if dtype is not None:
-        dtype = np.dtype(dtype)
-        if dtype == np.float32:
-            return 1e-4
-        if dtype == np.float16:
-            return 1e-2
-    return 1e-6
+def _default_limits(dtype) -> tuple[float, float]:
+    """Default ``(quiet, refuse)`` orthonormality thresholds for `dtype` (None: Python numbers).
+
+    See :data:`ROUNDING_TOL` and :data:`REFUSE_TOL`: every dtype but float16 holds a
+    printed 4-digit rotation exactly enough for the float64 rule to apply.
+    """
+    if dtype is not None and np.dtype(dtype) == np.float16:
+        return FLOAT16_ROUNDING_TOL, FLOAT16_REFUSE_TOL
+    return ROUNDING_TOL, REFUSE_TOL
 
 
 def _real_array(obj, label: str, expected: str) -> np.ndarray:
@@ -167,7 +200,7 @@ class _Batch:
         Whether the input was a list or tuple (messages then name the item).
     dtypes : list or None
         The dtype of each list item (None for Python numbers), to choose per-item
-        default tolerances; None when the input was an array.
+        default thresholds; None when the input was an array.
     """
 
     __slots__ = ("stack", "items", "from_list", "dtypes", "n")
@@ -179,15 +212,17 @@ class _Batch:
         self.dtypes = dtypes
         self.n = len(stack) if stack is not None else len(items)
 
-    def default_tol(self):
-        """Default tolerance: a scalar, or one value per pose for mixed-dtype lists."""
+    def default_limits(self):
+        """Default ``(quiet, refuse)`` thresholds: scalars, or per-pose arrays for mixed-dtype lists."""
         if self.dtypes is None:
-            return _default_tol(self.stack.dtype)
+            return _default_limits(self.stack.dtype)
         kinds = set(self.dtypes)
         if len(kinds) == 1:
-            return _default_tol(next(iter(kinds)))
-        table = {d: _default_tol(d) for d in kinds}
-        return np.fromiter((table[d] for d in self.dtypes), np.float64, self.n)
+            return _default_limits(next(iter(kinds)))
+        table = {d: _default_limits(d) for d in kinds}
+        quiet = np.fromiter((table[d][0] for d in self.dtypes), np.float64, self.n)
+        refuse = np.fromiter((table[d][1] for d in self.dtypes), np.float64, self.n)
+        return quiet, refuse
 
 
 def _gather(value, name: str, item_what: str) -> _Batch:
@@ -385,12 +420,15 @@ def _nearest_rotation(R: np.ndarray, err: np.ndarray) -> np.ndarray:
     """Orthogonal polar factor of each ``(k, 3, 3)`` matrix (the nearest rotation).
 
     The polar factor ``U V^T`` of the SVD ``R = U S V^T`` is the rotation nearest to
-    `R` in the Frobenius norm. Matrices close to orthonormal (``err`` up to 1e-3, the
-    case of float32 rounding) reach the same factor faster with the Newton-Schulz
-    iteration ``R <- R (3 I - R^T R) / 2``, which squares the error at each step:
-    the number of steps is chosen from the largest error so that the bound on the
-    final error is below 1e-16. The caller has already rejected reflections, so
-    the factor has determinant +1.
+    `R` in the Frobenius norm: :func:`axxb_cv.geometry.project_to_so3` computes it.
+    Matrices close to orthonormal (``err`` up to 1e-3: float32 rounding and printed
+    files of 3 or more digits, nearly every matrix projected here) reach the same
+    factor with the Newton-Schulz iteration ``R <- R (3 I - R^T R) / 2``, which
+    squares the error at each step and needs no SVD: on 10,000 float32 rotations it
+    takes 9 ms where the stacked SVD takes 41 ms (measured), and validating 10,000
+    poses must stay under 10 ms.  The number of steps is chosen from the largest
+    error so that the bound on the final error is below 1e-16.  The caller has
+    already rejected reflections, so the factor has determinant +1.
     """
     near = err <= _NEWTON_MAX_ERROR
     all_near = bool(near.all())
@@ -404,42 +442,70 @@ def _nearest_rotation(R: np.ndarray, err: np.ndarray) -> np.ndarray:
         while worst > 1e-16:
             worst = 7.0 * worst * worst
             steps += 1
-        eye = np.eye(3)
         for _ in range(steps):
-            # (a contiguous transpose makes the stacked matmul twice as fast)
-            G = np.ascontiguousarray(X.transpose(0, 2, 1)) @ X
-            X = X @ (1.5 * eye - 0.5 * G)
+            X = _newton_schulz_step(X)
         if all_near:
             return X
         out[near] = X
     far = ~near
     if far.any():
-        U, _, Vt = np.linalg.svd(R[far])
-        Q = U @ Vt
-        # A near-singular input can give det(U Vt) = -1 even with det(R) > 0.
-        flip = _det3(Q) < 0
-        if flip.any():
-            U[flip, :, 2] *= -1.0
-            Q[flip] = U[flip] @ Vt[flip]
-        # One Newton-Schulz step removes the SVD's own rounding (about 1e-15).
-        Q = Q @ (1.5 * np.eye(3) - 0.5 * (np.ascontiguousarray(Q.transpose(0, 2, 1)) @ Q))
-        out[far] = Q
+        # One Newton-Schulz step removes the SVD's own rounding (about 3e-15).
+        out[far] = _newton_schulz_step(geo.project_to_so3(R[far]))
     return out
 
 
-def _check_rotations(label, idx, R, tol, suffix=""):
+def _newton_schulz_step(X: np.ndarray) -> np.ndarray:
+    """``X (3 I - X^T X) / 2`` for ``(k, 3, 3)`` `X`: one step towards the polar factor."""
+    # (a contiguous transpose makes the stacked matmul twice as fast, and updating G in
+    # place saves two (k, 3, 3) temporaries: 15 % of the step on 10,000 matrices)
+    G = np.ascontiguousarray(X.transpose(0, 2, 1)) @ X
+    G *= -0.5
+    G += _ONE_AND_A_HALF_I
+    return X @ G
+
+
+def _user_stacklevel() -> int:
+    """``stacklevel`` for the ``warnings.warn`` of the function calling this one: the user's call.
+
+    The public functions reach the checks through different depths (``calibrateHandEye``
+    directly, ``calibrate_hand_eye`` and the selection and association packages through
+    :func:`as_transform_batch`), so the level is counted: the first frame outside the
+    ``axxb_cv`` package (``axxb_cv.selection`` and ``axxb_cv.association`` included) is
+    the user's call.
+    """
+    level = 2  # 1 is the warnings.warn line in our caller; 2 its caller
+    frame = sys._getframe(2)
+    while frame is not None:
+        module = frame.f_globals.get("__name__", "")
+        if module != "axxb_cv" and not module.startswith("axxb_cv."):
+            break
+        frame = frame.f_back
+        level += 1
+    return level
+
+
+def _check_rotations(name, idx, R, limits, suffix=""):
     """Check orthonormality then handedness of ``(k, 3, 3)`` float64 `R`; project in place.
 
-    `label` formats one pose, e.g. ``"R_target2cam[{}]"``; `suffix` follows it
-    (``" rotation block"`` for transforms). `tol` is a scalar or a per-pose array
-    (indexed by pose, not by group member).
+    `name` is the argument (messages name its pose ``name[i]``); `suffix` follows the
+    pose (``" rotation block"`` for transforms).  `limits` is ``(quiet, refuse)``, each
+    a scalar or a per-pose array (indexed by pose, not by group member): errors above
+    ``refuse`` raise, errors above ``quiet`` are projected with one HandEyeWarning for
+    the whole argument, smaller ones quietly.
     """
+    label = name + "[{}]"
+
+    def here(limit):
+        if np.ndim(limit) == 0:
+            return limit
+        return limit[idx if idx is not None else slice(None)]
+
+    quiet, refuse = here(limits[0]), here(limits[1])
     err = _orthonormality_error(R)
-    tol_here = tol if np.ndim(tol) == 0 else tol[idx if idx is not None else slice(None)]
-    hit = _first_bad([(idx, err > tol_here, None)])
+    hit = _first_bad([(idx, err > refuse, None)])
     if hit is not None:
         g, local, _ = hit
-        t = tol_here if np.ndim(tol_here) == 0 else tol_here[local]
+        t = refuse if np.ndim(refuse) == 0 else refuse[local]
         raise InvalidInputError(
             f"{label.format(g)}{suffix} is not a rotation: |R R^T - I| = {err[local]:.2g} "
             f"(expected < {t:g})"
@@ -452,6 +518,23 @@ def _check_rotations(label, idx, R, tol, suffix=""):
             f"{label.format(g)}{suffix} is a reflection, not a rotation: det(R) = "
             f"{det[local]:.3g} (expected +1)"
         )
+    loud = err > quiet
+    if loud.any():
+        k = int(np.count_nonzero(loud))
+        worst = int(np.argmax(np.where(loud, err, -1.0)))
+        pose = worst if idx is None else int(idx[worst])
+        what = "rotation block" if suffix else "rotation matrix"
+        what = what if k == 1 else what.replace("matrix", "matrices").replace("block", "blocks")
+        # (an explicit tol below the quiet level leaves no warning band: quiet = refuse)
+        q = float(quiet if np.ndim(quiet) == 0 else quiet[worst])
+        source = "float16 rounding" if q == FLOAT16_ROUNDING_TOL else "rounding to 4 significant digits"
+        level = f"more than {source} explains (at most {q:g})"
+        warnings.warn(
+            f"{name}: projected {k} of {len(R)} {what} onto the nearest rotation; the largest "
+            f"|R R^T - I| is {err[worst]:.2g} ({label.format(pose)}), {level}: check how these "
+            f"poses were produced",
+            HandEyeWarning, stacklevel=_user_stacklevel(),
+        )
     fix = err > PROJECTION_THRESHOLD
     if fix.all():
         R[...] = _nearest_rotation(R, err)
@@ -459,14 +542,19 @@ def _check_rotations(label, idx, R, tol, suffix=""):
         R[fix] = _nearest_rotation(R[fix], err[fix])
 
 
-def _resolve_tol(tol, batch: _Batch):
-    """The orthonormality tolerance: `tol` if given, else the per-dtype default."""
+def _resolve_limits(tol, batch: _Batch):
+    """``(quiet, refuse)`` thresholds: the per-dtype defaults, or ``tol`` as the refusal one.
+
+    An explicit `tol` replaces the refusal threshold; the quiet one stays the dtype's
+    rounding level, lowered to `tol` when `tol` is smaller.
+    """
+    quiet, refuse = batch.default_limits()
     if tol is None:
-        return batch.default_tol()
+        return quiet, refuse
     tol = float(tol)
     if not (tol > 0 and np.isfinite(tol)):
         raise ValueError(f"tol must be a positive finite number; got {tol!r}")
-    return tol
+    return np.minimum(quiet, tol), tol
 
 
 def _check_translation_norms(label, t, suffix=""):
@@ -519,10 +607,9 @@ def as_rotation_batch(value, name, *, tol=None):
     name : str
         The argument's name, used in error messages.
     tol : float, optional
-        Largest accepted orthonormality error ``max |R R^T - I|``. By default 1e-6
-        for float64 (and integer) input, 1e-4 for float32 input, whose rounding alone
-        gives errors of about 1e-7 and whose producers often accumulate more, and
-        1e-2 for float16. In a list mixing dtypes, each item gets its own default.
+        Largest accepted orthonormality error ``max |R R^T - I|``. By default
+        :data:`REFUSE_TOL` (5e-3) for float64, float32 and integer input and 1e-2 for
+        float16. In a list mixing dtypes, each item gets its own default.
 
     Returns
     -------
@@ -533,6 +620,16 @@ def as_rotation_batch(value, name, *, tol=None):
         matrices already exact to 1e-12 are returned unchanged. Rotation vectors are
         converted with the Rodrigues formula.
 
+    Warns
+    -----
+    HandEyeWarning
+        Once per call, when matrices with an orthonormality error above
+        :data:`ROUNDING_TOL` (2e-4, the most that rounding a rotation to 4 significant
+        digits gives; 1e-3 for float16) were projected: the message names the
+        argument, how many were projected and the largest error.
+        Files printed with 4 or more digits (6 is the default of C++ streams) are
+        projected quietly.
+
     Raises
     ------
     TypeError
@@ -541,8 +638,9 @@ def as_rotation_batch(value, name, *, tol=None):
     InvalidInputError
         Checked in this order, naming the first bad index: a wrong shape or empty
         input; complex numbers; NaN or inf; a rotation vector so large that its
-        matrix is not finite; a matrix with orthonormality error above `tol`; a
-        matrix with negative determinant (a reflection).
+        matrix is not finite; a matrix with orthonormality error above `tol` (a scaled
+        or sheared matrix, not a rounded rotation); a matrix with negative
+        determinant (a reflection).
 
     Examples
     --------
@@ -550,7 +648,7 @@ def as_rotation_batch(value, name, *, tol=None):
     (1, 3, 3)
     """
     batch = _gather(value, name, "rotation")
-    tol = _resolve_tol(tol, batch)
+    limits = _resolve_limits(tol, batch)
     grouped = _group_items(
         batch,
         {"matrix": (_MATRIX_SHAPES, (3, 3)), "vector": (_VECTOR_SHAPES, (3,))},
@@ -573,7 +671,7 @@ def as_rotation_batch(value, name, *, tol=None):
         grouped["vector"] = (vidx, mats)
     if "matrix" in grouped:
         midx, mats = grouped["matrix"]
-        _check_rotations(label, midx, mats, tol)
+        _check_rotations(name, midx, mats, limits)
 
     if len(grouped) == 1:
         return next(iter(grouped.values()))[1]
@@ -634,14 +732,21 @@ def as_transform_batch(value, name, *, tol=None):
     name : str
         The argument's name, used in error messages.
     tol : float, optional
-        Orthonormality tolerance of the rotation blocks, as in
-        :func:`as_rotation_batch` (default 1e-6 for float64, 1e-4 for float32).
+        Largest accepted orthonormality error of the rotation blocks, as in
+        :func:`as_rotation_batch` (default 5e-3; 1e-2 for float16).
 
     Returns
     -------
     ndarray, shape (n, 4, 4), float64
         A new array whose bottom rows are exactly ``[0, 0, 0, 1]`` and whose rotation
         blocks are projected onto SO(3) when their orthonormality error exceeds 1e-12.
+
+    Warns
+    -----
+    HandEyeWarning
+        Once per call, when rotation blocks with an orthonormality error above 2e-4
+        (more than rounding to 4 significant digits gives) were projected, as in
+        :func:`as_rotation_batch`.
 
     Raises
     ------
@@ -654,7 +759,7 @@ def as_transform_batch(value, name, *, tol=None):
         to `tol` or is a reflection; a translation norm above 1e12.
     """
     batch = _gather(value, name, "transform")
-    tol = _resolve_tol(tol, batch)
+    limits = _resolve_limits(tol, batch)
     if not batch.from_list and batch.stack.shape == (4, 4):
         raise InvalidInputError(
             f"{name} has shape (4, 4); expected {_TRANSFORM_STACK} "
@@ -687,7 +792,7 @@ def as_transform_batch(value, name, *, tol=None):
 
     label = name + "[{}]"
     R = np.ascontiguousarray(T[:, :3, :3])
-    _check_rotations(label, None, R, tol, suffix=" rotation block")
+    _check_rotations(name, None, R, limits, suffix=" rotation block")
     T[:, :3, :3] = R
     _check_translation_norms(label, np.ascontiguousarray(T[:, :3, 3]), suffix=" translation")
     return T

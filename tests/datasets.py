@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 __all__ = [
     "DATASETS_DIR", "DATASET_FOLDERS", "dataset_path", "require",
-    "load_visp", "load_moveit", "load_camodocal", "load_eth_streams",
+    "load_visp", "load_moveit", "load_camodocal", "load_eth_streams", "load_opencv_robot_world",
 ]
 
 #: ``<repo root>/../shared/datasets``, computed from this file's location.
@@ -32,6 +32,7 @@ DATASET_FOLDERS = {
     "moveit": "moveit_calibration_eye_to_hand",
     "camodocal": "camodocal_example_eye_to_hand",
     "eth": "ethz_robot_arm_real_streams",
+    "opencv": "opencv_robot_world_hand_eye",
 }
 
 _REQUIRED_FILES = {
@@ -42,6 +43,7 @@ _REQUIRED_FILES = {
         "robot_arm_complete_bag_color_and_ir_base_link_sr300_hinge.csv",
         "robot_arm_complete_bag_color_and_ir_target_ir.csv",
     ],
+    "opencv_robot_world_hand_eye": ["robot_cali.txt", "cali.txt", "rwhe_AA_RPI_transformations.txt"],
 }
 
 
@@ -59,7 +61,8 @@ def dataset_path(name: str) -> Path:
     Parameters
     ----------
     name : str
-        Short name (``"visp"``, ``"moveit"``, ``"camodocal"``, ``"eth"``) or folder name.
+        Short name (``"visp"``, ``"moveit"``, ``"camodocal"``, ``"eth"``, ``"opencv"``) or
+        folder name.
 
     Raises
     ------
@@ -247,3 +250,67 @@ def load_eth_streams():
     t_hand, T_hand = _read_pose_csv(path / files[0])
     t_eye, T_eye = _read_pose_csv(path / files[1])
     return t_hand, T_hand, t_eye, T_eye
+
+
+# ----------------------------------------------------------------------------- OpenCV's recording
+
+def _read_matrix_after(tokens, marker, skip, path):
+    """The 16 numbers of a 4x4 matrix that follow the token `marker` (and `skip` more tokens)."""
+    try:
+        k = tokens.index(marker) + 1 + skip
+    except ValueError:
+        raise ValueError(f"{path}: no line {marker!r}") from None
+    values = tokens[k:k + 16]
+    if len(values) != 16:
+        raise ValueError(f"{path}: expected 16 numbers after {marker!r}, got {len(values)}")
+    return np.array(values, dtype=float).reshape(4, 4)
+
+
+def load_opencv_robot_world():
+    """OpenCV's real hand-eye recording (Tabb & Ahmad Yousef, 88 stations, eye-in-hand, mm).
+
+    The data of OpenCV's ``Calib3d_CalibrateHandEye.regression_17986`` and
+    ``Calib3d_CalibrateRobotWorldHandEye.regression``, printed with about 6 significant
+    digits (rotations orthonormal to ~1e-6 only), read as FORMAT.txt describes.
+
+    Returns
+    -------
+    T_base2gripper : ndarray, shape (88, 4, 4)
+        ``robot_cali.txt`` as stored: base coordinates to gripper coordinates.  Its
+        inverse (``np.linalg.inv``, as EXPECTED.txt's cv2 figures use) is gripper2base.
+    T_target2cam : ndarray, shape (88, 4, 4)
+        The chessboard pose in the camera frame, ``cali.txt`` fields 10..18 (R, row-major)
+        and 19..21 (t), per image in the same order.
+    T_base2world : ndarray, shape (4, 4)
+        ``X`` of ``rwhe_AA_RPI_transformations.txt`` (Tabb's iterative method): the robot
+        base in the target (world) frame.
+    T_gripper2cam : ndarray, shape (4, 4)
+        Its ``Z``: the gripper in the camera frame.  The hand-eye reference cam2gripper
+        is its inverse.
+    """
+    path = dataset_path("opencv")
+    robot_file = path / "robot_cali.txt"
+    tokens = robot_file.read_text().split()
+    n = int(tokens[0])
+    if len(tokens) != 1 + 16 * n:
+        raise ValueError(f"{robot_file}: expected {n} 4x4 matrices after the count, got "
+                         f"{(len(tokens) - 1) / 16:g}")
+    T_base2gripper = np.array(tokens[1:], dtype=float).reshape(n, 4, 4)
+
+    camera_file = path / "cali.txt"
+    lines = [line.split() for line in camera_file.read_text().splitlines() if line.strip()]
+    m = int(lines[0][0])
+    rows = lines[1:]
+    if len(rows) != m or any(len(r) < 22 for r in rows):
+        raise ValueError(f"{camera_file}: expected {m} lines of at least 22 fields after the count")
+    R = np.array([r[10:19] for r in rows], dtype=float).reshape(m, 3, 3)
+    t = np.array([r[19:22] for r in rows], dtype=float)
+    if m != n:
+        raise ValueError(f"{camera_file} has {m} images, {robot_file} {n} robot poses")
+
+    reference_file = path / "rwhe_AA_RPI_transformations.txt"
+    ref_tokens = reference_file.read_text().split()
+    # "X" then 16 numbers; "Z" then the camera number (0) then 16 numbers.
+    base2world = _read_matrix_after(ref_tokens, "X", 0, reference_file)
+    gripper2cam = _read_matrix_after(ref_tokens, "Z", 1, reference_file)
+    return T_base2gripper, _T(R, t), base2world, gripper2cam

@@ -285,7 +285,8 @@ def test_scaled_rotation_names_argument_index_and_error(container):
     wrap = CONTAINERS[container]
     msg = _error(InvalidInputError, wrap(RG), wrap(tG), wrap(RC), wrap(tC))
     assert msg.startswith("R_target2cam[6] is not a rotation: |R R^T - I| = 0.21 (expected < ")
-    assert _expected_bound(msg) == 1e-6  # the float64 default (printed "1e-06" or "1e-6")
+    # the float64 default: rounded files are accepted, scaled matrices are not
+    assert _expected_bound(msg) == 5e-3
 
 
 def _expected_bound(msg):
@@ -299,20 +300,25 @@ def test_perturbed_rotation_message_gives_its_measured_error(seed):
     rng = np.random.default_rng(seed)
     args = _clean_lists()
     i = int(rng.integers(0, 10))
-    R = args[0][i] + 10.0 ** rng.uniform(-5, -1) * rng.standard_normal((3, 3))
+    # Perturbations of 1e-2 to 1e-1 per entry: errors beyond what any rounding of a printed
+    # rotation gives (smaller ones are projected, with a warning; see test_validation).
+    R = args[0][i] + 10.0 ** rng.uniform(-2, -1) * rng.standard_normal((3, 3))
     args[0][i] = R
     err = np.abs(R @ R.T - np.eye(3)).max()
+    assert err > 5e-3
     msg = _error(InvalidInputError, *args)
     assert msg.startswith(f"R_gripper2base[{i}] is not a rotation: |R R^T - I| = {err:.2g} ")
-    assert _expected_bound(msg) == 1e-6
+    assert _expected_bound(msg) == 5e-3
 
 
-def test_float32_rotations_are_held_to_their_own_tolerance():
+def test_float32_rotations_follow_the_float64_rule():
     args = [list(np.asarray(a, np.float32)) for a in CLEAN.cv2_args()]
     args[2][3] = args[2][3] * np.float32(1.01)  # error 0.0201
     msg = _error(InvalidInputError, *args)
     assert msg.startswith("R_target2cam[3] is not a rotation: |R R^T - I| = 0.02 (expected < ")
-    assert _expected_bound(msg) == 1e-4  # float32's default: its rounding alone gives 1e-7
+    # float32 follows the float64 rule: its own rounding (1e-7) is far below that of a
+    # rotation printed with 4 digits (up to 1.7e-4), which must pass
+    assert _expected_bound(msg) == 5e-3
 
 
 def test_reflection_names_argument_index_and_determinant():

@@ -8,10 +8,15 @@ Whatever is passed to ``axxb_cv.calibrateHandEye``, ``axxb_cv.calibrate_hand_eye
 * an ``axxb_cv.HandEyeError`` (``InvalidInputError`` or ``DegenerateMotionError``);
 * a ``TypeError``, only when a non-numeric object (a string, None, a dict, ...) was passed.
 
-Never another exception, never a warning (every library call runs under
-``warnings.simplefilter("error")``, so a warning is an exception the contract forbids), never NaN.
+Never another exception, never a warning other than a ``HandEyeWarning`` (every library call
+runs under ``warnings.simplefilter("error")``, so a RuntimeWarning or any other warning is an
+exception the contract forbids), never NaN.  A ``HandEyeWarning`` is what the library says about
+an answer it returns (the data's diagnostics, Tsai near its singular point): recorded, allowed.
 (Not pytest's module-wide ``error`` filter: it would also turn the deprecation warnings of
-hypothesis' own pytest plugin into failures.)
+hypothesis' own pytest plugin into failures.)  The one documented exception is the
+``HandEyeWarning`` of rotations projected beyond the rounding of a printed file
+(``|R R^T - I|`` between 2e-4 and 5e-3): recorded, not raised, and required exactly where the
+corruption decides it, forbidden where the input is exact or rounded only as 4 digits are.
 
 The inputs start from valid seeded scenes, to which hypothesis applies drawn corruptions
 (which argument, which pose, which corruption); where the corruption alone decides the
@@ -26,6 +31,7 @@ is deterministic and no examples or patches are written under ``.hypothesis/``.
 """
 from __future__ import annotations
 
+import re
 import warnings
 from dataclasses import dataclass, field
 
@@ -37,7 +43,7 @@ from hypothesis.extra import numpy as hnp
 from scipy.spatial.transform import Rotation
 
 import axxb_cv
-from axxb_cv import DegenerateMotionError, HandEyeError, InvalidInputError
+from axxb_cv import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from axxb_cv.solvers import available_methods
 from axxb_cv.synthetic import opencv_scene, random_scene
 
@@ -48,9 +54,12 @@ N = 8  # poses of the base scenes: enough for every method, small enough to be f
 # Orthonormality the answer must have.  The library documents 1e-12; 1e-9 is the contract of
 # the issue and leaves room for the rounding of det() and R R^T themselves (about 1e-15).
 ORTHO_TOL = 1e-9
-# The library's default orthonormality tolerance for float64 input (documented in
-# axxb_cv._validation.as_rotation_batch); perturbations are classified against it.
-INPUT_TOL = 1e-6
+# The library's orthonormality thresholds for float64 input (documented in
+# axxb_cv._validation.as_rotation_batch): errors up to QUIET_TOL (the rounding of 4 significant
+# digits) are projected quietly, up to REFUSE_TOL with a HandEyeWarning, larger ones refused.
+# Perturbations are classified against them.
+QUIET_TOL = 2e-4
+REFUSE_TOL = 5e-3
 # Largest accepted translation norm (axxb_cv._validation.MAX_TRANSLATION).
 MAX_TRANSLATION = 1e12
 
@@ -144,16 +153,35 @@ class Expect:
     contains: tuple = ()
     may_type_error: bool = False  # a non-numeric object is involved (compound cases)
     note: str = ""
+    # The projection warning (rotations beyond rounding): "never", "may" or "must"; when it
+    # must come, the argument it has to name.
+    warn: str = "never"
+    warn_name: str = ""
+
+
+# The projection warnings of the latest _call, judged by the next _judge.
+_PROJECTION_WARNINGS: list = []
+# Start of the projection warning (axxb_cv._validation._check_rotations): "R_target2cam:
+# projected 2 of 8 rotation matrices onto the nearest rotation; ...".
+_PROJECTION_MESSAGE = r"[\w.\[\]]+: projected \d+ of \d+ rotation (matri|block)"
 
 
 def _call(fn, *args, **kwargs):
-    """Run fn with every warning turned into an error; return (result, exception)."""
-    with warnings.catch_warnings():
+    """Run fn with every warning turned into an error; return (result, exception).
+
+    HandEyeWarnings are recorded instead, so that the answer they come with is checked too;
+    the projection warnings among them go to ``_PROJECTION_WARNINGS``, for :func:`_judge`.
+    """
+    with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("error")
+        warnings.filterwarnings("always", category=HandEyeWarning)
         try:
-            return fn(*args, **kwargs), None
+            out = fn(*args, **kwargs), None
         except Exception as exc:  # noqa: BLE001 -- classified by _judge
-            return None, exc
+            out = None, exc
+    _PROJECTION_WARNINGS[:] = [str(w.message) for w in caught
+                               if re.match(_PROJECTION_MESSAGE, str(w.message))]
+    return out
 
 
 def _assert_proper_rotation(R):
@@ -191,8 +219,14 @@ def _valid_result(res):
 
 
 def _judge(expect: Expect, out, exc, validate, what=""):
-    """Assert that the outcome (out, exc) is allowed by `expect`."""
+    """Assert that the outcome (out, exc) is allowed by `expect`, and the latest _call's warnings."""
     ctx = f"{what} expected {expect.kind} {expect.note}"
+    warned = list(_PROJECTION_WARNINGS)
+    if expect.warn == "never":
+        assert not warned, f"{ctx}: warned {warned}"
+    elif expect.warn == "must" and exc is None:
+        assert any(w.startswith(f"{expect.warn_name}: projected ") for w in warned), \
+            f"{ctx}: no projection warning naming {expect.warn_name!r}: {warned}"
     if exc is None:
         assert expect.kind in ("answer", "either", "solvable"), f"{ctx}: got an answer"
         validate(out)
@@ -332,12 +366,27 @@ def _c_scaled(data, case):
     if case.rforms[name] != "matrix":
         return Expect("either", note="a scaled rotation vector is another rotation")
     first = 0 if everyone else i
-    # |factor^2 - 1| >= 0.002 > 1e-6
-    return Expect("invalid", (f"{name}[{first}]", "is not a rotation", "|R R^T - I|"))
+    # |R R^T - I| = |factor^2 - 1| >= 0.002: refused, or (below 5e-3) projected with a warning
+    return _by_error(abs(factor * factor - 1.0), name, first)
 
 
 def _orthonormality_error(R):
     return float(np.abs(R @ R.T - np.eye(3)).max())
+
+
+def _by_error(err, name, i, suffix=""):
+    """The outcome required for a rotation matrix of orthonormality error `err` at name[i]."""
+    # Near a threshold the library's rounding and ours may disagree by ~1e-16: 1 % margins.
+    label = f"{name}[{i}]{suffix}"
+    if err > 1.01 * REFUSE_TOL:
+        return Expect("invalid", (label, "is not a rotation", "|R R^T - I|"), note=f"err {err:.3g}")
+    if 1.01 * QUIET_TOL < err < 0.99 * REFUSE_TOL:
+        # Projected, with the warning naming the argument; a rotation moved by < 5e-3 rad
+        # still leaves a well-posed scene.
+        return Expect("answer", warn="must", warn_name=name, note=f"err {err:.3g} is projected, warned")
+    if err < 0.99 * QUIET_TOL:
+        return Expect("answer", note=f"err {err:.3g} is projected quietly")
+    return Expect("either", warn="may", note=f"err {err:.3g} at a threshold")
 
 
 def _c_perturbed(data, case):
@@ -349,15 +398,7 @@ def _c_perturbed(data, case):
     case.items[name][i] = item
     if case.rforms[name] != "matrix":
         return Expect("either", note="a perturbed rotation vector is another rotation")
-    err = _orthonormality_error(item)
-    # The library projects errors up to 1e-6 and rejects larger ones; near the threshold
-    # its own and our rounding may disagree by ~1e-16, hence the 1 % margins.
-    if err > 1.01 * INPUT_TOL:
-        return Expect("invalid", (f"{name}[{i}]", "|R R^T - I|"), note=f"err {err:.3g}")
-    if err < 0.99 * INPUT_TOL:
-        # A projected rotation moved by < 1e-6 still leaves a well-posed scene.
-        return Expect("answer", note=f"err {err:.3g} is projected")
-    return Expect("either", note=f"err {err:.3g} at the threshold")
+    return _by_error(_orthonormality_error(item), name, i)
 
 
 REFLECTIONS = {
@@ -435,11 +476,12 @@ def _c_dtype(data, case):
     if dtype == "str":
         return Expect("type", (name,))
     if dtype in ("float32", "float64", "longdouble", "object"):
-        # The same numbers (float32 rounded to 6e-8: within its 1e-4 default tolerance).
+        # The same numbers (float32 rounded to 6e-8: far below 4-digit rounding, quiet).
         return Expect("answer", note=f"{label} as {dtype}")
     # Integers and bools truncate rotation matrices (not rotations any more) and
-    # translations (another scene); float16 rounds to 1e-3 (within its 1e-2 tolerance).
-    return Expect("either", note=f"{label} as {dtype}")
+    # translations (another scene); float16 rounds to 1e-3 (quiet as float16; a float16 item
+    # stacked with float64 ones is judged as float64 and may be warned about).
+    return Expect("either", warn="may", note=f"{label} as {dtype}")
 
 
 def _c_non_numeric(data, case):
@@ -642,7 +684,8 @@ def test_several_corruptions_give_an_answer_or_an_error(data, kinds):
     for kind in kinds:
         non_numeric |= _apply(CV2_CORRUPTIONS[kind], data, case).kind == "type"
     out, exc = _call(axxb_cv.calibrateHandEye, *case.args(), method=case.method)
-    _judge(Expect("either", may_type_error=non_numeric), out, exc, _valid_rt, what="+".join(kinds))
+    _judge(Expect("either", may_type_error=non_numeric, warn="may"), out, exc, _valid_rt,
+           what="+".join(kinds))
 
 
 # ------------------------------------------------------------------------------ transforms
@@ -750,7 +793,7 @@ def _t_scaled(data, case):
     T = case.items[name][i].copy()
     T[:3, :3] *= factor
     case.items[name][i] = T
-    return Expect("invalid", (f"{name}[{i}] rotation block", "is not a rotation", "|R R^T - I|"))
+    return _by_error(abs(factor * factor - 1.0), name, i, " rotation block")
 
 
 def _t_perturbed(data, case):
@@ -760,12 +803,7 @@ def _t_perturbed(data, case):
     T = case.items[name][i].copy()
     T[:3, :3] += eps * np.random.default_rng(seed).standard_normal((3, 3))
     case.items[name][i] = T
-    err = _orthonormality_error(T[:3, :3])
-    if err > 1.01 * INPUT_TOL:
-        return Expect("invalid", (f"{name}[{i}] rotation block", "|R R^T - I|"))
-    if err < 0.99 * INPUT_TOL:
-        return Expect("answer", note=f"err {err:.3g} is projected")
-    return Expect("either")
+    return _by_error(_orthonormality_error(T[:3, :3]), name, i, " rotation block")
 
 
 def _t_reflection(data, case):
@@ -812,12 +850,12 @@ def _t_dtype(data, case):
     if dtype == "str":
         return Expect("type", (name,))
     if dtype in ("float32", "float64", "longdouble", "object"):
-        # The same numbers (float32: rounded to 6e-8, within its 1e-4 default tolerance; its
+        # The same numbers (float32: rounded to 6e-8, far below 4-digit rounding; its
         # bottom row [0, 0, 0, 1] is exact).
         return Expect("answer", note=dtype)
-    # Integers and bools truncate the rotation blocks, float16 rounds them to 1e-3 (within
-    # its 1e-2 tolerance): an answer or an error.
-    return Expect("either", note=dtype)
+    # Integers and bools truncate the rotation blocks, float16 rounds them to 1e-3 (quiet as
+    # float16, maybe warned about when stacked with float64): an answer or an error.
+    return Expect("either", warn="may", note=dtype)
 
 
 def _t_non_numeric(data, case):
@@ -925,7 +963,8 @@ def test_several_corruptions_of_transforms_give_an_answer_or_an_error(entry, dat
     for kind in kinds:
         non_numeric |= _apply(T_CORRUPTIONS[kind], data, case).kind == "type"
     out, exc = case.run()
-    _judge(Expect("either", may_type_error=non_numeric), out, exc, case.validate, what="+".join(kinds))
+    _judge(Expect("either", may_type_error=non_numeric, warn="may"), out, exc, case.validate,
+           what="+".join(kinds))
 
 
 # ------------------------------------------------------------------------------ random arrays
@@ -961,7 +1000,10 @@ def test_random_arrays_of_random_shapes(data, where, method):
             numeric &= is_numeric
             args[k] = value
     out, exc = _call(axxb_cv.calibrateHandEye, *args, method=method)
-    _judge(Expect("either", may_type_error=not numeric), out, exc, _valid_rt, what=f"random {where}")
+    # (random matrices close to a rotation, e.g. shrunk to [[1, 0, 0], [0, 1, 0], [0, 0, 1.001]],
+    # are projected with a warning)
+    _judge(Expect("either", may_type_error=not numeric, warn="may"), out, exc, _valid_rt,
+           what=f"random {where}")
 
 
 @pytest.mark.parametrize("entry", ["calibrate_hand_eye", "solve_axxb"])
@@ -978,7 +1020,8 @@ def test_random_arrays_of_random_shapes_as_transforms(entry, data, where, method
     fn = axxb_cv.calibrate_hand_eye if entry == "calibrate_hand_eye" else axxb_cv.solve_axxb
     out, exc = _call(fn, *args, method=method)
     validate = _valid_result if entry == "calibrate_hand_eye" else _valid_X
-    _judge(Expect("either", may_type_error=not numeric), out, exc, validate, what=f"{entry} random")
+    _judge(Expect("either", may_type_error=not numeric, warn="may"), out, exc, validate,
+           what=f"{entry} random")
 
 
 # Random numbers in valid shapes: they pass validation and reach the solvers with data no

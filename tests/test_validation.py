@@ -3,19 +3,26 @@ from __future__ import annotations
 
 import re
 import time
+import warnings
 
 import cv2
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
+import axxb_cv
+from axxb_cv import geometry as geo
 from axxb_cv._validation import (
+    REFUSE_TOL,
+    ROUNDING_TOL,
     as_pairs,
     as_rotation_batch,
     as_transform_batch,
     as_translation_batch,
     check_pose_count,
 )
-from axxb_cv.errors import HandEyeError, InvalidInputError
+from axxb_cv.errors import HandEyeError, HandEyeWarning, InvalidInputError
+from axxb_cv.synthetic import opencv_scene
 
 N = 7  # poses in the small scenarios
 
@@ -170,18 +177,48 @@ def _with_error(R, size, seed=0):
     return R @ (np.eye(3) + S)
 
 
-def test_float32_tolerance_is_looser_than_float64():
-    P = _with_error(RG[:3], 1e-5)  # between 1e-6 (float64) and 1e-4 (float32)
-    as_rotation_batch(P.astype(np.float32), "R")
-    with pytest.raises(InvalidInputError, match=r"R\[0\] is not a rotation: .*\(expected < 1e-06\)"):
-        as_rotation_batch(P, "R")
+def _quietly(fn, *args, **kwargs):
+    """fn(*args, **kwargs) with every warning turned into an error: it must not warn."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return fn(*args, **kwargs)
+
+
+def _warned(fn, *args, **kwargs):
+    """fn(*args, **kwargs) and the HandEyeWarnings it issued (any other warning is an error)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("error")
+        warnings.simplefilter("always", HandEyeWarning)
+        out = fn(*args, **kwargs)
+    return out, [w for w in caught if issubclass(w.category, HandEyeWarning)]
+
+
+def test_float32_and_float16_thresholds():
+    # float32 follows the float64 rule (its own rounding, 1e-7, is far below 4-digit
+    # rounding); float16, whose rounding alone reaches 8.5e-4, has its own.
+    P = _with_error(RG[:3], 1e-4)  # within 4-digit rounding: quiet for every dtype
+    for dtype in (np.float64, np.float32, np.float16):
+        _quietly(as_rotation_batch, P.astype(dtype), "R")
+    P = _with_error(RG[:3], 2e-3)  # beyond 4-digit rounding: a warning
+    for dtype in (np.float64, np.float32):
+        _, caught = _warned(as_rotation_batch, P.astype(dtype), "R")
+        assert len(caught) == 1
+    P = _with_error(RG[:3], 7e-3)  # refused, except as float16 (warned)
+    for dtype in (np.float64, np.float32):
+        with pytest.raises(InvalidInputError, match=r"R\[0\] is not a rotation: .*\(expected < 0.005\)"):
+            as_rotation_batch(P.astype(dtype), "R")
+    _, caught = _warned(as_rotation_batch, P.astype(np.float16), "R")
+    assert len(caught) == 1
+    assert "more than float16 rounding explains (at most 0.001)" in str(caught[0].message)
     # in a mixed list, each item is judged by its own dtype
-    mixed = [RG[0], P[1].astype(np.float32), RG[2]]
-    as_rotation_batch(mixed, "R")
+    _warned(as_rotation_batch, [RG[0], P[1].astype(np.float16), RG[2]], "R")
     with pytest.raises(InvalidInputError, match=r"R\[1\] is not a rotation"):
-        as_rotation_batch([RG[0], P[1], RG[2].astype(np.float32)], "R")
-    # an explicit tol overrides the defaults
-    as_rotation_batch(P, "R", tol=1e-4)
+        as_rotation_batch([RG[0], P[1], RG[2].astype(np.float16)], "R")
+    # an explicit tol replaces the refusal threshold; below the rounding level it is the
+    # quiet threshold too
+    _, caught = _warned(as_rotation_batch, P, "R", tol=1e-2)
+    assert len(caught) == 1
+    _quietly(as_rotation_batch, _with_error(RG[:3], 1e-5), "R", tol=1e-4)
     with pytest.raises(InvalidInputError, match=r"expected < 1e-09"):
         as_rotation_batch(RG.astype(np.float32), "R", tol=1e-9)
 
@@ -195,11 +232,13 @@ def test_exact_rotations_are_returned_unchanged_and_copied():
     np.testing.assert_array_equal(src, RG)
 
 
-@pytest.mark.parametrize("size, tol", [(1e-10, None), (5e-7, None), (5e-4, 1e-3), (3e-2, 0.1)])
+@pytest.mark.parametrize("size, tol", [(1e-10, None), (5e-7, None), (1.5e-4, None), (2e-3, None),
+                                       (3e-2, 0.1)])
 def test_inexact_rotations_are_projected_to_the_polar_factor(size, tol):
     P = _with_error(RG, size, seed=3)
     src = P.copy()
-    R = as_rotation_batch(P, "R", tol=tol)
+    R, caught = _warned(as_rotation_batch, P, "R", tol=tol)
+    assert len(caught) == (size > ROUNDING_TOL)
     np.testing.assert_array_equal(P, src)  # the input is left alone
     U, _, Vt = np.linalg.svd(P)
     np.testing.assert_allclose(R, U @ Vt, rtol=0, atol=1e-14)
@@ -226,19 +265,20 @@ def test_scaled_rotation_message_is_exact():
     bad = _replace(RG, 6, 1.01 * RG[6])
     with pytest.raises(InvalidInputError) as info:
         as_rotation_batch(bad, "R_target2cam")
-    assert str(info.value) == "R_target2cam[6] is not a rotation: |R R^T - I| = 0.02 (expected < 1e-06)"
+    assert str(info.value) == "R_target2cam[6] is not a rotation: |R R^T - I| = 0.02 (expected < 0.005)"
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_noisy_rotation_is_rejected_with_its_error(seed):
     rng = np.random.default_rng(seed)
     k = int(rng.integers(N))
-    noisy = RG[k] + rng.normal(scale=1e-3, size=(3, 3))
+    noisy = RG[k] + rng.normal(scale=1e-2, size=(3, 3))  # errors of the order of 1e-2
+    assert _err(noisy) > 1.5 * REFUSE_TOL
     for value in (_replace(RG, k, noisy), np.stack(_replace(RG, k, noisy))):
         with pytest.raises(InvalidInputError) as info:
             as_rotation_batch(value, "R_target2cam")
         m = re.fullmatch(r"R_target2cam\[(\d+)\] is not a rotation: \|R R\^T - I\| = (\S+) "
-                         r"\(expected < 1e-06\)", str(info.value))
+                         r"\(expected < 0.005\)", str(info.value))
         assert m, str(info.value)
         assert int(m.group(1)) == k
         assert float(m.group(2)) == pytest.approx(_err(noisy), rel=0.05)
@@ -364,6 +404,195 @@ def test_tol_must_be_positive():
     for tol in (0.0, -1.0, np.nan):
         with pytest.raises(ValueError, match="tol must be a positive finite number"):
             as_rotation_batch(RG, "R", tol=tol)
+
+
+# ----------------------------------------------------------------------------------
+# Rotations read from rounded files
+# ----------------------------------------------------------------------------------
+
+def _round_sig(x, digits):
+    """Every entry printed with ``%.{digits}g`` and read back, as a text file holds it."""
+    return np.vectorize(lambda v: float(f"{v:.{digits}g}"))(np.asarray(x, dtype=np.float64))
+
+
+# Uniformly distributed rotations, for the worst cases of rounding.
+ROTATIONS = Rotation.random(2000, random_state=17).as_matrix()
+
+
+def _h(digits):
+    """Largest rounding of an entry in [-1, 1] printed with `digits` significant digits."""
+    return 0.5 * 10.0 ** -digits
+
+
+def test_quiet_threshold_sits_just_above_the_4_digit_rounding_bound():
+    # The bound derived in _validation: max |R' R'^T - I| <= 2 sqrt(3) h + 3 h^2.
+    bound = 2 * np.sqrt(3) * _h(4) + 3 * _h(4) ** 2
+    assert bound < ROUNDING_TOL < 1.2 * bound
+    err4 = geo.orthonormality_error(_round_sig(ROTATIONS, 4))
+    assert err4.max() <= bound  # measured 1.66e-4 on these 2000 rotations
+    # 3 digits: ten times more, warned for nearly all matrices, refused for none.
+    err3 = geo.orthonormality_error(_round_sig(ROTATIONS, 3))
+    assert np.mean(err3 > ROUNDING_TOL) > 0.99
+    assert err3.max() <= 2 * np.sqrt(3) * _h(3) + 3 * _h(3) ** 2 < REFUSE_TOL
+
+
+ROUNDED_FORMS = {
+    "stacked": lambda R: R,
+    "list": lambda R: list(R),
+    "float32 stacked": lambda R: R.astype(np.float32),
+    "nested lists": lambda R: R.tolist(),
+}
+
+
+@pytest.mark.parametrize("form", list(ROUNDED_FORMS))
+@pytest.mark.parametrize("digits", [4, 5, 6])
+def test_rotations_rounded_to_4_or_more_digits_are_projected_quietly(digits, form):
+    rounded = _round_sig(ROTATIONS, digits)
+    R = _quietly(as_rotation_batch, ROUNDED_FORMS[form](rounded), "R_gripper2base")
+    # the polar factor of what was read ...
+    U, _, Vt = np.linalg.svd(rounded)
+    atol = 1e-14 if form != "float32 stacked" else 1e-6  # float32 rounds the input by 6e-8
+    np.testing.assert_allclose(R, U @ Vt, rtol=0, atol=atol)
+    np.testing.assert_allclose(R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), R.shape),
+                               rtol=0, atol=1e-15)
+    # ... which is the unrounded rotation to within the rounding (measured: 1.3 h per entry,
+    # 1.5 h in angle, on these rotations)
+    assert np.abs(R - ROTATIONS).max() < 2 * _h(digits) + atol
+    assert np.radians(geo.rotation_distance_deg(R, ROTATIONS)).max() < 2 * _h(digits) + atol
+
+
+def test_rotations_rounded_to_3_digits_warn_once_per_argument():
+    rounded = _round_sig(ROTATIONS, 3)
+    err = geo.orthonormality_error(rounded)
+    loud = err > ROUNDING_TOL
+    worst = int(np.argmax(err))
+    for value in (rounded, list(rounded)):
+        R, caught = _warned(as_rotation_batch, value, "R_target2cam")
+        assert len(caught) == 1, [str(w.message) for w in caught]
+        assert str(caught[0].message) == (
+            f"R_target2cam: projected {loud.sum()} of 2000 rotation matrices onto the nearest "
+            f"rotation; the largest |R R^T - I| is {err[worst]:.2g} (R_target2cam[{worst}]), more "
+            f"than rounding to 4 significant digits explains (at most 0.0002): check how these "
+            f"poses were produced")
+        assert np.radians(geo.rotation_distance_deg(R, ROTATIONS)).max() < 2 * _h(3)
+    # one matrix: singular words
+    assert _err(_round_sig(RG[1], 3)) > ROUNDING_TOL
+    _, caught = _warned(as_rotation_batch, [RG[0], _round_sig(RG[1], 3)], "R")
+    assert str(caught[0].message).startswith("R: projected 1 of 2 rotation matrix onto")
+
+
+def _shear(R, s):
+    S = np.eye(3)
+    S[0, 1] = s
+    return R @ S
+
+
+NOT_ROTATIONS = {
+    # name -> (make the matrix from a rotation, expected start of the message)
+    "scaled 1.01": (lambda R: 1.01 * R, "is not a rotation: |R R^T - I| = 0.02 (expected < 0.005)"),
+    "scaled 0.99": (lambda R: 0.99 * R, "is not a rotation: |R R^T - I| = 0.02 (expected < 0.005)"),
+    "one axis scaled 1.01": (lambda R: R @ np.diag([1.0, 1.0, 1.01]), "is not a rotation"),
+    "2 % shear": (lambda R: _shear(R, 0.02), "is not a rotation"),
+    "noise 1e-2": (lambda R: R + 1e-2 * np.random.default_rng(5).standard_normal((3, 3)),
+                   "is not a rotation"),
+    "2-digit rounding": (lambda R: _round_sig(R, 1), "is not a rotation"),
+    "reflection": (lambda R: R @ np.diag([1.0, 1.0, -1.0]), "is a reflection, not a rotation"),
+    "rounded reflection": (lambda R: _round_sig(-R, 4), "is a reflection, not a rotation"),
+}
+
+
+@pytest.mark.parametrize("case", list(NOT_ROTATIONS))
+def test_matrices_that_are_not_rotations_are_refused(case):
+    make, message = NOT_ROTATIONS[case]
+    bad = make(RG[4])
+    if "reflection" not in case:
+        assert _err(bad) > REFUSE_TOL  # of the order of 1e-2
+    with pytest.raises(InvalidInputError) as info:
+        as_rotation_batch(_replace(RG, 4, bad), "R_target2cam")
+    assert str(info.value).startswith("R_target2cam[4] " + message), str(info.value)
+    T = GT.copy()
+    T[4, :3, :3] = bad
+    with pytest.raises(InvalidInputError) as info:
+        as_transform_batch(T, "T_gripper2base")
+    assert str(info.value).startswith("T_gripper2base[4] rotation block " + message), str(info.value)
+
+
+@pytest.mark.parametrize("digits", [3, 4, 5, 6])
+def test_rounded_transforms_follow_the_same_rule(digits):
+    T = np.tile(np.eye(4), (len(ROTATIONS), 1, 1))
+    T[:, :3, :3] = ROTATIONS
+    T[:, :3, 3] = np.linspace(-500.0, 500.0, 3 * len(ROTATIONS)).reshape(-1, 3)
+    rounded = _round_sig(T, digits)
+    out, caught = _warned(as_transform_batch, rounded, "T_target2cam")
+    assert len(caught) == (digits == 3)
+    if caught:
+        message = str(caught[0].message)
+        assert message.startswith("T_target2cam: projected ")
+        assert " rotation blocks onto the nearest rotation; the largest |R R^T - I| is " in message
+    assert np.radians(geo.rotation_distance_deg(out[:, :3, :3], ROTATIONS)).max() < 2 * _h(digits)
+    np.testing.assert_array_equal(out[:, :3, 3], rounded[:, :3, 3])
+
+
+# The public entry points on a scene whose rotations went through a text file.
+RSCENE = opencv_scene(10, random_state=3)
+OPENCV_METHODS = ["tsai", "park", "horaud", "andreff", "daniilidis"]
+
+
+def _rounded_cv2_args(digits):
+    RG_, tG_, RC_, tC_ = (np.asarray(a, dtype=np.float64) for a in RSCENE.cv2_args())
+    return [_round_sig(RG_, digits), tG_, _round_sig(RC_, digits), tC_]
+
+
+@pytest.mark.parametrize("method", OPENCV_METHODS)
+@pytest.mark.parametrize("digits", [3, 4, 5, 6])
+def test_calibrateHandEye_on_rounded_rotations(digits, method):
+    exact = axxb_cv.calibrateHandEye(*RSCENE.cv2_args(), method=method)
+    (R, t), caught = _warned(axxb_cv.calibrateHandEye, *_rounded_cv2_args(digits), method=method)
+    if digits >= 4:
+        assert caught == []
+    else:
+        # one warning per rotation argument, pointing at this call
+        assert [str(w.message).split(":")[0] for w in caught] == ["R_gripper2base", "R_target2cam"]
+        assert all(w.filename == __file__ for w in caught), [w.filename for w in caught]
+    # The answer on the projected rotations is the exact answer to within the rounding:
+    # measured over 20 such scenes and the five methods, 2.1 h in angle (radians) and
+    # 9.6 h in translation (metres, lever arms of 1 to 3 m).
+    h = _h(digits)
+    assert np.radians(geo.rotation_distance_deg(R, exact[0])) < 10 * h
+    assert np.linalg.norm(t - exact[1]) < 50 * h
+
+
+@pytest.mark.parametrize("digits", [3, 4, 6])
+def test_calibrate_hand_eye_and_solve_axxb_on_rounded_transforms(digits):
+    G = _round_sig(RSCENE.T_gripper2base, digits)
+    C = _round_sig(RSCENE.T_target2cam, digits)
+    G[:, :3, 3] = RSCENE.T_gripper2base[:, :3, 3]  # rotations rounded only, as above
+    C[:, :3, 3] = RSCENE.T_target2cam[:, :3, 3]
+    h = _h(digits)
+    exact = axxb_cv.calibrate_hand_eye(RSCENE.T_gripper2base, RSCENE.T_target2cam, method="park")
+    result, caught = _warned(axxb_cv.calibrate_hand_eye, G, C, method="park")
+    names = [str(w.message).split(":")[0] for w in caught]
+    assert names == ([] if digits >= 4 else ["T_gripper2base", "T_target2cam"])
+    assert all(w.filename == __file__ for w in caught)
+    assert np.radians(geo.rotation_distance_deg(result.R, exact.R)) < 10 * h
+    assert np.linalg.norm(result.t - exact.t) < 50 * h
+
+    i, j = np.arange(9), np.arange(1, 10)
+    A = _round_sig(np.linalg.inv(RSCENE.T_gripper2base[j]) @ RSCENE.T_gripper2base[i], digits)
+    B = _round_sig(RSCENE.T_target2cam[j] @ np.linalg.inv(RSCENE.T_target2cam[i]), digits)
+    X, caught = _warned(axxb_cv.solve_axxb, A, B, method="park")
+    assert [str(w.message).split(":")[0] for w in caught] == ([] if digits >= 4 else ["A", "B"])
+    assert all(w.filename == __file__ for w in caught)
+    assert np.radians(geo.rotation_distance_deg(X[:3, :3], exact.R)) < 10 * h
+
+    bad = G.copy()
+    bad[2, :3, :3] *= 1.01
+    with pytest.raises(InvalidInputError, match=r"^T_gripper2base\[2\] rotation block is not a rotation: "
+                                                r"\|R R\^T - I\| = 0.02 \(expected < 0.005\)"):
+        axxb_cv.calibrate_hand_eye(bad, C, method="park")
+    with pytest.raises(InvalidInputError, match=r"^A\[2\] rotation block is not a rotation"):
+        axxb_cv.solve_axxb(np.concatenate([A[:2], A[2:3] @ np.diag([1.01, 1.01, 1.01, 1.0]), A[3:]]),
+                           B, method="park")
 
 
 # ----------------------------------------------------------------------------------
@@ -518,7 +747,7 @@ BAD_TRANSFORMS = {
                    "(to within 1e-09)"),
     "scaled rotation": (lambda: _tf(6, lambda T: T.__setitem__((slice(0, 3), slice(0, 3)), 1.01 * T[:3, :3])),
                         "T_gripper2base[6] rotation block is not a rotation: |R R^T - I| = 0.02 "
-                        "(expected < 1e-06)"),
+                        "(expected < 0.005)"),
     "reflection": (lambda: _tf(1, lambda T: T.__setitem__((slice(0, 3), slice(0, 3)), -T[:3, :3])),
                    "T_gripper2base[1] rotation block is a reflection, not a rotation: det(R) = -1"),
     "translation": (lambda: _tf(5, lambda T: T.__setitem__((2, 3), -2e12)),

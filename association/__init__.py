@@ -24,6 +24,12 @@ says whether the result can be trusted:
   likely cause when they disagree (wrong offset, wrong eye convention, bad data).
 - :func:`simulate_streams` (in :mod:`axxb_cv.association.simulate`): seeded synthetic sessions with a
   known offset and X.
+- :mod:`axxb_cv.association.checks`: what the streams themselves give away, in
+  ``Realignment.warnings``: timestamps in another unit than seconds, a hand stream much
+  slower than the eye stream (the two probably swapped: X is then consistent but wrong).
+- :mod:`axxb_cv.association.options`: the one table from keywords to ``axxb-realign``
+  flags; messages that suggest an option say ``eye_convention='cam2target'`` to Python
+  callers and ``--eye-convention cam2target`` on the command line.
 
 Example::
 

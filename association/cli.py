@@ -4,8 +4,9 @@ Usage::
 
     axxb-realign HAND EYE [--format auto|csv|tum] [--eye-convention target2cam|cam2target]
                  [--setup eye_in_hand|eye_to_hand] [--method park] [--max-offset 20]
-                 [--delta SECONDS] [--subsample N] [--max-pairs 1000] [--time-scale 1]
-                 [-o aligned.csv] [--json result.json] [--plot figure.png]
+                 [--delta SECONDS] [--subsample N] [--max-pairs 1000]
+                 [--time-scale 1] [--hand-time-scale S] [--eye-time-scale S]
+                 [-o aligned.csv] [--json result.json] [--plot figure.png|.pdf|.svg|...]
                  [--strict] [--progress | --no-progress]
 
 ``HAND`` holds gripper2base on the robot's clock, ``EYE`` the sensor's poses on its own
@@ -15,6 +16,44 @@ in the CSV or TUM layout of :func:`axxb_cv.association.read_poses`.  The tool is
 the library: :func:`axxb_cv.association.read_poses`, :func:`axxb_cv.association.realign` (time offset from
 the screw invariants, pairing, :func:`axxb_cv.calibrate_hand_eye`) and
 :func:`axxb_cv.association.crosscheck` (the batch method on the unpaired streams).
+
+Time units
+----------
+``--time-scale S`` gives the seconds per unit of both files' time column (``1e-9`` for
+nanoseconds); ``--hand-time-scale`` and ``--eye-time-scale`` override it for one file (a
+robot logging nanoseconds and a camera logging seconds: ``--hand-time-scale 1e-9``).
+Before pairing, the streams are checked (:mod:`axxb_cv.association.checks`): stamps that
+look like Unix epoch time in another unit than the other file's, or a rate no pose stream
+has (1e-7 Hz is a nanosecond file read as seconds), give a warning naming the flag to add.
+
+Swapped files
+-------------
+``axxb-realign EYE HAND`` is a consistent problem: it has an exact X, small residuals and a
+cross-check that agrees, but that X is not the hand-eye transform.  Robots log their pose
+at 100-1000 Hz and cameras at 15-60 Hz, so when HAND is more than 1.5 times slower than EYE
+a line starting ``WARNING: `` on stderr (and stdout) says the files are probably swapped;
+the warning is also in the JSON's ``warnings``.  The summary gives both rates.
+
+Method
+------
+The default is ``--method park`` (Park & Martin's closed form), not
+``calibrate_hand_eye``'s default ``maximum_likelihood``: on realigned streams it is as
+accurate, and on the inconsistent pairs this tool exists to catch it is much faster, since
+maximum likelihood iterates there.  Measured with ``realign`` (residuals on every pair
+included), three runs on a shared 2-core machine:
+
+- accuracy, ``sample_data`` (known X): Park 0.013 deg / 0.14 mm from the truth with 1,000
+  pairs, maximum likelihood 0.012 deg / 0.14 mm; with all 1,665 pairs 0.009 deg / 0.18 mm
+  against 0.007 deg / 0.07 mm; 4,000 pairs of a simulated 10-minute recording 0.005 deg /
+  0.14 mm against 0.008 deg / 0.09 mm.  On the ETH recording Park lands 0.12 deg / 2.7 mm
+  from EXPECTED.txt's reference, maximum likelihood 0.46 deg / 1.3 mm, but that reference
+  is itself a Park solution and cannot rank the two;
+- time, consistent pairs: maximum likelihood took 1.0-1.9 times Park's time (ETH, 1,000
+  pairs: 0.65-1.7 s for Park, 0.81-3.0 s; 4,000 simulated pairs: 10.1 s against 11.2 s);
+- time, the wrong ``--eye-convention``: 2-15 times (ETH, all 1,685 pairs: 1.9-5.0 s for
+  Park, 8.2-33 s).
+
+``--method maximum_likelihood`` (or any method of ``calibrate_hand_eye``) is one flag away.
 
 Outputs
 -------
@@ -27,8 +66,10 @@ stdout
     nested lists, ``method``, ``setup``, ``eye_convention``, residuals, diagnostics, the
     time-offset block) plus ``crosscheck`` (:meth:`axxb_cv.association.CrossCheck.to_dict`:
     ``agree``, ``rotation_deviation_deg``, ``translation_deviation``, ``verdict``, ...),
-    ``X_frame``, ``translation``, ``rotation_vector_rad``, ``inputs``, ``outputs`` and
-    ``warnings``.  Strict JSON: non-finite numbers are written as null.
+    ``X_frame``, ``translation``, ``rotation_vector_rad``, ``inputs`` (per file: path,
+    convention, poses, start, duration, ``rate_hz``, ``time_scale``), ``outputs`` and
+    ``warnings`` (every warning of the run, in the command's spelling: flags, not
+    keywords).  Strict JSON: non-finite numbers are written as null.
 ``-o PATH``
     The realigned pairs the calibration used, as two pose files in the project's CSV layout
     (header ``t,x,y,z,qx,qy,qz,qw``, readable by :func:`axxb_cv.association.read_poses`):
@@ -39,9 +80,11 @@ stdout
     ``delta``).  The eye poses are converted to target2cam whatever ``--eye-convention``
     says.  ``--max-pairs 0`` writes (and calibrates on) every pair that could be formed.
 ``--plot PATH``
-    A PNG (matplotlib, Agg, imported only for this option): the rotation angle of the
-    windowed motions of both streams before and after the shift by ``delta``, and the
-    time-offset score against the candidate offsets.
+    A figure (matplotlib, imported only for this option) in the format of ``PATH``'s
+    extension: any that matplotlib's canvas supports (``.png``, ``.pdf``, ``.svg``,
+    ``.eps``, ...; another extension is refused with exit 2 and the list): the rotation
+    angle of the windowed motions of both streams before and after the shift by
+    ``delta``, and the time-offset score against the candidate offsets.
 
 Exit codes
 ----------
@@ -50,14 +93,21 @@ Exit codes
     line starting ``WARNING: cross-check DISAGREES`` on stdout and on stderr, and by
     ``crosscheck.agree = false`` in the JSON.  With ``--strict`` it is exit 1 instead.
 1
-    The calibration failed (:class:`axxb_cv.errors.HandEyeError` other than bad input:
-    the motions cannot determine X, too few pairs overlap), the outputs could not be
-    written, or ``--strict`` and the cross-check disagrees.
+    The calibration failed (:class:`axxb_cv.errors.HandEyeError` other than bad input, e.g.
+    :class:`axxb_cv.errors.DegenerateMotionError`: the motions cannot determine X, too few
+    pairs overlap), the outputs could not be written, or ``--strict`` and the cross-check
+    disagrees.
 2
-    Bad input: command line errors, missing or malformed files
-    (:class:`axxb_cv.association.PoseFileError`: the message names the file, the line and the
-    rule), or other :class:`axxb_cv.errors.InvalidInputError` (streams that do not
-    overlap within ``--max-offset``, ...).
+    Bad input: command line errors (including a ``--plot`` extension matplotlib cannot
+    write), missing or malformed files (:class:`axxb_cv.association.PoseFileError`: the
+    message names the file, the line and the rule), or other
+    :class:`axxb_cv.errors.InvalidInputError` (streams that do not overlap within
+    ``--max-offset``, ...).
+
+The rule is the one of ``python -m axxb_cv`` (:mod:`axxb_cv.__main__`).  Messages name
+flags, not the library's keywords (``--eye-convention cam2target``, not
+``eye_convention='cam2target'``): both spellings come from one table,
+:data:`axxb_cv.association.options.FLAGS`.
 
 Whatever the exit code, a failed run leaves no output file behind: every output is
 written to a temporary file in its target folder and renamed into place (``os.replace``)
@@ -77,19 +127,30 @@ import warnings
 import numpy as np
 
 from axxb_cv import geometry as geo
+from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 from axxb_cv.errors import HandEyeError, InvalidInputError
 from axxb_cv.optional_dependencies import require_extra
 
+from .checks import stream_warnings
 from .crosscheck import crosscheck
 from .io import FORMATS, PoseFileError, _current_umask, _publish, _temp_file_beside, read_poses, write_poses
+from .options import FLAGS, STREAM_FLAGS, cli_text, hinted, message_of
 from .realign import DEFAULT_MAX_PAIRS, EYE_CONVENTIONS, realign
 from .streams import PoseStream
 
-__all__ = ["main", "build_parser", "aligned_paths"]
+__all__ = ["main", "build_parser", "aligned_paths", "time_scales", "plot_formats", "DEFAULT_METHOD",
+           "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
 PROG = "axxb-realign"
-#: Exit codes (see the module notes).
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+# EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT (0, 1, 2) come from axxb_cv.__main__: one rule for
+# both commands.
+#: The default ``--method`` (the module notes say why).
+DEFAULT_METHOD = "park"
+# The kinds of warning association.checks gives; the command runs the checks itself.
+_CHECK_KINDS = ("time_unit", "swapped_streams")
+# Warnings of these kinds also get a line of their own, like the cross-check's: they mean
+# the answer printed above is probably wrong.
+_LOUD_KINDS = ("swapped_streams",)
 # The plot's signal panels show at most this much of the recording (seconds): an hour at
 # full length would be a solid band.
 _PLOT_SPAN = 60.0
@@ -141,48 +202,85 @@ def _methods():
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``axxb-realign`` (see the module notes)."""
+    """The argument parser of ``axxb-realign`` (see the module notes); flag names from :data:`FLAGS`."""
     p = argparse.ArgumentParser(
         prog=PROG,
         description="Realign an asynchronous robot (hand) pose stream and a sensor (eye) pose stream: "
                     "estimate the clock offset, pair the samples, calibrate X (AX = XB) and cross-check "
                     "it against the correspondence-free batch method.",
         epilog="Exit codes: 0 success (also when the cross-check disagrees, with a WARNING line; "
-               "--strict makes that 1), 1 calibration failure, 2 bad input. A failed run writes no file.",
+               "--strict makes that 1), 1 calibration failure, 2 bad input. A failed run writes no file. "
+               "The default method is park, not calibrate_hand_eye's maximum_likelihood: as accurate on "
+               "realigned streams (0.013 against 0.012 deg from the true X of sample_data) and as fast or "
+               "faster, while maximum_likelihood iterates, 2-15 times as long as park, on the inconsistent "
+               "pairs the cross-check exists to catch (e.g. a wrong --eye-convention).",
     )
-    p.add_argument("hand", metavar="HAND", help="gripper2base pose file, robot clock (CSV t,x,y,z,qx,qy,qz,qw or TUM)")
-    p.add_argument("eye", metavar="EYE", help="sensor pose file, sensor clock (target2cam unless --eye-convention)")
-    p.add_argument("--format", choices=("auto",) + FORMATS, default="auto",
+    p.add_argument("hand", metavar=FLAGS["hand"],
+                   help="gripper2base pose file, robot clock (CSV t,x,y,z,qx,qy,qz,qw or TUM)")
+    p.add_argument("eye", metavar=FLAGS["eye"],
+                   help="sensor pose file, sensor clock (target2cam unless --eye-convention)")
+    p.add_argument(FLAGS["format"], choices=("auto",) + FORMATS, default="auto",
                    help="file format of both inputs (default: auto, TUM when the first data line has no comma)")
-    p.add_argument("--eye-convention", choices=EYE_CONVENTIONS, default="target2cam",
+    p.add_argument(FLAGS["eye_convention"], choices=EYE_CONVENTIONS, default="target2cam",
                    help="what EYE holds: target2cam (the target's pose in the camera frame, cv2.solvePnP) or "
                         "cam2target (the camera's pose in the target frame) (default: target2cam)")
-    p.add_argument("--setup", choices=("eye_in_hand", "eye_to_hand"), default="eye_in_hand",
+    p.add_argument(FLAGS["setup"], choices=("eye_in_hand", "eye_to_hand"), default="eye_in_hand",
                    help="eye_in_hand: X = cam2gripper; eye_to_hand: X = cam2base (default: eye_in_hand)")
     methods = _methods()
-    p.add_argument("--method", choices=methods, default="park", metavar="METHOD",
-                   help="hand-eye method of axxb_cv.calibrate_hand_eye (default: park); one of "
+    p.add_argument(FLAGS["method"], choices=methods, default=DEFAULT_METHOD, metavar="METHOD",
+                   help=f"hand-eye method of axxb_cv.calibrate_hand_eye (default: {DEFAULT_METHOD}, a closed form: "
+                        "as accurate as maximum_likelihood on realigned streams and faster, see below); one of "
                         + ", ".join(methods))
-    p.add_argument("--max-offset", type=_positive_float, default=20.0, metavar="SECONDS",
+    p.add_argument(FLAGS["max_offset"], type=_positive_float, default=20.0, metavar="SECONDS",
                    help="search the clock offset in [-SECONDS, SECONDS] (default: 20)")
-    p.add_argument("--delta", type=_finite_float, default=None, metavar="SECONDS",
+    p.add_argument(FLAGS["delta"], type=_finite_float, default=None, metavar="SECONDS",
                    help="use this clock offset instead of estimating it (eye stamp t = hand time t + delta)")
-    p.add_argument("--subsample", type=_positive_int, default=None, metavar="N",
+    p.add_argument(FLAGS["subsample"], type=_positive_int, default=None, metavar="N",
                    help="keep every N-th candidate pair before the --max-pairs cap")
-    p.add_argument("--max-pairs", type=_max_pairs, default=DEFAULT_MAX_PAIRS, metavar="N",
+    p.add_argument(FLAGS["max_pairs"], type=_max_pairs, default=DEFAULT_MAX_PAIRS, metavar="N",
                    help=f"calibrate on at most N pairs spread over the recording (default: {DEFAULT_MAX_PAIRS}; "
                         "0: all)")
-    p.add_argument("--time-scale", type=_positive_float, default=1.0, metavar="S",
-                   help="seconds per unit of the files' time column, e.g. 1e-9 for nanoseconds (default: 1)")
+    p.add_argument(FLAGS["time_scale"], type=_positive_float, default=1.0, metavar="S",
+                   help="seconds per unit of both files' time column, e.g. 1e-9 for nanoseconds (default: 1)")
+    for stream, name in (("hand", "HAND"), ("eye", "EYE")):
+        p.add_argument(STREAM_FLAGS[("time_scale", stream)], type=_positive_float, default=None, metavar="S",
+                       help=f"seconds per unit of {name}'s time column, overriding {FLAGS['time_scale']} for it")
     p.add_argument("-o", "--output", metavar="ALIGNED.csv",
                    help="write the realigned pairs to ALIGNED_gripper2base.csv and ALIGNED_target2cam.csv")
     p.add_argument("--json", metavar="RESULT.json", help="write the machine-readable result")
-    p.add_argument("--plot", metavar="FIGURE.png", help="write a PNG of the signals and the offset score")
+    p.add_argument("--plot", metavar="FIGURE.png",
+                   help="write a figure of the signals and the offset score, in the format of the extension "
+                        "(png, pdf, svg, ...: what matplotlib supports)")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 (and write nothing) when the cross-check disagrees")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="show a progress bar on stderr (default: only when stderr is a terminal)")
     return p
+
+
+def time_scales(args) -> tuple[float, float]:
+    """Seconds per unit of HAND's and EYE's time column: the per-file flag, else ``--time-scale``."""
+    hand = args.hand_time_scale if args.hand_time_scale is not None else args.time_scale
+    eye = args.eye_time_scale if args.eye_time_scale is not None else args.time_scale
+    return hand, eye
+
+
+def plot_formats() -> dict:
+    """Extension (no dot) -> description of every file type matplotlib's canvas can write."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    return dict(FigureCanvasAgg.get_supported_filetypes())
+
+
+def _plot_format(path: str) -> str:
+    """The matplotlib format of ``--plot path``, from its extension; InvalidInputError if none fits."""
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    formats = plot_formats()
+    if ext not in formats:
+        listed = ", ".join(f".{e}" for e in sorted(formats))
+        why = (f"matplotlib cannot write '.{ext}' files (--plot writes the format its extension names)" if ext
+               else "--plot needs an extension to name the figure's format")
+        raise InvalidInputError(f"{path}: {why}; expected one of {listed}")
+    return ext
 
 
 def aligned_paths(output: str) -> tuple[str, str]:
@@ -214,6 +312,7 @@ def _check_outputs(args) -> dict:
         seen[full] = role
     if "plot" in outputs:
         require_extra("plot", "--plot")
+        _plot_format(outputs["plot"])  # before any work: a wrong extension is bad input
     return outputs
 
 
@@ -313,8 +412,8 @@ class _Progress:
 # ----------------------------------------------------------------------------------
 # the figure
 # ----------------------------------------------------------------------------------
-def _write_plot(path, r, hand, eye, hand_name, eye_name):
-    """PNG: windowed rotation angles before/after the shift, and the time-offset score curve."""
+def _write_plot(path, fmt, r, hand, eye, hand_name, eye_name):
+    """The figure in format ``fmt``: windowed rotation angles before/after the shift, the offset score."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -374,8 +473,14 @@ def _write_plot(path, r, hand, eye, hand_name, eye_name):
         axes[0, 0].text(0.0, 0.5, f"delta = {delta:+.6f} s was given (--delta): no offset search",
                         transform=axes[0, 0].transAxes)
     fig.suptitle(f"{PROG}: {hand_name} vs {eye_name}, {r.n_pairs} pairs", fontsize=11)
-    with open(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=100)
+    # The format is given, not guessed from ``path``: that is the staging file ``.<name>.part``.
+    try:
+        with open(path, "wb") as fh:
+            fig.savefig(fh, format=fmt, dpi=100)
+    except OSError:
+        raise
+    except Exception as exc:  # e.g. .pgf without a LaTeX installation: a write failure, not a crash
+        raise OSError(f"matplotlib cannot write the {fmt} figure: {exc}") from exc
 
 
 # ----------------------------------------------------------------------------------
@@ -387,7 +492,7 @@ def _stream_text(stream: PoseStream, path: str) -> str:
             + (f", {gaps} gap{'s' if gaps != 1 else ''} > {stream.max_gap:.3g} s" if gaps else ""))
 
 
-def _summary(args, r, check, hand, eye, result_dict, outputs, notes) -> list[str]:
+def _summary(args, r, check, hand, eye, result_dict, outputs, notes, loud=False) -> list[str]:
     res = r.result
     frame = result_dict["X_frame"]
     lines = [
@@ -412,7 +517,8 @@ def _summary(args, r, check, hand, eye, result_dict, outputs, notes) -> list[str
     lines.append(f"residuals    RMS rotation {res.rms_rotation_deg:.4f} deg, "
                  f"RMS translation {res.rms_translation:.6g}")
     if check["agree"]:
-        lines.append(f"cross-check  {check['verdict']}")
+        lines.append(f"cross-check  {check['verdict']}"
+                     + (" (but see the WARNING line at the end: it does not catch that)" if loud else ""))
     else:
         lines.append("cross-check  NOT CONFIRMED: see the WARNING line at the end")
     for note in notes:
@@ -441,16 +547,55 @@ def _run(args) -> int:
         progress.close()
 
 
+def _read(path, role, args, scale, sink):
+    """``read_poses`` of one file; its warnings go to ``sink`` as ``(role, message)``."""
+    # A warning of its own per file: read_poses does not know whether it reads HAND or
+    # EYE, and its time-scale hint must name the flag of that file.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            return read_poses(path, format=args.format, time_scale=scale)
+        finally:
+            sink.extend((role, w.message) for w in caught)
+
+
+def _notes(file_warnings, checks, caught, later) -> list:
+    """Every warning of the run, in order, as ``(kind, text with flags)``.
+
+    Reading first (repaired quaternions, ...), then the checks of the streams, then what
+    the solver warned and the notes of the later steps.  A file's own "looks like
+    nanoseconds" is dropped when the checks, which compare both files, speak of the units.
+    """
+    units_checked = any(getattr(c, "kind", None) == "time_unit" for c in checks)
+    out = []
+    for role, message in file_warnings:
+        m = message_of(message)
+        if units_checked and getattr(m, "kind", None) == "time_unit":
+            continue
+        out.append((getattr(m, "kind", None), cli_text(m, stream=role)))
+    out += [(c.kind, cli_text(c)) for c in checks]
+    # calibrate_hand_eye both warns and lists its diagnostics; "later" has them labelled.
+    labelled = {text for _, text in later}
+    out += [(None, text) for text in (cli_text(w.message) for w in caught)
+            if f"calibration: {text}" not in labelled]
+    return out + later
+
+
 def _run_steps(args, outputs, progress) -> int:
-    notes = []
+    hand_scale, eye_scale = time_scales(args)
+    file_warnings, checks, later = [], [], []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ok = False
         try:
             progress.step("reading HAND")
-            hand = read_poses(args.hand, format=args.format, time_scale=args.time_scale)
+            hand = _read(args.hand, "hand", args, hand_scale, file_warnings)
             progress.step("reading EYE")
-            eye = read_poses(args.eye, format=args.format, time_scale=args.time_scale)
+            eye = _read(args.eye, "eye", args, eye_scale, file_warnings)
+            # Checked here, with the time scales actually used, rather than taken from
+            # realign (which assumes time_scale=1): the hints then give the right value, and
+            # they are known when realign fails (files in different units do not overlap).
+            checks = stream_warnings(hand, eye, hand_time_scale=hand_scale, eye_time_scale=eye_scale)
             progress.step("time offset, pairs, X")
             r = realign(hand, eye, delta=args.delta, max_offset=args.max_offset,
                         eye_convention=args.eye_convention, subsample=args.subsample,
@@ -461,14 +606,18 @@ def _run_steps(args, outputs, progress) -> int:
             try:
                 c = crosscheck(r)
                 check = c.to_dict()
+                check["verdict"] = cli_text(c.verdict)
             except HandEyeError as exc:
                 # The calibration stands; only the check could not be made: a loud result, not a crash.
                 check = {"agree": False, "rotation_deviation_deg": None, "translation_deviation": None,
-                         "verdict": f"CANNOT CROSS-CHECK: {exc}", "likely_causes": ["data"],
-                         "batch_error": str(exc)}
+                         "verdict": cli_text(hinted("CANNOT CROSS-CHECK: ", message_of(exc))),
+                         "likely_causes": ["data"], "batch_error": cli_text(exc)}
 
             frame = "cam2gripper" if args.setup == "eye_in_hand" else "cam2base"
             result = r.to_dict()
+            result["diagnostics"] = [cli_text(d) for d in r.result.diagnostics]
+            if result["time_offset"] is not None:
+                result["time_offset"]["warnings"] = [cli_text(w) for w in r.time_offset.warnings]
             result.update({
                 "X_frame": frame,
                 "translation": r.result.t.tolist(),
@@ -476,25 +625,30 @@ def _run_steps(args, outputs, progress) -> int:
                 "crosscheck": check,
                 "inputs": {
                     "hand": {"path": args.hand, "convention": "gripper2base", "n": len(hand),
-                             "start_s": hand.start, "duration_s": hand.duration, "rate_hz": hand.rate},
+                             "start_s": hand.start, "duration_s": hand.duration, "rate_hz": hand.rate,
+                             "time_scale": hand_scale},
                     "eye": {"path": args.eye, "convention": args.eye_convention, "n": len(eye),
-                            "start_s": eye.start, "duration_s": eye.duration, "rate_hz": eye.rate},
+                            "start_s": eye.start, "duration_s": eye.duration, "rate_hz": eye.rate,
+                            "time_scale": eye_scale},
                 },
                 "outputs": dict(outputs),
             })
+            # realign's own checks of the streams repeat ours (with time_scale=1 assumed).
+            later += [(getattr(w, "kind", None), cli_text(w)) for w in r.warnings
+                      if getattr(w, "kind", None) not in _CHECK_KINDS]
             if r.time_offset is not None:
-                notes += [f"time offset: {w}" for w in r.time_offset.warnings]
-            notes += [f"calibration: {d}" for d in r.result.diagnostics]
+                later += [(None, f"time offset: {cli_text(w)}") for w in r.time_offset.warnings]
+            later += [(None, f"calibration: {cli_text(d)}") for d in r.result.diagnostics]
             ok = True
         finally:
-            # File warnings (repaired quaternions, timestamps that look like another unit) come
-            # first; when a later step fails they may explain why, so they go to stderr then.
-            notes = [str(w.message) for w in caught] + notes
+            notes = _notes(file_warnings, checks, caught, later)
+            # When a later step fails the warnings may explain why (a file in nanoseconds
+            # makes the streams not overlap), so they go to stderr then.
             if not ok:
                 progress.close()
-                for note in notes:
+                for _, note in notes:
                     print(f"{PROG}: warning: {note}", file=sys.stderr)
-    result["warnings"] = notes
+    result["warnings"] = [note for _, note in notes]
 
     disagree = not check["agree"]
     if disagree and args.strict:
@@ -506,7 +660,7 @@ def _run_steps(args, outputs, progress) -> int:
     with _Staging() as staging:
         if "plot" in outputs:
             progress.step("plot")
-            _write_plot(staging.path(outputs["plot"]), r, hand, eye,
+            _write_plot(staging.path(outputs["plot"]), _plot_format(outputs["plot"]), r, hand, eye,
                         os.path.basename(args.hand), os.path.basename(args.eye))
         if outputs:
             progress.step("write outputs")
@@ -523,7 +677,12 @@ def _run_steps(args, outputs, progress) -> int:
         staging.commit()
     progress.close()
 
-    print("\n".join(_summary(args, r, check, hand, eye, result, outputs, notes)))
+    loud = [note for kind, note in notes if kind in _LOUD_KINDS]
+    quiet = [note for kind, note in notes if kind not in _LOUD_KINDS]
+    print("\n".join(_summary(args, r, check, hand, eye, result, outputs, quiet, bool(loud))))
+    for note in loud:
+        print(f"WARNING: {note}", flush=True)
+        print(f"WARNING: {note}", file=sys.stderr, flush=True)
     if disagree:
         _loud_disagreement(check, stdout=True)
     return EXIT_OK
@@ -558,13 +717,13 @@ def main(argv=None) -> int:
     try:
         return _run(args)
     except PoseFileError as exc:  # "path:line: rule"
-        _error(str(exc))
+        _error(cli_text(exc))
         return EXIT_BAD_INPUT
     except InvalidInputError as exc:
-        _error(str(exc))
+        _error(cli_text(exc))
         return EXIT_BAD_INPUT
     except HandEyeError as exc:
-        _error(f"calibration failed: {exc}")
+        _error(f"calibration failed: {cli_text(exc)}")
         return EXIT_FAILURE
     except OSError as exc:
         _error(f"cannot write the outputs: {exc}")

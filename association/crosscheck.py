@@ -60,6 +60,7 @@ from axxb_cv.api import solve_axxb
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 from .invariants import screw_invariants
+from .options import hint, hinted, library_only
 from .realign import Realignment, _check_eye_convention, eye_to_target2cam
 from .streams import PoseStream
 from .time_offset import _check_stream
@@ -322,8 +323,9 @@ def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None
     Gp = geo.se3_inverse(G) if setup == "eye_to_hand" else G
     A_chk, B_chk = _check_motions(times, Gp, C, window)
     if len(A_chk) < 2:
-        raise InvalidInputError(f"the pairs span less than window={window:g} s: nothing to check; "
-                                "lower window or give more pairs")
+        raise InvalidInputError(hinted(f"the pairs span less than the check window of {window:g} s",
+                                       library_only(" (window)"), ": nothing to check; ",
+                                       library_only("lower window or "), "give pairs over a longer recording"))
     angle_rms, angle_corr, fit_rms, fit_trans = _pair_consistency(A_chk, B_chk, X)
     pairs_aligned = bool(np.isfinite(angle_corr) and angle_corr >= _ANGLE_CORRELATION_MIN)
     pairs_fit = fit_rms <= max(FIT_RATIO * angle_rms, _FIT_MIN_DEG)
@@ -357,16 +359,17 @@ def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None
     # consistent pairs that the batch method contradicts point at a slightly wrong offset
     # (which biases X without spoiling the fit) or at data the batch method cannot use.
     other = "cam2target" if eye_convention == "target2cam" else "target2cam"
+    other_setup = "eye_to_hand" if setup == "eye_in_hand" else "eye_in_hand"
     evidence = {
-        "time_offset": (
+        "time_offset": hinted(
             f"wrong time offset: the rotation angles of the paired motions disagree (r = {angle_corr:.3f}, "
             f"{angle_rms:.2g} deg RMS apart), which no X and no eye convention can cause; delta = {delta:+.4f} s "
-            "does not align the streams - re-estimate it, or widen max_offset"),
-        "eye_convention": (
+            "does not align the streams - re-estimate it, or widen ", hint("max_offset")),
+        "eye_convention": hinted(
             f"wrong eye convention (or setup): the paired motions rotate by matching angles ({angle_rms:.2g} deg "
             f"RMS apart, r = {angle_corr:.3f}) but no X fits them (residual {fit_rms:.3g} deg RMS); the eye "
-            f"poses are probably {other}, not {eye_convention} - try eye_convention='{other}' (or check "
-            "eye_in_hand against eye_to_hand)"),
+            f"poses are probably {other}, not {eye_convention} - try ", hint("eye_convention", other),
+            " (or check the setup: ", hint("setup", other_setup), ")"),
         "data": (
             "bad data: outliers, a tracker losing the target, too little or too symmetric motion for the "
             "batch method, or streams that do not record the same session"),
@@ -391,7 +394,9 @@ def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None
         verdict = (f"AGREE: X from the {len(times)} realigned pairs and X from the batch method on the unpaired "
                    f"streams are {dev_text}; the time offset, the eye convention and the data are consistent.")
     else:
-        ranked = "; ".join(f"({k + 1}) {evidence[c]}" for k, c in enumerate(causes))
+        ranked = []  # parts, not one joined str, so the option hints survive (association.options)
+        for k, c in enumerate(causes):
+            ranked += ["; " * bool(k), f"({k + 1}) ", evidence[c]]
         causes = ["time_offset" if c == "small_offset" else c for c in causes]
         pairs_text = (f"the realigned pairs are inconsistent (paired angles r = {angle_corr:.3f}, "
                       f"{angle_rms:.2g} deg RMS apart; X residual {fit_rms:.3g} deg RMS)")
@@ -404,7 +409,7 @@ def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None
             head = f"DISAGREE: {pairs_text}, and the batch method's X is {dev_text}. "
         else:
             head = f"DISAGREE: X from the pairs and X from the batch method are {dev_text}. "
-        verdict = head + "Do not trust X. Likely causes, most likely first: " + ranked + "."
+        verdict = hinted(head, "Do not trust X. Likely causes, most likely first: ", *ranked, ".")
     return CrossCheck(X_pairs=np.array(X, dtype=float), X_batch=X_batch, rotation_deviation_deg=rot_dev,
                       translation_deviation=trans_dev, rotation_tolerance_deg=rot_tol, translation_tolerance=trans_tol,
                       agree=agree, verdict=verdict, likely_causes=causes if not agree else [],

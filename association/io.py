@@ -43,6 +43,7 @@ import numpy as np
 from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
 
+from .options import hint, hinted
 from .streams import PoseStream
 
 __all__ = ["PoseFileError", "PoseFileWarning", "read_poses", "write_poses", "FORMATS"]
@@ -82,7 +83,8 @@ class PoseFileError(InvalidInputError):
     line : int or None
         1-based line number, None when the problem is the whole file.
     rule : str
-        What was expected and what came.
+        What was expected and what came (a :class:`~axxb_cv.association.options.HintedText`
+        when it suggests an option, so the command line can name its flag).
     """
 
     def __init__(self, path, line, rule):
@@ -90,7 +92,7 @@ class PoseFileError(InvalidInputError):
         self.line = line
         self.rule = rule
         where = self.path if line is None else f"{self.path}:{line}"
-        super().__init__(f"{where}: {rule}")
+        super().__init__(hinted(f"{where}: ", rule))
 
 
 class PoseFileWarning(UserWarning):
@@ -148,12 +150,13 @@ def _diagnose(path, fmt, lines):
     for lineno, line in lines:  # (line number, text without comment)
         fields = _split(line, fmt)
         if len(fields) != 8:
-            hint = ""
+            why = ""
             if fmt == "csv" and "," not in line and len(line.split()) == 8:
-                hint = " (the line is whitespace-separated: a TUM file? pass format='tum')"
+                why = hinted(" (the line is whitespace-separated: a TUM file? pass ", hint("format", "tum"), ")")
             elif fmt == "tum" and "," in line:
-                hint = " (the line has commas: a CSV file? pass format='csv')"
-            raise PoseFileError(path, lineno, f"expected 8 {sep} numbers {_COLUMN_TEXT}, got {len(fields)}{hint}")
+                why = hinted(" (the line has commas: a CSV file? pass ", hint("format", "csv"), ")")
+            raise PoseFileError(path, lineno, hinted(f"expected 8 {sep} numbers {_COLUMN_TEXT}, got {len(fields)}",
+                                                     why))
         for k, f in enumerate(fields):
             if f == "":
                 raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[k]}) is empty; expected a number")
@@ -202,7 +205,8 @@ def read_poses(path, format="auto", *, max_gap=None, time_scale=1.0, name=None) 
         raise InvalidInputError(f"format={format!r}; expected 'auto', 'csv' or 'tum'")
     time_scale = float(time_scale)
     if not (np.isfinite(time_scale) and time_scale > 0):
-        raise InvalidInputError(f"time_scale={time_scale!r}; expected a positive number of seconds per unit")
+        raise InvalidInputError(hinted(hint("time_scale", time_scale), "; expected a positive number of seconds "
+                                       "per unit"))
     try:
         with open(p, "rb") as fh:
             raw = fh.read()
@@ -295,8 +299,11 @@ def read_poses(path, format="auto", *, max_gap=None, time_scale=1.0, name=None) 
         warnings.warn(f"{p}:{lineno(int(far[0]))}: {far.size} quaternion(s) far from unit norm (| |q| - 1 | up to "
                       f"{worst:.3g}), normalised", PoseFileWarning, stacklevel=2)
     if time_scale == 1.0 and np.max(np.abs(t)) > _IMPLAUSIBLE_SECONDS:
-        warnings.warn(f"{p}: timestamps reach {np.max(np.abs(t)):.3g}, which as seconds is beyond 30,000 years; "
-                      "if they are nanoseconds, pass time_scale=1e-9", PoseFileWarning, stacklevel=2)
+        # kind "time_unit": the command line replaces this by its comparison of both files
+        # (association.checks), which can also say which file is the odd one.
+        warnings.warn(hinted(f"{p}: timestamps reach {np.max(np.abs(t)):.3g}, which as seconds is beyond 30,000 "
+                             "years; if they are nanoseconds, pass ", hint("time_scale", 1e-9), kind="time_unit"),
+                      PoseFileWarning, stacklevel=2)
     q_wxyz = np.concatenate([q_xyzw[:, 3:], q_xyzw[:, :3]], axis=1) / norm[:, None]
     return PoseStream.from_arrays(t, data[:, 1:4], q_wxyz, max_gap=max_gap,
                                   name=name if name is not None else os.path.basename(p))

@@ -20,6 +20,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.api import HandEyeResult, calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
+from .checks import stream_warnings
 from .streams import PoseStream
 from .time_offset import TimeOffset, _check_stream, estimate_time_offset
 
@@ -65,6 +66,11 @@ class Realignment:
         in or near a gap) or near an eye gap.
     hand, eye : PoseStream
         The input streams (kept for :func:`axxb_cv.association.crosscheck`).
+    warnings : list of str
+        What looks wrong with the streams themselves (:func:`axxb_cv.association.checks.stream_warnings`):
+        timestamps that look like another unit than seconds, a hand stream much slower than
+        the eye stream (probably swapped: X is then consistent but wrong).  Empty when
+        nothing does.  The time offset's own warnings are in ``time_offset.warnings``.
     """
 
     delta: float
@@ -79,6 +85,7 @@ class Realignment:
     n_dropped: int
     hand: PoseStream = field(repr=False)
     eye: PoseStream = field(repr=False)
+    warnings: list = field(default_factory=list)
 
     @property
     def X(self) -> np.ndarray:
@@ -113,6 +120,7 @@ class Realignment:
             "rms_rotation_deg": float(r.rms_rotation_deg),
             "rms_translation": float(r.rms_translation),
             "diagnostics": list(r.diagnostics),
+            "warnings": list(self.warnings),
             "time_offset": None,
         }
         to = self.time_offset
@@ -189,13 +197,17 @@ def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2ca
         within ``gap_margin`` of a hand gap or of the hand stream's ends, or its eye time
         within ``gap_margin`` of an eye gap.  Default: 2 hand periods.
     method : str or int
-        Passed to :func:`axxb_cv.calibrate_hand_eye`.  The default is Park's closed form:
-        one pass, about a second on 1,000 pairs whatever the data.  Maximum likelihood
-        (``"maximum_likelihood"``, ``calibrate_hand_eye``'s own default) is about as fast
-        on consistent pairs but iterates for 10-20 s on inconsistent ones, e.g. with
-        the wrong eye convention (measured on the ETH recording); on that recording
+        Passed to :func:`axxb_cv.calibrate_hand_eye`.  The default is Park's closed form
+        (also ``axxb-realign``'s): one pass, about a second on 1,000 pairs whatever the
+        data.  Maximum likelihood (``"maximum_likelihood"``, ``calibrate_hand_eye``'s own
+        default) is as accurate on realigned streams (on ``sample_data``, 0.012 deg / 0.14
+        mm from the true X against Park's 0.013 deg / 0.14 mm) and took 1.0-1.9 times
+        Park's time on consistent pairs, but it iterates on inconsistent ones: with the
+        wrong eye convention it took 2-15 times as long (three runs on a shared 2-core
+        machine; on all 1,685 ETH pairs 8.2-33 s against 1.9-5.0 s).  On the ETH recording
         Park lands 0.12 deg and 2.7 mm from EXPECTED.txt's reference, maximum likelihood
-        0.46 deg and 1.3 mm.
+        0.46 deg and 1.3 mm; that reference is itself a Park solution, so it does not rank
+        the two.
     setup : {"eye_in_hand", "eye_to_hand"}
         Passed to :func:`axxb_cv.calibrate_hand_eye`.
     pairs : {"all", "consecutive"} or array_like
@@ -218,10 +230,31 @@ def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2ca
         Bad arguments, or streams that do not overlap.
     DegenerateMotionError
         Fewer than 3 pairs survive, or the motions cannot determine X.
+
+    Notes
+    -----
+    The streams are checked first (:func:`axxb_cv.association.checks.stream_warnings`,
+    assuming both were read with ``time_scale=1``): what looks wrong goes to
+    ``Realignment.warnings``, and into the notes of the exception (``add_note``) when the
+    estimate of the offset or the pairing fails, since a wrong time unit is the usual
+    reason streams do not overlap.
     """
     hand = _check_stream(hand, "hand")
     eye = _check_stream(eye, "eye")
     _check_eye_convention(eye_convention)
+    notes = stream_warnings(hand, eye)
+    try:
+        return _realign(hand, eye, notes, delta=delta, max_offset=max_offset, eye_convention=eye_convention,
+                        subsample=subsample, max_pairs=max_pairs, gap_margin=gap_margin, method=method,
+                        setup=setup, pairs=pairs, time_offset_options=time_offset_options, **options)
+    except (InvalidInputError, DegenerateMotionError) as exc:
+        for note in notes:
+            exc.add_note(f"warning: {note}")
+        raise
+
+
+def _realign(hand, eye, notes, *, delta, max_offset, eye_convention, subsample, max_pairs, gap_margin, method,
+             setup, pairs, time_offset_options, **options) -> Realignment:
     time_offset = None
     if delta is None:
         time_offset = estimate_time_offset(hand, eye, max_offset=max_offset, **(time_offset_options or {}))
@@ -259,4 +292,4 @@ def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2ca
     return Realignment(delta=delta, timestamps=t_eye[index].copy(), T_gripper2base=G, T_target2cam=C,
                        result=result, time_offset=time_offset, eye_convention=eye_convention,
                        eye_index=index, n_candidates=n_candidates, n_dropped=len(t_eye) - n_candidates,
-                       hand=hand, eye=eye)
+                       hand=hand, eye=eye, warnings=list(notes))

@@ -45,6 +45,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 from .invariants import relative_invariants, windowed_invariants
+from .options import FLAGS, hint, hinted, library_only
 from .streams import PoseStream
 
 __all__ = ["TimeOffset", "estimate_time_offset"]
@@ -356,7 +357,8 @@ def _check_stream(x, name):
 def _positive(name, value):
     v = float(value)
     if not (np.isfinite(v) and v > 0):
-        raise InvalidInputError(f"{name}={value!r}; expected a positive number of seconds")
+        what = hint(name, value) if name in FLAGS else f"{name}={value!r}"
+        raise InvalidInputError(hinted(what, "; expected a positive number of seconds"))
     return v
 
 
@@ -444,11 +446,12 @@ def estimate_time_offset(hand, eye, *, max_offset=20.0, window=None, grid_step=N
     offsets_all = a_h - a_e + lags * h
     keep = np.abs(offsets_all) <= max_offset
     if not keep.any():
-        raise InvalidInputError(
-            f"no offset within max_offset={max_offset:g} s makes the streams overlap: the hand "
+        raise InvalidInputError(hinted(
+            "no offset within ", hint("max_offset", max_offset), " s makes the streams overlap: the hand "
             f"stream spans [{hand.start:.3f}, {hand.end:.3f}] s and the eye [{eye.start:.3f}, {eye.end:.3f}] s; "
-            "are they from the same session? raise max_offset if the clocks differ more"
-        )
+            "are they from the same session, with timestamps in the same unit? raise ", hint("max_offset"),
+            " if the clocks differ more"
+        ))
     offsets = offsets_all[keep]
     count = count[keep]
     r = r[:, keep]
@@ -457,11 +460,11 @@ def estimate_time_offset(hand, eye, *, max_offset=20.0, window=None, grid_step=N
     scores = np.where(enough & (n_ok > 0), np.nansum(r, axis=0) / np.maximum(n_ok, 1), np.nan)
     if not np.any(np.isfinite(scores)):
         if not enough.any():
-            raise InvalidInputError(
-                f"at no offset within +-{max_offset:g} s do the streams overlap by min_overlap="
-                f"{min_overlap:g} of the shorter one (hand [{hand.start:.3f}, {hand.end:.3f}] s, eye "
-                f"[{eye.start:.3f}, {eye.end:.3f}] s)"
-            )
+            raise InvalidInputError(hinted(
+                f"at no offset within +-{max_offset:g} s (", hint("max_offset"), ") do the streams overlap by "
+                f"{min_overlap:.0%}", library_only(f" (min_overlap={min_overlap:g})"), " of the shorter one (hand "
+                f"[{hand.start:.3f}, {hand.end:.3f}] s, eye [{eye.start:.3f}, {eye.end:.3f}] s)"
+            ))
         raise DegenerateMotionError(
             "the windowed-motion invariants do not vary in one of the streams (no motion, or "
             "constant motion): no time offset can be told apart"
@@ -501,21 +504,22 @@ def estimate_time_offset(hand, eye, *, max_offset=20.0, window=None, grid_step=N
 
     warnings = []
     if score < _WEAK_SCORE:
-        warnings.append(
+        warnings.append(hinted(
             f"the hand and eye motion invariants correlate weakly at the best offset (r = {score:.2f}): "
             "the streams may not record the same motion, the eye may be very noisy, or the offset "
-            "is outside +-max_offset; do not trust delta"
-        )
+            f"is outside +-{max_offset:g} s (", hint("max_offset"), "); do not trust delta"
+        ))
     if second_score is not None and second_score > _RIVAL_FRACTION * scores[k]:
-        warnings.append(
+        warnings.append(hinted(
             f"another offset, {second_delta:+.3f} s, fits almost as well (score {second_score:.3f} against "
-            f"{scores[k]:.3f} at {coarse:+.3f} s): the motion may repeat; narrow max_offset around the right one"
-        )
+            f"{scores[k]:.3f} at {coarse:+.3f} s): the motion may repeat; lower ", hint("max_offset"),
+            " to exclude the wrong one, or give the offset (", hint("delta"), ") if it is known"
+        ))
     if k <= 1 or k >= len(scores) - 2:  # the peak within a grid step of +-max_offset
-        warnings.append(
+        warnings.append(hinted(
             f"the best offset {coarse:+.3f} s lies at the edge of the search range +-{max_offset:g} s: "
-            "the true offset may be beyond it; raise max_offset"
-        )
+            "the true offset may be beyond it; raise ", hint("max_offset")
+        ))
     if b in (0, len(probe) - 1):
         warnings.append(
             f"the refinement ended at the edge of its bracket [{probe[0]:+.4f}, {probe[-1]:+.4f}] s: the "

@@ -48,7 +48,7 @@ class TestRealign:
         assert rot < 0.1 and trans < 1e-3
         assert r.result.method == "park" and r.time_offset is not None
         assert r.time_offset.delta == r.delta
-        d = r.to_dict()  # the CLI's JSON keys (DESIGN.md)
+        d = r.to_dict()  # the CLI's JSON keys (the README's convention)
         assert d["time_offset_s"] == r.delta and d["n_pairs"] == 1000 and d["method"] == "park"
         np.testing.assert_array_equal(np.array(d["X"]), r.X)
 
@@ -125,6 +125,28 @@ class TestRealign:
         kw.setdefault("delta", 5.3)
         with pytest.raises(error, match=match):
             realign(hand, eye, **kw)
+
+    def test_consistent_streams_have_no_warnings(self, realigned):
+        assert realigned.warnings == [] and realigned.to_dict()["warnings"] == []
+
+    def test_swapped_streams_are_reported(self, session, realigned):
+        # The camera's poses as the hand and the robot's as the eye: a consistent problem
+        # that only the rates (30 Hz "hand", 100 Hz "eye") give away.
+        hand, eye, _ = session
+        r = realign(eye, hand, delta=-realigned.delta)
+        (w,) = r.warnings
+        assert w.kind == "swapped_streams" and "probably swapped" in w
+        assert f"{eye.rate:.4g} Hz" in w and f"{hand.rate:.4g} Hz" in w
+        assert "as hand and the sensor's poses as eye" in w  # the library's words for the fix
+        assert r.to_dict()["warnings"] == [w]
+
+    def test_a_time_unit_mismatch_is_noted_on_the_error(self, session):
+        hand, eye, _ = session
+        eye_ns = PoseStream(eye.t * 1e9, eye.T, name="eye_ns.csv")
+        with pytest.raises(InvalidInputError) as info:
+            realign(hand, eye_ns)
+        notes = " ".join(getattr(info.value, "__notes__", []))
+        assert "eye_ns.csv" in notes and "time_scale=1e-9" in notes
 
 
 # ----------------------------------------------------------------------------------

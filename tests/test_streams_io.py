@@ -18,6 +18,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, read_poses, screw_invariants, write_poses
 from axxb_cv.association.invariants import relative_invariants, windowed_invariants
+from axxb_cv.association.options import cli_text
 from axxb_cv.association.simulate import simulate_streams
 
 from datasets import load_eth_streams, require
@@ -244,6 +245,17 @@ class TestReadPoses:
         where = f"{path}:{line}: " if line is not None else f"{path}: "
         assert str(err).startswith(where)
 
+    @pytest.mark.parametrize("name, text, fmt, library, flag", [
+        ("tum_line_in_csv.csv", f"{ROW1}\n2.0 0.2 0.3 0.4 0 0 0 1\n", "auto", "pass format='tum'", "pass --format tum"),
+        ("csv_line_in_tum.txt", "1.0 0.1 0.2 0.3 0 0 0 1\n2.0,0.2,0.3,0.4,0,0,0,1\n", "tum", "pass format='csv'",
+         "pass --format csv"),
+    ])
+    def test_format_hint_in_library_and_flag_spelling(self, tmp_path, name, text, fmt, library, flag):
+        with pytest.raises(PoseFileError) as info:
+            read_poses(_write(tmp_path, name, text), format=fmt)
+        assert library in str(info.value) and library in info.value.rule
+        assert flag in cli_text(info.value) and "format=" not in cli_text(info.value)
+
     def test_missing_and_binary_files(self, tmp_path):
         with pytest.raises(PoseFileError, match="cannot read the file"):
             read_poses(tmp_path / "absent.csv")
@@ -278,8 +290,12 @@ class TestReadPoses:
 
     def test_nanosecond_stamps_are_flagged_and_time_scale_converts(self, tmp_path):
         path = _write(tmp_path, "ns.csv", "1403636579758555392,0,0,0,0,0,0,1\n1403636579763555584,0,0,0,0,0,0,1\n")
-        with pytest.warns(PoseFileWarning, match="time_scale=1e-9"):
+        with pytest.warns(PoseFileWarning, match="time_scale=1e-9") as record:
             read_poses(path)
+        # The command line knows which file it reads, hence which of its flags to name.
+        (w,) = [r.message for r in record if "time_scale" in str(r.message)]
+        assert cli_text(w, stream="eye").endswith("pass --eye-time-scale 1e-9")
+        assert cli_text(w).endswith("pass --time-scale 1e-9")
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             s = read_poses(path, time_scale=1e-9)

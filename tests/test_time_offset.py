@@ -14,6 +14,7 @@ import pytest
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.association import PoseStream, estimate_time_offset
+from axxb_cv.association.options import cli_text
 from axxb_cv.association.simulate import simulate_streams
 
 from datasets import load_eth_streams, require
@@ -124,6 +125,9 @@ def test_repeating_motion_is_reported_as_ambiguous():
 
     est = estimate_time_offset(PoseStream(t_h, poses(t_h)), PoseStream(t_e - 1.0, poses(t_e)), max_offset=10.0)
     assert any("fits almost as well" in w for w in est.warnings)
+    (rival,) = [w for w in est.warnings if "fits almost as well" in w]
+    assert "lower max_offset" in rival and "(delta)" in rival
+    assert "lower --max-offset" in cli_text(rival) and "(--delta)" in cli_text(rival)
     assert est.second_score > 0.85 * np.nanmax(est.scores)
     assert not est.reliable
 
@@ -161,8 +165,13 @@ class TestErrors:
 
     def test_streams_that_cannot_overlap_within_max_offset(self):
         hand, eye, _ = _session(0.0, 100.0, 30.0, seed=8)
-        with pytest.raises(InvalidInputError, match="overlap"):
+        with pytest.raises(InvalidInputError, match="overlap") as info:
             estimate_time_offset(hand, eye.shifted(1000.0), max_offset=20.0)
+        # The library's spelling for Python callers; the command line renders the same
+        # message with its flags (association.options).
+        assert "no offset within max_offset=20 s" in str(info.value) and "raise max_offset" in str(info.value)
+        text = cli_text(info.value)
+        assert "no offset within --max-offset 20 s" in text and "raise --max-offset" in text
 
     def test_static_streams_are_degenerate(self):
         t = np.arange(0.0, 10.0, 0.01)

@@ -1,0 +1,413 @@
+"""The command lines speak in flags, per-file time scales, plot formats, one exit-code rule, swapped files.
+
+Mostly run as subprocesses, as a user runs ``axxb-realign`` and ``python -m axxb_cv``:
+
+- messages that reach a command-line user name flags (``--eye-convention target2cam``),
+  never the library's keywords (``eye_convention='target2cam'``), while the library keeps
+  its own spelling; both come from one table, :data:`axxb_cv.association.options.FLAGS`;
+- ``--hand-time-scale`` / ``--eye-time-scale`` (``--time-scale`` for both), and the hint
+  naming the one to add when a file's stamps or rate look like another unit;
+- ``--plot`` writes the format its extension names, refuses others with exit 2;
+- both commands: 2 for bad input, 1 for a failed calibration;
+- the default method and why (``--help``);
+- files given in the wrong order: a WARNING line, in the JSON too.
+"""
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import pickle
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from axxb_cv import geometry as geo
+from axxb_cv.association import cli, estimate_time_offset, read_poses, realign
+from axxb_cv.association.checks import PLAUSIBLE_RATE_HZ, stream_warnings
+from axxb_cv.association.options import FLAGS, STREAM_FLAGS, HintedText, cli_text, hint, hinted, library_only
+from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.errors import InvalidInputError
+
+from datasets import dataset_path, require
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "sample_data"
+HAND = SAMPLE / "hand_stream.csv"
+EYE = SAMPLE / "eye_stream.csv"
+RECORDING = SAMPLE / "eye_in_hand.json"
+# What the sample streams are (sample_data/STREAMS.md): the offset and the summary's rates.
+SAMPLE_DELTA = 1.234
+# Library spellings of the options of FLAGS: "name=" right after a non-word character.
+LIBRARY_SPELLING = re.compile(r"(?<![\w-])(" + "|".join(n for n, f in FLAGS.items() if f.startswith("--")) + r")=")
+
+
+def _env():
+    extra = os.environ.get("PYTHONPATH")
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO)] + ([extra] if extra else [])))
+
+
+def run(*args, module="axxb_cv.association"):
+    """``python -m MODULE ARGS`` -> CompletedProcess (text, captured)."""
+    return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
+                          env=_env(), cwd=REPO, timeout=300)
+
+
+def _library_spellings(*texts):
+    return [m.group(0) for t in texts for m in LIBRARY_SPELLING.finditer(t)]
+
+
+def _rewrite_times(src: Path, dst: Path, convert):
+    """``src`` with each data line's time replaced by ``convert(t)`` (a string)."""
+    out = []
+    for line in src.read_text(encoding="utf-8").splitlines():
+        fields = line.split(",")
+        if line.startswith("#") or not fields[0][:1].isdigit():
+            out.append(line)
+        else:
+            out.append(",".join([convert(float(fields[0]))] + fields[1:]))
+    dst.write_text("\n".join(out) + "\n", encoding="utf-8")
+    return dst
+
+
+def _epoch_ns(t):
+    return f"{round(t * 1e6)}000"  # exact integer nanoseconds from microsecond stamps
+
+
+@pytest.fixture(scope="module")
+def eye_ns(tmp_path_factory):
+    """EYE with its stamps in Unix epoch nanoseconds (a camera driver's), HAND stays in seconds."""
+    return _rewrite_times(EYE, tmp_path_factory.mktemp("ns") / "eye_ns.csv", _epoch_ns)
+
+
+@pytest.fixture(scope="module")
+def sample_json(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "r.json"
+    proc = run(HAND, EYE, "--json", out)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(out.read_text(encoding="utf-8"))
+
+
+# ----------------------------------------------------------------------------------
+# one table of flags
+# ----------------------------------------------------------------------------------
+class TestOneTable:
+    def test_every_flag_of_the_table_is_a_flag_of_the_parser(self):
+        parser = cli.build_parser()
+        strings = {s for a in parser._actions for s in a.option_strings}
+        metavars = {a.metavar for a in parser._actions if not a.option_strings}
+        for name, flag in list(FLAGS.items()) + list(STREAM_FLAGS.items()):
+            assert flag in (strings if flag.startswith("--") else metavars), (name, flag)
+
+    def test_every_keyword_of_the_table_is_a_keyword_of_the_library(self):
+        keywords = set()
+        for f in (realign, read_poses, estimate_time_offset):
+            keywords |= set(inspect.signature(f).parameters)
+        assert set(FLAGS) <= keywords
+        assert {name for name, _ in STREAM_FLAGS} <= keywords
+
+    def test_a_message_renders_both_ways_and_stays_a_str(self):
+        m = hinted("try ", hint("eye_convention", "cam2target"), " or raise ", hint("max_offset"),
+                   library_only(" (min_overlap)"), "; read it with ", hint("time_scale", 1e-9, stream="eye"))
+        assert isinstance(m, str)
+        assert m == "try eye_convention='cam2target' or raise max_offset (min_overlap); read it with time_scale=1e-9"
+        assert cli_text(m) == ("try --eye-convention cam2target or raise --max-offset; "
+                               "read it with --eye-time-scale 1e-9")
+        back = pickle.loads(pickle.dumps(m))
+        assert back == m and cli_text(back) == cli_text(m)
+        # An exception carrying it, and a hint whose stream only the reader of the file knows.
+        assert cli_text(InvalidInputError(hinted("pass ", hint("time_scale", 1e-9))), stream="hand") == \
+            "pass --hand-time-scale 1e-9"
+
+    def test_plain_messages_of_axxb_cv_are_translated_too(self):
+        text = "probably the wrong setup - pass setup='eye_to_hand' (the file format, the setup)"
+        assert cli_text(text) == "probably the wrong setup - pass --setup eye_to_hand (the file format, the setup)"
+
+    def test_a_typo_in_an_option_name_fails_at_once(self):
+        with pytest.raises(KeyError, match="not an option"):
+            hint("max_ofset")
+
+
+class TestCommandLineSpeaksInFlags:
+    def test_wrong_eye_convention(self, tmp_path):
+        proc = run(HAND, EYE, "--eye-convention", "cam2target", "--json", tmp_path / "r.json")
+        assert proc.returncode == 0, proc.stderr
+        text = (tmp_path / "r.json").read_text(encoding="utf-8")
+        assert "try --eye-convention target2cam" in proc.stdout and "try --eye-convention target2cam" in proc.stderr
+        assert "--setup eye_to_hand" in proc.stdout  # axxb_cv's own diagnostic, translated
+        assert _library_spellings(proc.stdout, proc.stderr, text) == []
+        assert "--eye-convention target2cam" in json.loads(text)["crosscheck"]["verdict"]
+
+    def test_the_library_keeps_its_own_spelling(self):
+        hand, eye = read_poses(HAND), read_poses(EYE)
+        r = realign(hand, eye, eye_convention="cam2target", delta=SAMPLE_DELTA)
+        from axxb_cv.association import crosscheck
+        verdict = crosscheck(r).verdict
+        assert "eye_convention='target2cam'" in verdict and "--" not in verdict
+
+    def test_streams_that_do_not_overlap(self, tmp_path):
+        far = _rewrite_times(EYE, tmp_path / "far.csv", lambda t: f"{t + 1000.0:.6f}")
+        proc = run(HAND, far)
+        assert proc.returncode == 2
+        assert "no offset within --max-offset 20 s" in proc.stderr and "raise --max-offset" in proc.stderr
+        assert _library_spellings(proc.stderr) == []
+        with pytest.raises(InvalidInputError, match="no offset within max_offset=20 s"):
+            realign(read_poses(HAND), read_poses(far))
+
+    def test_a_tum_file_read_as_csv(self, tmp_path):
+        lines = EYE.read_text(encoding="utf-8").splitlines()
+        lines[10] = lines[10].replace(",", " ")
+        bad = tmp_path / "eye.csv"
+        bad.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        proc = run(HAND, bad)
+        assert proc.returncode == 2
+        assert f"{bad}:11:" in proc.stderr and "pass --format tum" in proc.stderr
+        assert _library_spellings(proc.stderr) == []
+
+
+# ----------------------------------------------------------------------------------
+# a time scale per file
+# ----------------------------------------------------------------------------------
+class TestTimeScales:
+    def test_nanosecond_eye_with_seconds_hand_names_the_flag_to_add(self, eye_ns, tmp_path):
+        proc = run(HAND, eye_ns, "--json", tmp_path / "r.json")
+        assert proc.returncode == 2
+        hint_line = next(ln for ln in proc.stderr.splitlines() if "--eye-time-scale 1e-9" in ln)
+        assert "epoch time in nanoseconds" in hint_line and "epoch seconds" in hint_line
+        assert "eye_ns.csv" in hint_line
+        assert "--time-scale 1e-9" not in proc.stderr.replace("--eye-time-scale", "")  # not for both files
+        assert _library_spellings(proc.stderr) == []
+        assert not (tmp_path / "r.json").exists()
+
+    def test_eye_time_scale_fixes_it(self, eye_ns, tmp_path, sample_json):
+        proc = run(HAND, eye_ns, "--eye-time-scale", "1e-9", "--json", tmp_path / "r.json")
+        assert proc.returncode == 0, proc.stderr
+        d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+        assert d["inputs"]["eye"]["time_scale"] == 1e-9 and d["inputs"]["hand"]["time_scale"] == 1.0
+        # Nanosecond stamps read through float64 lose < 0.3 us at 1.7e18: the same answer.
+        assert abs(d["time_offset_s"] - sample_json["time_offset_s"]) < 1e-5
+        np.testing.assert_allclose(d["X"], sample_json["X"], atol=1e-5)
+        assert d["warnings"] == []
+
+    def test_a_per_file_scale_overrides_time_scale(self, eye_ns, tmp_path):
+        proc = run(HAND, eye_ns, "--time-scale", "1e-9", "--hand-time-scale", "1", "--json", tmp_path / "r.json")
+        assert proc.returncode == 0, proc.stderr
+        d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+        assert d["inputs"]["hand"]["time_scale"] == 1.0 and d["inputs"]["eye"]["time_scale"] == 1e-9
+        assert abs(d["time_offset_s"] - SAMPLE_DELTA) < 2e-3
+
+    def test_time_scale_for_both_when_both_need_it(self, tmp_path):
+        hand = _rewrite_times(HAND, tmp_path / "hand_ns.csv", _epoch_ns)
+        eye = _rewrite_times(EYE, tmp_path / "eye_ns.csv", _epoch_ns)
+        proc = run(hand, eye)
+        assert proc.returncode == 2
+        assert "add --time-scale 1e-9" in proc.stderr
+        assert "--hand-time-scale" not in proc.stderr and "--eye-time-scale" not in proc.stderr
+
+    def test_relative_milliseconds_are_told_by_the_rate(self, tmp_path):
+        # Milliseconds since the start: no epoch to recognise, but 0.1 Hz is no robot's rate.
+        t0 = read_poses(HAND).start
+        hand = _rewrite_times(HAND, tmp_path / "hand_ms.csv", lambda t: f"{(t - t0) * 1e3:.3f}")
+        proc = run(hand, EYE)
+        assert proc.returncode == 2
+        line = next(ln for ln in proc.stderr.splitlines() if "--hand-time-scale 0.001" in ln)
+        assert "milliseconds" in line and "Hz" in line
+
+    def test_stream_checks_on_synthetic_units(self):
+        hand, eye, _ = simulate_streams(20.0, delta=0.3, hand_time_origin=1.7e9, random_state=1)
+        assert stream_warnings(hand, eye) == []
+        for factor, name in ((1e3, "milliseconds"), (1e6, "microseconds"), (1e9, "nanoseconds")):
+            slow = hand.__class__(hand.t * factor, hand.T, name="hand.csv")
+            (w,) = stream_warnings(slow, eye)
+            assert isinstance(w, HintedText) and w.kind == "time_unit" and name in w
+            assert f"time_scale={1 / factor:g}".replace("e-0", "e-") in w
+            assert f"--hand-time-scale {1 / factor:g}".replace("e-0", "e-") in cli_text(w)
+        # A scale that was applied wrongly is undone relative to it.
+        wrong = eye.__class__(eye.t * 1e-9, eye.T, name="eye.csv")
+        (w,) = stream_warnings(hand, wrong, eye_time_scale=1e-9)
+        assert "read as nanoseconds" in w and cli_text(w).endswith("--eye-time-scale 1")
+
+    def test_real_rates_are_plausible(self):
+        low, high = PLAUSIBLE_RATE_HZ
+        assert low <= 15 and high >= 1000  # cameras from 15 Hz, robots up to 1 kHz and beyond
+
+
+# ----------------------------------------------------------------------------------
+# --plot formats
+# ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("ext, magic", [("pdf", b"%PDF"), ("svg", b"<?xml"), ("eps", b"%!PS"),
+                                        ("jpg", b"\xff\xd8\xff")])
+def test_plot_writes_the_format_of_its_extension(tmp_path, ext, magic):
+    path = tmp_path / f"figure.{ext}"
+    proc = run(HAND, EYE, "--plot", path)
+    assert proc.returncode == 0, proc.stderr
+    data = path.read_bytes()
+    assert data.startswith(magic) and len(data) > 10_000
+    if ext == "svg":
+        assert b"<svg" in data[:2000]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+
+
+@pytest.mark.parametrize("name", ["figure.xyz", "figure"])
+def test_plot_with_another_extension_exits_2_and_writes_nothing(tmp_path, name):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    proc = run(HAND, EYE, "--plot", tmp_path / name, "--json", tmp_path / "r.json", "-o", tmp_path / "a.csv")
+    assert proc.returncode == 2
+    assert str(tmp_path / name) in proc.stderr
+    for ext in FigureCanvasAgg.get_supported_filetypes():  # every format matplotlib offers is listed
+        assert f".{ext}" in proc.stderr
+    assert proc.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+def test_a_figure_matplotlib_fails_to_write_exits_1_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    from matplotlib.figure import Figure
+
+    def fail(self, *a, **kw):
+        raise RuntimeError("'xelatex' not found")  # what .pgf does without LaTeX
+
+    monkeypatch.setattr(Figure, "savefig", fail)
+    code = cli.main([str(HAND), str(EYE), "--no-progress", "--plot", str(tmp_path / "f.pgf"),
+                     "--json", str(tmp_path / "r.json")])
+    assert code == 1
+    assert "xelatex" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------------
+# one exit-code rule for both commands
+# ----------------------------------------------------------------------------------
+def test_both_commands_share_the_exit_codes():
+    import axxb_cv.__main__ as axxb_main
+    assert (cli.EXIT_OK, cli.EXIT_FAILURE, cli.EXIT_BAD_INPUT) == (0, 1, 2)
+    assert (axxb_main.EXIT_OK, axxb_main.EXIT_FAILURE, axxb_main.EXIT_BAD_INPUT) == (0, 1, 2)
+
+
+def _recording(tmp_path, **changes):
+    data = json.loads(RECORDING.read_text(encoding="utf-8"))
+    data.update(changes)
+    for key, value in list(data.items()):
+        if value is None:
+            del data[key]
+    path = tmp_path / "rec.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    return path, data
+
+
+class TestAxxbCvMainExitCodes:
+    def test_success(self):
+        proc = run(RECORDING, module="axxb_cv")
+        assert proc.returncode == 0, proc.stderr
+        assert "X = cam2gripper" in proc.stdout
+
+    @pytest.mark.parametrize("case", ["missing file", "not JSON", "a list", "no T_target2cam", "2 poses",
+                                      "NaN pose", "unknown method", "bad X_true", "bad flag"])
+    def test_bad_input_exits_2(self, tmp_path, case):
+        args = []
+        if case == "missing file":
+            path = tmp_path / "absent.json"
+        elif case == "not JSON":
+            path = tmp_path / "bad.json"
+            path.write_text("{not json", encoding="utf-8")
+        elif case == "a list":
+            path = tmp_path / "list.json"
+            path.write_text("[1, 2]", encoding="utf-8")
+        elif case == "no T_target2cam":
+            path, _ = _recording(tmp_path, T_target2cam=None)
+        elif case == "2 poses":  # InvalidInputError from calibrate_hand_eye: was exit 1
+            data = json.loads(RECORDING.read_text(encoding="utf-8"))
+            path, _ = _recording(tmp_path, T_gripper2base=data["T_gripper2base"][:2],
+                                 T_target2cam=data["T_target2cam"][:2])
+        elif case == "NaN pose":
+            data = json.loads(RECORDING.read_text(encoding="utf-8"))
+            G = data["T_gripper2base"]
+            G[3][0][3] = "NaN"
+            path, _ = _recording(tmp_path, T_gripper2base=G)
+        elif case == "unknown method":
+            path, args = RECORDING, ["--method", "nope"]
+        elif case == "bad X_true":
+            path, _ = _recording(tmp_path, X_true=[[1, 0], [0, 1]])
+        else:
+            path, args = RECORDING, ["--setup", "sideways"]
+        proc = run(path, *args, module="axxb_cv")
+        assert proc.returncode == 2, (proc.returncode, proc.stderr)
+        assert "error" in proc.stderr and "Traceback" not in proc.stderr
+        assert proc.stdout == ""
+
+    def test_calibration_failure_exits_1(self, tmp_path):
+        # Pure translations: the rotations cannot determine X (DegenerateMotionError).
+        data = json.loads(RECORDING.read_text(encoding="utf-8"))
+        G = [geo.make_transform(np.eye(3), np.array(g)[:3, 3]).tolist() for g in data["T_gripper2base"]]
+        C = [geo.make_transform(np.eye(3), np.array(c)[:3, 3]).tolist() for c in data["T_target2cam"]]
+        path, _ = _recording(tmp_path, T_gripper2base=G, T_target2cam=C)
+        proc = run(path, "--method", "park", module="axxb_cv")
+        assert proc.returncode == 1, proc.stderr
+        assert "calibration failed" in proc.stderr and "Traceback" not in proc.stderr
+
+
+class TestRealignExitCodes:
+    """The same rule on axxb-realign: bad input 2, failed calibration 1."""
+
+    def test_bad_input_exits_2(self, tmp_path):
+        proc = run(HAND, tmp_path / "absent.csv")
+        assert proc.returncode == 2 and "cannot read the file" in proc.stderr
+
+    def test_calibration_failure_exits_1(self, tmp_path):
+        lines = EYE.read_text(encoding="utf-8").splitlines()
+        first = lines[2].split(",")
+        still = tmp_path / "still.csv"
+        still.write_text("\n".join(lines[:2] + [",".join([ln.split(",")[0]] + first[1:]) for ln in lines[2:]]) + "\n",
+                         encoding="utf-8")
+        proc = run(HAND, still)
+        assert proc.returncode == 1 and "calibration failed" in proc.stderr
+
+
+# ----------------------------------------------------------------------------------
+# the default method
+# ----------------------------------------------------------------------------------
+def test_default_method_is_the_library_realign_default_and_help_says_why():
+    assert cli.DEFAULT_METHOD == inspect.signature(realign).parameters["method"].default == "park"
+    proc = run("--help")
+    assert proc.returncode == 0
+    help_text = " ".join(proc.stdout.split())
+    assert "default: park" in help_text
+    assert "maximum_likelihood" in help_text and "faster" in help_text
+    assert "maximum_likelihood" in cli.__doc__ and "Method" in cli.__doc__
+
+
+# ----------------------------------------------------------------------------------
+# swapped files
+# ----------------------------------------------------------------------------------
+def test_swapped_files_warn_on_stderr_stdout_and_json(tmp_path):
+    proc = run(EYE, HAND, "--json", tmp_path / "r.json")
+    assert proc.returncode == 0, proc.stderr  # a warning: the hand may really be the slower one
+    for stream in (proc.stdout, proc.stderr):
+        lines = [ln for ln in stream.splitlines() if ln.startswith("WARNING: ")]
+        assert len(lines) == 1, stream
+        assert "probably swapped" in lines[0] and "HAND" in lines[0] and "EYE" in lines[0]
+        assert "29.97 Hz" in lines[0] and "99.45 Hz" in lines[0]
+    # Both rates in the summary's stream lines.
+    hand_line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("hand "))
+    eye_line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("eye "))
+    assert "29.97 Hz" in hand_line and "99.45 Hz" in eye_line
+    d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    assert any("probably swapped" in w for w in d["warnings"])
+    assert d["crosscheck"]["agree"] is True  # the reason for the warning: nothing else catches it
+
+
+def test_files_in_the_right_order_give_no_swap_warning(sample_json):
+    assert not any("swapped" in w for w in sample_json["warnings"])
+
+
+def test_eth_recording_gives_no_swap_warning_but_swapped_does():
+    require("eth")
+    folder = dataset_path("eth")
+    hand = read_poses(folder / "robot_arm_complete_bag_color_and_ir_base_link_sr300_hinge.csv")
+    eye = read_poses(folder / "robot_arm_complete_bag_color_and_ir_target_ir.csv")
+    # A 50 Hz arm against a 30 Hz camera (1.67 times faster): the closest real pair of the project's data.
+    assert stream_warnings(hand, eye) == []
+    (w,) = stream_warnings(eye, hand)
+    assert w.kind == "swapped_streams"

@@ -6,7 +6,7 @@ Run ``python benchmarks/bench_outliers.py [--fractions 0 0.1 0.2 0.3 0.4] [--tri
 For each fraction of corrupted poses the script draws ``--trials`` seeded noisy eye-in-hand
 scenes (``axxb_cv.synthetic.random_scene``, camera noise 1 mrad and 1 mm per component, lengths
 in metres) and corrupts that fraction of the camera poses with
-``axxb_cv.selection.ransac.corrupt_poses`` (half swapped pairs of target2cam poses, half target flips by
+``axxb_cv.synthetic.corrupt_poses`` (half swapped pairs of target2cam poses, half target flips by
 20-180 deg about a random axis).  Every method sees the same corrupted recording, all pairs
 ``i < j`` of its poses:
 
@@ -41,7 +41,8 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.registry import Kind, available_methods, get_method
 from axxb_cv.synthetic import random_scene
-from axxb_cv.selection.ransac import DualQuaternionRANSAC, corrupt_poses
+from axxb_cv.selection import DualQuaternionRANSAC
+from axxb_cv.synthetic import corrupt_poses
 
 CV2_METHODS = {
     "cv2 tsai": cv2.CALIB_HAND_EYE_TSAI,

@@ -6,7 +6,7 @@ Run ``python benchmarks/bench_selection.py [--seeds 0 1 2] [--methods park tsai 
 The issue's experiment (Schmidt & Niemann, IJRR 2008; review section 4.1), once per seed:
 
 - a continuous eye-in-hand recording of ``--n-poses`` (2,000) poses,
-  ``selection.trajectory.continuous_trajectory`` (sums of sinusoids, camera noise
+  ``axxb_cv.synthetic.continuous_trajectory`` (sums of sinusoids, camera noise
   ``--rotation-noise`` rad per rotation-vector component and ``--translation-noise`` m per
   translation component, default 0.002 each);
 - candidates: all pairs of every ``--step``-th (4th) pose, 124,750 motions
@@ -48,7 +48,7 @@ import numpy as np
 import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError
-from axxb_cv.selection.trajectory import continuous_trajectory
+from axxb_cv.synthetic import continuous_trajectory
 from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, candidate_motions
 
 ROWS = ("VQ selected", "VQ, no pairs", "consecutive", "random (median)", "all candidates")

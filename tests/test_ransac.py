@@ -16,8 +16,9 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 from axxb_cv.selection.invariants import invariant_gaps, screw_invariants
-from axxb_cv.selection.ransac import (DualQuaternionRANSAC, corrupt_poses, dual_quaternion_hypotheses,
-                              dynamic_max_trials, outlier_poses)
+from axxb_cv.outliers import outlier_poses
+from axxb_cv.selection.ransac import DualQuaternionRANSAC, dual_quaternion_hypotheses, dynamic_max_trials
+from axxb_cv.synthetic import corrupt_poses
 
 from datasets import load_camodocal, require
 

@@ -16,7 +16,7 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.synthetic import parallel_axis_scene
-from axxb_cv.selection.trajectory import ContinuousTrajectory, continuous_trajectory
+from axxb_cv.synthetic import ContinuousTrajectory, continuous_trajectory
 from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, axis_embedding, candidate_motions
 
 # The experiment: 2,000 poses, every 4th (500) -> all 124,750 pairs as candidates.

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from . import geometry as geo
-from .errors import InvalidInputError
+from .. import geometry as geo
+from ..errors import InvalidInputError
 
 __all__ = [
     "Scene",

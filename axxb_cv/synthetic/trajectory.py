@@ -24,8 +24,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from axxb_cv import geometry as geo
-from axxb_cv.errors import InvalidInputError
+from .. import geometry as geo
+from ..errors import InvalidInputError
 
 __all__ = ["ContinuousTrajectory", "continuous_trajectory"]
 

@@ -1,0 +1,31 @@
+"""Seeded simulators of hand-eye data, for tests, benchmarks, examples and the sample data.
+
+One package for every kind of simulated data, with one set of conventions:
+
+- :mod:`~axxb_cv.synthetic.scenes`: stations of a calibration (``random_scene``, OpenCV's own
+  test scenes ``opencv_scene``, and the degenerate ``parallel_axis_scene`` and
+  ``pure_translation_scene``), as :class:`Scene`;
+- :mod:`~axxb_cv.synthetic.trajectory`: a long smooth recording (``continuous_trajectory``),
+  the case of data selection;
+- :mod:`~axxb_cv.synthetic.corruption`: gross errors (``corrupt_poses``: swapped and flipped
+  camera poses), the case of outlier rejection.
+
+Conventions: frames use OpenCV's names (``T_gripper2base`` maps gripper to base coordinates);
+eye-in-hand ``G_i X C_i = Y`` with ``G`` gripper2base, ``C`` target2cam, ``X`` cam2gripper and
+``Y`` target2base; ``setup="eye_in_hand" | "eye_to_hand"``; lengths in metres unless ``scale``
+says otherwise; measurement noise is drawn after the geometry (changing only the noise keeps
+the noise-free path), and perturbs a pose in the frame it is expressed in: a camera's
+measurement ``C = target2cam`` becomes ``exp(hat(w)) R_C`` and ``t_C + v`` (rotation and
+translation noise in the camera frame), a robot pose likewise in the base frame, with ``w`` and
+``v`` Gaussian per component; OpenCV's test scenes add their rotation noise to the rotation
+vector instead, as OpenCV's test does.  ``random_state`` (None, an int or a
+``numpy.random.Generator``) is normalised with ``numpy.random.default_rng``.
+"""
+from .corruption import corrupt_poses
+from .scenes import Scene, opencv_scene, parallel_axis_scene, pure_translation_scene, random_scene
+from .trajectory import ContinuousTrajectory, continuous_trajectory
+
+__all__ = [
+    "Scene", "opencv_scene", "random_scene", "parallel_axis_scene", "pure_translation_scene",
+    "ContinuousTrajectory", "continuous_trajectory", "corrupt_poses",
+]

@@ -12,7 +12,7 @@ says whether the result can be trusted:
   malformed files raise :class:`PoseFileError` naming the file, the line and the rule.
 - :func:`screw_invariants`: rotation angle and pitch of motions, unchanged by
   ``A = X B X^-1``, so comparable across the streams before X is known.
-- :func:`estimate_time_offset` -> :class:`TimeOffset`: the offset ``delta`` (DESIGN.md: the
+- :func:`estimate_time_offset` -> :class:`TimeOffset`: the offset ``delta`` (the README's convention: the
   eye sample stamped ``t`` was taken at hand time ``t + delta``) that best aligns the
   invariant signals of the two streams' windowed motions; an FFT search over the whole
   admissible range, then a sub-millisecond refinement, with trust indicators.
@@ -41,7 +41,7 @@ Example::
     check = crosscheck(r)
     check.agree, check.verdict
 
-Conventions are those of DESIGN.md: ``T_a2b`` maps points from ``a`` to ``b``; motions
+Conventions are the README's: ``T_a2b`` maps points from ``a`` to ``b``; motions
 ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)`` with ``G`` gripper2base and ``C``
 target2cam; quaternions scalar-first inside, ``(qx, qy, qz, qw)`` in files; seconds.  This
 package uses :mod:`axxb_cv`; :mod:`axxb_cv` never imports it.

@@ -59,7 +59,7 @@ Outputs
 -------
 stdout
     A summary: the streams, the time offset ``delta`` (the eye sample stamped ``t`` was
-    taken at hand time ``t + delta``, DESIGN.md), the pairs used, X as a matrix and as
+    taken at hand time ``t + delta``), the pairs used, X as a matrix and as
     translation + rotation vector, the residuals and the cross-check verdict.
 ``--json PATH``
     :meth:`axxb_cv.association.Realignment.to_dict` (``time_offset_s``, ``n_pairs``, ``X`` as 4x4

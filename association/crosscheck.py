@@ -15,7 +15,7 @@ Each stream on its own is resampled on a uniform grid of its own clock (its own 
 own phase: no sample of one stream is related to a sample of the other), and gives its
 windowed motions over ``window`` seconds: ``A(t) = inv(G(t + w)) G(t)`` from the hand
 (gripper2base; base2gripper for eye-to-hand) and ``B(t) = C(t + w) inv(C(t))`` from the eye
-(target2cam), the DESIGN.md motions ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)``.  The
+(target2cam), the motions ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)``.  The
 uniform grids make each set an equal-weight quadrature of the same stretch of motion, which
 is what the batch equations need: sampled at the raw timestamps, 5 % of randomly dropped
 samples move the batch rotation by about 1 deg through the covariances' eigenvectors, on the

@@ -25,7 +25,7 @@ convention-free: ``inv(M)`` has the invariants of ``M`` (axis and translation bo
 ``d`` keeps its sign), and ``T(t + w) inv(T(t)) = T(t) M(t) inv(T(t))`` is conjugate to
 ``M(t)``.  So the same formula serves gripper2base or base2gripper, target2cam or
 cam2target, and an eye stream in either convention gives the same signal.  With the time
-offset ``delta`` of DESIGN.md (the eye sample stamped ``t`` was taken at hand time
+offset ``delta`` of the README (the eye sample stamped ``t`` was taken at hand time
 ``t + delta``), the signals coincide as ``eye(t) = hand(t + delta)``.
 """
 from __future__ import annotations

@@ -16,7 +16,7 @@ Formats
     TUM when the first data line has no comma, CSV otherwise.
 
 In both, blank lines and lines starting with ``#`` are skipped; quaternions are Hamilton,
-scalar last ``(qx, qy, qz, qw)`` in the file (DESIGN.md: converted to the library's
+scalar last ``(qx, qy, qz, qw)`` in the file (converted to the library's
 scalar-first order at this boundary), normalised on reading with a
 :class:`PoseFileWarning` when one is far from unit norm.  Timestamps are seconds
 (``time_scale`` converts other units) and must strictly increase.

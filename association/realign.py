@@ -103,7 +103,7 @@ class Realignment:
     def to_dict(self) -> dict:
         """A JSON-ready summary: ``time_offset_s``, ``n_pairs``, ``X`` (nested lists), ``method``, ...
 
-        The keys DESIGN.md fixes for the CLI's JSON are there (``crosscheck`` is added by
+        The keys the CLI's JSON promises are there (``crosscheck`` is added by
         the caller from :meth:`CrossCheck.to_dict`); the time-offset block is None when
         ``delta`` was given.
         """

@@ -4,11 +4,11 @@
 smooth, non-repeating trajectory (sums of sinusoids of incommensurate frequencies in the
 rotation vector and the position), the robot logs gripper2base at ``hand_rate`` Hz on
 the hand clock, and a camera on the gripper logs the pose of a static target at
-``eye_rate`` Hz on the eye clock.  The clocks differ by the offset ``delta`` of DESIGN.md:
+``eye_rate`` Hz on the eye clock.  The clocks differ by the offset ``delta`` of the README:
 the eye sample stamped ``t`` was taken at hand time ``t + delta``.  On top come
 timestamp jitter, dropped samples, a gap (the tracker losing the target) and pose noise.
 
-Geometry (eye-in-hand, DESIGN.md conventions): ``G(tau)`` gripper2base, ``X``
+Geometry (eye-in-hand, the README's conventions): ``G(tau)`` gripper2base, ``X``
 cam2gripper, ``Y`` target2base fixed, and the camera's target2cam
 ``C(tau) = inv(X) inv(G(tau)) Y``, so that ``G X C = Y`` at every physical time ``tau``.
 Lengths are metres, angles radians unless a name ends in ``_deg``, times seconds.
@@ -123,7 +123,7 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
     hand_rate, eye_rate : float
         Nominal sampling rates in Hz.
     delta : float
-        The eye clock's offset (seconds, DESIGN.md sign): the eye sample of physical time
+        The eye clock's offset (seconds, the README's sign): the eye sample of physical time
         ``tau`` is stamped ``hand_time_origin + tau - delta``.
     jitter : float
         Standard deviation (seconds) of the timestamp error of every sample, both streams

@@ -3,7 +3,7 @@
 The hand-eye transform X is unknown, but the rotation angle and the axial translation of
 a motion survive conjugation by it (:mod:`axxb_cv.association.invariants`).  So the windowed
 motions of the two streams, ``inv(T(t)) T(t + w)``, carry the same two scalar signals once
-the clocks are aligned: ``eye(t) = hand(t + delta)`` with DESIGN.md's ``delta`` (the eye
+the clocks are aligned: ``eye(t) = hand(t + delta)`` with the README's ``delta`` (the eye
 sample stamped ``t`` was taken at hand time ``t + delta``).  :func:`estimate_time_offset`
 finds the ``delta`` that best aligns them:
 
@@ -78,7 +78,7 @@ class TimeOffset:
     ----------
     delta : float
         Seconds; the eye sample stamped ``t`` was taken at hand time ``t + delta``
-        (DESIGN.md), so the hand pose of an eye sample is ``hand.interpolate(t + delta)``.
+        (the README's convention), so the hand pose of an eye sample is ``hand.interpolate(t + delta)``.
     score : float
         Mean over the two invariant signals of Pearson's r between hand and eye at
         ``delta`` (refined score, in [-1, 1]; 1 is a perfect match).

@@ -34,6 +34,8 @@ __all__ = [
     "vee",
     "so3_exp",
     "so3_log",
+    "so3_right_jacobian",
+    "so3_right_jacobian_inverse",
     "rotation_angle",
     "se3_exp",
     "se3_log",
@@ -53,6 +55,8 @@ __all__ = [
     "project_to_so3",
     "orthonormality_error",
     "rotation_distance_deg",
+    "vec",
+    "unvec",
 ]
 
 # Below this angle (radians) the closed forms of the Rodrigues-type coefficients are
@@ -287,6 +291,61 @@ def so3_log(R):
     return rotvec.reshape(batch + (3,))
 
 
+def so3_right_jacobian(rotvec):
+    """Right Jacobians of SO(3) at rotation vectors.
+
+    ``J_r(omega)`` maps an increment of the rotation vector to the rotation it adds on the
+    right: ``so3_exp(omega + d) ~= so3_exp(omega) @ so3_exp(J_r(omega) @ d)`` to first order
+    in ``d``.  (The left Jacobian, for increments on the left, is ``J_r(-omega)``; it is the
+    ``V`` of :func:`se3_exp`.)
+
+    Parameters
+    ----------
+    rotvec : array_like, shape (..., 3)
+        Rotation vectors ``omega`` (radians), any angle.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        ``I - ((1 - cos t) / t^2) hat(omega) + ((t - sin t) / t^3) hat(omega)^2``,
+        ``t = |omega|``, with the coefficients taken from their Taylor series below 1e-2 rad
+        (the closed forms divide 0 by 0 at the identity, where ``J_r = I``).  It is
+        invertible except at ``t = 2 pi k``, ``k >= 1``.
+    """
+    w = _as_float_array(rotvec, "rotvec", (3,))
+    theta = np.sqrt(_dot(w, w))
+    a = _one_minus_cos_over_t2(theta)[..., None, None]
+    b = _t_minus_sin_over_t3(theta)[..., None, None]
+    W = hat(w)
+    return np.eye(3) - a * W + b * (W @ W)
+
+
+def so3_right_jacobian_inverse(rotvec):
+    """Inverses of :func:`so3_right_jacobian`, in closed form.
+
+    ``J_r(omega)^-1`` maps a rotation added on the right to the increment of the rotation
+    vector: ``so3_log(so3_exp(omega) @ so3_exp(d)) ~= omega + J_r(omega)^-1 @ d`` to first
+    order in ``d`` (for ``|omega| < pi``, where ``so3_log`` is smooth).
+
+    Parameters
+    ----------
+    rotvec : array_like, shape (..., 3)
+        Rotation vectors ``omega`` (radians) with angles up to and including pi.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        ``I + hat(omega) / 2 + D hat(omega)^2`` with ``D = (1 - (t/2) cot(t/2)) / t^2``,
+        ``t = |omega|`` (the coefficient of :func:`se3_log`'s ``V^-1``, with its series
+        below 1e-2 rad, finite at pi).
+    """
+    w = _as_float_array(rotvec, "rotvec", (3,))
+    theta = np.sqrt(_dot(w, w))
+    d = _inverse_jacobian_coefficient(theta)[..., None, None]
+    W = hat(w)
+    return np.eye(3) + 0.5 * W + d * (W @ W)
+
+
 def rotation_angle(R):
     """Geodesic rotation angle of rotation matrices.
 
@@ -370,6 +429,46 @@ def orthonormality_error(R):
     R = _as_float_array(R, "R", (3, 3))
     E = R @ np.swapaxes(R, -1, -2) - np.eye(3)
     return np.max(np.abs(E), axis=(-2, -1))
+
+
+# ----------------------------------------------------------------------------------
+# the column-stacking vec of 3x3 matrices
+# ----------------------------------------------------------------------------------
+def vec(M):
+    """Column-stacking ``vec`` of 3x3 matrices (review eq. 29).
+
+    Parameters
+    ----------
+    M : array_like, shape (..., 3, 3)
+        Matrices (rotations, or any 3x3 blocks).
+
+    Returns
+    -------
+    ndarray, shape (..., 9)
+        ``vec(M)[3 j + i] = M[i, j]``: the columns of ``M`` one after the other.  Under this
+        convention ``vec(P M Q) = (Q^T (x) P) vec(M)`` (``(x)`` the Kronecker product), the
+        one every Kronecker-product form of ``A X = X B`` uses, so that their states and
+        null vectors are read the same way.
+    """
+    M = _as_float_array(M, "M", (3, 3))
+    return np.swapaxes(M, -1, -2).reshape(M.shape[:-2] + (9,))
+
+
+def unvec(v):
+    """Inverse of :func:`vec`: the 3x3 matrices whose columns are stacked in ``v``.
+
+    Parameters
+    ----------
+    v : array_like, shape (..., 9)
+        Column-stacked matrices.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        ``M`` with ``M[i, j] = v[3 j + i]``.
+    """
+    v = _as_float_array(v, "v", (9,))
+    return np.swapaxes(v.reshape(v.shape[:-1] + (3, 3)), -1, -2)
 
 
 # ----------------------------------------------------------------------------------

@@ -25,13 +25,13 @@ from . import geometry as geo
 from ._validation import as_transform_batch, check_pose_count
 from .optional_dependencies import require_extra
 from .errors import DegenerateMotionError, InvalidInputError
-from .solvers._common import unvec, vec
-from .solvers.gradient import (
+from .geometry import unvec, vec
+from .solvers.descent import (
     TETRAHEDRAL_STARTS,
     MotionMoments,
     best_of,
+    check_positive_options,
     descend,
-    _check_options,
 )
 
 __all__ = ["OnlineHandEye"]
@@ -122,14 +122,15 @@ class OnlineHandEye:
     -----
     *Gradient.*  The cost is review eq. 46 with the squared Frobenius norm (smooth, and a
     quadratic in X's entries), over *all* motions seen so far, kept as running sufficient
-    statistics (:class:`axxb_cv.solvers.gradient.MotionMoments`): an update costs O(m) for
+    statistics (:class:`axxb_cv.solvers.descent.MotionMoments`): an update costs O(m) for
     its m new motions, and every gradient step afterwards O(1), however long the recording.
     Each update runs up to ``iterations`` steps ``X <- X exp(-alpha hat(grad))`` (eqs. 44-45)
     with the right Lie derivative (eqs. 42-43) and an Armijo line search, so it converges
     from a start tens of degrees and centimetres off.  Without ``X0``, the first update at
     which the motions determine X runs the descent from the twelve rotations of the
-    tetrahedral group at once and keeps the lowest cost (as :func:`solve_gradient` does; the
-    cost has local minima half a turn from the global one).
+    tetrahedral group at once and keeps the lowest cost (as
+    :func:`~axxb_cv.solvers.gradient.solve_gradient` does; the cost has local minima half a
+    turn from the global one).
 
     *Kalman.*  State ``x = [vec(R_X); t_X / L]`` (12), ``F = I``, process noise
     ``Q = process_noise^2 I`` per motion; each motion is the measurement ``z = [0_9; t_A / L]``
@@ -169,13 +170,13 @@ class OnlineHandEye:
         self.options = {k: (own[k] if given[k] is None else given[k]) for k in own}
         positive = {k: v for k, v in self.options.items()
                     if v is not None and k != "process_noise"}
-        _check_options(**positive)
+        check_positive_options(**positive)
         if method == "kalman" and not (np.isfinite(self.options["process_noise"])
                                        and self.options["process_noise"] >= 0):
             raise InvalidInputError(
                 f"process_noise must be a non-negative finite number; got {process_noise!r}")
         if length_scale is not None:
-            _check_options(length_scale=length_scale)
+            check_positive_options(length_scale=length_scale)
             length_scale = float(length_scale)
         self._fixed_scale = length_scale
         self.X0 = None if X0 is None else _motion_batch(X0, "X0")[0]

@@ -50,8 +50,6 @@ from scipy.optimize import nnls
 from . import geometry as geo
 from .motions import PoseMotions
 from .registry import get_method
-from .solvers.maximum_likelihood import absolute_poses
-from .solvers.nonlinear import so3_right_jacobian_inverse
 
 __all__ = ["covariance", "motion_covariance", "MAX_COVARIANCE_MOTIONS"]
 
@@ -151,7 +149,7 @@ def _linearisation(G, C, ij, X):
     e_rot = geo.so3_log(D)
     e_trans = np.einsum("kab,b->ka", RA - np.eye(3), tX) + tA - tB @ RX.T
     e = np.concatenate([e_rot, e_trans], axis=1)
-    Jinv = so3_right_jacobian_inverse(e_rot)
+    Jinv = geo.so3_right_jacobian_inverse(e_rot)
     RBt = np.swapaxes(RB, 1, 2)
     m = len(ij)
     J = np.zeros((m, 6, 6))
@@ -224,7 +222,9 @@ def motion_covariance(motions: PoseMotions, X: np.ndarray, *, separable: bool, n
     -------
     ndarray, shape (6, 6)
     """
-    G, C = absolute_poses(motions)
+    # The input's own frames (only scaled), not the centred ones: the noise model is that of
+    # the measured camera poses, whose translation error is that of the target origin.
+    G, C = motions.poses(centred=False)
     n = len(G)
     ij = _pairs(motions, max_motions)
     e, J, Li, Lj = _linearisation(G, C, ij, X)

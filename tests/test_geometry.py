@@ -251,6 +251,118 @@ def test_series_coefficients_match_high_precision():
 
 
 # ----------------------------------------------------------------------------------
+# SO(3) right Jacobian and its inverse
+# ----------------------------------------------------------------------------------
+JACOBIAN_REGIMES = list(REGIMES) + ["generic_beyond_pi"]
+
+
+def jacobian_rotvecs(rng, regime, n=50):
+    if regime == "generic_beyond_pi":
+        # J_r is defined for any angle (singular only at 2 pi k); the forward map is tested
+        # there too.
+        return random_axes(rng, n) * rng.uniform(np.pi, 2 * np.pi - 0.5, size=(n, 1))
+    return regime_rotvecs(rng, regime, n)
+
+
+@pytest.mark.parametrize("regime", JACOBIAN_REGIMES)
+def test_so3_right_jacobian_is_the_first_order_change_of_exp(rng, regime):
+    w = jacobian_rotvecs(rng, regime)
+    d = 1e-7 * rng.normal(size=w.shape)
+    J = g.so3_right_jacobian(w)
+    lhs = g.so3_exp(w + d)
+    rhs = g.so3_exp(w) @ g.so3_exp(np.einsum("nij,nj->ni", J, d))
+    # exp(w + d) = exp(w) exp(J_r d) + O(|d|^2), |d|^2 ~ 3e-14 (with an O(1) constant).
+    np.testing.assert_allclose(lhs, rhs, atol=2e-13)
+
+
+@pytest.mark.parametrize("regime", JACOBIAN_REGIMES)
+def test_so3_right_jacobian_matches_central_differences(rng, regime):
+    # Column k of J_r is d/dh log(exp(w)^T exp(w + h e_k)) at h = 0.  Central differences
+    # with h = 1e-6: truncation O(h^2) ~ 1e-12, rounding ~ eps / h ~ 1e-10.  The right and
+    # left Jacobians differ by hat(w) to first order, O(1) in the generic regimes.
+    h = 1e-6
+    w = jacobian_rotvecs(rng, regime, n=20)
+    Rt = np.swapaxes(g.so3_exp(w), -1, -2)
+    cols = []
+    for e in np.eye(3):
+        plus = g.so3_log(Rt @ g.so3_exp(w + h * e))
+        minus = g.so3_log(Rt @ g.so3_exp(w - h * e))
+        cols.append((plus - minus) / (2 * h))
+    numeric = np.stack(cols, axis=-1)
+    np.testing.assert_allclose(g.so3_right_jacobian(w), numeric, atol=1e-9)
+
+
+def test_so3_right_jacobian_left_form_is_the_V_of_se3_exp(rng):
+    # J_l(w) = J_r(-w) is the V with t = V v of se3_exp.
+    w = np.concatenate([regime_rotvecs(rng, r, 20) for r in REGIMES])
+    v = rng.normal(size=w.shape)
+    t = g.se3_exp(np.concatenate([w, v], axis=-1))[..., :3, 3]
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", g.so3_right_jacobian(-w), v), t,
+                               atol=EXACT)
+
+
+@pytest.mark.parametrize("regime", list(REGIMES))
+def test_so3_right_jacobian_inverse_inverts_it(rng, regime):
+    w = regime_rotvecs(rng, regime, n=100)
+    J = g.so3_right_jacobian(w)
+    Jinv = g.so3_right_jacobian_inverse(w)
+    # Entries are O(1) (O(pi^2) for hat(w)^2 near pi), a few dozen flops each.
+    np.testing.assert_allclose(J @ Jinv, np.broadcast_to(np.eye(3), J.shape), atol=LOOSE)
+    np.testing.assert_allclose(Jinv @ J, np.broadcast_to(np.eye(3), J.shape), atol=LOOSE)
+
+
+@pytest.mark.parametrize("angle", [1e-6, 0.3, 2.0, np.pi - 1e-3])
+def test_so3_right_jacobian_inverse_is_the_first_order_change_of_log(rng, angle):
+    # log(exp(w) exp(d)) = w + J_r^-1 d + O(|d|^2) while the angle stays below pi.
+    w = random_axes(rng, 20) * angle
+    d = 1e-7 * rng.normal(size=w.shape)
+    got = g.so3_log(g.so3_exp(w) @ g.so3_exp(d))
+    want = w + np.einsum("nij,nj->ni", g.so3_right_jacobian_inverse(w), d)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_so3_right_jacobians_at_zero_and_pi():
+    np.testing.assert_array_equal(g.so3_right_jacobian(np.zeros(3)), np.eye(3))
+    np.testing.assert_array_equal(g.so3_right_jacobian_inverse(np.zeros(3)), np.eye(3))
+    # At exactly pi the closed forms stay finite (cot(pi/2) = 0: D = 1 / pi^2) and inverse.
+    w = np.array([0.0, 0.0, np.pi])
+    J = g.so3_right_jacobian(w)
+    Jinv = g.so3_right_jacobian_inverse(w)
+    assert np.all(np.isfinite(Jinv))
+    np.testing.assert_allclose(Jinv, np.linalg.inv(J), atol=LOOSE)
+    # About the axis, J_r is 1 (a rotation about omega commutes with exp(omega)).
+    np.testing.assert_allclose(J @ w, w, atol=EXACT)
+
+
+def test_so3_right_jacobians_are_continuous_at_the_series_switch(rng):
+    # Just below and above the 1e-2 rad cut-off: the series and the closed form agree.
+    axis = random_axes(rng, 1)[0]
+    for f in (g.so3_right_jacobian, g.so3_right_jacobian_inverse):
+        below = f(axis * g._SERIES_ANGLE * (1 - 1e-12))
+        above = f(axis * g._SERIES_ANGLE * (1 + 1e-12))
+        np.testing.assert_allclose(below, above, atol=EXACT, err_msg=f.__name__)
+
+
+# ----------------------------------------------------------------------------------
+# vec / unvec
+# ----------------------------------------------------------------------------------
+def test_vec_stacks_columns_and_unvec_inverts_it(rng):
+    M = rng.normal(size=(4, 5, 3, 3))
+    v = g.vec(M)
+    assert v.shape == (4, 5, 9)
+    for i in range(3):
+        for j in range(3):
+            np.testing.assert_array_equal(v[..., 3 * j + i], M[..., i, j])
+    np.testing.assert_array_equal(g.unvec(v), M)
+
+
+def test_vec_kronecker_identity(rng):
+    # vec(P M Q) = (Q^T (x) P) vec(M): the convention of review eq. 29.
+    P, M, Q = rng.normal(size=(3, 3, 3))
+    np.testing.assert_allclose(g.vec(P @ M @ Q), np.kron(Q.T, P) @ g.vec(M), atol=EXACT * 10)
+
+
+# ----------------------------------------------------------------------------------
 # quaternions
 # ----------------------------------------------------------------------------------
 def test_quat_from_matrix_matches_scipy(rng):
@@ -559,6 +671,10 @@ def _batch_cases(rng):
         (g.project_to_so3, (M,)),
         (g.orthonormality_error, (M,)),
         (g.rotation_distance_deg, (R, R2)),
+        (g.so3_right_jacobian, (w,)),
+        (g.so3_right_jacobian_inverse, (w,)),
+        (g.vec, (M,)),
+        (g.unvec, (rng.normal(size=(2, 3, 9)),)),
     ]
 
 
@@ -596,6 +712,10 @@ def test_integer_input_gives_float64():
         (g.se3_exp, np.zeros((2, 3)), "(..., 6)"),
         (g.matrix_from_quat, np.zeros(3), "(..., 4)"),
         (g.transform_from_dualquat, np.zeros(4), "(..., 8)"),
+        (g.so3_right_jacobian, np.zeros(4), "(..., 3)"),
+        (g.so3_right_jacobian_inverse, np.zeros((2, 2)), "(..., 3)"),
+        (g.vec, np.zeros((4, 4)), "(..., 3, 3)"),
+        (g.unvec, np.zeros((3, 3)), "(..., 9)"),
     ],
 )
 def test_shape_errors_name_argument_and_shapes(f, bad, expected):

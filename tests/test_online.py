@@ -8,13 +8,13 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.online import OnlineHandEye
-from axxb_cv.solvers.gradient import (
+from axxb_cv.solvers.descent import (
     TETRAHEDRAL_STARTS,
     MotionMoments,
     _cost_gradient,
     descend,
-    solve_gradient,
 )
+from axxb_cv.solvers.gradient import solve_gradient
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
 # The accuracy for the iterative gradient method on noise-free data.

@@ -1,28 +1,22 @@
 """Pieces shared by the solvers: pair weights, the translation steps, the rank and
-equilibration tests of their normal equations, and the Kronecker ``vec``."""
+equilibration tests of their normal equations, the robust-loss options of the least-squares
+refiners, and the sign-consistent dual quaternions of the motions.
+
+``vec`` and ``unvec`` (the Kronecker ``vec`` of review eq. 29) live in :mod:`axxb_cv.geometry`;
+they are imported here for the solvers that use them with the rest.
+"""
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DegenerateMotionError
+from .. import geometry as geo
+from ..errors import DegenerateMotionError, InvalidInputError
+from ..geometry import unvec, vec  # noqa: F401  (re-exported: kronecker imports unvec from here)
 from ..motions import PoseMotions
 from ..pairs import pair_sums
 
-
-def vec(M: np.ndarray) -> np.ndarray:
-    """Column-stacking ``vec`` of review eq. 29: ``(..., 3, 3) -> (..., 9)``.
-
-    ``vec(M)[3 j + i] = M[i, j]``, under which ``vec(P M Q) = (Q^T (x) P) vec(M)``: the
-    convention of every Kronecker-product form (eqs. 29-30), whose solvers share it here so
-    that their states and null vectors are read the same way.
-    """
-    return np.swapaxes(M, -1, -2).reshape(M.shape[:-2] + (9,))
-
-
-def unvec(v: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`vec`: ``(..., 9) -> (..., 3, 3)``, the matrices whose columns are ``v``."""
-    return np.swapaxes(v.reshape(v.shape[:-1] + (3, 3)), -1, -2)
-
+#: The robust losses of :func:`scipy.optimize.least_squares`.
+LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 
 # Relative eigenvalue below which a direction of a normal matrix counts as undetermined:
 # rounding leaves eigenvalues of ~1e-16 * largest, while any informative motion set (axes
@@ -31,6 +25,11 @@ RANK_TOL = 1e-12
 
 # Relative residual below which the data count as exact and equilibration stops.
 _EXACT = 1e-14
+
+# Smallest relative eigenvalue of J^T J at a least-squares solution below which some direction
+# of X is not determined by the residuals (the relative rounding level of a Gauss-Newton
+# solve, looser than RANK_TOL because J^T J squares J's condition number).
+GAUSS_NEWTON_RANK_TOL = 1e-10
 
 
 def rank_deficient(lam: np.ndarray, nullity: int = 0, tol: float = RANK_TOL) -> bool:
@@ -52,6 +51,108 @@ def rank_deficient(lam: np.ndarray, nullity: int = 0, tol: float = RANK_TOL) -> 
         True when an eigenvalue is not finite or ``lam[nullity] <= tol * lam[-1]``.
     """
     return not np.all(np.isfinite(lam)) or lam[nullity] <= tol * max(lam[-1], 1e-300)
+
+
+def require_full_rank(J: np.ndarray, what: str, tol: float = GAUSS_NEWTON_RANK_TOL) -> None:
+    """Raise when ``J^T J`` is singular: some combination of X's parameters is free.
+
+    The test is on the correlation form ``D H D``, ``H = J^T J``, ``D = diag(H)^-1/2``, so that
+    the units of the parameters (radians, lengths) do not enter it.
+
+    Parameters
+    ----------
+    J : ndarray, shape (k, p)
+        Jacobian of the residuals in the parameters at the solution.
+    what : str
+        How error messages name the cost.
+    tol : float
+        Relative eigenvalue of ``D H D`` at or below which a direction counts as undetermined.
+
+    Raises
+    ------
+    DegenerateMotionError
+        When a parameter does not enter the residuals, or ``D H D`` is singular to ``tol``.
+    """
+    H = J.T @ J
+    d = np.sqrt(np.diag(H))
+    if not np.all(np.isfinite(d)) or np.any(d <= 0):
+        raise DegenerateMotionError(
+            f"the {what} cost does not depend on some parameter of X: the motions' rotation "
+            "axes must span two directions (and not all rotations may be zero)"
+        )
+    lam = np.linalg.eigvalsh(H / np.outer(d, d))
+    if rank_deficient(lam, tol=tol):
+        raise DegenerateMotionError(
+            f"the {what} cost does not determine X: its Gauss-Newton matrix is singular "
+            f"(eigenvalue ratio {lam[0] / max(lam[-1], 1e-300):.2g}); the motions' rotation "
+            "axes must span two directions (and not all rotations may be zero)"
+        )
+
+
+def check_loss(loss, f_scale) -> None:
+    """Validate a robust-loss option pair of the least-squares refiners.
+
+    Parameters
+    ----------
+    loss : str
+        One of :data:`LOSSES`.
+    f_scale : float or None
+        The loss's margin: None (the solver's default) or a finite number > 0.
+
+    Raises
+    ------
+    InvalidInputError
+        For an unknown loss or a non-positive or non-finite ``f_scale``.
+    """
+    if loss not in LOSSES:
+        raise InvalidInputError(f"loss={loss!r}; expected one of {LOSSES}")
+    if f_scale is not None:
+        f = float(f_scale)
+        if not np.isfinite(f) or f <= 0:
+            raise InvalidInputError(f"f_scale must be a finite number > 0, got {f_scale!r}")
+
+
+def robust_scale(r: np.ndarray) -> float:
+    """Standard deviation of residual components from their median absolute value.
+
+    Parameters
+    ----------
+    r : ndarray, any shape
+        Residual components, assumed centred on 0 (in their own unit).
+
+    Returns
+    -------
+    float
+        ``1.4826 median(|r|)`` (the Gaussian-consistent MAD), 0 for no residuals.  Unlike the
+        RMS, a minority of outliers does not inflate it.
+    """
+    return 1.4826 * float(np.median(np.abs(r))) if r.size else 0.0
+
+
+def motion_dual_quaternions(A: np.ndarray, B: np.ndarray):
+    """Unit dual quaternions of the motions with consistent signs (review eqs. 21-23).
+
+    Parameters
+    ----------
+    A, B : ndarray, shape (m, 4, 4)
+        Motions with ``A_i X = X B_i`` (normalised length unit).
+
+    Returns
+    -------
+    a, b : ndarray, shape (m, 8)
+        ``[real (w, x, y, z), dual (w, x, y, z)]``.  ``a`` has ``a_w >= 0``.  ``b`` and
+        ``-b`` are the same motion, but ``a * x - x * b`` (review eq. 38) is only zero at X
+        for the sign with ``a = x b conj(x)``, whose scalar parts (real ``cos(theta/2)`` and
+        dual ``-d/2 sin(theta/2)``) equal those of ``a``, since conjugation keeps them.  The
+        sign of ``b`` is therefore the one that makes ``a_w b_w + a'_w b'_w`` non-negative:
+        the review's "real parts non-negative" rule, with the dual scalar (the pitch)
+        deciding near ``theta = pi``, where both real parts vanish.
+    """
+    a = geo.dualquat_from_transform(A)
+    b = geo.dualquat_from_transform(B)
+    agree = a[:, 0] * b[:, 0] + a[:, 4] * b[:, 4]
+    b = b * np.where(agree < 0.0, -1.0, 1.0)[:, None]
+    return a, b
 
 
 def equilibration_ratio(rot_sq: float, other_sq: float, rot_size: float, other_size: float):

@@ -35,8 +35,9 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from ._common import unvec, vec
-from .polynomial import import_cvxpy, motion_dual_quaternions, solve_conic
+from ..geometry import unvec, vec
+from ._common import motion_dual_quaternions
+from ._conic import import_cvxpy, solve_conic
 
 __all__ = ["solve_convex_kronecker", "solve_convex_dual_quaternion", "kronecker_system",
            "dual_quaternion_system"]

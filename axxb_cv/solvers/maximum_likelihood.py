@@ -19,15 +19,13 @@ nonlinear least-squares problem on SE(3) x SE(3).
 """
 from __future__ import annotations
 
-
 import numpy as np
 from scipy.optimize import least_squares
 
 from .. import geometry as geo
 from ..errors import InvalidInputError
 from ..motions import PoseMotions
-from .nonlinear import (_require_full_rank, check_loss, robust_scale, so3_right_jacobian,
-                        so3_right_jacobian_inverse)
+from ._common import check_loss, require_full_rank, robust_scale
 
 __all__ = ["solve_maximum_likelihood", "ml_residuals", "absolute_poses"]
 
@@ -132,9 +130,9 @@ class _Problem:
         RCt = np.swapaxes(RC, 1, 2)
         RX, RX0, RY0 = X[:3, :3], self.X0[:3, :3], self.Y0[:3, :3]
         RGt = np.swapaxes(self.G[:, :3, :3], 1, 2)
-        Jinv = so3_right_jacobian_inverse(r[:, :3])
-        JX = so3_right_jacobian(p[0:3])
-        JY = so3_right_jacobian(p[6:9])
+        Jinv = geo.so3_right_jacobian_inverse(r[:, :3])
+        JX = geo.so3_right_jacobian(p[0:3])
+        JY = geo.so3_right_jacobian(p[6:9])
         J = np.zeros((self.n, 6, 12))
         # R_X -> R_X exp(a), a = J_r(omega_X) d:  R_C^T R_hat -> (R_C^T R_hat) exp(-R_hat^T a).
         J[:, :3, 0:3] = -Jinv @ np.swapaxes(R_hat, 1, 2) @ JX
@@ -283,7 +281,7 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     problem = _Problem(G, C, X, Y, W)
     # Whether X and Y are determined is a property of the model, not of the noise levels,
     # whose ratio can be extreme (a level at its floor on exact data): test the unwhitened one.
-    _require_full_rank(problem.raw_jacobian(np.zeros(12)).reshape(-1, 12), "maximum-likelihood")
+    require_full_rank(problem.raw_jacobian(np.zeros(12)).reshape(-1, 12), "maximum-likelihood")
     J = problem.jacobian(np.zeros(12))
     if loss != "linear":
         w = _robust_weights(problem.residuals(np.zeros(12)), loss, float(f_scale))

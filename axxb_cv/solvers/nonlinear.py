@@ -6,9 +6,6 @@ of a translation term ``R_X t_B - (R_A - I) t_X - t_A`` (weight ``lambda1``) and
 ``n_A - R_X n_B`` on the rotation axes (weight ``lambda2``), plus a penalty ``lambda3 (1 -
 |q_X|^2)^2`` that keeps the quaternion unit.  Here the rotation is parametrised minimally,
 ``R_X = R_0 exp(hat(omega))``, so the penalty is not needed: every parameter value is a rotation.
-
-The small SO(3) Jacobians below are shared with :mod:`~axxb_cv.solvers.maximum_likelihood` and
-:mod:`axxb_cv.uncertainty`.
 """
 from __future__ import annotations
 
@@ -18,16 +15,9 @@ from scipy.optimize import least_squares
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..motions import PoseMotions
-from ._common import rank_deficient
+from ._common import LOSSES, check_loss, require_full_rank, robust_scale
 
-__all__ = ["solve_nonlinear", "so3_right_jacobian", "so3_right_jacobian_inverse", "LOSSES"]
-
-#: The robust losses of :func:`scipy.optimize.least_squares`.
-LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
-
-# Below this angle (rad) the Jacobian coefficients use their Taylor series: the closed forms
-# divide 0 by 0 at 0, and at 1e-3 rad the first omitted term is below 1e-13 relative.
-_SERIES = 1e-3
+__all__ = ["solve_nonlinear", "LOSSES"]
 
 # A motion rotating less than this (rad) has no defined axis: its rotation rows get weight 0.
 _AXIS_ANGLE_MIN = 1e-6
@@ -35,82 +25,6 @@ _AXIS_ANGLE_MIN = 1e-6
 # Axes of rotations within this of pi (rad) have an arbitrary sign (n and -n are the same
 # rotation); their camera axis is flipped to agree with the start value.
 _NEAR_PI = np.pi - 0.2
-
-# Smallest relative eigenvalue of J^T J at the solution below which some direction of X is
-# not determined by the residuals (the relative rounding level of a Gauss-Newton solve).
-_RANK_TOL = 1e-10
-
-
-def _coefficients(theta):
-    """``(1 - cos t) / t^2`` and ``(t - sin t) / t^3``, with their series near 0."""
-    t2 = theta * theta
-    small = theta < _SERIES
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
-    b = np.where(small, 1.0 / 6.0 - t2 / 120.0, (safe - np.sin(safe)) / safe ** 3)
-    return a, b
-
-
-def so3_right_jacobian(omega):
-    """Right Jacobian of SO(3): ``exp(omega + d) = exp(omega) exp(J_r(omega) d)`` to first order.
-
-    Parameters
-    ----------
-    omega : ndarray, shape (..., 3)
-        Rotation vectors (radians).
-
-    Returns
-    -------
-    ndarray, shape (..., 3, 3)
-        ``I - ((1 - cos t) / t^2) hat(omega) + ((t - sin t) / t^3) hat(omega)^2``, ``t = |omega|``.
-    """
-    omega = np.asarray(omega, dtype=float)
-    theta = np.linalg.norm(omega, axis=-1)
-    a, b = _coefficients(theta)
-    W = geo.hat(omega)
-    return np.eye(3) - a[..., None, None] * W + b[..., None, None] * (W @ W)
-
-
-def so3_right_jacobian_inverse(omega):
-    """Inverse of :func:`so3_right_jacobian`: ``log(exp(omega) exp(d)) = omega + J_r^-1 d``.
-
-    Parameters
-    ----------
-    omega : ndarray, shape (..., 3)
-        Rotation vectors with angles below pi (radians).
-
-    Returns
-    -------
-    ndarray, shape (..., 3, 3)
-        ``I + hat(omega) / 2 + D hat(omega)^2``, ``D = (1 - (t/2) cot(t/2)) / t^2``.
-    """
-    omega = np.asarray(omega, dtype=float)
-    theta = np.linalg.norm(omega, axis=-1)
-    small = theta < _SERIES
-    safe = np.where(small, 1.0, theta)
-    h = 0.5 * safe
-    D = np.where(small, 1.0 / 12.0 + theta * theta / 720.0,
-                 (1.0 - h * np.cos(h) / np.sin(h)) / (safe * safe))
-    W = geo.hat(omega)
-    return np.eye(3) + 0.5 * W + D[..., None, None] * (W @ W)
-
-
-def check_loss(loss, f_scale):
-    """Validate a robust-loss option pair; ``f_scale`` None or a positive number."""
-    if loss not in LOSSES:
-        raise InvalidInputError(f"loss={loss!r}; expected one of {LOSSES}")
-    if f_scale is not None:
-        f = float(f_scale)
-        if not np.isfinite(f) or f <= 0:
-            raise InvalidInputError(f"f_scale must be a finite number > 0, got {f_scale!r}")
-
-
-def robust_scale(r: np.ndarray) -> float:
-    """Standard deviation of residual components from their median absolute value (1.4826 MAD).
-
-    Unlike the RMS, a minority of outliers does not inflate it.
-    """
-    return 1.4826 * float(np.median(np.abs(r))) if r.size else 0.0
 
 
 def _rotation_features(R, kind):
@@ -233,7 +147,7 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
 
     def jacobian(p):
         R, _ = unpack(p)
-        Jr = so3_right_jacobian(p[:3])
+        Jr = geo.so3_right_jacobian(p[:3])
         J = np.zeros((2, m, 3, 6))
         # d(R0 exp(w) f)/dw = -R hat(f) J_r(w)
         J[0, :, :, :3] = w_rot[:, None, None] * (R @ geo.hat(fB) @ Jr)
@@ -249,30 +163,9 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
     sol = least_squares(residuals, p0, jac=jacobian, loss=loss, f_scale=float(f_scale),
                         method="trf", x_scale="jac", max_nfev=max_nfev,
                         xtol=1e-12, ftol=1e-12, gtol=1e-12)
-    _require_full_rank(jacobian(sol.x), "nonlinear (Horaud-Dornaika eq. 34)")
+    require_full_rank(jacobian(sol.x), "nonlinear (Horaud-Dornaika eq. 34)")
     R, t = unpack(sol.x)
     extras = {"initial": geo.make_transform(R0, np.asarray(t0) * length_scale), "cost": float(sol.cost),
               "nfev": int(sol.nfev), "status": int(sol.status)}
     return R, t, extras
 
-
-def _require_full_rank(J: np.ndarray, what: str) -> None:
-    """Raise when ``J^T J`` is singular: some combination of X's parameters is free.
-
-    The test is on the correlation form ``D H D``, ``D = diag(H)^-1/2``, so that the units of
-    the parameters (radians, lengths) do not enter it.
-    """
-    H = J.T @ J
-    d = np.sqrt(np.diag(H))
-    if not np.all(np.isfinite(d)) or np.any(d <= 0):
-        raise DegenerateMotionError(
-            f"the {what} cost does not depend on some parameter of X: the motions' rotation "
-            "axes must span two directions (and not all rotations may be zero)"
-        )
-    lam = np.linalg.eigvalsh(H / np.outer(d, d))
-    if rank_deficient(lam, tol=_RANK_TOL):
-        raise DegenerateMotionError(
-            f"the {what} cost does not determine X: its Gauss-Newton matrix is singular "
-            f"(eigenvalue ratio {lam[0] / max(lam[-1], 1e-300):.2g}); the motions' rotation "
-            "axes must span two directions (and not all rotations may be zero)"
-        )

@@ -7,6 +7,7 @@ that nothing pytest imports or puts on sys.path can hide a missing import.
 from __future__ import annotations
 
 import importlib.metadata
+import importlib.util
 import subprocess
 import sys
 import textwrap
@@ -156,3 +157,15 @@ def test_the_core_works_without_opencv(tmp_path):
         R, t = axxb_cv.calibrateHandEye(*s.cv2_args(), method='park')
         assert np.allclose(R, s.R_true, atol=1e-9)
     """, tmp_path)
+
+
+def test_every_subpackage_of_the_checkout_is_installed():
+    # An explicit package list in pyproject.toml misses a new subpackage silently (an editable
+    # install still finds it); the regular install CI tests would then fail to import it.
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    folders = {"axxb_cv." + p.parent.name for p in (root / "axxb_cv").glob("*/__init__.py")}
+    folders |= {"axxb_cv.selection", "axxb_cv.association"}     # mapped from the root folders
+    missing = sorted(name for name in folders if importlib.util.find_spec(name) is None)
+    assert not missing, f"not installed: {missing} (add them to [tool.setuptools] packages)"

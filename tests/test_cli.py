@@ -13,6 +13,7 @@ import json
 import os
 import shutil
 import subprocess
+import tempfile
 import sys
 from pathlib import Path
 
@@ -23,9 +24,13 @@ from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.association import read_poses
 from axxb_cv.association import cli
 
-from datasets import dataset_path, require
+from axxb_datasets import dataset_path, require
+from axxb_testing import ETH_REFERENCE, assert_transform_close
 
 REPO = Path(__file__).resolve().parents[1]
+# Where the commands run: `python -m` puts its working folder first on sys.path, and the
+# checkout's axxb_cv/ would shadow the installed package.
+OUTSIDE = Path(tempfile.gettempdir())
 SAMPLE = REPO / "sample_data"
 HAND = SAMPLE / "hand_stream.csv"
 EYE = SAMPLE / "eye_stream.csv"
@@ -45,21 +50,15 @@ make_streams = _load_generator()
 
 
 def _env():
-    # Run the checkout under test, installed or not.
-    extra = os.environ.get("PYTHONPATH")
-    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO)] + ([extra] if extra else [])))
+    # The installed package, as a user runs it: nothing from the checkout on sys.path (its
+    # axxb_cv/ folder lacks the selection and association subpackages the install maps in).
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
 
 
 def run_module(*args, module="axxb_cv.association.cli"):
     """``python -m axxb_cv.association.cli ARGS`` -> CompletedProcess (text, captured)."""
     return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
-                          env=_env(), cwd=REPO, timeout=300)
-
-
-def _errors(X, X_ref):
-    X = np.asarray(X, dtype=float)
-    return (float(geo.rotation_distance_deg(X[:3, :3], X_ref[:3, :3])),
-            float(np.linalg.norm(X[:3, 3] - X_ref[:3, 3])))
+                          env=_env(), cwd=OUTSIDE, timeout=300)
 
 
 def _outputs(folder):
@@ -117,8 +116,7 @@ class TestSample:
         # 0.37 ms measured against the 2 ms of the issue (a 30 Hz eye is a 33 ms period).
         assert abs(d["time_offset_s"] - truth.delta) < 2e-3
         # 1,000 pairs, 0.1 deg / 0.5 mm noise on both streams: measured 0.013 deg and 0.14 mm.
-        rot, trans = _errors(X, truth.X)
-        assert rot < 0.1 and trans < 1e-3
+        assert_transform_close(X, truth.X, rot_deg=0.1, trans=1e-3)
         assert d["n_pairs"] == 1000 and d["eye_convention"] == "target2cam"
         np.testing.assert_allclose(d["translation"], X[:3, 3], rtol=0, atol=0)
         np.testing.assert_allclose(geo.so3_exp(np.array(d["rotation_vector_rad"])), X[:3, :3], atol=1e-12)
@@ -344,9 +342,7 @@ def test_help_exits_0(capsys):
 # ----------------------------------------------------------------------------------
 # the real ETH recording (eye stream stored as cam2target)
 # ----------------------------------------------------------------------------------
-# EXPECTED.txt, OpenCV PARK at dt = -0.02 s (every 15th camera sample).
-ETH_REFERENCE = geo.make_transform(geo.so3_exp(np.array([-1.40779, 0.862169, -0.85129])),
-                                   np.array([0.000519, -0.017717, 0.004897]))
+# The reference X is axxb_testing.ETH_REFERENCE: EXPECTED.txt, OpenCV PARK at dt = -0.02 s.
 
 
 def test_eth_recording(tmp_path):
@@ -360,7 +356,6 @@ def test_eth_recording(tmp_path):
     # EXPECTED.txt: the residual minimum near dt = -0.02 s; measured -0.0169 s (std_error 1.8 ms).
     assert abs(d["time_offset_s"] - (-0.02)) <= 0.010
     # Measured 0.12 deg and 2.7 mm from EXPECTED.txt's dt = -0.02 s fit ("a soft check": 0.5 deg, 5 mm).
-    rot, trans = _errors(d["X"], ETH_REFERENCE)
-    assert rot < 0.5 and trans < 5e-3
+    assert_transform_close(d["X"], ETH_REFERENCE, rot_deg=0.5, trans=5e-3)
     assert d["crosscheck"]["agree"] is True, d["crosscheck"]["verdict"]
     assert "WARNING: cross-check" not in proc.stdout

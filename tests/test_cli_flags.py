@@ -20,6 +20,7 @@ import os
 import pickle
 import re
 import subprocess
+import tempfile
 import sys
 from pathlib import Path
 
@@ -33,9 +34,12 @@ from axxb_cv.association.options import FLAGS, STREAM_FLAGS, HintedText, cli_tex
 from axxb_cv.association.simulate import simulate_streams
 from axxb_cv.errors import InvalidInputError
 
-from datasets import dataset_path, require
+from axxb_datasets import dataset_path, require
 
 REPO = Path(__file__).resolve().parents[1]
+# Where the commands run: `python -m` puts its working folder first on sys.path, and the
+# checkout's axxb_cv/ would shadow the installed package.
+OUTSIDE = Path(tempfile.gettempdir())
 SAMPLE = REPO / "sample_data"
 HAND = SAMPLE / "hand_stream.csv"
 EYE = SAMPLE / "eye_stream.csv"
@@ -47,14 +51,14 @@ LIBRARY_SPELLING = re.compile(r"(?<![\w-])(" + "|".join(n for n, f in FLAGS.item
 
 
 def _env():
-    extra = os.environ.get("PYTHONPATH")
-    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO)] + ([extra] if extra else [])))
+    # The installed package, as a user runs it: nothing from the checkout on sys.path.
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
 
 
 def run(*args, module="axxb_cv.association"):
     """``python -m MODULE ARGS`` -> CompletedProcess (text, captured)."""
     return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
-                          env=_env(), cwd=REPO, timeout=300)
+                          env=_env(), cwd=OUTSIDE, timeout=300)
 
 
 def _library_spellings(*texts):

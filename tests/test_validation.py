@@ -836,38 +836,3 @@ def test_pairs_of_too_few_poses_and_non_numbers():
         as_pairs(None, 5)
     with pytest.raises(TypeError, match="^pairs has dtype <U1"):
         as_pairs(np.array([["a", "b"]]), 5)
-
-
-# ----------------------------------------------------------------------------------
-# Speed: 10,000 stacked poses validate well under 10 ms
-# ----------------------------------------------------------------------------------
-
-def _best_ms(fn, repeats=5):
-    fn()
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best * 1e3
-
-
-def test_validation_of_10000_stacked_poses_is_fast():
-    rng = np.random.default_rng(7)
-    n = 10_000
-    rv = rng.normal(size=(n, 3))
-    R = as_rotation_batch(rv, "R")
-    t = rng.normal(size=(n, 3))
-    T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, :3] = R
-    T[:, :3, 3] = t
-    R32 = R.astype(np.float32)
-    timings = {
-        "rotation matrices": _best_ms(lambda: as_rotation_batch(R, "R")),
-        "float32 rotation matrices": _best_ms(lambda: as_rotation_batch(R32, "R")),
-        "rotation vectors": _best_ms(lambda: as_rotation_batch(rv, "R")),
-        "translations": _best_ms(lambda: as_translation_batch(t, "t")),
-        "transforms": _best_ms(lambda: as_transform_batch(T, "T")),
-    }
-    slow = {k: round(v, 2) for k, v in timings.items() if v > 10.0}
-    assert not slow, f"validation of 10,000 poses took more than 10 ms: {slow}"

@@ -3,10 +3,9 @@
 For ``A = X B X^-1`` (the hand-eye equation ``A X = X B``) the motions ``A`` and ``B`` are
 the same screw seen from two frames: they share the rotation angle ``theta`` and the
 translation ``d`` along the screw axis (the review's "pitch", section 3.4, eq. 22),
-whatever X is.  :func:`screw_invariants` is :func:`axxb_cv.selection.invariants.screw_invariants`,
-re-exported (``(angle, pitch)`` with ``pitch = d`` in length units); this module adds the
-quaternion kernel :func:`relative_invariants` used on whole streams, and the windowed-motion
-signals.  The two numbers can be compared across a hand stream and an eye stream before X
+whatever X is.  :func:`screw_invariants` (``(angle, pitch)`` with ``pitch = d`` in length
+units) and its quaternion kernel :func:`relative_invariants`, used on whole streams, are the
+core's (:mod:`axxb_cv.invariants`); this module adds the windowed-motion signals.  The two numbers can be compared across a hand stream and an eye stream before X
 is known, which is what makes the time offset observable.
 
 The windowed motion of a stream at time ``t`` over a window ``w`` is
@@ -32,54 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from axxb_cv import geometry as geo
-from axxb_cv.selection.invariants import screw_invariants
+from axxb_cv.invariants import relative_invariants, screw_invariants
 
 __all__ = ["screw_invariants", "windowed_invariants", "relative_invariants"]
-
-
-def _rotate_by_conjugate(q, v):
-    """``R(q)^T v`` for unit quaternions ``q (m, 4)`` and vectors ``v (m, 3)``.
-
-    The rotation of ``v`` by ``conj(q) = (w, -u)``: ``v + 2 w (u' x v) + 2 u' x (u' x v)``
-    with ``u' = -u``, without forming matrices.
-    """
-    w = q[:, :1]
-    u = -q[:, 1:]
-    c = np.cross(u, v)
-    return v + 2.0 * w * c + 2.0 * np.cross(u, c)
-
-
-def relative_invariants(q1, p1, q2, p2):
-    """Rotation angle and screw translations of ``inv(T1) T2`` from quaternions and positions.
-
-    Parameters
-    ----------
-    q1, q2 : ndarray, shape (m, 4)
-        Unit quaternions ``(w, x, y, z)`` of ``R1``, ``R2`` (any signs).
-    p1, p2 : ndarray, shape (m, 3)
-        Translations of ``T1``, ``T2``.
-
-    Returns
-    -------
-    angle : ndarray, shape (m,)
-        ``theta`` in [0, pi] radians.
-    d : ndarray, shape (m,)
-        Translation along the screw axis (length unit of the input); NaN-free but
-        meaningless where ``theta`` is ~0 (the axis is noise there).
-    s : ndarray, shape (m,)
-        ``sin(theta / 2) d``, the same information made smooth at ``theta = 0``
-        (it is ``-2`` times the scalar part of the motion's dual quaternion).
-    """
-    q = geo.quat_multiply(geo.quat_conjugate(q1), q2)
-    t = _rotate_by_conjugate(q1, p2 - p1)
-    w, v = q[:, 0], q[:, 1:]
-    sign = np.where(w < 0.0, -1.0, 1.0)  # the representative with w >= 0: theta in [0, pi]
-    vn = np.linalg.norm(v, axis=1)
-    angle = 2.0 * np.arctan2(vn, np.abs(w))
-    s = sign * np.einsum("ij,ij->i", v, t)
-    d = s / np.where(vn > 0.0, vn, 1.0)
-    return angle, d, s
 
 
 def windowed_invariants(stream, t, window, *, margin=0.0):

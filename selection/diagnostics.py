@@ -36,7 +36,7 @@ from axxb_cv.diagnostics import (OUTLIER_MADS, OUTLIER_MIN_DEG, PARALLEL_AXES_DE
                                  UNIT_RATIO, axis_spread, format_axis)
 from axxb_cv.errors import InvalidInputError
 
-from .invariants import _gaps, _screw_parts
+from axxb_cv.invariants import gaps_of, screw_parts
 from .ransac import outlier_poses as _pose_verdict
 
 __all__ = ["MotionDiagnosis", "diagnose"]
@@ -278,12 +278,12 @@ def diagnose(A, B, *, pairs=None) -> MotionDiagnosis:
     # The pitch d = n . t (translation along the screw axis, length unit) is kept by
     # A = X B X^-1, like the angle; its gaps are compared up to sign near 180 deg, where the
     # axis sign is arbitrary (selection.invariants).
-    rvA, thA, dA = _screw_parts(A)
-    rvB, thB, dB = _screw_parts(B)
+    rvA, thA, dA = screw_parts(A)
+    rvB, thB, dB = screw_parts(B)
     nA, nB = _unit_axes(rvA, thA), _unit_axes(rvB, thB)
     angA, angB = np.degrees(thA), np.degrees(thB)
     transA, transB = np.linalg.norm(tA, axis=1), np.linalg.norm(tB, axis=1)
-    gap_rad, dgap = _gaps(thA, dA, thB, dB)
+    gap_rad, dgap = gaps_of(thA, dA, thB, dB)
     angle_gap = np.degrees(gap_rad)
     # A small rotation's axis, hence its pitch, is uncertain by ~noise / theta: not compared.
     reliable = (angA >= AXIS_MIN_ROTATION_DEG) & (angB >= AXIS_MIN_ROTATION_DEG)

@@ -63,7 +63,7 @@ from axxb_cv.outliers import outlier_poses
 from axxb_cv.registry import Kind, get_method, method_name
 from axxb_cv.solvers import solve_full
 
-from .invariants import _gaps, screw_invariants
+from axxb_cv.invariants import gaps_of, screw_invariants
 
 __all__ = [
     "DualQuaternionRANSAC", "dual_quaternion_hypotheses", "dynamic_max_trials", "outlier_poses",
@@ -255,7 +255,7 @@ class _Motions:
         self.dB = geo.dualquat_from_transform(Bn)
         inv_A, inv_B = screw_invariants(An), screw_invariants(Bn)
         self.angle_A, self.angle_B = inv_A.angle, inv_B.angle
-        self.angle_gap, self.pitch_gap = _gaps(*inv_A, *inv_B)
+        self.angle_gap, self.pitch_gap = gaps_of(*inv_A, *inv_B)
         # Unit rotation axes (quaternion vector parts, w >= 0 so that theta is in [0, pi]).
         self.axis_A = self.dA[:, 1:4] / np.maximum(np.linalg.norm(self.dA[:, 1:4], axis=1), 1e-300)[:, None]
         self.axis_B = self.dB[:, 1:4] / np.maximum(np.linalg.norm(self.dB[:, 1:4], axis=1), 1e-300)[:, None]
@@ -367,7 +367,8 @@ class DualQuaternionRANSAC(SelectorMixin):
     candidate_mask_ : ndarray of bool, shape (m,)
         The sampling pool: motions consistent in their screw invariants, rotating enough.
     invariant_gaps_ : ndarray, shape (m, 2)
-        Angle gap (degrees) and pitch gap (length unit) of every motion.
+        Angle gap (radians) and pitch gap (length unit) of every motion, as
+        :func:`axxb_cv.invariants.invariant_gaps` gives them.
     pairs_, pose_inlier_mask_, outlier_poses_
         Set by :meth:`fit_poses` only: the ``(i, j)`` pose pairs of the motions, per pose
         whether it was kept, and the indices of the poses flagged as outliers.
@@ -578,7 +579,7 @@ class DualQuaternionRANSAC(SelectorMixin):
                      & (motions.pitch_gap <= _GATE_SIGMAS * sigma_pitch))
         pool = np.flatnonzero(pool_mask)
         self.candidate_mask_ = pool_mask
-        self.invariant_gaps_ = np.column_stack([np.degrees(motions.angle_gap), motions.pitch_gap * L])
+        self.invariant_gaps_ = np.column_stack([motions.angle_gap, motions.pitch_gap * L])
         if len(pool) < s:
             raise DegenerateMotionError(
                 f"no consensus: only {len(pool)} of {m} motions have consistent screw invariants "

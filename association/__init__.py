@@ -22,8 +22,7 @@ says whether the result can be trusted:
 - :func:`crosscheck` -> :class:`CrossCheck`: X from the pairs against X from the
   correspondence-free batch method on the unpaired streams, with a verdict that names the
   likely cause when they disagree (wrong offset, wrong eye convention, bad data).
-- :func:`simulate_streams` (in :mod:`axxb_cv.association.simulate`): seeded synthetic sessions with a
-  known offset and X.
+- Simulated sessions with a known offset and X are :func:`axxb_cv.synthetic.simulate_streams`.
 - :mod:`axxb_cv.association.checks`: what the streams themselves give away, in
   ``Realignment.warnings``: timestamps in another unit than seconds, a hand stream much
   slower than the eye stream (the two probably swapped: X is then consistent but wrong).
@@ -46,17 +45,15 @@ Conventions are the README's: ``T_a2b`` maps points from ``a`` to ``b``; motions
 target2cam; quaternions scalar-first inside, ``(qx, qy, qz, qw)`` in files; seconds.  This
 package uses :mod:`axxb_cv`; :mod:`axxb_cv` never imports it.
 """
-from .crosscheck import CrossCheck, crosscheck
+from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
 from .invariants import screw_invariants
 from .io import PoseFileError, PoseFileWarning, read_poses, write_poses
 from .realign import Realignment, realign
-from .simulate import SimulationTruth, simulate_streams
-from .streams import PoseStream
+from axxb_cv.streams import PoseStream
 from .time_offset import TimeOffset, estimate_time_offset
 
 __all__ = [
     "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning",
     "screw_invariants", "estimate_time_offset", "TimeOffset",
-    "realign", "Realignment", "crosscheck", "CrossCheck",
-    "simulate_streams", "SimulationTruth",
+    "realign", "Realignment", "crosscheck", "crosscheck_streams", "CrossCheck",
 ]

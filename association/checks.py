@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 from .options import HintedText, cli_only, hint, hinted, library_only
-from .streams import PoseStream
+from axxb_cv.streams import PoseStream
 
 __all__ = ["stream_warnings", "time_unit_warnings", "swapped_streams_warning", "PLAUSIBLE_RATE_HZ",
            "SWAP_RATE_RATIO"]

@@ -135,8 +135,9 @@ from .checks import stream_warnings
 from .crosscheck import crosscheck
 from .io import FORMATS, PoseFileError, _current_umask, _publish, _temp_file_beside, read_poses, write_poses
 from .options import FLAGS, STREAM_FLAGS, cli_text, hinted, message_of
-from .realign import DEFAULT_MAX_PAIRS, EYE_CONVENTIONS, realign
-from .streams import PoseStream
+from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
+
+from .realign import DEFAULT_MAX_PAIRS, realign
 
 __all__ = ["main", "build_parser", "aligned_paths", "time_scales", "plot_formats", "DEFAULT_METHOD",
            "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]

@@ -61,11 +61,12 @@ from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 from .invariants import screw_invariants
 from .options import hint, hinted, library_only
-from .realign import Realignment, _check_eye_convention, eye_to_target2cam
-from .streams import PoseStream
+from axxb_cv.streams import PoseStream, check_eye_convention, eye_to_target2cam
+
+from .realign import Realignment
 from .time_offset import _check_stream
 
-__all__ = ["CrossCheck", "crosscheck", "DEFAULT_WINDOW", "MAX_BATCH_MOTIONS", "FIT_RATIO"]
+__all__ = ["CrossCheck", "crosscheck", "crosscheck_streams", "DEFAULT_WINDOW", "MAX_BATCH_MOTIONS", "FIT_RATIO"]
 
 #: Window (seconds) of the batch side's motions.  On the synthetic sessions of the tests the
 #: batch rotation error is 0.04-0.1 deg for 0.3-1 s and grows beyond 2 s (the sets spread
@@ -254,31 +255,16 @@ def _fmt_len(x):
     return f"{x:.3g}"
 
 
-def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None, setup=None, window=DEFAULT_WINDOW,
-               max_motions=MAX_BATCH_MOTIONS, rotation_tolerance_deg=None, translation_tolerance=None) -> CrossCheck:
+def crosscheck(realignment: Realignment, *, window: float = DEFAULT_WINDOW,
+               max_motions: int = MAX_BATCH_MOTIONS, rotation_tolerance_deg: float | None = None,
+               translation_tolerance: float | None = None) -> CrossCheck:
     """Compare X from realigned pairs with X from the batch method on the unpaired streams.
-
-    Two call forms::
-
-        crosscheck(realign(hand, eye))                              # a Realignment
-        crosscheck(hand, eye, X, delta=..., eye_convention=...)     # streams and an X
 
     Parameters
     ----------
-    realignment : Realignment or PoseStream
-        The result of :func:`axxb_cv.association.realign`, or the hand stream (gripper2base).
-    eye : PoseStream, optional
-        The eye stream, for the second form.
-    X : array_like, shape (4, 4), optional
-        The X to check, for the second form (cam2gripper for eye-in-hand).
-    delta : float, optional
-        The offset the pairs used (second form; default 0).  Used here only to cut both
-        streams to their common time span and to remove each other's gaps, and to build the
-        pairs' own check motions.
-    eye_convention : {"target2cam", "cam2target"}, optional
-        Second form; default "target2cam".  The first form takes the realignment's.
-    setup : {"eye_in_hand", "eye_to_hand"}, optional
-        Second form; default "eye_in_hand".
+    realignment : Realignment
+        The result of :func:`axxb_cv.association.realign`: its streams, offset, convention,
+        setup, pairs and X.
     window : float
         Seconds; the window of the batch side's motions (:data:`DEFAULT_WINDOW`).
     max_motions : int
@@ -289,30 +275,64 @@ def crosscheck(realignment, eye=None, X=None, *, delta=None, eye_convention=None
     Returns
     -------
     CrossCheck
+
+    See Also
+    --------
+    crosscheck_streams : the same check for two streams and an X obtained elsewhere.
     """
-    if isinstance(realignment, Realignment):
-        if eye is not None or X is not None:
-            raise InvalidInputError("crosscheck(realignment) takes no eye or X: they come from the realignment")
-        r = realignment
-        hand, eye, X = r.hand, r.eye, r.X
-        delta, eye_convention, setup = r.delta, r.eye_convention, r.setup
-        times, G, C = r.timestamps, r.T_gripper2base, r.T_target2cam
-    else:
-        hand = _check_stream(realignment, "hand")
-        eye = _check_stream(eye, "eye")
-        if X is None:
-            raise InvalidInputError("crosscheck(hand, eye, X): X (4, 4) is required with streams")
-        X = np.asarray(X, dtype=float)
-        if X.shape != (4, 4) or not np.all(np.isfinite(X)):
-            raise InvalidInputError(f"X has shape {X.shape}; expected a finite (4, 4) transform")
-        delta = 0.0 if delta is None else float(delta)
-        eye_convention = eye_convention or "target2cam"
-        setup = setup or "eye_in_hand"
-        _check_eye_convention(eye_convention)
-        ok = hand.valid_at(eye.t + delta)
-        times = eye.t[ok]
-        G, _ = hand.interpolate(times + delta)
-        C = eye_to_target2cam(eye.T[ok], eye_convention)
+    if not isinstance(realignment, Realignment):
+        raise InvalidInputError(
+            f"crosscheck takes a Realignment (from realign), got {type(realignment).__name__}; "
+            "for two streams and an X use crosscheck_streams(hand, eye, X, delta=...)")
+    r = realignment
+    return _crosscheck(r.hand, r.eye, r.X, r.delta, r.eye_convention, r.setup, r.timestamps,
+                       r.T_gripper2base, r.T_target2cam, window, max_motions,
+                       rotation_tolerance_deg, translation_tolerance)
+
+
+def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str = "target2cam",
+                       setup: str = "eye_in_hand", window: float = DEFAULT_WINDOW,
+                       max_motions: int = MAX_BATCH_MOTIONS, rotation_tolerance_deg: float | None = None,
+                       translation_tolerance: float | None = None) -> CrossCheck:
+    """:func:`crosscheck` for two streams and an X that came from elsewhere.
+
+    Parameters
+    ----------
+    hand, eye : PoseStream
+        The hand stream (gripper2base) and the eye stream (``eye_convention``).
+    X : array_like, shape (4, 4)
+        The X to check (cam2gripper for eye-in-hand, cam2base for eye-to-hand).
+    delta : float
+        The clock offset the pairs use (the eye sample stamped ``t`` was taken at hand time
+        ``t + delta``).  Used to cut both streams to their common time span, to remove each
+        other's gaps, and to build the pairs' own check motions.
+    eye_convention : {"target2cam", "cam2target"}
+    setup : {"eye_in_hand", "eye_to_hand"}
+    window, max_motions, rotation_tolerance_deg, translation_tolerance
+        As for :func:`crosscheck`.
+
+    Returns
+    -------
+    CrossCheck
+    """
+    hand = _check_stream(hand, "hand")
+    eye = _check_stream(eye, "eye")
+    X = np.asarray(X, dtype=float)
+    if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+        raise InvalidInputError(f"X has shape {X.shape}; expected a finite (4, 4) transform")
+    delta = float(delta)
+    check_eye_convention(eye_convention)
+    ok = hand.valid_at(eye.t + delta)
+    times = eye.t[ok]
+    G, _ = hand.interpolate(times + delta)
+    C = eye_to_target2cam(eye.T[ok], eye_convention)
+    return _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window,
+                       max_motions, rotation_tolerance_deg, translation_tolerance)
+
+
+def _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window, max_motions,
+                rotation_tolerance_deg, translation_tolerance) -> CrossCheck:
+    """The check itself, on the streams and the pairs ``(times, G, C)`` X came from."""
     if setup not in ("eye_in_hand", "eye_to_hand"):
         raise InvalidInputError(f"setup={setup!r}; expected 'eye_in_hand' or 'eye_to_hand'")
     window = float(window)

@@ -44,7 +44,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
 
 from .options import hint, hinted
-from .streams import PoseStream
+from axxb_cv.streams import PoseStream
 
 __all__ = ["PoseFileError", "PoseFileWarning", "read_poses", "write_poses", "FORMATS"]
 

@@ -21,14 +21,10 @@ from axxb_cv.api import HandEyeResult, calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 from .checks import stream_warnings
-from .streams import PoseStream
+from axxb_cv.streams import EYE_CONVENTIONS, PoseStream, check_eye_convention, eye_to_target2cam
 from .time_offset import TimeOffset, _check_stream, estimate_time_offset
 
 __all__ = ["Realignment", "realign", "EYE_CONVENTIONS", "DEFAULT_MAX_PAIRS"]
-
-#: What an eye stream may hold: the target's pose in the camera frame (OpenCV's
-#: target2cam, what ``cv2.solvePnP`` returns) or the camera's pose in the target frame.
-EYE_CONVENTIONS = ("target2cam", "cam2target")
 
 #: Pairs calibrated at most by default: on the synthetic sessions of the tests (0.1 deg /
 #: 0.5 mm noise on both streams) X comes within 0.02-0.04 deg and 0.1-0.3 mm of the truth,
@@ -137,17 +133,6 @@ class Realignment:
                 f"n_dropped={self.n_dropped}, eye_convention={self.eye_convention!r}, result={self.result!r})")
 
 
-def _check_eye_convention(eye_convention) -> None:
-    if eye_convention not in EYE_CONVENTIONS:
-        raise InvalidInputError(f"eye_convention={eye_convention!r}; expected one of {EYE_CONVENTIONS}")
-
-
-def eye_to_target2cam(T_eye: np.ndarray, eye_convention: str) -> np.ndarray:
-    """Eye poses ``(m, 4, 4)`` as target2cam, from ``eye_convention``."""
-    _check_eye_convention(eye_convention)
-    return T_eye if eye_convention == "target2cam" else geo.se3_inverse(T_eye)
-
-
 def _choose(n: int, subsample, max_pairs) -> np.ndarray:
     """Indices into ``n`` candidates: every ``subsample``-th, then at most ``max_pairs`` evenly spread."""
     idx = np.arange(n)
@@ -241,7 +226,7 @@ def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2ca
     """
     hand = _check_stream(hand, "hand")
     eye = _check_stream(eye, "eye")
-    _check_eye_convention(eye_convention)
+    check_eye_convention(eye_convention)
     notes = stream_warnings(hand, eye)
     try:
         return _realign(hand, eye, notes, delta=delta, max_offset=max_offset, eye_convention=eye_convention,

@@ -46,7 +46,7 @@ from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 from .invariants import relative_invariants, windowed_invariants
 from .options import FLAGS, hint, hinted, library_only
-from .streams import PoseStream
+from axxb_cv.streams import PoseStream
 
 __all__ = ["TimeOffset", "estimate_time_offset"]
 

@@ -3,7 +3,7 @@
 The target (issue 8): 360,000 hand samples at 100 Hz and 108,000 eye samples at 30 Hz
 realigned and calibrated in at most 10 s.
 
-Data: :func:`axxb_cv.association.simulate.simulate_streams` with its default impairments (0.5 ms
+Data: :func:`axxb_cv.synthetic.simulate_streams` with its default impairments (0.5 ms
 timestamp jitter, 5 % of the samples of each stream dropped, a 2 s gap in the eye stream,
 0.1 deg / 0.5 mm pose noise on both streams), an eye clock ``--delta`` seconds behind
 (default 3.21 s), epoch timestamps, seeded; simulated over slightly more than an hour
@@ -49,7 +49,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.association import (PoseStream, crosscheck, estimate_time_offset, read_poses,
                          realign, write_poses)
 from axxb_cv.association.cli import main as cli_main
-from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.synthetic import simulate_streams
 
 TARGET_S = 10.0
 

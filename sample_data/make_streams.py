@@ -1,6 +1,6 @@
 """Write the sample pose streams ``hand_stream.csv`` and ``eye_stream.csv`` (seeded, reproducible).
 
-One minute of a synthetic eye-in-hand session from :func:`axxb_cv.association.simulate.simulate_streams`:
+One minute of a synthetic eye-in-hand session from :func:`axxb_cv.synthetic.simulate_streams`:
 the robot logs gripper2base at 100 Hz on its clock, a camera on the gripper logs target2cam
 at 30 Hz on another clock that runs ``DELTA`` seconds behind (the README's convention: the eye sample
 stamped ``t`` was taken at hand time ``t + DELTA``), with 0.5 ms timestamp jitter, 5 % of
@@ -33,7 +33,7 @@ import numpy as np
 # Runnable as a plain script from a source checkout: the repository root on the path.
 
 from axxb_cv import geometry as geo
-from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.synthetic import simulate_streams
 
 SEED = 20240605
 #: Seconds; the eye sample stamped t was taken at hand time t + DELTA.

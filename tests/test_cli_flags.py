@@ -31,7 +31,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.association import cli, estimate_time_offset, read_poses, realign
 from axxb_cv.association.checks import PLAUSIBLE_RATE_HZ, stream_warnings
 from axxb_cv.association.options import FLAGS, STREAM_FLAGS, HintedText, cli_text, hint, hinted, library_only
-from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.synthetic import simulate_streams
 from axxb_cv.errors import InvalidInputError
 
 from axxb_datasets import dataset_path, require

@@ -1,6 +1,6 @@
 """Pairing asynchronous streams, calibrating on the pairs, and the batch cross-check.
 
-Synthetic sessions (``axxb_cv.association.simulate``) have a known offset and X; the real ETH
+Synthetic sessions (``axxb_cv.synthetic.simulate_streams``) have a known offset and X; the real ETH
 recording (``../shared/datasets/ethz_robot_arm_real_streams``, eye stream stored as
 cam2target) is checked against EXPECTED.txt: the offset of best consistency near -0.02 s
 and Park's X at dt = -0.02 s within 0.5 deg and 5 mm.
@@ -12,16 +12,12 @@ import pytest
 
 from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.association import PoseStream, crosscheck, realign
+from axxb_cv.association import PoseStream, crosscheck, crosscheck_streams, realign
 from axxb_cv.association.crosscheck import batch_motion_sets
-from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.synthetic import simulate_streams
 
-from datasets import load_eth_streams, require
-
-
-def _errors(X, X_true):
-    return (float(geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3])),
-            float(np.linalg.norm(X[:3, 3] - X_true[:3, 3])))
+from axxb_datasets import load_eth_streams, require
+from axxb_testing import ETH_REFERENCE, assert_transform_close
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +39,8 @@ class TestRealign:
         _, _, truth = session
         r = realigned
         assert abs(r.delta - truth.delta) < 2e-3
-        rot, trans = _errors(r.X, truth.X)
         # 1,000 pairs at 0.1 deg / 0.5 mm noise on both streams: measured 0.02 deg, 0.1 mm.
-        assert rot < 0.1 and trans < 1e-3
+        assert_transform_close(r.X, truth.X, rot_deg=0.1, trans=1e-3)
         assert r.result.method == "park" and r.time_offset is not None
         assert r.time_offset.delta == r.delta
         d = r.to_dict()  # the CLI's JSON keys (the README's convention)
@@ -93,7 +88,7 @@ class TestRealign:
             assert not np.any((r.timestamps > g0 - margin) & (r.timestamps < g1 + margin))
         assert len(hand.gaps) == 1 and len(eye.gaps) == 1
         # Park on consecutive motions 33 ms apart (about 1 deg each): measured 0.18 deg.
-        assert _errors(r.X, truth.X)[0] < 0.5
+        assert_transform_close(r.X, truth.X, rot_deg=0.5)
 
     def test_cam2target_stream_with_its_convention_gives_the_same_X(self, session, realigned):
         hand, eye, _ = session
@@ -109,7 +104,7 @@ class TestRealign:
         eye = PoseStream(hand.t + 0.7, geo.se3_inverse(X) @ hand.T @ Y)  # eye clock 0.7 s late
         r = realign(hand, eye, setup="eye_to_hand")
         assert r.delta == pytest.approx(-0.7, abs=1e-4)
-        assert _errors(r.X, X)[0] < 1e-3
+        assert_transform_close(r.X, X, rot_deg=1e-3)
 
     @pytest.mark.parametrize("kw, error, match", [
         (dict(eye_convention="cam2base"), InvalidInputError, "eye_convention"),
@@ -170,8 +165,7 @@ class TestCrossCheck:
         from axxb_cv import solve_axxb
         A, B = batch_motion_sets(hand, eye, realigned.delta)
         assert len(A) != len(B)
-        rot, trans = _errors(solve_axxb(A, B, method="batch"), truth.X)
-        assert rot < 0.3 and trans < 2e-3
+        assert_transform_close(solve_axxb(A, B, method="batch"), truth.X, rot_deg=0.3, trans=2e-3)
 
     def test_wrong_eye_convention_is_detected(self, session, realigned):
         hand, eye, _ = session
@@ -191,15 +185,17 @@ class TestCrossCheck:
 
     def test_stream_form_matches_the_realignment_form(self, session, realigned):
         hand, eye, _ = session
-        c = crosscheck(hand, eye, realigned.X, delta=realigned.delta)
+        c = crosscheck_streams(hand, eye, realigned.X, delta=realigned.delta)
         assert c.agree
         assert c.X_batch == pytest.approx(crosscheck(realigned).X_batch, abs=1e-9)
 
     def test_bad_arguments(self, session, realigned):
         hand, eye, _ = session
-        with pytest.raises(InvalidInputError, match="X"):
-            crosscheck(hand, eye)
-        with pytest.raises(InvalidInputError, match="takes no eye or X"):
+        with pytest.raises(TypeError, match="X"):
+            crosscheck_streams(hand, eye)
+        with pytest.raises(InvalidInputError, match="takes a Realignment"):
+            crosscheck(hand)
+        with pytest.raises(TypeError):
             crosscheck(realigned, eye)
         with pytest.raises(InvalidInputError, match="window"):
             crosscheck(realigned, window=0.0)
@@ -208,9 +204,7 @@ class TestCrossCheck:
 # ----------------------------------------------------------------------------------
 # the real ETH recording
 # ----------------------------------------------------------------------------------
-# EXPECTED.txt, OpenCV PARK at dt = -0.02 s (every 15th camera sample).
-ETH_REFERENCE = geo.make_transform(geo.so3_exp(np.array([-1.40779, 0.862169, -0.85129])),
-                                   np.array([0.000519, -0.017717, 0.004897]))
+# The reference X is axxb_testing.ETH_REFERENCE: EXPECTED.txt, OpenCV PARK at dt = -0.02 s.
 
 
 @pytest.fixture(scope="module")
@@ -256,9 +250,8 @@ class TestETH:
         assert abs(r.delta - best) < 3e-3
 
     def test_X_close_to_the_reference(self, eth_realigned):
-        rot, trans = _errors(eth_realigned.X, ETH_REFERENCE)
         # Measured 0.12 deg and 2.7 mm (1,000 pairs, Park, delta = -0.0169 s).
-        assert rot < 0.5 and trans < 5e-3
+        assert_transform_close(eth_realigned.X, ETH_REFERENCE, rot_deg=0.5, trans=5e-3)
 
     def test_crosscheck_agrees(self, eth_realigned):
         c = crosscheck(eth_realigned)

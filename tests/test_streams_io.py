@@ -19,9 +19,9 @@ from axxb_cv.errors import InvalidInputError
 from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, read_poses, screw_invariants, write_poses
 from axxb_cv.association.invariants import relative_invariants, windowed_invariants
 from axxb_cv.association.options import cli_text
-from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.synthetic import simulate_streams
 
-from datasets import load_eth_streams, require
+from axxb_datasets import load_eth_streams, require
 
 # float64 rounding through a few products of rotations: 1e-12 leaves room for 1e3 ulps.
 EXACT = 1e-12

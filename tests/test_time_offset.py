@@ -15,9 +15,9 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.association import PoseStream, estimate_time_offset
 from axxb_cv.association.options import cli_text
-from axxb_cv.association.simulate import simulate_streams
+from axxb_cv.synthetic import simulate_streams
 
-from datasets import load_eth_streams, require
+from axxb_datasets import load_eth_streams, require
 
 TARGET = 2e-3  # seconds: the bound on the error in delta
 # 8 offsets covering [-20, 20] s, including both ends and small ones.

@@ -8,7 +8,10 @@ One package for every kind of simulated data, with one set of conventions:
 - :mod:`~axxb_cv.synthetic.trajectory`: a long smooth recording (``continuous_trajectory``),
   the case of data selection;
 - :mod:`~axxb_cv.synthetic.corruption`: gross errors (``corrupt_poses``: swapped and flipped
-  camera poses), the case of outlier rejection.
+  camera poses), the case of outlier rejection;
+- :mod:`~axxb_cv.synthetic.streams`: two asynchronous pose streams of one session on clocks
+  that differ by an offset (``simulate_streams``), with jitter, drops and a gap, the case of
+  :mod:`axxb_cv.association`.
 
 Conventions: frames use OpenCV's names (``T_gripper2base`` maps gripper to base coordinates);
 eye-in-hand ``G_i X C_i = Y`` with ``G`` gripper2base, ``C`` target2cam, ``X`` cam2gripper and
@@ -23,9 +26,11 @@ vector instead, as OpenCV's test does.  ``random_state`` (None, an int or a
 """
 from .corruption import corrupt_poses
 from .scenes import Scene, opencv_scene, parallel_axis_scene, pure_translation_scene, random_scene
+from .streams import SimulationTruth, simulate_streams
 from .trajectory import ContinuousTrajectory, continuous_trajectory
 
 __all__ = [
     "Scene", "opencv_scene", "random_scene", "parallel_axis_scene", "pure_translation_scene",
-    "ContinuousTrajectory", "continuous_trajectory", "corrupt_poses",
+    "ContinuousTrajectory", "continuous_trajectory", "corrupt_poses", "simulate_streams",
+    "SimulationTruth",
 ]

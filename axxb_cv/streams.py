@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from axxb_cv import geometry as geo
-from axxb_cv._validation import as_transform_batch
-from axxb_cv.errors import InvalidInputError
+from . import geometry as geo
+from ._validation import as_transform_batch
+from .errors import InvalidInputError
 
-__all__ = ["PoseStream", "DEFAULT_GAP_FACTOR"]
+__all__ = ["PoseStream", "DEFAULT_GAP_FACTOR", "EYE_CONVENTIONS", "check_eye_convention", "eye_to_target2cam"]
 
 #: ``max_gap`` defaults to this many median sampling periods.
 DEFAULT_GAP_FACTOR = 5.0
@@ -360,3 +360,20 @@ class PoseStream:
         if valid.any():
             T[valid] = geo.make_transform(geo.matrix_from_quat(q[valid]), p[valid])
         return T, valid
+
+
+#: What an eye stream holds: the target's pose in the camera frame (target2cam, what
+#: ``cv2.solvePnP`` returns) or the camera's pose in the target frame.
+EYE_CONVENTIONS = ("target2cam", "cam2target")
+
+
+def check_eye_convention(eye_convention) -> None:
+    """Raise :class:`InvalidInputError` unless ``eye_convention`` is one of :data:`EYE_CONVENTIONS`."""
+    if eye_convention not in EYE_CONVENTIONS:
+        raise InvalidInputError(f"eye_convention={eye_convention!r}; expected one of {EYE_CONVENTIONS}")
+
+
+def eye_to_target2cam(T_eye: np.ndarray, eye_convention: str) -> np.ndarray:
+    """Eye poses ``(m, 4, 4)`` as target2cam, from ``eye_convention``."""
+    check_eye_convention(eye_convention)
+    return T_eye if eye_convention == "target2cam" else geo.se3_inverse(T_eye)

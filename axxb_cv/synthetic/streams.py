@@ -19,11 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from axxb_cv import geometry as geo
-from axxb_cv.errors import InvalidInputError
-
-from .realign import _check_eye_convention
-from .streams import PoseStream
+from .. import geometry as geo
+from ..errors import InvalidInputError
+from ..streams import PoseStream, check_eye_convention
 
 __all__ = ["SimulationTruth", "simulate_streams"]
 
@@ -178,7 +176,7 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
     gap_duration = _check("gap_duration", gap_duration)
     if not np.isfinite(float(delta)):
         raise InvalidInputError(f"delta={delta!r}; expected a finite number of seconds")
-    _check_eye_convention(eye_convention)
+    check_eye_convention(eye_convention)
     if gap_in not in _GAP_IN:
         raise InvalidInputError(f"gap_in={gap_in!r}; expected one of {_GAP_IN}")
     if gap_duration > 0.25 * duration and gap_in != "none":

@@ -25,6 +25,7 @@ from . import geometry as geo
 from ._validation import as_transform_batch, check_pose_count
 from .optional_dependencies import require_extra
 from .errors import DegenerateMotionError, InvalidInputError
+from .estimator import EstimatorMixin
 from .geometry import unvec, vec
 from .solvers.descent import (
     TETRAHEDRAL_STARTS,
@@ -54,7 +55,7 @@ def _motion_batch(value, name) -> np.ndarray:
     return as_transform_batch(np.asarray(value)[None] if one else value, name)
 
 
-class OnlineHandEye:
+class OnlineHandEye(EstimatorMixin):
     """Hand-eye calibration ``A_i X = X B_i`` updated one motion (or one batch) at a time.
 
     Parameters
@@ -102,21 +103,30 @@ class OnlineHandEye:
         Kalman only: the prior variance of each state entry, normalised units (entries of
         ``R_X`` are in [-1, 1], of ``t_X / length_scale`` of order 1: 1e4 is vague).
     random_state : None, int or numpy.random.Generator
-        Neither estimator draws random numbers; accepted (and normalised with
-        ``numpy.random.default_rng``) for the uniform signature of the library's APIs.
+        Neither estimator draws random numbers; accepted for the uniform signature of the
+        library's APIs.
 
     Attributes
     ----------
-    n_updates : int
+    X, X_ : ndarray, shape (4, 4)
+        The current estimate (see :attr:`X`).
+    n_updates_ : int
         Number of :meth:`update` calls.
-    n_motions : int
+    n_motions_ : int
         Number of motions given so far.
-    n_iterations : int
+    n_iterations_ : int
         Gradient: total descent iterations so far (0 for Kalman).
-    gradient_norm : float
+    gradient_norm_ : float
         Gradient: the gradient norm after the last update (NaN before the first descent).
-    kf : filterpy.kalman.KalmanFilter or None
+    kalman_filter_ : filterpy.kalman.KalmanFilter or None
         Kalman: the filter (state ``[vec(R_X); t_X / length_scale]``, normalised units).
+    options_ : dict
+        The method's options with their defaults filled in.
+
+    The same state is readable without the trailing underscore (``n_updates``, ...,
+    ``kf`` for the filter), as before.  The class follows scikit-learn's estimator contract:
+    ``__init__`` only stores its arguments, which are checked at the first :meth:`update`;
+    ``get_params``, ``set_params`` and ``sklearn.base.clone`` work.
 
     Notes
     -----
@@ -152,13 +162,30 @@ class OnlineHandEye:
                  tolerance=None, step=None, translation_weight=None, rotation_noise=None,
                  translation_noise=None, process_noise=None, initial_covariance=None,
                  random_state=None):
+        # scikit-learn's contract: __init__ only stores; the parameters are checked, and the
+        # state made, on the first update (or by get_params/set_params users at any time).
+        self.method = method
+        self.X0 = X0
+        self.length_scale = length_scale
+        self.iterations = iterations
+        self.tolerance = tolerance
+        self.step = step
+        self.translation_weight = translation_weight
+        self.rotation_noise = rotation_noise
+        self.translation_noise = translation_noise
+        self.process_noise = process_noise
+        self.initial_covariance = initial_covariance
+        self.random_state = random_state
+
+    def _start(self):
+        """Check the parameters and make the empty state (the first ``update``, or ``X``)."""
+        method = self.method
         if method not in _METHODS:
             raise InvalidInputError(f"method={method!r}; expected one of {_METHODS}")
-        self.method = method
-        given = {"iterations": iterations, "tolerance": tolerance, "step": step,
-                 "translation_weight": translation_weight, "rotation_noise": rotation_noise,
-                 "translation_noise": translation_noise, "process_noise": process_noise,
-                 "initial_covariance": initial_covariance}
+        given = {"iterations": self.iterations, "tolerance": self.tolerance, "step": self.step,
+                 "translation_weight": self.translation_weight, "rotation_noise": self.rotation_noise,
+                 "translation_noise": self.translation_noise, "process_noise": self.process_noise,
+                 "initial_covariance": self.initial_covariance}
         own, other = ((_GRADIENT_DEFAULTS, _KALMAN_DEFAULTS) if method == "gradient"
                       else (_KALMAN_DEFAULTS, _GRADIENT_DEFAULTS))
         misplaced = sorted(k for k in other if given[k] is not None)
@@ -167,30 +194,40 @@ class OnlineHandEye:
                 f"option(s) {misplaced} do not apply to method={method!r}; it takes "
                 f"{sorted(own)} (and X0, length_scale)"
             )
-        self.options = {k: (own[k] if given[k] is None else given[k]) for k in own}
-        positive = {k: v for k, v in self.options.items()
-                    if v is not None and k != "process_noise"}
+        options = {k: (own[k] if given[k] is None else given[k]) for k in own}
+        positive = {k: v for k, v in options.items() if v is not None and k != "process_noise"}
         check_positive_options(**positive)
-        if method == "kalman" and not (np.isfinite(self.options["process_noise"])
-                                       and self.options["process_noise"] >= 0):
+        if method == "kalman" and not (np.isfinite(options["process_noise"])
+                                       and options["process_noise"] >= 0):
             raise InvalidInputError(
-                f"process_noise must be a non-negative finite number; got {process_noise!r}")
-        if length_scale is not None:
-            check_positive_options(length_scale=length_scale)
-            length_scale = float(length_scale)
-        self._fixed_scale = length_scale
-        self.X0 = None if X0 is None else _motion_batch(X0, "X0")[0]
-        self.random_state = np.random.default_rng(random_state)
-
-        self.n_updates = 0
-        self.n_motions = 0
-        self.n_iterations = 0
-        self.gradient_norm = float("nan")
-        self.kf = None
+                f"process_noise must be a non-negative finite number; got {self.process_noise!r}")
+        fixed_scale = self.length_scale
+        if fixed_scale is not None:
+            check_positive_options(length_scale=fixed_scale)
+            fixed_scale = float(fixed_scale)
+        self.options_ = options
+        self._fixed_scale = fixed_scale
+        self.X0_ = None if self.X0 is None else _motion_batch(self.X0, "X0")[0]
+        self.n_updates_ = 0
+        self.n_motions_ = 0
+        self.n_iterations_ = 0
+        self.gradient_norm_ = float("nan")
+        self.kalman_filter_ = None
         self._moments = MotionMoments()
         self._scale = None                         # length scale of the current state
-        self._X = None if self.X0 is None else self.X0.copy()   # gradient: input units
-        self._step = self.options.get("step")
+        self._X = None if self.X0_ is None else self.X0_.copy()   # gradient: input units
+        self._step = options.get("step")
+
+    def _started(self) -> bool:
+        return hasattr(self, "options_")
+
+    # Read-only names of the state without the trailing underscore, kept for older code.
+    n_updates = property(lambda self: self.n_updates_ if self._started() else 0)
+    n_motions = property(lambda self: self.n_motions_ if self._started() else 0)
+    n_iterations = property(lambda self: self.n_iterations_ if self._started() else 0)
+    gradient_norm = property(lambda self: self.gradient_norm_ if self._started() else float("nan"))
+    kf = property(lambda self: self.kalman_filter_ if self._started() else None)
+    options = property(lambda self: self.options_)
 
     # ------------------------------------------------------------------ public
     def update(self, A, B) -> "OnlineHandEye":
@@ -212,13 +249,15 @@ class OnlineHandEye:
             For malformed motions (shape, NaN, not a rigid transform) or batches of
             different lengths; nothing is added then.
         """
+        if not self._started():
+            self._start()
         A = _motion_batch(A, "A")
         B = _motion_batch(B, "B")
         check_pose_count({"A": len(A), "B": len(B)}, minimum=1)
         batch = MotionMoments.from_motions(A, B)
         self._moments.merge(batch)
-        self.n_updates += 1
-        self.n_motions += len(A)
+        self.n_updates_ += 1
+        self.n_motions_ += len(A)
         scale = self._current_scale()
         if self.method == "gradient":
             self._update_gradient(scale)
@@ -238,19 +277,22 @@ class OnlineHandEye:
             never enough).  With ``X0``, the estimate is always defined (X0 itself before
             any data).
         """
-        if self.X0 is None:
+        if not self._started():
+            self._start()
+        if self.X0_ is None:
             self._moments.require_informative("X")
         if self.method == "gradient":
             return self._X.copy()
-        if self.kf is None:
-            return self.X0.copy()
-        x = self.kf.x[:, 0]
+        if self.kalman_filter_ is None:
+            return self.X0_.copy()
+        x = self.kalman_filter_.x[:, 0]
         R = geo.project_to_so3(unvec(x[:9]))
         return geo.make_transform(R, x[9:] * self._scale)
 
-    def __repr__(self) -> str:
-        return (f"OnlineHandEye(method={self.method!r}, n_updates={self.n_updates}, "
-                f"n_motions={self.n_motions})")
+    @property
+    def X_(self) -> np.ndarray:
+        """:attr:`X`, under scikit-learn's name for fitted state."""
+        return self.X
 
     # ------------------------------------------------------------------ internals
     def _current_scale(self) -> float:
@@ -259,11 +301,11 @@ class OnlineHandEye:
         scale = self._moments.length_scale()
         if scale > 0 and np.isfinite(scale):
             return scale
-        t0 = 0.0 if self.X0 is None else float(np.linalg.norm(self.X0[:3, 3]))
+        t0 = 0.0 if self.X0_ is None else float(np.linalg.norm(self.X0_[:3, 3]))
         return t0 if t0 > 0 else 1.0
 
     def _update_gradient(self, scale):
-        opts = self.options
+        opts = self.options_
         if self._X is None:
             try:
                 self._moments.require_informative()
@@ -285,13 +327,13 @@ class OnlineHandEye:
         X = X.copy()
         X[:3, 3] *= scale
         self._X = X
-        self.n_iterations += its
-        self.gradient_norm = gnorm
+        self.n_iterations_ += its
+        self.gradient_norm_ = gnorm
         self._step = step
 
     def _update_kalman(self, batch: MotionMoments, scale):
-        opts = self.options
-        if self.kf is None:
+        opts = self.options_
+        if self.kalman_filter_ is None:
             # filterpy (the [kalman] extra) pulls in matplotlib: import it only when a
             # Kalman filter is made.
             require_extra("kalman", 'OnlineHandEye(method="kalman")')
@@ -301,16 +343,17 @@ class OnlineHandEye:
             kf.F = np.eye(12)
             kf.P = opts["initial_covariance"] * np.eye(12)
             kf.x = np.zeros((12, 1))
-            if self.X0 is not None:
-                kf.x[:9, 0] = vec(self.X0[:3, :3])
-                kf.x[9:, 0] = self.X0[:3, 3] / scale
-            self.kf = kf
+            if self.X0_ is not None:
+                kf.x[:9, 0] = vec(self.X0_[:3, :3])
+                kf.x[9:, 0] = self.X0_[:3, 3] / scale
+            self.kalman_filter_ = kf
         elif scale != self._scale:
             # t_X / L in the new unit: the translation rows and columns of the covariance too.
             r = self._scale / scale
-            self.kf.x[9:] *= r
-            self.kf.P[9:, :] *= r
-            self.kf.P[:, 9:] *= r
+            kf = self.kalman_filter_
+            kf.x[9:] *= r
+            kf.P[9:, :] *= r
+            kf.P[:, 9:] *= r
         self._scale = scale
         sr = opts["rotation_noise"]
         st = sr if opts["translation_noise"] is None else opts["translation_noise"] / scale
@@ -324,5 +367,5 @@ class OnlineHandEye:
         root = np.sqrt(lam[keep])
         H_eq = root[:, None] * U[:, keep].T
         z_eq = (U[:, keep].T @ h) / root
-        self.kf.predict(Q=batch.count * opts["process_noise"] ** 2 * np.eye(12))
-        self.kf.update(z_eq[:, None], R=np.eye(int(keep.sum())), H=H_eq)
+        self.kalman_filter_.predict(Q=batch.count * opts["process_noise"] ** 2 * np.eye(12))
+        self.kalman_filter_.update(z_eq[:, None], R=np.eye(int(keep.sum())), H=H_eq)

@@ -17,27 +17,13 @@ from axxb_cv.solvers.descent import (
 from axxb_cv.solvers.gradient import solve_gradient
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
-# The issue's accuracy for the iterative gradient method on noise-free data.
-GRAD_DEG, GRAD_REL_T = 1e-4, 1e-4
+from axxb_testing import assert_transform_close, relative_motions, transform_errors
 
-
-def _motions(scene, pairs="all"):
-    """Explicit motions A_ij = inv(G_j) G_i, B_ij = C_j inv(C_i) (eye-in-hand scenes)."""
-    n = scene.n_poses
-    if pairs == "all":
-        i, j = np.triu_indices(n, k=1)
-    else:
-        i = np.arange(n - 1)
-        j = i + 1
-    G, C = scene.T_gripper2base, scene.T_target2cam
-    return geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i])
-
-
-def _errors(X, X_true):
-    """Rotation error (deg) and translation error relative to |t_true|."""
-    rot = float(geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3]))
-    rel = float(np.linalg.norm(X[:3, 3] - X_true[:3, 3]) / np.linalg.norm(X_true[:3, 3]))
-    return rot, rel
+# The issue's accuracy for the iterative gradient method on noise-free data (degrees, and
+# translation relative to |t_true|).
+GRADIENT_EXACT = dict(rot_deg=1e-4, rel_trans=1e-4)
+# Rounding-level agreement (degrees, relative translation).
+TIGHT = dict(rot_deg=1e-6, rel_trans=1e-6)
 
 
 def _rough_start(X_true, angle_deg, offset, seed):
@@ -76,7 +62,7 @@ def test_right_invariant_gradient_matches_finite_differences():
     # eq. 43 component k is d/ds C(X exp(s E_k)) at s = 0; central differences with s = 1e-6
     # are exact to ~1e-10 for this quadratic-in-entries cost.
     scene = random_scene(6, rotation_noise=3e-3, translation_noise=3e-3, random_state=11)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     Q, q, c = MotionMoments.from_motions(A, B).quadratic(0.2)
     X = _rough_start(scene.X_true, 40.0, 0.05, seed=0)
     X[:3, 3] /= 0.2
@@ -95,7 +81,7 @@ def test_right_invariant_gradient_matches_finite_differences():
 def test_moments_give_the_frobenius_cost():
     # x^T Q x - 2 q^T x + c is the mean of ||A X - X B||_F^2 in units of L (review eq. 46).
     scene = random_scene(7, rotation_noise=5e-3, translation_noise=5e-3, random_state=2)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     L = 0.3
     X = _rough_start(scene.X_true, 25.0, 0.02, seed=1)
     An, Bn, Xn = A.copy(), B.copy(), X.copy()
@@ -121,25 +107,24 @@ def test_tetrahedral_starts_cover_SO3_within_90_degrees():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_online_gradient_converges_from_rough_start(angle_deg, seed):
     scene = random_scene(8, random_state=seed)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     X0 = _rough_start(scene.X_true, angle_deg, 0.05, seed=seed + 10)  # 5 cm off
     est = OnlineHandEye("gradient", X0=X0)
     np.testing.assert_array_equal(est.X, X0)        # the start, before any data
     est.update(A[:4], B[:4])                        # a batch ...
-    first = _errors(est.X, scene.X_true)
+    first_deg = transform_errors(est.X, scene.X_true)[0]
     for a, b in zip(A[4:12], B[4:12]):              # ... then single motions
         est.update(a, b)
-    rot, rel = _errors(est.X, scene.X_true)
     assert est.n_updates == 9 and est.n_motions == 12
-    assert first[0] < angle_deg                     # the first update already descends
-    assert rot < GRAD_DEG and rel < GRAD_REL_T
+    assert first_deg < angle_deg                    # the first update already descends
+    assert_transform_close(est.X, scene.X_true, **GRADIENT_EXACT)
     assert est.gradient_norm <= 1e-10
     assert 0 < est.n_iterations <= 9 * 50
 
 
 def test_online_gradient_without_X0_needs_informative_motions():
     scene = random_scene(8, random_state=4)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     est = OnlineHandEye("gradient")
     with pytest.raises(DegenerateMotionError, match="no motions"):
         est.X
@@ -147,14 +132,13 @@ def test_online_gradient_without_X0_needs_informative_motions():
     with pytest.raises(DegenerateMotionError, match="parallel"):
         est.X
     est.update(A[1:], B[1:])
-    rot, rel = _errors(est.X, scene.X_true)
-    assert rot < GRAD_DEG and rel < GRAD_REL_T
+    assert_transform_close(est.X, scene.X_true, **GRADIENT_EXACT)
 
 
 def test_online_gradient_is_cheap_per_update():
     # Sufficient statistics: a converged estimator's update is O(1) in the data seen.
     scene = random_scene(40, rotation_noise=1e-3, translation_noise=1e-3, random_state=5)
-    A, B = _motions(scene)                          # 780 motions
+    A, B = relative_motions(scene)                          # 780 motions
     est = OnlineHandEye("gradient").update(A, B)
     X_batch = est.X
     for a, b in zip(A[:20], B[:20]):                # repeated data: the minimum stays put
@@ -166,28 +150,26 @@ def test_online_gradient_is_cheap_per_update():
 @pytest.mark.parametrize("batch", [1, 4, 45])
 def test_kalman_noise_free_converges(batch):
     scene = random_scene(10, random_state=6)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     est = OnlineHandEye("kalman")
     for s in range(0, len(A), batch):
         est.update(A[s:s + batch], B[s:s + batch])
-    rot, rel = _errors(est.X, scene.X_true)
     # The vague prior (variance 1e4) biases the state by ~1 / (1e4 * information): ~1e-8.
-    assert rot < 1e-6 and rel < 1e-6
+    assert_transform_close(est.X, scene.X_true, **TIGHT)
 
 
 def test_kalman_single_batch_is_the_kronecker_least_squares():
     scene = random_scene(10, rotation_noise=3e-3, translation_noise=3e-3, random_state=7)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     X_ls = _kronecker_least_squares(A, B)
     X_kf = OnlineHandEye("kalman").update(A, B).X
-    rot, rel = _errors(X_kf, X_ls)
-    assert rot < 1e-6 and rel < 1e-6
+    assert_transform_close(X_kf, X_ls, **TIGHT)
 
 
 def test_kalman_batches_equal_sequential_updates():
     # Information form of a batch == the same motions one by one (no process noise, fixed L).
     scene = random_scene(8, rotation_noise=3e-3, translation_noise=3e-3, random_state=8)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     one = OnlineHandEye("kalman", length_scale=0.25).update(A, B)
     seq = OnlineHandEye("kalman", length_scale=0.25)
     for a, b in zip(A, B):
@@ -200,13 +182,14 @@ def test_kalman_noisy_accuracy_approaches_batch_kronecker():
     rows = []
     for seed in range(12):
         scene = random_scene(10, rotation_noise=2e-3, translation_noise=2e-3, random_state=seed)
-        A, B = _motions(scene)
+        A, B = relative_motions(scene)
         est = OnlineHandEye("kalman")
         for s in range(0, len(A), 5):               # streamed, running length scale
             est.update(A[s:s + 5], B[s:s + 5])
-        rows.append(_errors(est.X, scene.X_true)
-                    + _errors(_kronecker_least_squares(A, B), scene.X_true)
-                    + _errors(axxb_cv.solve_axxb(A, B, method="andreff"), scene.X_true))
+        rows.append(transform_errors(est.X, scene.X_true, relative=True)
+                    + transform_errors(_kronecker_least_squares(A, B), scene.X_true, relative=True)
+                    + transform_errors(axxb_cv.solve_axxb(A, B, method="andreff"), scene.X_true,
+                                       relative=True))
     rms = np.sqrt(np.mean(np.square(rows), axis=0))
     # Streaming only changes the length unit of the early motions' translation rows, so the
     # filter stays within 10% of the batch least squares of eq. 29 (measured: 1-3%), and
@@ -218,15 +201,14 @@ def test_kalman_noisy_accuracy_approaches_batch_kronecker():
 
 def test_kalman_prior_and_process_noise():
     scene = random_scene(8, random_state=9)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     X0 = _rough_start(scene.X_true, 20.0, 0.02, seed=3)
     est = OnlineHandEye("kalman", X0=X0, process_noise=1e-3)
     np.testing.assert_array_equal(est.X, X0)
     est.update(A[0], B[0])                          # one motion + the prior: defined
-    assert _errors(est.X, scene.X_true)[0] < 20.0
+    assert_transform_close(est.X, scene.X_true, rot_deg=20.0)
     est.update(A[1:], B[1:])
-    rot, rel = _errors(est.X, scene.X_true)
-    assert rot < 1e-6 and rel < 1e-6
+    assert_transform_close(est.X, scene.X_true, **TIGHT)
 
 
 # ------------------------------------------------------------------ the three entry points
@@ -238,14 +220,13 @@ def test_gradient_through_every_entry_point(setup):
     res = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                      method="gradient", setup=setup)
     for X in (X_cv, res.X):
-        rot, rel = _errors(X, scene.X_true)
-        assert rot < GRAD_DEG and rel < GRAD_REL_T
+        assert_transform_close(X, scene.X_true, **GRADIENT_EXACT)
     assert res.extras["converged"] is True and res.extras["iterations"] > 0
     assert res.extras["cost"] < 1e-12
     if setup == "eye_in_hand":
-        A, B = _motions(scene)
-        rot, rel = _errors(axxb_cv.solve_axxb(A, B, method="gradient"), scene.X_true)
-        assert rot < GRAD_DEG and rel < GRAD_REL_T
+        A, B = relative_motions(scene)
+        assert_transform_close(axxb_cv.solve_axxb(A, B, method="gradient"), scene.X_true,
+                               **GRADIENT_EXACT)
 
 
 @pytest.mark.parametrize("seed", [0, 3, 6, 13])
@@ -253,7 +234,7 @@ def test_default_start_finds_X_turned_far_from_identity(seed):
     # These seeds give X rotated by 140-180 deg from the identity.
     scene = random_scene(6, rotation_noise=3e-3, translation_noise=3e-3, random_state=seed)
     assert np.degrees(geo.rotation_angle(scene.R_true)) > 140
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     X = axxb_cv.solve_axxb(A, B, method="gradient")
     # Its distance from the eq. 29 least squares is the noise level, not a half turn.
     assert geo.rotation_distance_deg(X[:3, :3], _kronecker_least_squares(A, B)[:3, :3]) < 1.0
@@ -263,20 +244,20 @@ def test_cost_has_a_local_minimum_that_the_default_starts_avoid():
     # A start half a turn from X ends in a local minimum (found by search over seeds and
     # starts); the twelve default starts reach the global one.
     scene = random_scene(8, rotation_noise=5e-3, translation_noise=5e-3, random_state=1)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     X0 = _rough_start(scene.X_true, 180.0, 0.0, seed=0)
     stuck = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                        method="gradient", pairs="all", X0=X0)
     best = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                       method="gradient")
-    assert _errors(stuck.X, scene.X_true)[0] > 170.0
-    assert _errors(best.X, scene.X_true)[0] < 1.0
+    assert transform_errors(stuck.X, scene.X_true)[0] > 170.0
+    assert_transform_close(best.X, scene.X_true, rot_deg=1.0)
     assert stuck.extras["cost"] > 100 * best.extras["cost"]  # measured: 42 vs 0.033
 
 
 def test_solve_gradient_reports_its_cost_and_accepts_X0():
     scene = random_scene(8, rotation_noise=2e-3, translation_noise=2e-3, random_state=14)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     L = np.sqrt((np.sum(A[:, :3, 3] ** 2) + np.sum(B[:, :3, 3] ** 2)) / (2 * len(A)))
     An, Bn = A.copy(), B.copy()
     An[:, :3, 3] /= L
@@ -295,7 +276,7 @@ def test_online_answer_does_not_depend_on_the_unit(method):
     m = random_scene(8, rotation_noise=2e-3, translation_noise=2e-3, random_state=15)
     mm = random_scene(8, rotation_noise=2e-3, translation_noise=2e-3 * 1000, scale=1000.0,
                       random_state=15)
-    (A, B), (Amm, Bmm) = _motions(m), _motions(mm)
+    (A, B), (Amm, Bmm) = relative_motions(m), relative_motions(mm)
     X0 = _rough_start(m.X_true, 30.0, 0.03, seed=5)
     X0mm = X0.copy()
     X0mm[:3, 3] *= 1000
@@ -313,8 +294,8 @@ def test_solve_axxb_gradient_does_not_depend_on_the_unit():
     m = random_scene(8, rotation_noise=2e-3, translation_noise=2e-3, random_state=16)
     mm = random_scene(8, rotation_noise=2e-3, translation_noise=2.0, scale=1000.0,
                       random_state=16)
-    X = axxb_cv.solve_axxb(*_motions(m), method="gradient")
-    Xmm = axxb_cv.solve_axxb(*_motions(mm), method="gradient")
+    X = axxb_cv.solve_axxb(*relative_motions(m), method="gradient")
+    Xmm = axxb_cv.solve_axxb(*relative_motions(mm), method="gradient")
     assert geo.rotation_distance_deg(X[:3, :3], Xmm[:3, :3]) < 1e-8
     np.testing.assert_allclose(Xmm[:3, 3], 1000 * X[:3, 3], rtol=1e-8)
 
@@ -323,7 +304,7 @@ def test_solve_axxb_gradient_does_not_depend_on_the_unit():
 @pytest.mark.parametrize("make", [parallel_axis_scene, pure_translation_scene])
 def test_degenerate_motions_raise(make):
     scene = make(8, random_state=17)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     with pytest.raises(DegenerateMotionError):
         axxb_cv.solve_axxb(A, B, method="gradient")
     with pytest.raises(DegenerateMotionError):
@@ -336,14 +317,14 @@ def test_degenerate_motions_raise(make):
 
 def test_solve_gradient_raises_when_not_converged():
     scene = random_scene(8, random_state=18)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     with pytest.raises(DegenerateMotionError, match="did not converge"):
         axxb_cv.solve_axxb(A, B, method="gradient", max_iterations=3)
 
 
 def test_descent_decreases_the_cost_monotonically():
     scene = random_scene(6, rotation_noise=1e-2, translation_noise=1e-2, random_state=19)
-    Q, q, c = MotionMoments.from_motions(*_motions(scene)).quadratic(0.25)
+    Q, q, c = MotionMoments.from_motions(*relative_motions(scene)).quadratic(0.25)
     X = _rough_start(scene.X_true, 60.0, 0.05, seed=6)
     X[:3, 3] /= 0.25
     f_min = descend(Q, q, X, c=c).cost
@@ -359,7 +340,7 @@ def test_descent_decreases_the_cost_monotonically():
 
 def test_invalid_inputs_raise():
     scene = random_scene(5, random_state=20)
-    A, B = _motions(scene)
+    A, B = relative_motions(scene)
     est = OnlineHandEye("gradient")
     bad = A.copy()
     bad[2, 0, 0] = np.nan
@@ -368,11 +349,29 @@ def test_invalid_inputs_raise():
     with pytest.raises(InvalidInputError, match="same number"):
         est.update(A[:3], B[:2])
     assert est.n_updates == 0 and est.n_motions == 0     # nothing was added
-    with pytest.raises(InvalidInputError, match="method"):
-        OnlineHandEye("newton")
-    with pytest.raises(InvalidInputError, match="do not apply"):
-        OnlineHandEye("kalman", step=0.5)
-    with pytest.raises(InvalidInputError, match="rotation_noise"):
-        OnlineHandEye("kalman", rotation_noise=-1.0)
-    with pytest.raises(InvalidInputError, match="X0"):
-        OnlineHandEye("gradient", X0=np.eye(3))
+    # scikit-learn's contract: the constructor only stores, the first update checks.
+    for kwargs, match in [(dict(method="newton"), "method"),
+                          (dict(method="kalman", step=0.5), "do not apply"),
+                          (dict(method="kalman", rotation_noise=-1.0), "rotation_noise"),
+                          (dict(method="gradient", X0=np.eye(3)), "X0")]:
+        est = OnlineHandEye(**kwargs)
+        with pytest.raises(InvalidInputError, match=match):
+            est.update(A, B)
+
+
+def test_the_estimator_contract():
+    sklearn_base = pytest.importorskip("sklearn.base")
+    scene = random_scene(8, rotation_noise=1e-3, translation_noise=1e-3, random_state=21)
+    A, B = relative_motions(scene)
+    est = OnlineHandEye("kalman", rotation_noise=2e-2, random_state=3)
+    assert est.get_params()["rotation_noise"] == 2e-2 and est.get_params()["method"] == "kalman"
+    twin = sklearn_base.clone(est)
+    assert twin is not est and twin.get_params() == est.get_params()
+    est.update(A, B)
+    assert est.n_updates_ == 1 and est.n_motions_ == len(A) and est.kalman_filter_ is est.kf
+    assert not hasattr(twin, "n_updates_")              # clone copies parameters, not state
+    np.testing.assert_allclose(twin.update(A, B).X_, est.X_, atol=1e-12)
+    est.set_params(method="gradient")
+    assert est.method == "gradient"
+    with pytest.raises(InvalidInputError, match="unknown parameter"):
+        est.set_params(stepsize=1.0)

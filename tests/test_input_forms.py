@@ -45,7 +45,7 @@ SAME_AS_CV2_ON_NOISE = ("tsai", "park", "horaud")
 # A noise-free scene (OpenCV's test distributions): every method recovers X exactly and
 # agrees with cv2, and a noisy eye-to-hand scene, where the forms must still agree.
 CLEAN = opencv_scene(10, random_state=7)
-NOISY = opencv_scene(10, eye_to_hand=True, noise=True, random_state=8)
+NOISY = opencv_scene(10, setup="eye_to_hand", noise=True, random_state=8)
 SCENES = {"clean": CLEAN, "noisy": NOISY}
 
 TIGHT = 1e-9  # same numbers, same closed forms: rounding times the conditioning

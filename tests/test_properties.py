@@ -80,7 +80,7 @@ def _settings(n):
 # ------------------------------------------------------------------------------ base data
 SCENES = (
     opencv_scene(N, random_state=11),
-    opencv_scene(N, eye_to_hand=True, noise=True, random_state=12),
+    opencv_scene(N, setup="eye_to_hand", noise=True, random_state=12),
     random_scene(N, rotation_noise=2e-3, translation_noise=2e-3, random_state=13),
     random_scene(N, setup="eye_to_hand", scale=1000.0, random_state=14),
 )
@@ -1129,7 +1129,7 @@ def test_valid_random_scenes_give_valid_answers_or_degenerate_motion(
         n, generator, setup, rotation_noise, translation_noise, max_angle_deg, scale, seed, method):
     if generator == "opencv":
         noise = rotation_noise > 0
-        scene = opencv_scene(n, eye_to_hand=(setup == "eye_to_hand"), noise=noise, random_state=seed)
+        scene = opencv_scene(n, setup=setup, noise=noise, random_state=seed)
         exact = not noise
     else:
         scene = random_scene(n, setup=setup, rotation_noise=rotation_noise,

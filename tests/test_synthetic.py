@@ -71,11 +71,11 @@ def _assert_proper_rotations(R, tol=1e-12):
 def _scenes_for(setup, noise=False, seed=0):
     """One scene of each generator for a setup."""
     if noise:
-        return [opencv_scene(10, eye_to_hand=setup == "eye_to_hand", noise=True, random_state=seed),
+        return [opencv_scene(10, setup=setup, noise=True, random_state=seed),
                 random_scene(12, setup=setup, rotation_noise=0.003, translation_noise=0.002,
                              random_state=seed)]
     return [
-        opencv_scene(10, eye_to_hand=setup == "eye_to_hand", random_state=seed),
+        opencv_scene(10, setup=setup, random_state=seed),
         random_scene(12, setup=setup, random_state=seed),
         random_scene(12, setup=setup, scale=1000.0, max_angle_deg=60.0, random_state=seed),
         parallel_axis_scene(8, setup=setup, random_state=seed),
@@ -119,7 +119,7 @@ def test_shapes_dtypes_and_consistency_of_fields(setup):
 
 
 def test_cv2_args_are_the_cv2_fields():
-    scene = opencv_scene(random_state=3, eye_to_hand=True)
+    scene = opencv_scene(random_state=3, setup="eye_to_hand")
     args = scene.cv2_args()
     assert args[0] is scene.R_gripper2base and args[1] is scene.t_gripper2base
     assert args[2] is scene.R_target2cam and args[3] is scene.t_target2cam
@@ -201,7 +201,7 @@ def test_opencv_scene_distributions_match_the_cpp_test():
     ang_x = _angle_rad(X[:, :3, :3])
     assert ang_x.max() <= np.sqrt(3) * np.deg2rad(50) + 1e-12
 
-    eth = [opencv_scene(10, eye_to_hand=True, random_state=s) for s in range(200)]
+    eth = [opencv_scene(10, setup="eye_to_hand", random_state=s) for s in range(200)]
     Xe = np.stack([sc.X_true for sc in eth])
     Ye = np.stack([sc.Y_true for sc in eth])
     assert np.abs(Xe[:, :3, 3]).min() >= 0.5 and np.abs(Xe[:, :3, 3]).max() < 3.5

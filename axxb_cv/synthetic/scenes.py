@@ -270,7 +270,8 @@ def _opencv_pose(rng, n, theta_deg, t_range):
     return geo.make_transform(R, t)
 
 
-def opencv_scene(n_poses=10, *, eye_to_hand=False, noise=False, random_state=None):
+def opencv_scene(n_poses=10, *, setup="eye_in_hand", noise=False, random_state=None,
+                 eye_to_hand=None):
     """A scene drawn like OpenCV's own hand-eye accuracy test.
 
     Reproduces the distributions of ``generatePose`` and
@@ -304,13 +305,15 @@ def opencv_scene(n_poses=10, *, eye_to_hand=False, noise=False, random_state=Non
     ----------
     n_poses : int, default 10
         Number of stations (OpenCV's test uses 10).
-    eye_to_hand : bool, default False
-        Eye-to-hand configuration: then ``R_gripper2base``/``t_gripper2base`` hold
+    setup : {"eye_in_hand", "eye_to_hand"}, default "eye_in_hand"
+        For ``"eye_to_hand"`` the ``R_gripper2base``/``t_gripper2base`` fields hold
         **base2gripper** (what cv2 must be given) and X is cam2base.
     noise : bool, default False
         Add OpenCV's measurement noise.
     random_state : None, int or numpy.random.Generator
         Seed or generator, normalised with ``numpy.random.default_rng``.
+    eye_to_hand : bool, optional
+        The older spelling of ``setup="eye_to_hand"`` (True) or ``"eye_in_hand"`` (False).
 
     Returns
     -------
@@ -319,15 +322,17 @@ def opencv_scene(n_poses=10, *, eye_to_hand=False, noise=False, random_state=Non
         ``scene.t_true``.
     """
     n = _check_n(n_poses)
+    if eye_to_hand is not None:
+        setup = "eye_to_hand" if eye_to_hand else "eye_in_hand"
+    _check_setup(setup)
+    eye_to_hand = setup == "eye_to_hand"
     rng = np.random.default_rng(random_state)
     if not eye_to_hand:
         X = _opencv_pose(rng, 1, (10.0, 50.0), (0.05, 0.5))[0]      # cam2gripper
         Y = _opencv_pose(rng, 1, (5.0, 85.0), (0.5, 3.5))[0]        # target2base
-        setup = "eye_in_hand"
     else:
         X = _opencv_pose(rng, 1, (10.0, 50.0), (0.5, 3.5))[0]       # cam2base
         Y = _opencv_pose(rng, 1, (5.0, 85.0), (0.05, 0.5))[0]       # target2gripper
-        setup = "eye_to_hand"
     G = _opencv_pose(rng, n, (5.0, 45.0), (0.5, 1.5))               # gripper2base
     robot_sigma = 0.001 if (noise and eye_to_hand) else 0.0
     return _assemble(

@@ -165,7 +165,8 @@ def _diagnose(path, fmt, lines):
     raise PoseFileError(path, None, "the file could not be parsed, but no line breaks a rule (please report)")
 
 
-def read_poses(path, format="auto", *, max_gap=None, time_scale=1.0, name=None) -> PoseStream:
+def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float | None = None,
+               time_scale: float = 1.0, name: str | None = None) -> PoseStream:
     """Read a pose stream from a CSV or TUM file.
 
     Parameters
@@ -334,7 +335,8 @@ def _publish(tmp: str, target: str, umask: int) -> None:
     os.replace(tmp, target)
 
 
-def write_poses(path, stream, format="csv", *, header=True, separator=","):
+def write_poses(path: str | os.PathLike, stream: PoseStream, format: str = "csv", *,
+                header: bool = True, separator: str = ",") -> None:
     """Write a pose stream to a CSV or TUM file, atomically.
 
     Parameters

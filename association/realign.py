@@ -149,9 +149,11 @@ def _choose(n: int, subsample, max_pairs) -> np.ndarray:
     return idx
 
 
-def realign(hand, eye, *, delta=None, max_offset=20.0, eye_convention="target2cam", subsample=None,
-            max_pairs=DEFAULT_MAX_PAIRS, gap_margin=None, method="park", setup="eye_in_hand",
-            pairs="all", time_offset_options=None, **options) -> Realignment:
+def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, max_offset: float = 20.0,
+            eye_convention: str = "target2cam", subsample: int | None = None,
+            max_pairs: int = DEFAULT_MAX_PAIRS, gap_margin: float | None = None, method: str = "park",
+            setup: str = "eye_in_hand", pairs: str = "all", time_offset_options: dict | None = None,
+            **options) -> Realignment:
     """Pair two asynchronous pose streams and calibrate X on the pairs.
 
     Parameters

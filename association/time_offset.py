@@ -372,8 +372,9 @@ def default_window(hand: PoseStream, eye: PoseStream) -> float:
     return max(0.5, 8.0 * max(hand.period, eye.period))
 
 
-def estimate_time_offset(hand, eye, *, max_offset=20.0, window=None, grid_step=None, min_overlap=0.3,
-                         xtol=1e-5) -> TimeOffset:
+def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float = 20.0,
+                         window: float | None = None, grid_step: float | None = None,
+                         min_overlap: float = 0.3, xtol: float = 1e-5) -> TimeOffset:
     """Estimate the clock offset ``delta`` between a hand stream and an eye stream.
 
     Parameters

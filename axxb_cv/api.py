@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import geometry as geo
 from ._validation import as_pairs, as_transform_batch, check_pose_count
@@ -121,8 +123,12 @@ class HandEyeResult:
                 f"diagnostics={len(self.diagnostics)})")
 
 
-def calibrate_hand_eye(T_gripper2base, T_target2cam, *, method="maximum_likelihood", setup="eye_in_hand",
-                       pairs="all", select=None, random_state=None, **options) -> HandEyeResult:
+def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
+                       method: str | int = "maximum_likelihood",
+                       setup: Literal["eye_in_hand", "eye_to_hand"] = "eye_in_hand",
+                       pairs: str | ArrayLike = "all", select: str | Any | None = None,
+                       random_state: int | np.random.Generator | None = None,
+                       **options: Any) -> HandEyeResult:
     """Calibrate from absolute poses and report residuals and diagnostics.
 
     Parameters
@@ -354,7 +360,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     return result
 
 
-def solve_axxb(A, B, *, method="park", **options) -> np.ndarray:
+def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", **options: Any) -> np.ndarray:
     """Solve ``A_i X = X B_i`` for X from relative motions.
 
     Parameters

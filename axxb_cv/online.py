@@ -20,6 +20,7 @@ depend on the unit.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import geometry as geo
 from ._validation import as_transform_batch, check_pose_count
@@ -230,7 +231,7 @@ class OnlineHandEye(EstimatorMixin):
     options = property(lambda self: self.options_)
 
     # ------------------------------------------------------------------ public
-    def update(self, A, B) -> "OnlineHandEye":
+    def update(self, A: ArrayLike, B: ArrayLike) -> "OnlineHandEye":
         """Add motions and refine X.
 
         Parameters

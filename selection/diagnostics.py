@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from axxb_cv._validation import as_pairs, as_transform_batch
 from axxb_cv.diagnostics import (OUTLIER_MADS, OUTLIER_MIN_DEG, PARALLEL_AXES_DEG, SMALL_ROTATION_DEG,
@@ -235,7 +236,7 @@ def _summary(x: np.ndarray, unit: str) -> str:
     return f"min {lo:.3g}, median {med:.3g}, max {hi:.3g}{u}"
 
 
-def diagnose(A, B, *, pairs=None) -> MotionDiagnosis:
+def diagnose(A: ArrayLike, B: ArrayLike, *, pairs: ArrayLike | None = None) -> MotionDiagnosis:
     """Report what the motions ``A_k X = X B_k`` can and cannot determine about X.
 
     Parameters

@@ -52,18 +52,18 @@ import math
 from itertools import combinations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from axxb_cv import geometry as geo
 from axxb_cv._validation import as_pairs, as_transform_batch
 from axxb_cv.api import calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.motions import PoseMotions
 from axxb_cv.estimator import SelectorMixin
+from axxb_cv.invariants import gaps_of, screw_invariants
+from axxb_cv.motions import PoseMotions
 from axxb_cv.outliers import outlier_poses
 from axxb_cv.registry import Kind, get_method, method_name
 from axxb_cv.solvers import solve_full
-
-from axxb_cv.invariants import gaps_of, screw_invariants
 
 __all__ = [
     "DualQuaternionRANSAC", "dual_quaternion_hypotheses", "dynamic_max_trials", "outlier_poses",
@@ -410,7 +410,7 @@ class DualQuaternionRANSAC(SelectorMixin):
         return self.inlier_mask_
 
     # ------------------------------------------------------------ fitting
-    def fit(self, A, B):
+    def fit(self, A: ArrayLike, B: ArrayLike) -> "DualQuaternionRANSAC":
         """Find the consensus of corresponding motions ``A_k X = X B_k`` and X on it.
 
         Parameters

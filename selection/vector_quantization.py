@@ -21,6 +21,7 @@ import numbers
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from axxb_cv import geometry as geo
 from axxb_cv._validation import as_pairs, as_transform_batch, check_pose_count
@@ -310,7 +311,7 @@ class VectorQuantizationSelector(SelectorMixin):
         return k, np.deg2rad(lo), np.deg2rad(hi), sig, np.deg2rad(sep), per_cell, uses, n_fit, n_init
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, A, B, pairs=None):
+    def fit(self, A: ArrayLike, B: ArrayLike, pairs: ArrayLike | None = None) -> "VectorQuantizationSelector":
         """Cluster the candidates' rotation axes and choose one motion per cluster.
 
         Parameters

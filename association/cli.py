@@ -389,13 +389,11 @@ class _Progress:
     def __init__(self, steps, enabled):
         self._bar = None
         if enabled:
-            try:
-                from tqdm import tqdm
-            except ImportError:  # tqdm is optional for the results; say nothing, show nothing
-                tqdm = None
-            if tqdm is not None:
-                self._bar = tqdm(total=len(steps), file=sys.stderr, leave=False, unit="step",
-                                 bar_format="{desc:<28} {bar} {n_fmt}/{total_fmt} [{elapsed}]")
+            # tqdm is a core dependency (pyproject); imported here since only the bar needs it.
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=len(steps), file=sys.stderr, leave=False, unit="step",
+                             bar_format="{desc:<28} {bar} {n_fmt}/{total_fmt} [{elapsed}]")
 
     def step(self, text):
         if self._bar is not None:

@@ -22,6 +22,22 @@ if importlib.util.find_spec("axxb_cv") is None or importlib.util.find_spec("axxb
 FORBIDDEN_TOP_LEVEL = ("selection", "association")
 
 
+@pytest.fixture(scope="session")
+def eth_streams():
+    """The real ETH recording (``../shared/datasets/ethz_robot_arm_real_streams``) as the
+    ``(hand, eye)`` PoseStreams named "hand" and "eye"; skips with the reason when absent.
+
+    The hand stream is gripper2base at ~50 Hz, the eye stream **cam2target** at ~30 Hz
+    (FORMAT.txt).  Shared read-only by the tests of realign and of the time offset.
+    """
+    from axxb_cv.association import PoseStream
+    from axxb_datasets import load_eth_streams, require
+
+    require("eth")
+    t_hand, T_hand, t_eye, T_eye = load_eth_streams()
+    return PoseStream(t_hand, T_hand, name="hand"), PoseStream(t_eye, T_eye, name="eye")
+
+
 @pytest.fixture(autouse=True, scope="session")
 def no_stray_top_level_packages():
     """After the whole suite, nothing may have imported ``selection`` or ``association``."""

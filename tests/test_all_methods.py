@@ -10,17 +10,13 @@ from axxb_cv import geometry as geo
 from axxb_cv.registry import METHOD_NAMES, available_methods, methods
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
+from axxb_testing import assert_transform_close
+
 ALL = [m.name for m in methods()]
 CODE = {name: code for code, name in METHOD_NAMES.items()}
 # The bounds: 1e-6 deg and 1e-6 relative translation; gradient descent 1e-4.
 ROT_TOL_DEG = {name: 1e-6 for name in ALL} | {"gradient": 1e-4}
-TRANS_TOL = {name: 1e-6 for name in ALL} | {"gradient": 1e-4}
-
-
-def _errors(X, X_true):
-    rot = geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3])
-    trans = np.linalg.norm(X[:3, 3] - X_true[:3, 3]) / np.linalg.norm(X_true[:3, 3])
-    return rot, trans
+TRANS_TOL = {name: 1e-6 for name in ALL} | {"gradient": 1e-4}   # relative to |t_true|
 
 
 def test_every_registered_method_is_available():
@@ -35,11 +31,12 @@ def test_noise_free_recovery_from_poses(method, setup):
     pairs = "consecutive" if method == "batch" else "all"
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method,
                                         setup=setup, pairs=pairs)
-    rot, trans = _errors(result.X, scene.X_true)
-    assert rot < ROT_TOL_DEG[method] and trans < TRANS_TOL[method], (rot, trans)
+    assert_transform_close(result.X, scene.X_true, rot_deg=ROT_TOL_DEG[method],
+                           rel_trans=TRANS_TOL[method], msg="calibrate_hand_eye")
     R, t = axxb_cv.calibrateHandEye(*scene.cv2_args(), method=CODE[method])
-    rot, trans = _errors(geo.make_transform(R, t.ravel()), scene.X_true)
-    assert rot < ROT_TOL_DEG[method] and trans < TRANS_TOL[method], (rot, trans)
+    assert_transform_close(geo.make_transform(R, t.ravel()), scene.X_true,
+                           rot_deg=ROT_TOL_DEG[method], rel_trans=TRANS_TOL[method],
+                           msg="calibrateHandEye")
 
 
 @pytest.mark.parametrize("method", ALL)
@@ -56,8 +53,8 @@ def test_noise_free_recovery_from_motions(method):
     if method == "batch":  # correspondence-free: consecutive motions, B shuffled
         A = geo.se3_inverse(G[1:]) @ G[:-1]
         B = (C[1:] @ geo.se3_inverse(C[:-1]))[np.random.default_rng(0).permutation(9)]
-    rot, trans = _errors(axxb_cv.solve_axxb(A, B, method=method), scene.X_true)
-    assert rot < ROT_TOL_DEG[method] and trans < TRANS_TOL[method], (rot, trans)
+    assert_transform_close(axxb_cv.solve_axxb(A, B, method=method), scene.X_true,
+                           rot_deg=ROT_TOL_DEG[method], rel_trans=TRANS_TOL[method])
 
 
 @pytest.mark.parametrize("method", ALL)

@@ -9,17 +9,9 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
+from axxb_testing import relative_motions
+
 FIVE = ["tsai", "park", "horaud", "andreff", "daniilidis"]
-
-
-def _relative_motions(scene, pairs):
-    G, C = scene.T_gripper2base, scene.T_target2cam
-    if scene.setup == "eye_to_hand":
-        G = geo.se3_inverse(G)
-    i, j = pairs[:, 0], pairs[:, 1]
-    A = geo.se3_inverse(G[j]) @ G[i]
-    B = C[j] @ geo.se3_inverse(C[i])
-    return A, B
 
 
 # ----------------------------------------------------------------- exact recovery
@@ -52,7 +44,7 @@ def test_eye_to_hand_setup_equals_cv2_rule(method):
 def test_residuals_are_those_of_the_motions():
     scene = random_scene(8, rotation_noise=2e-3, translation_noise=2e-3, random_state=1)
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method="park")
-    A, B = _relative_motions(scene, result.pairs)
+    A, B = relative_motions(scene, result.pairs)
     X = result.X
     lhs, rhs = A @ X, X @ B
     rot = np.degrees(geo.rotation_angle(np.swapaxes(lhs[:, :3, :3], 1, 2) @ rhs[:, :3, :3]))
@@ -72,7 +64,7 @@ def test_pairs_consecutive_and_explicit_match_solve_axxb(method):
     pairs = np.stack([np.arange(14), np.arange(1, 15)], axis=1)
     explicit = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                           method=method, pairs=pairs)
-    A, B = _relative_motions(scene, pairs)
+    A, B = relative_motions(scene, pairs)
     X = axxb_cv.solve_axxb(A, B, method=method)
     assert consecutive.n_motions == 14
     np.testing.assert_allclose(consecutive.X, explicit.X, atol=1e-12)

@@ -16,6 +16,8 @@ from axxb_cv import DegenerateMotionError, geometry as geo
 from axxb_cv.solvers.batch import _mean_and_covariance, solve_batch
 from axxb_cv.synthetic import pure_translation_scene
 
+from axxb_testing import assert_transform_close, transform_errors
+
 # Rotation spread (rad) about three random orthogonal axes: distinct, so the eigenvalues
 # of the rotation covariance are about 1 : 4 : 16 apart.
 ROTATION_STD = np.array([0.05, 0.1, 0.2])
@@ -43,12 +45,6 @@ def _motion_sets(n, rng):
     B = M @ geo.se3_exp(np.concatenate([omega, v], axis=1))
     A = X @ B @ geo.se3_inverse(X)
     return A, B, X
-
-
-def _errors(X_est, X_true):
-    rot = float(geo.rotation_distance_deg(X_est[:3, :3], X_true[:3, :3]))
-    rel_t = float(np.linalg.norm(X_est[:3, 3] - X_true[:3, 3]) / np.linalg.norm(X_true[:3, 3]))
-    return rot, rel_t
 
 
 def _derangement(n, rng):
@@ -111,8 +107,8 @@ def test_mean_of_a_symmetric_set_is_its_centre():
 @pytest.mark.parametrize("n", [10, 200])
 def test_noise_free_sets_give_exact_X(n, seed):
     A, B, X = _motion_sets(n, np.random.default_rng(seed))
-    rot, rel_t = _errors(axxb_cv.solve_axxb(A, B, method="batch"), X)
-    assert rot < EXACT_DEG and rel_t < EXACT_REL_T
+    assert_transform_close(axxb_cv.solve_axxb(A, B, method="batch"), X, rot_deg=EXACT_DEG,
+                           rel_trans=EXACT_REL_T)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -120,13 +116,13 @@ def test_fully_scrambled_correspondences_exact_where_andreff_fails(seed):
     rng = np.random.default_rng(seed)
     A, B, X = _motion_sets(100, rng)
     B_scrambled = B[_derangement(len(B), rng)]
-    rot, rel_t = _errors(axxb_cv.solve_axxb(A, B_scrambled, method="batch"), X)
-    assert rot < EXACT_DEG and rel_t < EXACT_REL_T
+    assert_transform_close(axxb_cv.solve_axxb(A, B_scrambled, method="batch"), X,
+                           rot_deg=EXACT_DEG, rel_trans=EXACT_REL_T)
     # The same pairs with their correspondence: Andreff's Kronecker form is exact ...
-    assert _errors(axxb_cv.solve_axxb(A, B, method="andreff"), X)[0] < EXACT_DEG
+    assert_transform_close(axxb_cv.solve_axxb(A, B, method="andreff"), X, rot_deg=EXACT_DEG)
     # ... and far off once every pair is wrong (or it gives up: a reflection, say).
     try:
-        andreff_rot = _errors(axxb_cv.solve_axxb(A, B_scrambled, method="andreff"), X)[0]
+        andreff_rot = transform_errors(axxb_cv.solve_axxb(A, B_scrambled, method="andreff"), X)[0]
     except DegenerateMotionError:
         andreff_rot = np.inf
     assert andreff_rot > 10.0
@@ -173,20 +169,22 @@ def test_sets_of_different_lengths_with_the_same_distribution_are_exact():
     A, B, X = _motion_sets(40, rng)
     A3 = np.concatenate([A, A, A])[rng.permutation(120)]
     B2 = np.concatenate([B, B])[rng.permutation(80)]
-    rot, rel_t = _errors(axxb_cv.solve_axxb(A3, B2, method="batch"), X)
-    assert rot < EXACT_DEG and rel_t < EXACT_REL_T
+    assert_transform_close(axxb_cv.solve_axxb(A3, B2, method="batch"), X, rot_deg=EXACT_DEG,
+                           rel_trans=EXACT_REL_T)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [1000, 1001, 1002])
 def test_dropping_motions_of_one_set_costs_only_sampling_error(seed):
     # With 20 of 200 B motions missing the sets are no longer conjugate: the error is the
-    # sampling error of the covariance (about 1 deg here, measured 0.5-1.8 deg over seeds),
-    # far from the tens of degrees of a wrong eigenvector sign.
+    # sampling error of the covariance (about 1 deg here), far from the tens of degrees of a
+    # wrong eigenvector sign.  Bounds set on seeds 0-2 (measured 0.7-2.0 deg, relative
+    # translation 0.02-0.10); run on the held-out seeds 1000-1002 (measured 0.5-0.8 deg,
+    # 0.01-0.06).
     rng = np.random.default_rng(seed)
     A, B, X = _motion_sets(200, rng)
     B_kept = B[rng.permutation(200)[:180]]
-    rot, rel_t = _errors(axxb_cv.solve_axxb(A, B_kept, method="batch"), X)
-    assert rot < 5.0 and rel_t < 0.5
+    assert_transform_close(axxb_cv.solve_axxb(A, B_kept, method="batch"), X, rot_deg=5.0,
+                           rel_trans=0.5)
 
 
 def test_units_scale_the_translation_only():
@@ -208,7 +206,7 @@ def test_three_entry_points_on_poses(seed):
     A, _, X = _motion_sets(60, rng)
     G, C = _poses(A, X, rng)
     result = axxb_cv.calibrate_hand_eye(G, C, method="batch", pairs="consecutive")
-    assert max(_errors(result.X, X)) < EXACT_DEG
+    assert_transform_close(result.X, X, rot_deg=EXACT_DEG, rel_trans=EXACT_REL_T)
     assert result.rms_rotation_deg < 1e-9
     assert set(result.extras) >= {"eigenvalues_A", "eigenvalues_B", "candidates", "iterations"}
     R, t = axxb_cv.calibrateHandEye(G[:, :3, :3], G[:, :3, 3], C[:, :3, :3], C[:, :3, 3],
@@ -231,7 +229,7 @@ def test_all_pairs_are_conjugate_sets_too():
     A, _, X = _motion_sets(30, rng)
     G, C = _poses(A, X, rng)
     result = axxb_cv.calibrate_hand_eye(G, C, method="batch", pairs="all")
-    assert max(_errors(result.X, X)) < EXACT_DEG
+    assert_transform_close(result.X, X, rot_deg=EXACT_DEG, rel_trans=EXACT_REL_T)
     assert result.extras["iterations"][0] > 10
 
 
@@ -251,8 +249,8 @@ def test_repeated_rotation_eigenvalues_raise(spreads, repeated):
         with pytest.raises(DegenerateMotionError, match=r"repeated eigenvalues \[.*\] rad\^2"):
             axxb_cv.solve_axxb(A, B, method="batch")
     else:
-        rot, rel_t = _errors(axxb_cv.solve_axxb(A, B, method="batch"), X)
-        assert rot < EXACT_DEG and rel_t < EXACT_REL_T
+        assert_transform_close(axxb_cv.solve_axxb(A, B, method="batch"), X, rot_deg=EXACT_DEG,
+                               rel_trans=EXACT_REL_T)
 
 
 def test_gap_tolerance_is_an_option():

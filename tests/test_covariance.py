@@ -3,6 +3,10 @@
 One noise-free scene (fixed robot and camera geometry); each trial adds fresh camera noise
 (rotation ``exp(hat(w)) R``, additive translation, 2 mrad and 2 mm per component, the noise
 model of ``random_scene``) with its own generator, so only the noise changes between trials.
+
+Seeds: the covariance was tuned on the scenes of seeds 11 (eye-in-hand) and 4 (eye-to-hand)
+with the trials' noise drawn from seed 5; the two statistical tests (marked ``slow``) run on
+the held-out scenes 1011 and 1004 with noise from seed 1005.
 """
 from __future__ import annotations
 
@@ -29,8 +33,8 @@ def _noisy(C, rng):
     return out
 
 
-def _predicted_and_empirical(scene, method, pairs, setup="eye_in_hand"):
-    rng = np.random.default_rng(5)
+def _predicted_and_empirical(scene, method, pairs, setup="eye_in_hand", noise_seed=1005):
+    rng = np.random.default_rng(noise_seed)
     errors, variances = [], []
     for _ in range(N_TRIALS):
         result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, _noisy(scene.T_target2cam, rng),
@@ -43,26 +47,34 @@ def _predicted_and_empirical(scene, method, pairs, setup="eye_in_hand"):
     return predicted, empirical
 
 
-# Measured ratios predicted / empirical, components [omega_x, omega_y, omega_z, v_x, v_y, v_z]:
+# Measured ratios predicted / empirical, components [omega_x, omega_y, omega_z, v_x, v_y, v_z],
+# on the tuning scenes (11, and 4 eye-to-hand; noise seed 5):
 #   park, all pairs          0.93 0.98 0.94 1.01 1.02 0.95
 #   park, consecutive        0.91 0.96 0.93 1.05 1.03 1.04
 #   maximum likelihood       0.94 0.98 0.94 1.03 0.99 0.97  (0.93 0.90 0.80 0.97 0.99 0.92
 #                                                           with centred PoseMotions.poses())
-#   park, all, eye-to-hand   0.96 0.99 0.91 0.93 1.05 0.91  (scene seed 4, 15 poses, 1 mrad / 3 mm)
+#   park, all, eye-to-hand   0.96 0.99 0.91 0.93 1.05 0.91  (15 poses)
+# and on the held-out scenes the tests run on (1011, and 1004 eye-to-hand; noise seed 1005):
+#   park, all pairs          1.01 0.97 1.04 1.06 0.90 1.12
+#   park, consecutive        1.04 1.05 1.02 1.11 0.92 1.20
+#   maximum likelihood       0.99 0.93 1.04 1.00 0.87 1.15
+#   park, all, eye-to-hand   0.95 0.96 0.99 1.02 0.96 1.03
 # For comparison, sigma^2 (J^T J)^-1 with the motions taken as independent gives 0.33-0.40 for
 # all pairs (0.81-0.97 after the "n - 1 effective motions" correction) and 0.75-1.07 for
 # consecutive pairs.
+@pytest.mark.slow
 @pytest.mark.parametrize("method, pairs", [("park", "all"), ("park", "consecutive"),
                                            ("maximum_likelihood", "all")])
 def test_predicted_spread_matches_the_empirical_one(method, pairs):
-    scene = random_scene(12, random_state=11)
+    scene = random_scene(12, random_state=1011)
     predicted, empirical = _predicted_and_empirical(scene, method, pairs)
     ratio = predicted / empirical
     assert np.all(np.abs(ratio - 1) < TOLERANCE), np.round(ratio, 3)
 
 
+@pytest.mark.slow
 def test_predicted_spread_eye_to_hand():
-    scene = random_scene(15, setup="eye_to_hand", random_state=4)
+    scene = random_scene(15, setup="eye_to_hand", random_state=1004)
     predicted, empirical = _predicted_and_empirical(scene, "park", "all", setup="eye_to_hand")
     ratio = predicted / empirical
     assert np.all(np.abs(ratio - 1) < TOLERANCE), np.round(ratio, 3)

@@ -1,4 +1,4 @@
-"""The real-dataset loaders of tests/datasets.py, checked with cv2 alone.
+"""The real-dataset loaders of tests/axxb_datasets.py, checked with cv2 alone.
 
 Each dataset is loaded in OpenCV's conventions; cv2.calibrateHandEye (PARK) on it must
 reproduce the numbers of the folder's EXPECTED.txt, which validates both the parsing and
@@ -15,14 +15,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-try:  # tests/ on sys.path (pytest's default rootdir-relative import)
-    from datasets import (
-        DATASETS_DIR, dataset_path, load_camodocal, load_eth_streams, load_moveit, load_visp, require,
-    )
-except ImportError:  # run as a package from the repo root
-    from tests.datasets import (
-        DATASETS_DIR, dataset_path, load_camodocal, load_eth_streams, load_moveit, load_visp, require,
-    )
+# tests/ is on sys.path (pytest's default prepend import mode; tests/ is not a package).
+from axxb_datasets import (
+    DATASETS_DIR, dataset_path, load_camodocal, load_eth_streams, load_moveit, load_visp, require,
+)
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -18,8 +18,10 @@ from axxb_cv.diagnostics import format_axis
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 from axxb_cv.selection import diagnostics as diag_module
 from axxb_cv.selection.diagnostics import MotionDiagnosis, diagnose
+from axxb_cv.selection.ransac import DualQuaternionRANSAC
+from axxb_cv.selection.vector_quantization import VectorQuantizationSelector
 
-from datasets import load_camodocal, load_eth_streams, load_moveit, load_visp, require
+from axxb_datasets import load_camodocal, load_eth_streams, load_moveit, load_visp, require
 
 
 def _motions(G, C, pairs="all"):
@@ -405,20 +407,12 @@ def test_select_eye_to_hand_and_too_few_kept():
                                    select=_One())
 
 
-def _ransac(**kw):
-    return pytest.importorskip("axxb_cv.selection.ransac").DualQuaternionRANSAC(**kw)
-
-
-def _vq(*args, **kw):
-    return pytest.importorskip("axxb_cv.selection.vector_quantization").VectorQuantizationSelector(*args, **kw)
-
-
 @pytest.mark.parametrize("method", ["park", "maximum_likelihood"])
 def test_select_ransac_drops_the_outlier_pose(method):
     scene = random_scene(12, rotation_noise=1e-3, translation_noise=1e-3, random_state=3)
     G, C = _corrupt(scene, 5)
     plain = axxb_cv.calibrate_hand_eye(G, C, method=method)
-    result = axxb_cv.calibrate_hand_eye(G, C, method=method, select=_ransac(random_state=0))
+    result = axxb_cv.calibrate_hand_eye(G, C, method=method, select=DualQuaternionRANSAC(random_state=0))
     sel = result.extras["selection"]
     assert sel["method"] == "ransac" and sel["outlier_poses"] == [5] and sel["n_candidates"] == 66
     assert not np.any(result.pairs == 5) and result.n_motions == len(sel["inlier_pairs"]) == 55
@@ -441,7 +435,7 @@ def test_select_ransac_on_camodocal_finds_frame_36():
     require("camodocal")
     T1, T2, X_ref = load_camodocal()
     result = axxb_cv.calibrate_hand_eye(T1, geo.se3_inverse(T2), method="park",
-                                        select=_ransac(random_state=0))
+                                        select=DualQuaternionRANSAC(random_state=0))
     assert 36 in result.extras["selection"]["outlier_poses"]
     assert not np.any(result.pairs == 36)
     # EXPECTED.txt's loose band for this noisy session (the reference is not ground truth).
@@ -454,7 +448,7 @@ def test_select_vq_calibrates_on_the_selected_pairs(method):
     scene = random_scene(25, rotation_noise=1e-3, translation_noise=1e-3, max_angle_deg=45,
                          random_state=7)
     G, C = scene.T_gripper2base, scene.T_target2cam
-    selector = _vq(12, random_state=0)
+    selector = VectorQuantizationSelector(12, random_state=0)
     result = axxb_cv.calibrate_hand_eye(G, C, method=method, select=selector)
     sel = result.extras["selection"]
     candidates = np.stack(np.triu_indices(25, 1), axis=1)
@@ -470,8 +464,6 @@ def test_select_strings_run_with_the_default_estimators():
     scene = random_scene(20, rotation_noise=1e-3, translation_noise=1e-3, max_angle_deg=45,
                          random_state=2)
     G, C = scene.T_gripper2base, scene.T_target2cam
-    pytest.importorskip("axxb_cv.selection.ransac")
-    pytest.importorskip("axxb_cv.selection.vector_quantization")
     for select in ("ransac", "vq"):
         result = axxb_cv.calibrate_hand_eye(G, C, method="park", select=select)
         assert result.extras["selection"]["method"] == select

@@ -3,12 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sklearn.base import clone
 
 import axxb_cv
 from axxb_cv.selection import DualQuaternionRANSAC, VectorQuantizationSelector
 from axxb_cv.synthetic import continuous_trajectory, random_scene
-
-sklearn_base = pytest.importorskip("sklearn.base")
 
 
 @pytest.mark.parametrize("make", [
@@ -19,7 +18,7 @@ sklearn_base = pytest.importorskip("sklearn.base")
 def test_clone_get_params_set_params(make):
     est = make()
     params = est.get_params()
-    twin = sklearn_base.clone(est)
+    twin = clone(est)
     assert type(twin) is type(est) and twin.get_params() == params
     assert twin.set_params(random_state=7) is twin and twin.random_state == 7
     assert est.random_state == params["random_state"]           # the original is untouched

@@ -19,6 +19,8 @@ from axxb_cv.solvers.polynomial import solve_polynomial
 from axxb_cv.synthetic import (opencv_scene, parallel_axis_scene, pure_translation_scene,
                                random_scene)
 
+from axxb_testing import assert_transform_close
+
 METHODS = ["polynomial", "convex_kronecker", "convex_dual_quaternion"]
 FUNCTIONS = {"polynomial": solve_polynomial, "convex_kronecker": solve_convex_kronecker,
              "convex_dual_quaternion": solve_convex_dual_quaternion}
@@ -31,12 +33,6 @@ CONSTANTS = {"polynomial": axxb_cv.CALIB_HAND_EYE_POLYNOMIAL,
 # while still catching any modelling error (which shows up at the 1e-3 level or above).
 EXACT_DEG = 1e-6
 EXACT_REL = 1e-6
-
-
-def _errors(R, t, scene):
-    rot = float(geo.rotation_distance_deg(R, scene.R_true))
-    rel = float(np.linalg.norm(np.ravel(t) - scene.t_true) / np.linalg.norm(scene.t_true))
-    return rot, rel
 
 
 def _normalised_motions(scene):
@@ -92,8 +88,7 @@ def test_calibrate_hand_eye_recovers_X_noise_free(method, setup):
     scene = random_scene(10, setup=setup, max_angle_deg=40, random_state=11)
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                         method=method, setup=setup)
-    rot, rel = _errors(result.R, result.t, scene)
-    assert rot < EXACT_DEG and rel < EXACT_REL
+    assert_transform_close(result.X, scene.X_true, rot_deg=EXACT_DEG, rel_trans=EXACT_REL)
     assert result.n_motions == 45
     assert result.extras["solver"] == "CLARABEL" and result.extras["status"] == "optimal"
 
@@ -104,11 +99,9 @@ def test_solve_axxb_recovers_X_noise_free(method):
     A, B, _ = _normalised_motions(scene)
     X = axxb_cv.solve_axxb(A, B, method=method)
     # solve_axxb works on the motions themselves, so X comes in the motions' unit.
-    rot = float(geo.rotation_distance_deg(X[:3, :3], scene.R_true))
     motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam)
-    t_expected = scene.t_true / motions.length_scale
-    assert rot < EXACT_DEG
-    assert np.linalg.norm(X[:3, 3] - t_expected) < EXACT_REL * np.linalg.norm(t_expected)
+    X_expected = geo.make_transform(scene.R_true, scene.t_true / motions.length_scale)
+    assert_transform_close(X, X_expected, rot_deg=EXACT_DEG, rel_trans=EXACT_REL)
 
 
 @pytest.mark.parametrize("eye_to_hand", [False, True])
@@ -117,8 +110,8 @@ def test_cv2_facade_recovers_X_noise_free(method, eye_to_hand):
     scene = opencv_scene(10, eye_to_hand=eye_to_hand, random_state=2)
     R, t = axxb_cv.calibrateHandEye(*scene.cv2_args(), method=CONSTANTS[method])
     assert R.shape == (3, 3) and t.shape == (3, 1)
-    rot, rel = _errors(R, t, scene)
-    assert rot < EXACT_DEG and rel < EXACT_REL
+    assert_transform_close(geo.make_transform(R, t.ravel()), scene.X_true, rot_deg=EXACT_DEG,
+                           rel_trans=EXACT_REL)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -135,33 +128,35 @@ def test_units_do_not_change_the_answer(method):
 
 
 # ----------------------------------------------------------------- noisy accuracy
-# 12 poses (66 motions), 1e-3 rad and 1 mm of camera noise, |t_X| 8-11 cm.  Measured over
-# seeds 0-2 (rotation deg / translation mm): polynomial 0.10-0.21 / 0.5-2.0, convex
-# Kronecker 0.07-0.26 / 1.2-2.1, convex dual quaternion 0.21-0.39 / 2.2-3.9; Park & Martin
-# 0.04-0.13 / 1.2-2.2 for comparison (least squares beats minimax under Gaussian noise, as
-# the review says of Zhao's methods).  The bounds are about twice the worst seen.
+# 12 poses (66 motions), 1e-3 rad and 1 mm of camera noise, |t_X| 8-11 cm.  The bounds were
+# set on seeds 0-2, measured (rotation deg / translation mm): polynomial 0.10-0.21 / 0.5-2.0,
+# convex Kronecker 0.07-0.26 / 1.2-2.1, convex dual quaternion 0.21-0.39 / 2.2-3.9; Park &
+# Martin 0.04-0.13 / 1.2-2.2 for comparison (least squares beats minimax under Gaussian
+# noise, as the review says of Zhao's methods).  The bounds are about twice the worst seen.
+# The test runs on the held-out seeds 1000-1002, measured: polynomial 0.09-0.29 / 1.3-2.2,
+# convex Kronecker 0.11-0.17 / 2.8-4.7, convex dual quaternion 0.05-0.43 / 2.1-3.5 (Park
+# 0.09-0.12 / 1.3-2.3).
 @pytest.mark.parametrize("method, max_deg, max_mm", [
     ("polynomial", 0.5, 5.0),
     ("convex_kronecker", 0.6, 5.0),
     ("convex_dual_quaternion", 0.8, 8.0),
 ])
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [1000, 1001, 1002])
 def test_noisy_accuracy(method, max_deg, max_mm, seed):
     scene = random_scene(12, rotation_noise=1e-3, translation_noise=1e-3, random_state=seed)
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                         method=method)
-    rot = float(geo.rotation_distance_deg(result.R, scene.R_true))
-    err_mm = 1000.0 * float(np.linalg.norm(result.t - scene.t_true))
-    assert rot < max_deg
-    assert err_mm < max_mm
+    assert_transform_close(result.X, scene.X_true, rot_deg=max_deg, trans=max_mm / 1000.0)
 
 
 # ----------------------------------------------------------------- minimax optimality
 # 12 poses, 2e-3 rad and 2 mm of noise.  Measured ratios of the SOCP optimum to Park's
-# largest residual on the same objective, seeds 0-2: eq. 40 0.92, 0.84, 0.73; eq. 41 0.96,
-# 0.88, 0.78.  (After the projection onto SO(3), eq. 40's largest residual at the returned
-# X is 0.032, 0.031, 0.029: no longer below Park's 0.032, 0.030, 0.035 in every case.)
-@pytest.mark.parametrize("seed", [0, 1, 2])
+# largest residual on the same objective, on the seeds 0-2 the 0.99 was set on: eq. 40 0.92,
+# 0.84, 0.73; eq. 41 0.96, 0.88, 0.78.  (After the projection onto SO(3), eq. 40's largest
+# residual at the returned X is 0.032, 0.031, 0.029: no longer below Park's 0.032, 0.030,
+# 0.035 in every case.)  The tests run on the held-out seeds 1000-1002: eq. 40 0.92, 0.85,
+# 0.82; eq. 41 0.88, 0.86, 0.77.
+@pytest.mark.parametrize("seed", [1000, 1001, 1002])
 def test_convex_kronecker_minimax_is_below_park(seed):
     scene = random_scene(12, rotation_noise=2e-3, translation_noise=2e-3, random_state=seed)
     A, B, scale = _normalised_motions(scene)
@@ -184,7 +179,7 @@ def test_convex_kronecker_minimax_is_below_park(seed):
     assert final == pytest.approx(extras["max_residual_final"], rel=1e-9)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [1000, 1001, 1002])
 def test_convex_dual_quaternion_minimax_is_below_park(seed):
     scene = random_scene(12, rotation_noise=2e-3, translation_noise=2e-3, random_state=seed)
     A, B, scale = _normalised_motions(scene)

@@ -16,32 +16,19 @@ from axxb_cv.solvers.nonlinear import solve_nonlinear
 from axxb_cv.synthetic import (opencv_scene, parallel_axis_scene, pure_translation_scene,
                                random_scene)
 
+from axxb_testing import assert_transform_close, relative_motions, transform_errors
+
 SETUPS = ["eye_in_hand", "eye_to_hand"]
 # Exact data: the optimisers stop at rounding level; 1e-6 deg and 1e-6 relative translation
 # is the contract, far above the ~1e-13 they reach and far below any noise effect.
 ROT_TOL_DEG = 1e-6
 TRANS_RTOL = 1e-6
 
+EXACT = dict(rot_deg=ROT_TOL_DEG, rel_trans=TRANS_RTOL)
 
 
-def _relative(scene, pairs):
-    G, C = scene.T_gripper2base, scene.T_target2cam
-    if scene.setup == "eye_to_hand":
-        G = geo.se3_inverse(G)
-    i, j = pairs[:, 0], pairs[:, 1]
-    return geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i])
-
-
-def _assert_exact(X, X_true):
-    rot = float(geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3]))
-    rel = np.linalg.norm(X[:3, 3] - X_true[:3, 3]) / np.linalg.norm(X_true[:3, 3])
-    assert rot < ROT_TOL_DEG, rot
-    assert rel < TRANS_RTOL, rel
-
-
-def _errors(R, t, scene):
-    rot = float(geo.rotation_distance_deg(R, scene.R_true))
-    return rot, float(np.linalg.norm(np.ravel(t) - scene.t_true))
+def _cv2_X(R, t):
+    return geo.make_transform(R, np.ravel(t))
 
 
 # ----------------------------------------------------------------- small Jacobians
@@ -65,12 +52,12 @@ def test_nonlinear_exact_through_all_entry_points(setup, rotation_term):
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                         method="nonlinear", setup=setup,
                                         rotation_term=rotation_term)
-    _assert_exact(result.X, scene.X_true)
+    assert_transform_close(result.X, scene.X_true, **EXACT)
     R, t = axxb_cv.calibrateHandEye(*scene.cv2_args(), method=axxb_cv.CALIB_HAND_EYE_NONLINEAR)
-    _assert_exact(geo.make_transform(R, t.ravel()), scene.X_true)
-    A, B = _relative(scene, np.array([(i, i + 1) for i in range(9)]))
+    assert_transform_close(_cv2_X(R, t), scene.X_true, **EXACT)
+    A, B = relative_motions(scene, "consecutive")
     X = axxb_cv.solve_axxb(A, B, method="nonlinear", rotation_term=rotation_term)
-    _assert_exact(X, scene.X_true)
+    assert_transform_close(X, scene.X_true, **EXACT)
 
 
 @pytest.mark.parametrize("setup", SETUPS)
@@ -79,10 +66,10 @@ def test_maximum_likelihood_exact(setup, pairs):
     scene = random_scene(9, setup=setup, max_angle_deg=40, random_state=8)
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                         method="maximum_likelihood", setup=setup, pairs=pairs)
-    _assert_exact(result.X, scene.X_true)
+    assert_transform_close(result.X, scene.X_true, **EXACT)
     R, t = axxb_cv.calibrateHandEye(*scene.cv2_args(),
                                     method=axxb_cv.CALIB_HAND_EYE_MAXIMUM_LIKELIHOOD)
-    _assert_exact(geo.make_transform(R, t.ravel()), scene.X_true)
+    assert_transform_close(_cv2_X(R, t), scene.X_true, **EXACT)
     assert result.extras["Y"].shape == (4, 4)
     assert result.extras["covariance"].shape == (6, 6)
 
@@ -100,7 +87,7 @@ def test_maximum_likelihood_Y_is_the_other_fixed_transform():
 
 def test_solve_axxb_rejects_maximum_likelihood():
     scene = random_scene(6, random_state=1)
-    A, B = _relative(scene, np.array([(0, 1), (1, 2), (2, 3)]))
+    A, B = relative_motions(scene, np.array([(0, 1), (1, 2), (2, 3)]))
     with pytest.raises(axxb_cv.InvalidInputError, match="absolute poses.*calibrate_hand_eye"):
         axxb_cv.solve_axxb(A, B, method="maximum_likelihood")
 
@@ -132,45 +119,63 @@ def test_maximum_likelihood_estimates_the_noise():
     assert 1 < result.extras["n_fits"] <= 8
 
 
-def test_nonlinear_does_not_degrade_its_park_start():
-    # On noisy data eq. 34 with its defaults is at least as accurate as Park over 40 trials
-    # (measured RMS 0.169 vs 0.180 deg; over 100 trials 0.169 vs 0.186); 5 % slack.
+def _park_and_nonlinear_rms_deg(seeds):
+    """RMS rotation errors (deg) of cv2's Park and of eq. 34 over OpenCV's noisy scenes."""
     park, nonlinear = [], []
-    for seed in range(40):
+    for seed in seeds:
         scene = opencv_scene(10, noise=True, random_state=seed)
         R, t = cv2.calibrateHandEye(*scene.cv2_args(), method=cv2.CALIB_HAND_EYE_PARK)
-        park.append(_errors(R, t, scene)[0])
+        park.append(transform_errors(_cv2_X(R, t), scene.X_true)[0])
         res = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                          method="nonlinear")
-        nonlinear.append(_errors(res.R, res.t, scene)[0])
-    assert np.sqrt(np.mean(np.square(nonlinear))) < 1.05 * np.sqrt(np.mean(np.square(park)))
+        nonlinear.append(transform_errors(res.X, scene.X_true)[0])
+    return np.sqrt(np.mean(np.square(park))), np.sqrt(np.mean(np.square(nonlinear)))
+
+
+@pytest.mark.slow
+def test_nonlinear_does_not_degrade_its_park_start():
+    # On noisy data eq. 34 with its defaults is at least as accurate as Park over 40 trials;
+    # 5 % slack.  Tuned on seeds 0-39 (measured RMS 0.169 vs 0.180 deg; over seeds 0-99 0.169
+    # vs 0.186); runs on the held-out seeds 1000-1039 (measured 0.134 vs 0.169 deg).
+    park, nonlinear = _park_and_nonlinear_rms_deg(range(1000, 1040))
+    assert nonlinear < 1.05 * park, (nonlinear, park)
 
 
 # ----------------------------------------------------------------- robustness
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_robust_loss_limits_an_outlier_pose(seed):
+def _outlier_shifts_deg(seed):
+    """How far one outlier pose moves the rotation estimate, per (method, loss), in degrees."""
     scene = random_scene(15, rotation_noise=1e-3, translation_noise=1e-3, random_state=seed)
     C = scene.T_target2cam.copy()
     # Pose 4 off by 5.7 deg and 5 cm: a mis-detected target.
     C[4, :3, :3] = geo.so3_exp(np.array([0.0, 0.1, 0.0])) @ C[4, :3, :3]
     C[4, :3, 3] += np.array([0.05, 0.0, 0.0])
+    shifts = {}
+    for method in ("nonlinear", "maximum_likelihood"):
+        for loss in ("linear", "huber", "cauchy"):
+            clean = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
+                                               method=method, loss=loss)
+            spoilt = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, C, method=method, loss=loss)
+            shifts[method, loss] = transform_errors(spoilt.X, clean.X)[0]
+    return shifts
 
-    def shift_deg(method, loss):
-        """How far the outlier moves the rotation estimate of one method and loss."""
-        clean = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
-                                           method=method, loss=loss)
-        spoilt = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, C, method=method, loss=loss)
-        return float(geo.rotation_distance_deg(clean.R, spoilt.R))
 
-    # Measured shifts over seeds 0-5, nonlinear: linear 0.80-1.40 deg, huber 0.24-0.67
-    # (ratio <= 0.66), cauchy 0.09-0.34 (ratio <= 0.38).  Maximum likelihood: linear
-    # 0.14-0.44 deg (0.85-1.67 with un-centred poses), huber ratio <= 0.61, cauchy <= 0.24.
-    linear = shift_deg("nonlinear", "linear")
-    assert shift_deg("nonlinear", "cauchy") < 0.5 * linear
-    assert shift_deg("nonlinear", "huber") < 0.8 * linear
-    linear = shift_deg("maximum_likelihood", "linear")
-    assert shift_deg("maximum_likelihood", "cauchy") < 0.35 * linear
-    assert shift_deg("maximum_likelihood", "huber") < 0.75 * linear
+# Ratio bounds of the robust losses' shift to the linear loss's.  Tuned on seeds 0-5
+# (measured, nonlinear: linear 0.80-1.40 deg, huber 0.24-0.67 (ratio <= 0.66), cauchy
+# 0.09-0.34 (ratio <= 0.38); maximum likelihood: linear 0.14-0.44 deg (0.85-1.67 with
+# un-centred poses, as now), huber ratio <= 0.61, cauchy <= 0.24 (now <= 0.26 and <= 0.04));
+# run on the held-out seeds 1000-1003, measured: nonlinear linear 0.54-1.35 deg, huber ratio
+# <= 0.63, cauchy <= 0.34; maximum likelihood linear 0.87-2.06 deg, huber <= 0.09, cauchy
+# <= 0.03.
+ROBUST_RATIO = {("nonlinear", "cauchy"): 0.5, ("nonlinear", "huber"): 0.8,
+                ("maximum_likelihood", "cauchy"): 0.35, ("maximum_likelihood", "huber"): 0.75}
+
+
+@pytest.mark.parametrize("seed", [1000, 1001, 1002, 1003])
+def test_robust_loss_limits_an_outlier_pose(seed):
+    shifts = _outlier_shifts_deg(seed)
+    for (method, loss), bound in ROBUST_RATIO.items():
+        ratio = shifts[method, loss] / shifts[method, "linear"]
+        assert ratio < bound, (method, loss, ratio)
 
 
 def test_invalid_options_raise():
@@ -199,7 +204,7 @@ def test_degenerate_data_raises(method, make, setup):
 def test_nonlinear_solver_itself_refuses_degenerate_motions(make):
     # Called directly, without the registry's pre-check.
     scene = make(10, random_state=1)
-    A, B = _relative(scene, np.array([(i, i + 1) for i in range(9)]))
+    A, B = relative_motions(scene, "consecutive")
     with pytest.raises(axxb_cv.DegenerateMotionError):
         solve_nonlinear(A, B)
     with pytest.raises(axxb_cv.DegenerateMotionError, match="at least 2"):
@@ -207,26 +212,33 @@ def test_nonlinear_solver_itself_refuses_degenerate_motions(make):
 
 
 # ----------------------------------------------------------------- the accuracy target
-def _rms_table(eye_to_hand, n_trials=100):
+# Tuned on the scenes of seeds 0-99; the tests run on the held-out seeds 1000-1099.
+ML_TUNING_SEEDS = range(100)
+ML_SEEDS = range(1000, 1100)
+
+
+def _rms_table(eye_to_hand, seeds=ML_SEEDS):
     """RMS rotation (deg) and translation errors over OpenCV's noisy scenes, per method."""
     errors = {m: [] for m in ["ml", 0, 1, 2, 3, 4]}
     setup = "eye_to_hand" if eye_to_hand else "eye_in_hand"
-    for seed in range(n_trials):
+    for seed in seeds:
         scene = opencv_scene(10, eye_to_hand=eye_to_hand, noise=True, random_state=seed)
         res = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                          method="maximum_likelihood", setup=setup)
-        errors["ml"].append(_errors(res.R, res.t, scene))
+        errors["ml"].append(transform_errors(res.X, scene.X_true))
         for code in range(5):
             R, t = cv2.calibrateHandEye(*scene.cv2_args(), method=code)
-            errors[code].append(_errors(R, t, scene))
+            errors[code].append(transform_errors(_cv2_X(R, t), scene.X_true))
     return {m: np.sqrt(np.mean(np.square(e), axis=0)) for m, e in errors.items()}
 
 
+@pytest.mark.slow
 def test_maximum_likelihood_accuracy_target_eye_in_hand():
     # The target: RMS errors 1.5x (rotation) and 1.3x (translation) below the best of cv2's
     # five methods over 100 trials (camera noise 2 mrad on the rotation vector, 5 mm).
-    # Measured: ML 0.0917 deg, 0.00939; best cv2 0.1785 deg (Andreff), 0.01436 (Horaud):
-    # ratios 1.95 and 1.53.
+    # Measured on the tuning seeds 0-99: ML 0.0917 deg, 0.00939; best cv2 0.1785 deg
+    # (Andreff), 0.01436 (Horaud): ratios 1.95 and 1.53.  On the held-out seeds 1000-1099:
+    # ML 0.0832 deg, 0.00981; best cv2 0.1702 deg, 0.01522 (both Andreff): ratios 2.04 and 1.55.
     rms = _rms_table(eye_to_hand=False)
     best_rot = min(rms[c][0] for c in range(5))
     best_trans = min(rms[c][1] for c in range(5))
@@ -234,10 +246,13 @@ def test_maximum_likelihood_accuracy_target_eye_in_hand():
     assert best_trans / rms["ml"][1] >= 1.3, (best_trans, rms["ml"])
 
 
+@pytest.mark.slow
 def test_maximum_likelihood_accuracy_eye_to_hand():
     # Eye-to-hand the robot poses carry noise too (1 mrad, 1 mm), which the default trusts;
-    # measured ML 0.1088 deg, 0.01088 vs the best cv2 0.1431 deg, 0.01248 (both Daniilidis):
-    # ratios 1.32 and 1.15.  Asserted with some slack: better than every cv2 method.
+    # measured on the tuning seeds 0-99: ML 0.1088 deg, 0.01088 vs the best cv2 0.1431 deg,
+    # 0.01248 (both Daniilidis): ratios 1.32 and 1.15.  On the held-out seeds 1000-1099:
+    # ML 0.1032 deg, 0.01073 vs 0.1369 deg, 0.01256 (Daniilidis): ratios 1.33 and 1.17.
+    # Asserted with some slack: better than every cv2 method.
     rms = _rms_table(eye_to_hand=True)
     best_rot = min(rms[c][0] for c in range(5))
     best_trans = min(rms[c][1] for c in range(5))

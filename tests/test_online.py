@@ -178,9 +178,10 @@ def test_kalman_batches_equal_sequential_updates():
     np.testing.assert_allclose(seq.kf.P, one.kf.P, rtol=1e-6, atol=1e-12)
 
 
-def test_kalman_noisy_accuracy_approaches_batch_kronecker():
+def _kalman_kronecker_andreff_rms(seeds):
+    """RMS (rotation deg, relative translation) of the streamed filter, eq. 29 and Andreff."""
     rows = []
-    for seed in range(12):
+    for seed in seeds:
         scene = random_scene(10, rotation_noise=2e-3, translation_noise=2e-3, random_state=seed)
         A, B = relative_motions(scene)
         est = OnlineHandEye("kalman")
@@ -190,10 +191,18 @@ def test_kalman_noisy_accuracy_approaches_batch_kronecker():
                     + transform_errors(_kronecker_least_squares(A, B), scene.X_true, relative=True)
                     + transform_errors(axxb_cv.solve_axxb(A, B, method="andreff"), scene.X_true,
                                        relative=True))
-    rms = np.sqrt(np.mean(np.square(rows), axis=0))
+    return np.sqrt(np.mean(np.square(rows), axis=0))
+
+
+@pytest.mark.slow
+def test_kalman_noisy_accuracy_approaches_batch_kronecker():
+    # Tuned on the scenes of seeds 0-11; runs on the held-out seeds 1000-1011.
+    rms = _kalman_kronecker_andreff_rms(range(1000, 1012))
     # Streaming only changes the length unit of the early motions' translation rows, so the
     # filter stays within 10% of the batch least squares of eq. 29 (measured: 1-3%), and
     # within a factor 2 of the library's Andreff, which also re-weights the two row blocks.
+    # Measured on the held-out seeds: filter / eq. 29 0.99 and 1.01, filter / Andreff 1.65 and
+    # 1.45, 0.34 deg (tuning seeds: 1.00 and 1.02, 1.48 and 1.58, 0.36 deg).
     assert rms[0] < 1.1 * rms[2] and rms[1] < 1.1 * rms[3]
     assert rms[0] < 2.0 * rms[4] and rms[1] < 2.0 * rms[5]
     assert rms[0] < 1.0                             # degrees, at 2 mrad / 2 mm noise
@@ -360,12 +369,13 @@ def test_invalid_inputs_raise():
 
 
 def test_the_estimator_contract():
-    sklearn_base = pytest.importorskip("sklearn.base")
+    from sklearn.base import clone   # scikit-learn is a dependency of the package
+
     scene = random_scene(8, rotation_noise=1e-3, translation_noise=1e-3, random_state=21)
     A, B = relative_motions(scene)
     est = OnlineHandEye("kalman", rotation_noise=2e-2, random_state=3)
     assert est.get_params()["rotation_noise"] == 2e-2 and est.get_params()["method"] == "kalman"
-    twin = sklearn_base.clone(est)
+    twin = clone(est)
     assert twin is not est and twin.get_params() == est.get_params()
     est.update(A, B)
     assert est.n_updates_ == 1 and est.n_motions_ == len(A) and est.kalman_filter_ is est.kf

@@ -41,6 +41,7 @@ import functools
 import time
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 
@@ -48,9 +49,8 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import HandEyeWarning
 
-import datasets
-
-cv2 = pytest.importorskip("cv2")
+import axxb_datasets
+from axxb_testing import assert_transform_close, transform_errors
 
 OPENCV_METHODS = {
     "tsai": cv2.CALIB_HAND_EYE_TSAI,
@@ -90,12 +90,9 @@ OUTSIDE_THE_BOUNDS = {
 _PROJECTION = "projected "
 
 
-def _rotation_error_deg(R, R_ref):
-    return float(geo.rotation_distance_deg(np.asarray(R, dtype=float), R_ref))
-
-
-def _translation_error(t, t_ref):
-    return float(np.linalg.norm(np.asarray(t, dtype=float).ravel() - t_ref))
+def _X(R, t):
+    """The 4x4 transform of an (R, t) answer (t of shape (3,) or (3, 1))."""
+    return geo.make_transform(np.asarray(R, dtype=float), np.ravel(np.asarray(t, dtype=float)))
 
 
 def _recorded(fn, *args, **kwargs):
@@ -115,7 +112,7 @@ def _projection_warnings(messages):
 
 @functools.lru_cache(maxsize=None)
 def _load():
-    B, C, base2world, gripper2cam = datasets.load_opencv_robot_world()
+    B, C, base2world, gripper2cam = axxb_datasets.load_opencv_robot_world()
     G = np.linalg.inv(B)  # gripper2base, as EXPECTED.txt's cv2 figures were computed
     ref = np.linalg.inv(gripper2cam)  # the hand-eye reference cam2gripper
     return B, G, C, ref
@@ -123,7 +120,7 @@ def _load():
 
 @pytest.fixture(scope="module")
 def recording():
-    datasets.require("opencv")
+    axxb_datasets.require("opencv")
     return _load()
 
 
@@ -187,8 +184,7 @@ def test_regression_17986_outputs_are_finite(recording, method):
         # The drop-in gives cv2's numbers; they differ only by our projecting the inputs'
         # 1e-6 orthonormality errors, which cv2 uses as they are (measured: 1e-5 deg and
         # 1e-3 mm on answers 2.4 m long).
-        assert _rotation_error_deg(R, R_cv) < 1e-4
-        assert _translation_error(t, t_cv.ravel()) < 1e-2
+        assert_transform_close(_X(R, t), _X(R_cv, t_cv), rot_deg=1e-4, trans=1e-2)
 
 
 # ------------------------------------------------------------------------------ the right inputs
@@ -200,8 +196,9 @@ def test_cv2_gives_expected_txt_figures(recording, method):
     _, _, _, ref = recording
     R_cv, t_cv = _cv2(method)
     rot, trans = EXPECTED_CV2[method]
-    assert _rotation_error_deg(R_cv, ref[:3, :3]) == pytest.approx(rot, abs=5e-4 if rot < 1 else 5e-3)
-    assert _translation_error(t_cv, ref[:3, 3]) == pytest.approx(trans, abs=0.05 if trans < 100 else 0.5)
+    rot_err, trans_err = transform_errors(_X(R_cv, t_cv), ref)
+    assert rot_err == pytest.approx(rot, abs=5e-4 if rot < 1 else 5e-3)
+    assert trans_err == pytest.approx(trans, abs=0.05 if trans < 100 else 0.5)
 
 
 @pytest.mark.parametrize("method", ["tsai", "park", "horaud"])
@@ -213,13 +210,12 @@ def test_facade_equals_cv2_where_cv2_is_right(recording, method):
     # Side by side with cv2: the same closed forms; the difference is our projecting the
     # 1e-6 orthonormality errors of the file, which cv2 uses as they are (measured: at most
     # 6e-6 deg and 2e-4 mm).
-    assert _rotation_error_deg(R, R_cv) < 1e-4
-    assert _translation_error(t, t_cv.ravel()) < 1e-2
+    assert_transform_close(_X(R, t), _X(R_cv, t_cv), rot_deg=1e-4, trans=1e-2)
     rot, trans = EXPECTED_CV2[method]
-    assert _rotation_error_deg(R, ref[:3, :3]) == pytest.approx(rot, abs=1e-3)
-    assert _translation_error(t, ref[:3, 3]) == pytest.approx(trans, abs=0.1)
-    assert _rotation_error_deg(R, ref[:3, :3]) < MAX_ROTATION_DEG
-    assert _translation_error(t, ref[:3, 3]) < MAX_TRANSLATION_MM
+    rot_err, trans_err = transform_errors(_X(R, t), ref)
+    assert rot_err == pytest.approx(rot, abs=1e-3)
+    assert trans_err == pytest.approx(trans, abs=0.1)
+    assert_transform_close(_X(R, t), ref, rot_deg=MAX_ROTATION_DEG, trans=MAX_TRANSLATION_MM)
 
 
 def test_facade_andreff_within_bounds_beside_cv2(recording):
@@ -234,10 +230,8 @@ def test_facade_andreff_within_bounds_beside_cv2(recording):
     R_cv, t_cv = _cv2("andreff")
     assert not _projection_warnings(messages), messages
     for R_, t_ in ((R, t), (R_cv, t_cv)):
-        assert _rotation_error_deg(R_, ref[:3, :3]) < MAX_ROTATION_DEG
-        assert _translation_error(t_, ref[:3, 3]) < MAX_TRANSLATION_MM
-    assert _rotation_error_deg(R, R_cv) < 0.3
-    assert _translation_error(t, t_cv.ravel()) < 50.0
+        assert_transform_close(_X(R_, t_), ref, rot_deg=MAX_ROTATION_DEG, trans=MAX_TRANSLATION_MM)
+    assert_transform_close(_X(R, t), _X(R_cv, t_cv), rot_deg=0.3, trans=50.0)
 
 
 def test_facade_daniilidis_is_right_where_cv2_is_not(recording):
@@ -246,16 +240,14 @@ def test_facade_daniilidis_is_right_where_cv2_is_not(recording):
     assert not _projection_warnings(messages), messages
     R_cv, t_cv = _cv2("daniilidis")
     # cv2 is 27 deg and 2.3 m off in millimetres (EXPECTED.txt) ...
-    assert _rotation_error_deg(R_cv, ref[:3, :3]) > 20
-    assert _translation_error(t_cv, ref[:3, 3]) > 1000
+    rot_cv, trans_cv = transform_errors(_X(R_cv, t_cv), ref)
+    assert rot_cv > 20 and trans_cv > 1000
     # ... ours is right: measured 0.389 deg, 52.1 mm
-    assert _rotation_error_deg(R, ref[:3, :3]) < MAX_ROTATION_DEG
-    assert _translation_error(t, ref[:3, 3]) < MAX_TRANSLATION_MM
+    assert_transform_close(_X(R, t), ref, rot_deg=MAX_ROTATION_DEG, trans=MAX_TRANSLATION_MM)
     # and close to cv2's own answer when cv2 is given metres, where EXPECTED.txt says it is
     # right (measured 0.21 deg and 3.4 mm apart: ours normalises lengths its own way)
     R_m, t_m = _cv2("daniilidis", 1e-3)
-    assert _rotation_error_deg(R, R_m) < 0.5
-    assert _translation_error(t, 1e3 * t_m.ravel()) < 10.0
+    assert_transform_close(_X(R, t), _X(R_m, 1e3 * t_m), rot_deg=0.5, trans=10.0)
 
 
 @pytest.mark.parametrize("method", axxb_cv.available_methods())
@@ -282,8 +274,7 @@ def test_every_method_is_within_the_bounds(recording, method):
     # 0.433 57.9, maximum_likelihood 0.158 23.4.
     _, _, _, ref = recording
     result, _, _ = _pythonic(method)
-    assert _rotation_error_deg(result.R, ref[:3, :3]) < MAX_ROTATION_DEG
-    assert _translation_error(result.t, ref[:3, 3]) < MAX_TRANSLATION_MM
+    assert_transform_close(result.X, ref, rot_deg=MAX_ROTATION_DEG, trans=MAX_TRANSLATION_MM)
 
 
 def test_facade_and_pythonic_entry_agree(recording):
@@ -291,8 +282,7 @@ def test_facade_and_pythonic_entry_agree(recording):
     for method in OPENCV_METHODS:
         (R, t), _ = _facade(method)
         result, _, _ = _pythonic(method)
-        assert _rotation_error_deg(R, result.R) < 1e-9, method
-        assert _translation_error(t, result.t) < 1e-6, method
+        assert_transform_close(_X(R, t), result.X, rot_deg=1e-9, trans=1e-6, msg=method)
 
 
 # ------------------------------------------------------------------------------ regression_24871

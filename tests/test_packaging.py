@@ -49,7 +49,6 @@ def test_a_plain_script_calibrates(method, tmp_path):
 
 
 def test_unchanged_cv2_code_after_patch_cv2_catches_our_errors(tmp_path):
-    pytest.importorskip("cv2")
     run_plain("""
         import cv2, numpy as np, axxb_cv
         axxb_cv.patch_cv2()
@@ -169,3 +168,16 @@ def test_every_subpackage_of_the_checkout_is_installed():
     folders |= {"axxb_cv.selection", "axxb_cv.association"}     # mapped from the root folders
     missing = sorted(name for name in folders if importlib.util.find_spec(name) is None)
     assert not missing, f"not installed: {missing} (add them to [tool.setuptools] packages)"
+
+
+def test_helper_modules_of_the_tests_shadow_no_installed_package():
+    # pytest puts tests/ first on sys.path, so a helper module there named like an installed
+    # top-level package (tests/datasets.py and Hugging Face `datasets`, say) would hide it from
+    # every test.  The helpers carry this project's prefix instead: axxb_testing, axxb_datasets.
+    from pathlib import Path
+
+    helpers = {p.stem for p in Path(__file__).resolve().parent.glob("*.py")
+               if not p.stem.startswith("test_") and p.stem != "conftest"}
+    assert helpers and all(name.startswith("axxb_") for name in helpers), sorted(helpers)
+    installed = set(importlib.metadata.packages_distributions())
+    assert not helpers & installed, sorted(helpers & installed)

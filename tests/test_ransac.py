@@ -20,17 +20,13 @@ from axxb_cv.outliers import outlier_poses
 from axxb_cv.selection.ransac import DualQuaternionRANSAC, dual_quaternion_hypotheses, dynamic_max_trials
 from axxb_cv.synthetic import corrupt_poses
 
-from datasets import load_camodocal, require
+from axxb_datasets import load_camodocal, require
+from axxb_testing import assert_transform_close, transform_errors
 
 CV2_FIVE = {"tsai": cv2.CALIB_HAND_EYE_TSAI, "park": cv2.CALIB_HAND_EYE_PARK,
             "horaud": cv2.CALIB_HAND_EYE_HORAUD, "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
             "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS}
 NOISE = dict(rotation_noise=1e-3, translation_noise=1e-3)  # 1 mrad, 1 mm per component
-
-
-def _errors(X, X_true):
-    return (float(geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3])),
-            float(np.linalg.norm(X[:3, 3] - X_true[:3, 3])))
 
 
 def _motions(G, C, pairs=None):
@@ -105,18 +101,24 @@ def test_screw_invariants_reject_bad_shapes():
 
 
 # ----------------------------------------------------------------------------- building blocks
+# N = ceil(log(1 - p) / log(1 - w^s)), w = n_inliers / n, worked by hand; the p = 0.99 rows are
+# entries of Hartley & Zisserman's table 4.3 (Multiple View Geometry, 2nd ed., sec. 4.7.1).
 @pytest.mark.parametrize("n_inliers,n,s,p,expected", [
-    (50, 100, 2, 0.99, 17),   # ceil(log 0.01 / log 0.75) = ceil(16.008)
-    (80, 100, 3, 0.99, 7),    # 1 - 0.8^3 = 0.488: ceil(6.44)
-    (100, 100, 2, 0.99, 1),   # all inliers: one trial (denominator at machine epsilon)
-    (0, 100, 2, 0.99, np.inf),
-    (30, 100, 2, 0.0, 0),
+    (50, 100, 2, 0.99, 17),     # log 0.01 / log 0.75 = -4.6052 / -0.28768 = 16.008
+    (70, 100, 2, 0.99, 7),      # 1 - 0.7^2 = 0.51: 4.6052 / 0.67334 = 6.839
+    (95, 100, 2, 0.99, 2),      # 1 - 0.95^2 = 0.0975: 4.6052 / 2.3279 = 1.978
+    (80, 100, 3, 0.99, 7),      # 1 - 0.8^3 = 0.488: 4.6052 / 0.71744 = 6.419
+    (70, 100, 4, 0.99, 17),     # 1 - 0.7^4 = 0.7599: 4.6052 / 0.27457 = 16.772
+    (50, 100, 4, 0.99, 72),     # 1 - 0.5^4 = 0.9375: 4.6052 / 0.064539 = 71.355
+    (50, 100, 8, 0.99, 1177),   # 1 - 0.5^8 = 0.99609: 4.6052 / 0.0039139 = 1176.6
+    (50, 100, 2, 0.95, 11),     # log 0.05 / log 0.75 = -2.9957 / -0.28768 = 10.413
+    (90, 100, 3, 0.999, 6),     # 1 - 0.9^3 = 0.271: 6.9078 / 1.3056 = 5.291
+    (100, 100, 2, 0.99, 1),     # all inliers: one trial (denominator at machine epsilon)
+    (0, 100, 2, 0.99, np.inf),  # no inliers: no sample can succeed
+    (30, 100, 2, 0.0, 0),       # p = 0: no trial needed
 ])
-def test_dynamic_max_trials_textbook_and_scikit_learn(n_inliers, n, s, p, expected):
-    from sklearn.linear_model._ransac import _dynamic_max_trials
-
+def test_dynamic_max_trials_textbook_values(n_inliers, n, s, p, expected):
     assert dynamic_max_trials(n_inliers, n, s, p) == expected
-    assert dynamic_max_trials(n_inliers, n, s, p) == _dynamic_max_trials(n_inliers, n, s, p)
 
 
 def test_dual_quaternion_hypotheses_exact_and_as_axxb_daniilidis():
@@ -169,7 +171,11 @@ def test_corrupt_poses_counts_and_kinds():
 
 
 # ----------------------------------------------------------------------------- the issue's numbers
-SEEDS = range(8)
+# The tests below were tuned on the scenes of seeds 0-7 (0-2 for the high fractions and the
+# consecutive pairs); they run on the held-out seeds 1000-1007 (1000-1002).  The 8-scene RMS
+# test is statistical (marked slow).
+TUNING_SEEDS = range(8)
+SEEDS = range(1000, 1008)
 
 
 def _corrupted_case(seed, fraction=0.2, n=20, setup="eye_in_hand"):
@@ -191,6 +197,7 @@ def _rms(errors):
     return np.sqrt(np.mean(np.square(errors), axis=0))
 
 
+@pytest.mark.slow
 def test_twenty_percent_corrupted_poses_issue_numbers():
     ours, clean, precision, recall = [], [], [], []
     cv2_err = {name: [] for name in CV2_FIVE}
@@ -203,23 +210,25 @@ def test_twenty_percent_corrupted_poses_issue_numbers():
         tp = np.sum(est.inlier_mask_ & truth)
         precision.append(tp / est.inlier_mask_.sum())
         recall.append(tp / truth.sum())
-        ours.append(_errors(est.X_, scene.X_true))
-        clean.append(_errors(axxb_cv.calibrate_hand_eye(G, scene.T_target2cam, method="park").X,
-                             scene.X_true))
+        ours.append(transform_errors(est.X_, scene.X_true))
+        clean.append(transform_errors(
+            axxb_cv.calibrate_hand_eye(G, scene.T_target2cam, method="park").X, scene.X_true))
         for name, code in CV2_FIVE.items():
-            cv2_err[name].append(_errors(_cv2_X(G, C, code), scene.X_true))
+            cv2_err[name].append(transform_errors(_cv2_X(G, C, code), scene.X_true))
         # Pose level: exactly the corrupted poses are flagged.
         np.testing.assert_array_equal(est.outlier_poses_, np.flatnonzero(bad))
     assert min(precision) >= 0.95 and min(recall) >= 0.95, (precision, recall)
     rms_ours, rms_clean = _rms(np.array(ours)), _rms(np.array(clean))
-    # Measured: 0.112 deg / 1.74 mm against 0.095 deg / 1.78 mm clean (ratios 1.17 and 0.98; the
-    # consensus keeps 16 of the 20 poses).  RMS over 8 scenes, since one scene's clean error can be
-    # small by luck; the issue's bound is 1.5x.
+    # Measured on the held-out seeds: 0.107 deg / 2.04 mm against 0.095 deg / 1.90 mm clean
+    # (ratios 1.13 and 1.07; on the tuning seeds 0.112 deg / 1.74 mm against 0.095 deg / 1.78 mm,
+    # 1.17 and 0.98; the consensus keeps 16 of the 20 poses), precision and recall 1.0.  RMS over
+    # 8 scenes, since one scene's clean error can be small by luck; the issue's bound is 1.5x.
     assert rms_ours[0] <= 1.5 * rms_clean[0] and rms_ours[1] <= 1.5 * rms_clean[1], (rms_ours, rms_clean)
     for name, errs in cv2_err.items():
         rms_cv2 = _rms(np.array(errs))
-        # Measured: cv2's RMS errors are 25-91 deg and 0.25-1.1 m (>= 140x ours); the issue asks
-        # "many times worse": >= 5x.
+        # Measured: cv2's RMS errors are >= 177x ours in rotation and >= 109x in translation on
+        # the held-out seeds (tuning seeds: 25-91 deg and 0.25-1.1 m, >= 140x ours); the issue
+        # asks "many times worse": >= 5x.
         assert rms_cv2[0] >= 5 * rms_ours[0] and rms_cv2[1] >= 5 * rms_ours[1], (name, rms_cv2, rms_ours)
 
 
@@ -255,20 +264,22 @@ def test_noise_free_data_exact_despite_corruption():
 
 @pytest.mark.parametrize("fraction", [0.3, 0.4])
 def test_high_outlier_fractions(fraction):
-    # 40 % of the poses corrupted leaves 36 % of all pairs as inliers.
-    for seed in range(3):
+    # 40 % of the poses corrupted leaves 36 % of all pairs as inliers.  Held-out seeds 1000-1002
+    # (tuned on 0-2): measured 0.05-0.13 deg, 0.9-2.7 mm (0.08-0.15 deg, 1.3-3.7 mm on 0-2).
+    for seed in range(1000, 1003):
         scene, C, bad = _corrupted_case(seed, fraction)
         est = DualQuaternionRANSAC(random_state=seed).fit_poses(scene.T_gripper2base, C)
         np.testing.assert_array_equal(est.pose_inlier_mask_, ~bad)
-        rot, trans = _errors(est.X_, scene.X_true)
-        assert rot < 0.3 and trans < 5e-3  # noise level: clean Park is at 0.05-0.15 deg, 1-3 mm
+        # The noise level: clean Park is at 0.05-0.15 deg, 1-3 mm.
+        assert_transform_close(est.X_, scene.X_true, rot_deg=0.3, trans=5e-3, msg=f"seed {seed}")
 
 
 def test_consecutive_pairs():
     # 60 poses, 59 consecutive motions.  The motions are judged exactly; a pose between two
     # corrupted ones has only outlier motions and cannot be judged (see outlier_poses), so the
-    # pose flags are checked where a pose has a clean neighbour on each side.
-    for seed in range(3):
+    # pose flags are checked where a pose has a clean neighbour on each side.  Held-out seeds
+    # 1000-1002 (tuned on 0-2).
+    for seed in range(1000, 1003):
         scene, C, bad = _corrupted_case(seed, n=60)
         est = DualQuaternionRANSAC(random_state=seed).fit_poses(scene.T_gripper2base, C,
                                                                  pairs="consecutive")
@@ -285,7 +296,7 @@ def test_eye_to_hand_and_other_final_methods(method):
     est = DualQuaternionRANSAC(final_method=method, random_state=0).fit_poses(G, C, setup="eye_to_hand")
     np.testing.assert_array_equal(est.outlier_poses_, np.flatnonzero(bad))
     clean = axxb_cv.calibrate_hand_eye(G, scene.T_target2cam, method=method, setup="eye_to_hand").X
-    ours, ref = _errors(est.X_, scene.X_true), _errors(clean, scene.X_true)
+    ours, ref = transform_errors(est.X_, scene.X_true), transform_errors(clean, scene.X_true)
     # One scene: 1.5x plus a floor of 0.05 deg / 1 mm (about the noise of one scene's error).
     assert ours[0] <= 1.5 * ref[0] + 0.05 and ours[1] <= 1.5 * ref[1] + 1e-3, (ours, ref)
     np.testing.assert_array_equal(est.inlier_mask_, est.residuals_ <= 1.0)
@@ -429,8 +440,7 @@ def test_camodocal_flags_frame_36():
     assert not est.inlier_mask_[involving].any()
     # Measured 8.2 deg / 21 mm from camodocal's own answer, which EXPECTED.txt calls untrustworthy
     # (cv2's Park is 7.9 deg / 20 mm from it); its loose band is 10 deg / 30 mm.
-    rot, trans = _errors(est.X_, X_ref)
-    assert rot < 10 and trans < 0.03, (rot, trans)
+    assert_transform_close(est.X_, X_ref, rot_deg=10, trans=0.03)
 
 
 def test_a_failed_fit_leaves_no_stale_attributes():

@@ -13,13 +13,10 @@ import pytest
 import axxb_cv
 from axxb_cv import geometry as geo
 
-from datasets import load_camodocal, load_moveit, load_visp, require
+from axxb_datasets import load_camodocal, load_moveit, load_visp, require
+from axxb_testing import assert_transform_close, transform_errors
 
 FIVE = ["tsai", "park", "horaud", "andreff", "daniilidis"]
-
-
-def _errors(X, X_ref):
-    return geo.rotation_distance_deg(X[:3, :3], X_ref[:3, :3]), np.linalg.norm(X[:3, 3] - X_ref[:3, 3])
 
 
 @pytest.mark.parametrize("method", ["tsai", "park", "horaud", "daniilidis"])
@@ -27,8 +24,7 @@ def test_visp_eye_in_hand_matches_published_eMc(method):
     require("visp")
     G, C, eMc = load_visp()
     R, t = axxb_cv.calibrateHandEye(G[:, :3, :3], G[:, :3, 3], C[:, :3, :3], C[:, :3, 3], method=method)
-    rot_deg, trans = _errors(geo.make_transform(R, t.ravel()), eMc)
-    assert rot_deg < 0.35 and trans < 2e-3, (rot_deg, trans)
+    assert_transform_close(geo.make_transform(R, t.ravel()), eMc, rot_deg=0.35, trans=2e-3)
     result = axxb_cv.calibrate_hand_eye(G, C, method=method)
     np.testing.assert_allclose(result.X, geo.make_transform(R, t.ravel()), atol=1e-12)
 
@@ -43,10 +39,10 @@ def test_visp_andreff_is_unit_invariant_where_cv2_is_not():
                                           method="andreff")
     np.testing.assert_allclose(R_mm, R_m, atol=1e-9)
     np.testing.assert_allclose(t_mm, 1000 * t_m, rtol=1e-9, atol=1e-9)
-    _, trans = _errors(geo.make_transform(R_m, t_m.ravel()), eMc)
+    _, trans = transform_errors(geo.make_transform(R_m, t_m.ravel()), eMc)
     R_cv, t_cv = cv2.calibrateHandEye(list(G[:, :3, :3]), list(G[:, :3, 3]), list(C[:, :3, :3]),
                                       list(C[:, :3, 3]), method=cv2.CALIB_HAND_EYE_ANDREFF)
-    _, trans_cv = _errors(geo.make_transform(R_cv, t_cv.ravel()), eMc)
+    _, trans_cv = transform_errors(geo.make_transform(R_cv, t_cv.ravel()), eMc)
     assert trans_cv > 0.05  # the published failure of cv2's Andreff
     assert trans < trans_cv
 
@@ -58,8 +54,7 @@ def test_moveit_eye_to_hand_both_entry_points(method):
     base2gripper = geo.se3_inverse(G)
     R, t = axxb_cv.calibrateHandEye(base2gripper[:, :3, :3], base2gripper[:, :3, 3], C[:, :3, :3],
                                     C[:, :3, 3], method=method)
-    rot_deg, trans = _errors(geo.make_transform(R, t.ravel()), cam2base)
-    assert rot_deg < 0.5 and trans < 3e-3, (rot_deg, trans)
+    assert_transform_close(geo.make_transform(R, t.ravel()), cam2base, rot_deg=0.5, trans=3e-3)
     result = axxb_cv.calibrate_hand_eye(G, C, method=method, setup="eye_to_hand")
     np.testing.assert_allclose(result.X, geo.make_transform(R, t.ravel()), atol=1e-12)
     assert result.rms_rotation_deg < 0.5
@@ -89,6 +84,5 @@ def test_camodocal_noisy_eye_to_hand_gives_finite_answers(method):
     assert np.all(np.isfinite(result.X))
     assert geo.orthonormality_error(result.R) < 1e-12 and np.linalg.det(result.R) > 0
     if method != "tsai":  # EXPECTED.txt: Tsai is 21.6 deg off, ruined by the outlier
-        rot_deg, trans = _errors(result.X, X_ref)
-        assert rot_deg < 10 and trans < 0.03, (rot_deg, trans)
+        assert_transform_close(result.X, X_ref, rot_deg=10, trans=0.03)
     assert any("outlier" in d for d in result.diagnostics)

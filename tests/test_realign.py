@@ -16,7 +16,6 @@ from axxb_cv.association import PoseStream, crosscheck, crosscheck_streams, real
 from axxb_cv.association.crosscheck import batch_motion_sets
 from axxb_cv.synthetic import simulate_streams
 
-from axxb_datasets import load_eth_streams, require
 from axxb_testing import ETH_REFERENCE, assert_transform_close
 
 
@@ -208,15 +207,8 @@ class TestCrossCheck:
 
 
 @pytest.fixture(scope="module")
-def eth():
-    require("eth")
-    t_hand, T_hand, t_eye, T_eye = load_eth_streams()
-    return PoseStream(t_hand, T_hand, name="hand"), PoseStream(t_eye, T_eye, name="eye")
-
-
-@pytest.fixture(scope="module")
-def eth_realigned(eth):
-    hand, eye = eth
+def eth_realigned(eth_streams):     # eth_streams: conftest.py
+    hand, eye = eth_streams
     return realign(hand, eye, eye_convention="cam2target")
 
 
@@ -239,8 +231,8 @@ def _consistency_minimum(hand, eye):
 
 
 class TestETH:
-    def test_offset_within_10ms_of_best_consistency(self, eth, eth_realigned):
-        hand, eye = eth
+    def test_offset_within_10ms_of_best_consistency(self, eth_streams, eth_realigned):
+        hand, eye = eth_streams
         r = eth_realigned
         assert abs(r.delta - (-0.02)) <= 0.010
         # On a 5 ms grid the consistency minimum is at -0.016 s; the invariants give
@@ -259,8 +251,8 @@ class TestETH:
         assert c.agree, c.verdict
         assert c.rotation_deviation_deg < 2.0 and c.translation_deviation < 0.01
 
-    def test_wrong_eye_convention_disagrees(self, eth, eth_realigned):
-        hand, eye = eth
+    def test_wrong_eye_convention_disagrees(self, eth_streams, eth_realigned):
+        hand, eye = eth_streams
         wrong = realign(hand, eye, eye_convention="target2cam", delta=eth_realigned.delta)
         c = crosscheck(wrong)
         assert not c.agree and c.likely_causes[0] == "eye_convention"

@@ -1,6 +1,7 @@
 """The registry is the single source of truth: one solver function and one row make a method."""
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -69,7 +70,6 @@ def test_constants_derive_from_the_rows():
         assert axxb_cv.METHOD_NAMES[method.code] == method.name
     assert [axxb_cv.CALIB_HAND_EYE_TSAI, axxb_cv.CALIB_HAND_EYE_PARK, axxb_cv.CALIB_HAND_EYE_HORAUD,
             axxb_cv.CALIB_HAND_EYE_ANDREFF, axxb_cv.CALIB_HAND_EYE_DANIILIDIS] == [0, 1, 2, 3, 4]
-    cv2 = pytest.importorskip("cv2")
     assert axxb_cv.CALIB_HAND_EYE_DANIILIDIS == cv2.CALIB_HAND_EYE_DANIILIDIS
 
 

@@ -20,6 +20,8 @@ from axxb_cv.solvers.kronecker import solve_kronecker
 from axxb_cv.solvers.shiu_ahmad import solve_shiu_ahmad
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
+from axxb_testing import assert_transform_close, relative_motions, transform_errors
+
 METHODS = ["shiu_ahmad", "chou_kamel", "kronecker"]
 SOLVER = {"shiu_ahmad": solve_shiu_ahmad, "chou_kamel": solve_chou_kamel,
           "kronecker": solve_kronecker}
@@ -31,23 +33,7 @@ SETUPS = ["eye_in_hand", "eye_to_hand"]
 # Noise-free recovery: the closed forms are exact, so only rounding separates them from the
 # truth (measured ~1e-13 deg and ~1e-15 relative); the bounds leave 7 orders for
 # ill-conditioned draws while still catching any modelling error, which is of order 1.
-EXACT_DEG = 1e-6
-EXACT_REL = 1e-6
-
-
-def _motions_all_pairs(scene):
-    """Explicit ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)`` for all i < j."""
-    G, C = scene.T_gripper2base, scene.T_target2cam
-    if scene.setup == "eye_to_hand":
-        G = geo.se3_inverse(G)
-    i, j = np.triu_indices(len(G), k=1)
-    return geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i])
-
-
-def _errors(X, X_true):
-    rot = float(geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3]))
-    trans = float(np.linalg.norm(X[:3, 3] - X_true[:3, 3]) / np.linalg.norm(X_true[:3, 3]))
-    return rot, trans
+EXACT = dict(rot_deg=1e-6, rel_trans=1e-6)   # degrees; translation relative to |t_true|
 
 
 def _random_X(seed):
@@ -70,9 +56,8 @@ def _motions_with_angles(X, angles, seed):
 @pytest.mark.parametrize("method", METHODS)
 def test_solve_axxb_recovers_X_noise_free(method, setup):
     scene = random_scene(10, setup=setup, random_state=11)
-    A, B = _motions_all_pairs(scene)
-    rot, trans = _errors(axxb_cv.solve_axxb(A, B, method=method), scene.X_true)
-    assert rot < EXACT_DEG and trans < EXACT_REL
+    A, B = relative_motions(scene)
+    assert_transform_close(axxb_cv.solve_axxb(A, B, method=method), scene.X_true, **EXACT)
 
 
 @pytest.mark.parametrize("setup", SETUPS)
@@ -81,8 +66,7 @@ def test_calibrate_hand_eye_recovers_X_noise_free(method, setup):
     scene = random_scene(8, setup=setup, max_angle_deg=40, random_state=12)
     result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
                                         method=method, setup=setup)
-    rot, trans = _errors(result.X, scene.X_true)
-    assert rot < EXACT_DEG and trans < EXACT_REL
+    assert_transform_close(result.X, scene.X_true, **EXACT)
     assert result.method == method
     assert result.extras.get("n_motions_used", 28) == 28    # every pair rotates
 
@@ -93,8 +77,7 @@ def test_cv2_facade_recovers_X_noise_free(method, setup):
     scene = random_scene(9, setup=setup, random_state=13)
     R, t = axxb_cv.calibrateHandEye(*scene.cv2_args(), method=CONSTANT[method])
     assert R.shape == (3, 3) and t.shape == (3, 1)
-    rot, trans = _errors(geo.make_transform(R, t.ravel()), scene.X_true)
-    assert rot < EXACT_DEG and trans < EXACT_REL
+    assert_transform_close(geo.make_transform(R, t.ravel()), scene.X_true, **EXACT)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -107,10 +90,9 @@ def test_cv2_facade_recovers_X_noise_free(method, setup):
 def test_recovers_X_near_half_turns(method, angles):
     X = _random_X(21)
     A, B = _motions_with_angles(X, angles, seed=22)
-    rot, trans = _errors(axxb_cv.solve_axxb(A, B, method=method), X)
     # Half turns are where the axis of a rotation is read from its symmetric part and the
     # skew part only decides its sign (measured errors < 1e-12 deg, 1e-14 relative).
-    assert rot < EXACT_DEG and trans < EXACT_REL
+    assert_transform_close(axxb_cv.solve_axxb(A, B, method=method), X, **EXACT)
 
 
 @pytest.mark.parametrize("method", ["shiu_ahmad", "chou_kamel"])
@@ -119,48 +101,63 @@ def test_small_rotations_are_left_out_of_axis_methods(method):
     A, B = _motions_with_angles(X, [0.7, 1.9, 1e-9, 2.4], seed=24)
     R, t, extras = SOLVER[method](A, B)
     assert extras["n_motions_used"] == 3
-    rot, trans = _errors(geo.make_transform(R, t), X)
-    assert rot < EXACT_DEG and trans < EXACT_REL
+    assert_transform_close(geo.make_transform(R, t), X, **EXACT)
+
+
+def _half_turn_errors_deg(method, seeds):
+    """Rotation errors (deg) with and without the axis-sign fix, per seed, near half turns."""
+    fixed, unfixed = [], []
+    for seed in seeds:
+        X = _random_X(seed)
+        rng = np.random.default_rng(50 + seed)
+        A, B = _motions_with_angles(X, np.pi - rng.uniform(0.0, 1e-4, 6), seed=60 + seed)
+        B[:, :3, :3] = geo.so3_exp(rng.normal(scale=2e-3, size=(len(B), 3))) @ B[:, :3, :3]
+        fixed.append(transform_errors(geo.make_transform(*SOLVER[method](A, B)[:2]), X)[0])
+        unfixed.append(transform_errors(geo.make_transform(*SOLVER[method](A, B, pi_margin=0.0)[:2]),
+                                        X)[0])
+    return fixed, unfixed
 
 
 @pytest.mark.parametrize("method", ["shiu_ahmad", "chou_kamel"])
 def test_axis_sign_near_half_turn_is_resolved_under_noise(method):
     # Six motions within 1e-4 rad of a half turn, camera rotations perturbed by 2e-3 rad:
     # the logs of A and B then disagree on the axis sign of about half of them.  With the
-    # sign fix (default pi_margin) the error stays at the noise level (measured 0.02-0.09
-    # deg); without it (pi_margin=0) two of these five seeds give X turned by 180 deg,
-    # which shows the test can fail.
-    fixed, unfixed = [], []
-    for seed in range(5):
-        X = _random_X(seed)
-        rng = np.random.default_rng(50 + seed)
-        A, B = _motions_with_angles(X, np.pi - rng.uniform(0.0, 1e-4, 6), seed=60 + seed)
-        B[:, :3, :3] = geo.so3_exp(rng.normal(scale=2e-3, size=(len(B), 3))) @ B[:, :3, :3]
-        fixed.append(_errors(geo.make_transform(*SOLVER[method](A, B)[:2]), X)[0])
-        unfixed.append(_errors(geo.make_transform(*SOLVER[method](A, B, pi_margin=0.0)[:2]), X)[0])
+    # sign fix (default pi_margin) the error stays at the noise level; without it
+    # (pi_margin=0) X comes out turned by 180 deg, which shows the test can fail.  Set on
+    # seeds 0-4 (measured 0.02-0.09 deg; two of the five turned by 180 deg without the fix);
+    # run on the held-out seeds 1000-1004 (measured 0.02-0.05 deg; all five turned by 180 deg).
+    fixed, unfixed = _half_turn_errors_deg(method, range(1000, 1005))
     assert max(fixed) < 0.5
     assert max(unfixed) > 10.0
 
 
 # ----------------------------------------------------------------- noise
 @functools.lru_cache(maxsize=None)
-def _noisy_errors(method):
-    """(rotation deg, relative translation) per seed over 30 seeded noisy scenes."""
+def _noisy_errors(method, first_seed=2000):
+    """(rotation deg, relative translation) per seed over 30 seeded noisy scenes.
+
+    Scene ``k`` has ``10 + k % 11`` poses and seed ``first_seed + k``.  The bounds were set on
+    seeds 1000-1029 (``first_seed=1000``); the test runs on the held-out seeds 2000-2029.
+    """
     out = []
-    for seed in range(30):
-        scene = random_scene(10 + seed % 11, rotation_noise=2e-3, translation_noise=2e-3,
-                             random_state=1000 + seed)
-        A, B = _motions_all_pairs(scene)
-        out.append(_errors(axxb_cv.solve_axxb(A, B, method=method), scene.X_true))
+    for k in range(30):
+        scene = random_scene(10 + k % 11, rotation_noise=2e-3, translation_noise=2e-3,
+                             random_state=first_seed + k)
+        A, B = relative_motions(scene)
+        out.append(transform_errors(axxb_cv.solve_axxb(A, B, method=method), scene.X_true,
+                                    relative=True))
     return np.array(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_noisy_accuracy_is_comparable_to_park(method):
     # Median over 30 scenes of 10-20 poses (all pairs), 2e-3 rad / 2e-3 m camera noise.
-    # Measured (rotation deg, relative translation): park 0.187 / 0.048, shiu_ahmad
-    # 0.196 / 0.046, chou_kamel 0.196 / 0.051, kronecker 0.187 / 0.048.  The bound is 3x
-    # Park's on the same scenes, plus absolute bounds at ~2x the measured medians.
+    # Measured on the tuning seeds 1000-1029 (rotation deg, relative translation): park
+    # 0.187 / 0.048, shiu_ahmad 0.196 / 0.046, chou_kamel 0.196 / 0.051, kronecker 0.187 /
+    # 0.048.  The bound is 3x Park's on the same scenes, plus absolute bounds at ~2x the
+    # measured medians.  On the held-out seeds 2000-2029 the test runs on: park 0.175 / 0.038,
+    # shiu_ahmad 0.229 / 0.040, chou_kamel 0.229 / 0.044, kronecker 0.175 / 0.038.
     park = np.median(_noisy_errors("park"), axis=0)
     mine = np.median(_noisy_errors(method), axis=0)
     assert mine[0] < 3.0 * park[0] and mine[1] < 3.0 * park[1]
@@ -198,7 +195,7 @@ def test_degenerate_scenes_raise(method, make, setup):
 def test_solver_itself_rejects_degenerate_motions(method, make):
     # The registry's pre-check raises before the solver runs; the solvers must not rely on
     # it (they are also called by other layers), so they are called directly here.
-    A, B = _motions_all_pairs(make(8, random_state=42))
+    A, B = relative_motions(make(8, random_state=42))
     with pytest.raises(DegenerateMotionError):
         SOLVER[method](A, B)
 

@@ -176,14 +176,22 @@ def test_cv2_recovers_X_on_noise_free_random_scene(setup):
 
 
 # ----------------------------------------------------------------------------- OpenCV's distributions
+# Statistical checks over many seeded scenes (marked slow).  Their bounds were set on seeds
+# 0-199, 0-299 and 0-49; they run on as many held-out seeds from HELD_OUT_SEED on.
+HELD_OUT_SEED = 1000
+
 
 def _angle_rad(R):
     return np.linalg.norm(Rotation.from_matrix(R).as_rotvec(), axis=-1)
 
 
+@pytest.mark.slow
 def test_opencv_scene_distributions_match_the_cpp_test():
     """Ranges of generatePose: |theta * a| <= sqrt(3) theta_max, |t_k| in the given ranges."""
-    scenes = [opencv_scene(10, random_state=s) for s in range(200)]
+    # Measured on seeds 1000-1199: positive signs 0.498, mean angle 0.45 deg from its
+    # expectation (seeds 0-199: 0.494 and 0.16 deg).
+    seeds = range(HELD_OUT_SEED, HELD_OUT_SEED + 200)
+    scenes = [opencv_scene(10, random_state=s) for s in seeds]
     G = np.stack([sc.T_gripper2base for sc in scenes])
     X = np.stack([sc.X_true for sc in scenes])
     Y = np.stack([sc.Y_true for sc in scenes])
@@ -201,17 +209,20 @@ def test_opencv_scene_distributions_match_the_cpp_test():
     ang_x = _angle_rad(X[:, :3, :3])
     assert ang_x.max() <= np.sqrt(3) * np.deg2rad(50) + 1e-12
 
-    eth = [opencv_scene(10, setup="eye_to_hand", random_state=s) for s in range(200)]
+    eth = [opencv_scene(10, setup="eye_to_hand", random_state=s) for s in seeds]
     Xe = np.stack([sc.X_true for sc in eth])
     Ye = np.stack([sc.Y_true for sc in eth])
     assert np.abs(Xe[:, :3, 3]).min() >= 0.5 and np.abs(Xe[:, :3, 3]).max() < 3.5
     assert np.abs(Ye[:, :3, 3]).min() >= 0.05 and np.abs(Ye[:, :3, 3]).max() < 0.5
 
 
+@pytest.mark.slow
 def test_opencv_scene_noise_levels():
     """Noise on target2cam: 0.002 rad on the rvec, 0.005 on t; eye-to-hand robot: 0.001 / 0.001."""
+    # Measured on seeds 1000-1299: standard deviations within 1.3 % of the nominal (seeds
+    # 0-299: 0.9 %).
     rv, tv, rr, tr, rr_eih = [], [], [], [], []
-    for seed in range(300):
+    for seed in range(HELD_OUT_SEED, HELD_OUT_SEED + 300):
         for eth in (False, True):
             clean = opencv_scene(10, eye_to_hand=eth, noise=False, random_state=seed)
             noisy = opencv_scene(10, eye_to_hand=eth, noise=True, random_state=seed)
@@ -236,10 +247,12 @@ def test_opencv_scene_noise_levels():
     assert np.max(np.abs(np.concatenate(rr_eih))) == 0.0
 
 
+@pytest.mark.slow
 def test_opencv_scene_noisy_accuracy_is_within_opencv_thresholds():
     """cv2 PARK meets the OpenCV test's noise thresholds (rvec 2e-2, tvec 5e-2) on our scenes."""
+    # Measured on seeds 1000-1049: worst rvec 0.0081, |t| 0.038 (seeds 0-49: 0.0073, 0.042).
     for eth in (False, True):
-        for seed in range(50):
+        for seed in range(HELD_OUT_SEED, HELD_OUT_SEED + 50):
             scene = opencv_scene(10, eye_to_hand=eth, noise=True, random_state=seed)
             R, t = cv2.calibrateHandEye(*scene.cv2_args(), method=cv2.CALIB_HAND_EYE_PARK)
             rvec_diff = np.linalg.norm(cv2.Rodrigues(R)[0].ravel() - cv2.Rodrigues(scene.R_true)[0].ravel())

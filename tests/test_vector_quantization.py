@@ -2,8 +2,8 @@
 
 Conventions (the README's): eye-in-hand ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)`` with
 ``G`` = gripper2base, ``C`` = target2cam, ``X`` = cam2gripper, so ``A X = X B``.
-Errors of X: the geodesic angle to the truth (degrees) and the translation error (mm; the
-synthetic recording is in metres).
+Errors of X (``axxb_testing.transform_errors``): the geodesic angle to the truth (degrees) and
+the translation error (metres, the synthetic recording's unit; bounds are quoted in mm).
 """
 from __future__ import annotations
 
@@ -19,14 +19,10 @@ from axxb_cv.synthetic import parallel_axis_scene
 from axxb_cv.synthetic import ContinuousTrajectory, continuous_trajectory
 from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, axis_embedding, candidate_motions
 
+from axxb_testing import assert_transform_close, transform_errors
+
 # The issue's experiment: 2,000 poses, every 4th (500) -> all 124,750 pairs as candidates.
 N_POSES, STEP, N_SELECT, N_DRAWS = 2000, 4, 50, 20
-
-
-def _errors(X, X_true):
-    """(rotation error in degrees, translation error in mm) of X against the truth."""
-    return (float(geo.rotation_distance_deg(X[:3, :3], X_true[:3, :3])),
-            1000.0 * float(np.linalg.norm(X[:3, 3] - X_true[:3, 3])))
 
 
 def _unit(rng, n):
@@ -152,19 +148,37 @@ def test_axis_embedding_is_sign_invariant_and_isometric():
 
 
 # ----------------------------------------------------------------------------- the issue's claim
+# The selector was tuned on the recordings of benchmarks/bench_selection.py, seeds 0-15 (the
+# issue's recording is seed 0).  The accuracy claims (statistical, marked slow) run on a
+# held-out recording, seed 1000 (selector seed 1000, random draws from seed 1001); the other
+# tests of the experiment stay on the issue's recording.
+HELD_OUT_RECORDING = 1000
+
+
+def _experiment(seed, timed=False):
+    """Recording ``seed``, its 124,750 candidates and the selection (random_state=seed) on them."""
+    G, C, X_true = continuous_trajectory(N_POSES, rotation_noise=0.002, translation_noise=0.002,
+                                         random_state=seed)
+    A, B, pairs = candidate_motions(G, C, step=STEP)
+    if timed:
+        VectorQuantizationSelector(N_SELECT, random_state=seed).fit(A[:2000], B[:2000])   # warm-up
+    t0 = time.perf_counter()
+    sel = VectorQuantizationSelector(N_SELECT, random_state=seed).fit(A, B, pairs)
+    seconds = time.perf_counter() - t0
+    return {"G": G, "C": C, "X": X_true, "A": A, "B": B, "pairs": pairs, "sel": sel,
+            "seconds": seconds, "seed": seed}
+
 
 @pytest.fixture(scope="module")
 def experiment():
     """The issue's recording (seed 0), its 124,750 candidates and the selection on them."""
-    G, C, X_true = continuous_trajectory(N_POSES, rotation_noise=0.002, translation_noise=0.002,
-                                         random_state=0)
-    A, B, pairs = candidate_motions(G, C, step=STEP)
-    VectorQuantizationSelector(N_SELECT, random_state=0).fit(A[:2000], B[:2000])   # warm-up
-    t0 = time.perf_counter()
-    sel = VectorQuantizationSelector(N_SELECT, random_state=0).fit(A, B, pairs)
-    seconds = time.perf_counter() - t0
-    return {"G": G, "C": C, "X": X_true, "A": A, "B": B, "pairs": pairs, "sel": sel,
-            "seconds": seconds}
+    return _experiment(0, timed=True)
+
+
+@pytest.fixture(scope="module")
+def held_out_experiment():
+    """The same experiment on a recording the selector was not tuned on."""
+    return _experiment(HELD_OUT_RECORDING)
 
 
 def _consecutive(e):
@@ -173,15 +187,16 @@ def _consecutive(e):
     return Ac[:N_SELECT], Bc[:N_SELECT]
 
 
-def test_selected_motions_beat_consecutive_motions(experiment):
-    e = experiment
+@pytest.mark.slow
+def test_selected_motions_beat_consecutive_motions(held_out_experiment):
+    e = held_out_experiment
     A, B, X_true, s = e["A"], e["B"], e["X"], e["sel"].selected_
     assert 45 <= len(s) <= N_SELECT          # "about 50"
-    err_sel = _errors(axxb_cv.solve_axxb(A[s], B[s], method="park"), X_true)
-    err_con = _errors(axxb_cv.solve_axxb(*_consecutive(e), method="park"), X_true)
+    err_sel = transform_errors(axxb_cv.solve_axxb(A[s], B[s], method="park"), X_true)
+    err_con = transform_errors(axxb_cv.solve_axxb(*_consecutive(e), method="park"), X_true)
     print(f"\npark: selected {err_sel}, consecutive {err_con}")
-    # The issue: at least twice as accurate (measured: about 25x in rotation, 18x in
-    # translation).
+    # The issue: at least twice as accurate (measured on the held-out recording: 48x in
+    # rotation, 27x in translation; about 25x and 18x on the issue's recording, seed 0).
     assert err_sel[0] * 2.0 <= err_con[0]
     assert err_sel[1] * 2.0 <= err_con[1]
 
@@ -190,7 +205,8 @@ def test_selected_motions_beat_consecutive_motions(experiment):
 def test_consecutive_motions_defeat_other_methods_that_the_selection_serves(experiment, method):
     # The consecutive motions turn by ~0.5 deg each: below Tsai's 17.25 deg floor, and too
     # little for Daniilidis' null space to survive the noise; both raise here (Daniilidis on
-    # 7 of the benchmark's 16 recordings), while both solve from the selected motions.
+    # 7 of the benchmark's 16 recordings, and not on the held-out recording 1000), while both
+    # solve from the selected motions.  A fact about the issue's recording, seed 0.
     e = experiment
     s = e["sel"].selected_
     assert np.all(np.isfinite(axxb_cv.solve_axxb(e["A"][s], e["B"][s], method=method)))
@@ -198,21 +214,23 @@ def test_consecutive_motions_defeat_other_methods_that_the_selection_serves(expe
         axxb_cv.solve_axxb(*_consecutive(e), method=method)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["park", "daniilidis"])
-def test_selected_motions_beat_random_draws(experiment, method):
-    e = experiment
+def test_selected_motions_beat_random_draws(held_out_experiment, method):
+    e = held_out_experiment
     A, B, X_true, s = e["A"], e["B"], e["X"], e["sel"].selected_
-    err_sel = _errors(axxb_cv.solve_axxb(A[s], B[s], method=method), X_true)
-    rng = np.random.default_rng(1)
+    err_sel = transform_errors(axxb_cv.solve_axxb(A[s], B[s], method=method), X_true)
+    rng = np.random.default_rng(e["seed"] + 1)
     draws = [rng.choice(len(A), size=N_SELECT, replace=False) for _ in range(N_DRAWS)]
-    err_rnd = np.median([_errors(axxb_cv.solve_axxb(A[d], B[d], method=method), X_true)
+    err_rnd = np.median([transform_errors(axxb_cv.solve_axxb(A[d], B[d], method=method), X_true)
                          for d in draws], axis=0)
     print(f"\n{method}: selected {err_sel}, random median {tuple(err_rnd)}")
-    # The issue: more accurate than the median of 20 random draws.  Measured here: 2.2x
-    # (rotation) and 1.9x (translation) with Park, 1.35x and 1.85x with Daniilidis.  It is
-    # not guaranteed on every recording: over the 16 seeds of benchmarks/bench_selection.py
-    # the rotation error is lower on all 16 and the translation error on 14 (Park), so the
-    # test fixes the recording (seed 0, the benchmark's first).
+    # The issue: more accurate than the median of 20 random draws.  Measured on the held-out
+    # recording: 1.06x (rotation) and 1.44x (translation) with Park, 1.36x and 1.61x with
+    # Daniilidis (on the issue's recording, seed 0, with draws from seed 1: 2.2x and 1.9x,
+    # 1.35x and 1.85x).  It is not guaranteed on every recording: over the 16 seeds of
+    # benchmarks/bench_selection.py the rotation error is lower on all 16 and the translation
+    # error on 14 (Park), so the test fixes one recording.
     assert err_sel[0] < err_rnd[0]
     assert err_sel[1] < err_rnd[1]
 
@@ -306,8 +324,7 @@ def test_noise_free_selection_gives_the_exact_X():
     angle = sel.rotation_angles_deg_
     np.testing.assert_array_equal(sel.eligible_mask_, (angle >= 5.0) & (angle <= 150.0))
     X_hat = axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_], method="park")
-    rot, trans = _errors(X_hat, X)
-    assert rot < 1e-9 and trans < 1e-9
+    assert_transform_close(X_hat, X, rot_deg=1e-9, trans=1e-12)   # 1e-9 deg, 1e-9 mm
 
 
 def test_outlier_poses_are_never_selected(small):
@@ -326,8 +343,9 @@ def test_outlier_poses_are_never_selected(small):
     assert not np.any(touched[sel.selected_])
     # Most (> 90 %) of the corrupted candidates are rejected outright by the consistency test.
     assert np.mean(sel.eligible_mask_[touched & (sel.rotation_angles_deg_ >= 5.0)]) < 0.1
-    rot, trans = _errors(axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_]), X)
-    assert rot < 0.3 and trans < 5.0          # as without outliers (noise 2 mrad, 2 mm)
+    # As without outliers (noise 2 mrad, 2 mm): 0.3 deg, 5 mm.
+    assert_transform_close(axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_]), X, rot_deg=0.3,
+                           trans=5e-3)
 
 
 def test_without_pairs_poses_may_repeat_but_axes_stay_apart(small):
@@ -335,8 +353,8 @@ def test_without_pairs_poses_may_repeat_but_axes_stay_apart(small):
     sel = VectorQuantizationSelector(20, random_state=0).fit(A, B)
     assert len(sel.selected_) == 20
     assert np.all(sel.separation_deg_[1:] >= 2.0)
-    rot, trans = _errors(axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_]), X)
-    assert rot < 0.3 and trans < 5.0
+    assert_transform_close(axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_]), X, rot_deg=0.3,
+                           trans=5e-3)   # 0.3 deg, 5 mm
 
 
 def test_max_per_cluster_allows_several_motions_per_cell(small):

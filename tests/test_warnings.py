@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -19,8 +20,6 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, HandEyeWarning
 from axxb_cv.synthetic import random_scene
-
-cv2 = pytest.importorskip("cv2")
 
 OPENCV_METHODS = ["tsai", "park", "horaud", "andreff", "daniilidis"]
 

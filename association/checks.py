@@ -10,8 +10,8 @@ Two mistakes give no error of their own downstream, or a misleading one:
   :data:`PLAUSIBLE_RATE_HZ`), and says which time scale brings a stream back to seconds.
 - **Swapped streams.**  Calibrating with the camera's poses as the hand and the robot's as
   the eye is a consistent problem: it has an exact solution, the residuals are small and
-  the batch cross-check agrees, yet X is not the hand-eye transform (on ``sample_data`` it
-  puts the camera 0.69 m from the flange, 0.75 m and 143 deg from the true X).  Only the
+  the batch cross-check agrees, yet X is not the hand-eye transform (it is the fixed
+  transform of the swapped problem, unrelated to where the camera sits on the flange).  Only the
   rates tell: robots log their pose at 100-1000 Hz, cameras and trackers at 15-60 Hz, so a
   hand stream :data:`SWAP_RATE_RATIO` times slower than the eye stream is reported as
   probably swapped.

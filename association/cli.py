@@ -37,21 +37,12 @@ the warning is also in the JSON's ``warnings``.  The summary gives both rates.
 Method
 ------
 The default is ``--method park`` (Park & Martin's closed form), not
-``calibrate_hand_eye``'s default ``maximum_likelihood``: on realigned streams it is as
-accurate, and on the inconsistent pairs this tool exists to catch it is much faster, since
-maximum likelihood iterates there.  Measured with ``realign`` (residuals on every pair
-included), three runs on a shared 2-core machine:
-
-- accuracy, ``sample_data`` (known X): Park 0.013 deg / 0.14 mm from the truth with 1,000
-  pairs, maximum likelihood 0.012 deg / 0.14 mm; with all 1,665 pairs 0.009 deg / 0.18 mm
-  against 0.007 deg / 0.07 mm; 4,000 pairs of a simulated 10-minute recording 0.005 deg /
-  0.14 mm against 0.008 deg / 0.09 mm.  On the ETH recording Park lands 0.12 deg / 2.7 mm
-  from EXPECTED.txt's reference, maximum likelihood 0.46 deg / 1.3 mm, but that reference
-  is itself a Park solution and cannot rank the two;
-- time, consistent pairs: maximum likelihood took 1.0-1.9 times Park's time (ETH, 1,000
-  pairs: 0.65-1.7 s for Park, 0.81-3.0 s; 4,000 simulated pairs: 10.1 s against 11.2 s);
-- time, the wrong ``--eye-convention``: 2-15 times (ETH, all 1,685 pairs: 1.9-5.0 s for
-  Park, 8.2-33 s).
+``calibrate_hand_eye``'s default ``maximum_likelihood``: on realigned streams the pairs are
+many and spread over the recording, so the closed form is about as accurate, and on the
+inconsistent pairs this tool exists to catch (a wrong ``--eye-convention``) it is much
+faster: it is one solve, while maximum likelihood iterates on data that no X fits.
+``benchmarks/bench_realign.py`` times the steps on an hour of simulated streams, with the
+errors of X against the simulation's truth.
 
 ``--method maximum_likelihood`` (or any method of ``calibrate_hand_eye``) is one flag away.
 

@@ -2,7 +2,7 @@
 
 The realigned pairs rest on three assumptions that nothing inside a solver can test: the
 time offset, the eye convention (target2cam or cam2target) and the data itself.  The batch
-method of Ackerman & Chirikjian (review section 3.8, eqs. 47-66; ``axxb_cv.solve_axxb(A, B,
+method of Ackerman & Chirikjian (the review, section 3.8, eqs. 47-66; ``axxb_cv.solve_axxb(A, B,
 method="batch")``) needs none of the pairing: it compares the *distributions* of the hand's
 motions and of the eye's motions, ``{A} = X {B} X^-1`` as sets, through their means and
 covariances on SE(3).  When the two answers agree, the pairing is consistent with the raw
@@ -17,12 +17,13 @@ windowed motions over ``window`` seconds: ``A(t) = inv(G(t + w)) G(t)`` from the
 (gripper2base; base2gripper for eye-to-hand) and ``B(t) = C(t + w) inv(C(t))`` from the eye
 (target2cam), the motions ``A_ij = inv(G_j) G_i``, ``B_ij = C_j inv(C_i)``.  The
 uniform grids make each set an equal-weight quadrature of the same stretch of motion, which
-is what the batch equations need: sampled at the raw timestamps, 5 % of randomly dropped
-samples move the batch rotation by about 1 deg through the covariances' eigenvectors, on the
-uniform grids by under 0.1 deg.  The offset ``delta`` is used only to restrict both sets to
-the time span both streams cover and to remove the other stream's gaps from each, never to
-pair motions: an error of ``e`` seconds in ``delta`` changes each set by a fraction ``e /
-span``.  The batch method then sees two unordered sets of different sizes.
+is what the batch equations need: sampled at the raw timestamps, randomly dropped samples
+would weigh the stretches around them less in one set than in the other, and the
+covariances' eigenvectors, hence the batch rotation, follow that weighting.  The offset
+``delta`` is used only to restrict both sets to the time span both streams cover and to
+remove the other stream's gaps from each, never to pair motions: an error of ``e`` seconds
+in ``delta`` changes each set by a fraction ``e / span``.  The batch method then sees two
+unordered sets of different sizes.
 
 Agreement
 ---------
@@ -32,19 +33,20 @@ Agreement
    related by conjugation, e.g. with the wrong eye convention);
 2. the two X are within ``rotation_tolerance_deg`` and ``translation_tolerance``; by default
    ``clip(3 * rms, 2 deg, 5 deg)`` in rotation and ``3 * rms`` in translation, with ``rms``
-   the pairs' RMS residuals on the check motions (below).  The floor of 2 deg is the batch
-   method's own accuracy on real data (on the ETH recording it lands 1.0 deg and 6 mm from
-   the pair solution at a 1 s window, which stands 0.8 deg / 14 mm RMS from its motions); the
-   cap of 5 deg keeps a bad fit from loosening the test;
+   the pairs' RMS residuals on the check motions (below).  The floor of 2 deg allows for the
+   batch method's own error on real data, which is far larger than the pairs' (it rests on
+   the sets' means and covariances, which a tracker's noise and the window's length bias);
+   the cap of 5 deg keeps a bad fit from loosening the test;
 3. the pairs are self-consistent: their rotation angles correlate (Pearson r >= 0.9; the
    angles of ``A`` and ``B`` must agree whatever X is and whatever the eye convention, so
    a low r means the pairing in time is wrong), and X fits them to within ``FIT_RATIO``
    times their angle mismatch (when the angles agree and X still does not fit, the poses
    are in the wrong convention or setup).
 
-What it does not catch: an offset error of a few tens of milliseconds biases X by a degree
-or two (on the synthetic sessions, 50 ms gives 2.6 deg) while every criterion still holds;
-the time offset's own ``std_error`` and ``score`` are the check for that.
+What it does not catch: an offset error of a few tens of milliseconds, small enough for the
+paired motions to still correspond, biases X (by about the angle the streams turn in that
+time) while every criterion still holds; the time offset's own ``std_error`` and ``score``
+are the check for that.
 
 The check motions are the pairs' own windowed motions: each pair with the first pair at
 least ``window`` seconds later.
@@ -68,10 +70,9 @@ from .time_offset import _check_stream
 
 __all__ = ["CrossCheck", "crosscheck", "crosscheck_streams", "DEFAULT_WINDOW", "MAX_BATCH_MOTIONS", "FIT_RATIO"]
 
-#: Window (seconds) of the batch side's motions.  On the synthetic sessions of the tests the
-#: batch rotation error is 0.04-0.1 deg for 0.3-1 s and grows beyond 2 s (the sets spread
-#: too far for the SE(3) mean); on the ETH recording it is 4 deg at 0.3 s, 1.0 deg at 1 s and
-#: 0.6 deg at 4 s (a noisy tracker needs motions well above its noise).
+#: Window (seconds) of the batch side's motions: short windows give motions that a noisy
+#: tracker's noise swamps (the batch method needs motions well above the noise), long ones
+#: spread the sets too far for the SE(3) mean; one second sits between the two.
 DEFAULT_WINDOW = 1.0
 #: Motions per set at most (the grid step grows beyond a stream's period to respect it).
 MAX_BATCH_MOTIONS = 20_000

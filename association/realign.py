@@ -26,9 +26,11 @@ from .time_offset import TimeOffset, _check_stream, estimate_time_offset
 
 __all__ = ["Realignment", "realign", "EYE_CONVENTIONS", "DEFAULT_MAX_PAIRS"]
 
-#: Pairs calibrated at most by default: on the synthetic sessions of the tests (0.1 deg /
-#: 0.5 mm noise on both streams) X comes within 0.02-0.04 deg and 0.1-0.3 mm of the truth,
-#: and Park on all 499,500 pairs of 1,000 poses takes about a second.
+#: Pairs calibrated at most by default: once the pairs are many and spread over the
+#: recording, X improves only as one over the square root of their number, while the
+#: residuals and diagnostics of all ``n (n - 1) / 2`` motions cost in proportion to their
+#: count (``benchmarks/bench_realign.py`` measures the time and the error of X on an hour
+#: of simulated streams).
 DEFAULT_MAX_PAIRS = 1000
 
 
@@ -185,22 +187,18 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
         within ``gap_margin`` of an eye gap.  Default: 2 hand periods.
     method : str or int
         Passed to :func:`axxb_cv.calibrate_hand_eye`.  The default is Park's closed form
-        (also ``axxb-realign``'s): one pass, about a second on 1,000 pairs whatever the
-        data.  Maximum likelihood (``"maximum_likelihood"``, ``calibrate_hand_eye``'s own
-        default) is as accurate on realigned streams (on ``sample_data``, 0.012 deg / 0.14
-        mm from the true X against Park's 0.013 deg / 0.14 mm) and took 1.0-1.9 times
-        Park's time on consistent pairs, but it iterates on inconsistent ones: with the
-        wrong eye convention it took 2-15 times as long (three runs on a shared 2-core
-        machine; on all 1,685 ETH pairs 8.2-33 s against 1.9-5.0 s).  On the ETH recording
-        Park lands 0.12 deg and 2.7 mm from EXPECTED.txt's reference, maximum likelihood
-        0.46 deg and 1.3 mm; that reference is itself a Park solution, so it does not rank
-        the two.
+        (also ``axxb-realign``'s): one pass, whatever the data.  Maximum likelihood
+        (``"maximum_likelihood"``, ``calibrate_hand_eye``'s own default) is about as accurate
+        on realigned streams, whose many pairs average the noise out, but it iterates, and
+        on inconsistent pairs (the wrong eye convention, which
+        :func:`axxb_cv.association.crosscheck` exists to catch) it iterates for long, since
+        no X fits them (``benchmarks/bench_realign.py`` times the steps).
     setup : {"eye_in_hand", "eye_to_hand"}
         Passed to :func:`axxb_cv.calibrate_hand_eye`.
     pairs : {"all", "consecutive"} or array_like
         Motions of the calibration (``calibrate_hand_eye``'s ``pairs``; for maximum
         likelihood only the residuals and diagnostics use them).  With ``max_pairs`` =
-        1,000, "all" is 499,500 motions, about a second.
+        1,000, "all" is 499,500 motions.
     time_offset_options : dict, optional
         Keyword arguments for :func:`axxb_cv.association.estimate_time_offset` (``window``,
         ``grid_step``, ...).

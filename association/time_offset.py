@@ -51,14 +51,15 @@ from axxb_cv.streams import PoseStream
 __all__ = ["TimeOffset", "estimate_time_offset"]
 
 #: The refinement uses at most this many eye motions (evenly spread over the recording):
-#: more only sharpen a standard error already far below a millisecond.
+#: more only sharpen the standard error, which falls as one over the square root of their
+#: number, while every evaluation of the score costs in proportion to it.
 MAX_REFINE_MOTIONS = 20_000
 
 #: The refinement low-passes the hand stream with a Gaussian of this many eye periods
-#: (see :func:`_smoothed`).  On 8 seeded sessions per rate pair with the impairments of the
-#: tests it takes the worst error in delta from 1.05 ms to 0.24 ms at 1000 Hz / 60 Hz and
-#: from 0.79 ms to 0.58 ms at 100 Hz / 30 Hz, and makes ``std_error`` honest (without it
-#: the errors were 30 standard errors at 1000 Hz).
+#: (see :func:`_smoothed` for why): it removes the hand's noise and jitter on time scales the
+#: eye cannot resolve anyway, without blurring the motion the eye sees, so the score is
+#: smooth in delta and ``std_error`` reflects the real spread of delta
+#: (``benchmarks/bench_realign.py`` reports the error of delta against the truth).
 SMOOTH_EYE_PERIODS = 0.5
 #: The coarse grids hold at most this many points per stream (the step grows beyond its
 #: default for recordings longer than about 4.6 hours at a 30 Hz eye), which bounds the
@@ -365,9 +366,9 @@ def _positive(name, value):
 def default_window(hand: PoseStream, eye: PoseStream) -> float:
     """The default window: 0.5 s, or 8 periods of the slower stream if that is longer.
 
-    Long enough that the windowed rotation is well above the pose noise (on the ETH
-    recording the angle signals correlate at r = 0.95 for 0.3 s and 0.98 for 0.5 s, against
-    0.62 for 0.1 s), short enough to keep the motion's variations in time.
+    Long enough that the windowed rotation is well above the pose noise (the rotation over a
+    window grows with its length, the noise of its two end poses does not), short enough to
+    keep the motion's variations in time.
     """
     return max(0.5, 8.0 * max(hand.period, eye.period))
 
@@ -417,10 +418,10 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
     -----
     The coarse score is computed for every lag of the grids at once (FFT), which costs
     ``O(n log n)`` in the recording length; the refinement evaluates the continuous score
-    about 30 times on at most :data:`MAX_REFINE_MOTIONS` motions.  On two streams at
-    100 Hz and 30 Hz with 0.5 ms jitter, 5 % dropped samples, a 2 s gap and pose noise of
-    0.1 deg / 0.5 mm, the error in ``delta`` is a few tenths of a millisecond
-    (``tests/test_time_offset.py``).
+    at nine probes around the coarse peak, then in a bounded Brent search, on at most
+    :data:`MAX_REFINE_MOTIONS` motions.  ``tests/test_time_offset.py`` checks the accuracy
+    of ``delta`` on simulated streams with jitter, dropped samples, a gap and pose noise,
+    and ``benchmarks/bench_realign.py`` measures it on an hour of streams.
     """
     hand = _check_stream(hand, "hand")
     eye = _check_stream(eye, "eye")

@@ -1,13 +1,24 @@
 """axxb_cv: hand-eye calibration (AX = XB).
 
 A drop-in replacement for ``cv2.calibrateHandEye`` (same signature, inputs, constants and
-answers; much faster; named errors instead of silent identity or NaN results), a pythonic
-entry point with residuals and diagnostics, and the solvers of the literature behind one API.
+answers; faster, being vectorised over the motions where OpenCV loops over pairs, see
+``benchmarks/bench_opencv.py``; named errors instead of silent identity or NaN results), a
+pythonic entry point with residuals and diagnostics, and the solvers of the literature behind
+one API.
 
 Conventions: ``T_gripper2base`` maps gripper coordinates to base coordinates (OpenCV's
 names); motions satisfy ``A_i X = X B_i``; eye-in-hand ``A_ij = inv(G_j) G_i``,
 ``B_ij = C_j inv(C_i)``, ``X = cam2gripper``; quaternions are (w, x, y, z); se(3) vectors are
 ``[omega, v]``.
+
+Throughout the package, "the review" is [1]_, and "the review, section N, eq. M" refers to
+its sections and equations; its notation is followed where the code allows.
+
+References
+----------
+.. [1] Q. Ma and G. S. Chirikjian, "Review of Methods for Solving AX=XB Sensor Calibration
+   Problem", book chapter, Robot and Protein Kinematics Laboratory, The Johns Hopkins
+   University (undated manuscript; its latest references are from 2015).
 """
 from .constants import *  # noqa: F401,F403  (the method constants)
 from .constants import METHOD_NAMES

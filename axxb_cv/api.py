@@ -140,9 +140,11 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     method : str or int
         A method name or constant.  The default, ``"maximum_likelihood"``, estimates X and the
         other fixed transform jointly from the absolute poses, weighting each pose's residual
-        by its (estimated) noise; on OpenCV's noisy test scenes its RMS errors are about half
-        those of the best of OpenCV's five methods.  It uses every pose once, whatever
-        ``pairs`` says (``pairs`` still selects the motions of the residuals and diagnostics).
+        by its (estimated) noise; the absolute poses have independent errors, whereas the
+        motions of all pairs reuse every pose and so have correlated ones, which the closed
+        forms treat as independent (``benchmarks/bench_accuracy.py`` compares it with them
+        and with OpenCV's five methods).  It uses every pose once, whatever ``pairs`` says
+        (``pairs`` still selects the motions of the residuals and diagnostics).
         ``"park"``, ``"tsai"``, ... are the closed forms.
     setup : {"eye_in_hand", "eye_to_hand"}
         Eye-in-hand (camera on the gripper) returns cam2gripper.  Eye-to-hand (camera fixed,

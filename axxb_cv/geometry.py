@@ -435,7 +435,7 @@ def orthonormality_error(R):
 # the column-stacking vec of 3x3 matrices
 # ----------------------------------------------------------------------------------
 def vec(M):
-    """Column-stacking ``vec`` of 3x3 matrices (review eq. 29).
+    """Column-stacking ``vec`` of 3x3 matrices (the review's eq. 29).
 
     Parameters
     ----------

@@ -7,7 +7,7 @@ keeps ``theta`` and ``d``; so for the motions of a hand-eye recording, ``A_k X =
 
     theta(A_k) = theta(B_k)   and   d(A_k) = d(B_k)
 
-whatever X is.  These are the screw invariants (review section 3.4, eq. 22, where ``d`` is
+whatever X is.  These are the screw invariants (the review, section 3.4, eq. 22, where ``d`` is
 called the pitch; Daniilidis' screw congruence theorem in dual-quaternion form: the scalar
 parts ``cos(theta / 2)`` and ``-(d / 2) sin(theta / 2)`` of the dual quaternions of ``A`` and
 ``B`` agree).  They need no estimate of X, which makes them a cheap consistency test of

@@ -1,4 +1,4 @@
-"""Error metrics of an estimated X against the truth (review, Ma & Chirikjian, section 4.2).
+"""Error metrics of an estimated X against the truth (the review, section 4.2).
 
 Every function works on a batch of trials: estimates and truths of shape ``(..., 4, 4)``
 (rigid transforms; the rotation metrics also take rotations ``(..., 3, 3)``), with the
@@ -58,8 +58,9 @@ def _relative(X_est, X_true):
 
 
 def rotation_error_matrix(X_est, X_true):
-    """Matrix rotation error ``|R_true - R_est|_F`` (review eq. 67, after Tsai & Lenz and
-    Horaud & Dornaika).
+    """Matrix rotation error ``|R_true - R_est|_F`` (the review, eq. 67).
+
+    After Tsai & Lenz and Horaud & Dornaika.
 
     Parameters
     ----------
@@ -78,12 +79,12 @@ def rotation_error_matrix(X_est, X_true):
 
 
 def rotation_error_quaternion(X_est, X_true):
-    """Quaternion rotation error ``|q_true - q_est|`` (review eq. 68, after Daniilidis and
-    Andreff et al.).
+    """Quaternion rotation error ``|q_true - q_est|`` (the review, eq. 68).
 
-    ``q`` and ``-q`` are the same rotation, so the smaller of ``|q_true - q_est|`` and
-    ``|q_true + q_est|`` is returned: without that choice the metric would depend on
-    which of the two a conversion routine happens to return.
+    After Daniilidis and Andreff et al.  ``q`` and ``-q`` are the same rotation, so the
+    smaller of ``|q_true - q_est|`` and ``|q_true + q_est|`` is returned: without that
+    choice the metric would depend on which of the two a conversion routine happens to
+    return.
 
     Parameters
     ----------
@@ -106,7 +107,7 @@ def rotation_error_quaternion(X_est, X_true):
 
 
 def rotation_error_relative(X_est, X_true):
-    """Relative-rotation error: the size of ``R_true^T R_est`` (review eq. 69).
+    """Relative-rotation error: the size of ``R_true^T R_est`` (the review, eq. 69).
 
     The review writes ``|R_true^T R_est|``; any matrix norm of a rotation is a constant
     (the Frobenius norm is sqrt(3)), so the meaningful reading, used here, is the size of
@@ -127,8 +128,9 @@ def rotation_error_relative(X_est, X_true):
 
 
 def rotation_error_lie(X_est, X_true):
-    """Lie-algebra rotation error ``|log^vee(R_true^T R_est)|`` (review eq. 70, after
-    Ackerman & Chirikjian).
+    """Lie-algebra rotation error ``|log^vee(R_true^T R_est)|`` (the review, eq. 70).
+
+    After Ackerman & Chirikjian.
 
     Parameters
     ----------
@@ -144,7 +146,7 @@ def rotation_error_lie(X_est, X_true):
 
 
 def translation_error_relative(X_est, X_true):
-    """Relative translation error ``|t_true - t_est| / |t_true|`` (review eq. 71).
+    """Relative translation error ``|t_true - t_est| / |t_true|`` (the review, eq. 71).
 
     Dividing by ``|t_true|`` makes the error unit-free.
 
@@ -176,8 +178,9 @@ def translation_error_relative(X_est, X_true):
 
 
 def rms(errors, axis=None):
-    """Root mean square over trials, ``sqrt(mean(E^2))`` (review eqs. 72-73, after Horaud &
-    Dornaika): the "averaged" rotation or translation error of ``N`` trials.
+    """Root mean square over trials, ``sqrt(mean(E^2))`` (the review, eqs. 72-73).
+
+    The "averaged" rotation or translation error of ``N`` trials, after Horaud & Dornaika.
 
     Parameters
     ----------

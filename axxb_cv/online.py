@@ -4,16 +4,16 @@ Two estimators behind one class, :class:`OnlineHandEye`:
 
 ``"gradient"``
     Ackerman, Cheng, Boctor & Chirikjian, "Online ultrasound sensor calibration using
-    gradient descent on the Euclidean group", ICRA 2014 (review section 3.7, eqs. 42-46):
+    gradient descent on the Euclidean group", ICRA 2014 (the review, section 3.7, eqs. 42-46):
     X follows the right-invariant gradient of ``C(X) = sum ||A_i X - X B_i||_F^2`` on SE(3).
 ``"kalman"``
-    The Kronecker linear model of Andreff, Horaud & Espiau (review section 3.5, eq. 29) as a
+    The Kronecker linear model of Andreff, Horaud & Espiau (the review, section 3.5, eq. 29) as a
     ``filterpy.kalman.KalmanFilter`` on the state ``[vec(R_X); t_X]``; the review notes that
     the Kronecker method is the other one of its methods that works on-line.
 
 Conventions (the README's): motions satisfy ``A_i X = X B_i``; for eye-in-hand
 ``A_ij = inv(G_j) G_i`` (gripper2base ``G``), ``B_ij = C_j inv(C_i)`` (target2cam ``C``) and
-``X`` is cam2gripper.  ``vec`` stacks columns, as in review eq. 29.  Lengths are in the
+``X`` is cam2gripper.  ``vec`` stacks columns, as in the review's eq. 29.  Lengths are in the
 user's unit; internally they are divided by a length scale so that the answer does not
 depend on the unit.
 """
@@ -62,8 +62,8 @@ class OnlineHandEye(EstimatorMixin):
     Parameters
     ----------
     method : {"gradient", "kalman"}, default "gradient"
-        ``"gradient"``: gradient descent on SE(3) (Ackerman et al. 2014; review sec. 3.7).
-        ``"kalman"``: a Kalman filter on the Kronecker linear model (review eq. 29).
+        ``"gradient"``: gradient descent on SE(3) (Ackerman et al. 2014; the review, section 3.7).
+        ``"kalman"``: a Kalman filter on the Kronecker linear model (the review's eq. 29).
     X0 : array_like, shape (4, 4), optional
         Initial estimate of X (input length unit).  Gradient: the start of the descent.
         Kalman: the prior mean of the state.  Without it, :attr:`X` is only available once
@@ -80,7 +80,7 @@ class OnlineHandEye(EstimatorMixin):
         Gradient only: the most descent iterations per :meth:`update`.  The descent stops
         earlier when the gradient norm falls to `tolerance`.
     tolerance : float, default 1e-10
-        Gradient only: on the norm of the gradient (review eq. 43) of the *mean* cost in
+        Gradient only: on the norm of the gradient (the review's eq. 43) of the *mean* cost in
         normalised units.
     step : float, default 1.0
         Gradient only: the first trial step of the Armijo line search (normalised units);
@@ -124,20 +124,21 @@ class OnlineHandEye(EstimatorMixin):
     options_ : dict
         The method's options with their defaults filled in.
 
+    Notes
+    -----
     The same state is readable without the trailing underscore (``n_updates``, ...,
-    ``kf`` for the filter), as before.  The class follows scikit-learn's estimator contract:
+    ``kf`` for the filter).  The class follows scikit-learn's estimator contract:
     ``__init__`` only stores its arguments, which are checked at the first :meth:`update`;
     ``get_params``, ``set_params`` and ``sklearn.base.clone`` work.
 
-    Notes
-    -----
-    *Gradient.*  The cost is review eq. 46 with the squared Frobenius norm (smooth, and a
+    *Gradient.*  The cost is the review's eq. 46 with the squared Frobenius norm (smooth, and a
     quadratic in X's entries), over *all* motions seen so far, kept as running sufficient
     statistics (:class:`axxb_cv.solvers.descent.MotionMoments`): an update costs O(m) for
     its m new motions, and every gradient step afterwards O(1), however long the recording.
     Each update runs up to ``iterations`` steps ``X <- X exp(-alpha hat(grad))`` (eqs. 44-45)
-    with the right Lie derivative (eqs. 42-43) and an Armijo line search, so it converges
-    from a start tens of degrees and centimetres off.  Without ``X0``, the first update at
+    with the right Lie derivative (eqs. 42-43) and an Armijo line search, so every step
+    lowers the cost and the descent converges from a start far from X, as long as it lies
+    in the basin of the global minimum.  Without ``X0``, the first update at
     which the motions determine X runs the descent from the twelve rotations of the
     tetrahedral group at once and keeps the lowest cost (as
     :func:`~axxb_cv.solvers.gradient.solve_gradient` does; the cost has local minima half a
@@ -145,7 +146,7 @@ class OnlineHandEye(EstimatorMixin):
 
     *Kalman.*  State ``x = [vec(R_X); t_X / L]`` (12), ``F = I``, process noise
     ``Q = process_noise^2 I`` per motion; each motion is the measurement ``z = [0_9; t_A / L]``
-    of ``H = [[I9 - R_B (x) R_A, 0], [(t_B / L)^T (x) I3, I3 - R_A]]`` (review eq. 29; ``vec``
+    of ``H = [[I9 - R_B (x) R_A, 0], [(t_B / L)^T (x) I3, I3 - R_A]]`` (the review's eq. 29; ``vec``
     stacks columns) with noise ``diag(rotation_noise^2 I9, (translation_noise / L)^2 I3)``.
     A batch of m motions is one information-form update: the sums ``J = sum H^T R^-1 H`` and
     ``h = sum H^T R^-1 z`` (the same moments as the gradient cost) are passed to filterpy's
@@ -222,7 +223,7 @@ class OnlineHandEye(EstimatorMixin):
     def _started(self) -> bool:
         return hasattr(self, "options_")
 
-    # Read-only names of the state without the trailing underscore, kept for older code.
+    # Read-only aliases of the state without the trailing underscore.
     n_updates = property(lambda self: self.n_updates_ if self._started() else 0)
     n_motions = property(lambda self: self.n_motions_ if self._started() else 0)
     n_iterations = property(lambda self: self.n_iterations_ if self._started() else 0)

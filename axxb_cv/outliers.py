@@ -15,22 +15,10 @@ __all__ = ["outlier_poses"]
 
 
 def outlier_poses(pairs, inlier_mask, n_poses=None) -> np.ndarray:
-    """Which poses are outliers, from which of their motions are: a pose is an outlier when
-    most of its motions to the poses kept are.
+    """Which poses are outliers, given which of their motions are.
 
-    A corrupted pose spoils every motion it takes part in, and so each of its partners sees a
-    bad motion too.  Poses are therefore flagged one at a time and each flagged pose's motions
-    are discounted from its partners before the next is chosen.  A pose is a *suspect* when
-    more than half of its remaining motions are outliers; the suspect flagged next is the one
-    with the most outlier motions to partners that are not suspects themselves (evidence that
-    the pose, not its partner, is at fault), then the highest outlier fraction, then the most
-    outlier motions, then the lowest index.  Flagging stops when no suspect is left.
-
-    With all pairs and 40 % of the poses corrupted a good pose starts with about 40 % outlier
-    motions, all of them to suspects, and ends with only its own false rejections.  With
-    consecutive pairs a good pose between two bad ones has only outlier motions, but no
-    evidence against it: its neighbours are flagged first and it is kept (the most economical
-    explanation; the motions cannot tell more).
+    A pose is an outlier when most of its motions to the poses kept are (see Notes for the
+    order in which poses are flagged).
 
     Parameters
     ----------
@@ -45,6 +33,22 @@ def outlier_poses(pairs, inlier_mask, n_poses=None) -> np.ndarray:
     -------
     ndarray of bool, shape (n_poses,)
         True for an outlier pose.  A pose in no motion is not flagged.
+
+    Notes
+    -----
+    A corrupted pose spoils every motion it takes part in, and so each of its partners sees a
+    bad motion too.  Poses are therefore flagged one at a time and each flagged pose's motions
+    are discounted from its partners before the next is chosen.  A pose is a *suspect* when
+    more than half of its remaining motions are outliers; the suspect flagged next is the one
+    with the most outlier motions to partners that are not suspects themselves (evidence that
+    the pose, not its partner, is at fault), then the highest outlier fraction, then the most
+    outlier motions, then the lowest index.  Flagging stops when no suspect is left.
+
+    With all pairs and a fraction ``f`` of the poses corrupted, a good pose starts with about
+    that fraction ``f`` of outlier motions, all of them to suspects, and ends with only its
+    own false rejections.  With consecutive pairs a good pose between two bad ones has only
+    outlier motions, but no evidence against it: its neighbours are flagged first and it is
+    kept (the most economical explanation; the motions cannot tell more).
     """
     pairs = np.asarray(pairs)
     mask = np.asarray(inlier_mask)

@@ -479,10 +479,10 @@ def _pitch_mads(m: int) -> float:
 
     The largest of ``m`` noise-only gaps grows like ``sqrt(2 ln m)`` noise scales; pitch noise
     is far from identically distributed (the axis error ``~ noise / theta`` times the lever
-    ``|t_perp|`` varies by an order of magnitude between motions), so its tail is heavier: on
-    clean seeded scenes (``random_scene``, 1 mrad, 1 mm) the largest gap reached 3.8 MADs at
-    105 motions, 7.5 at 780, 8.1 at 4,950 and 8.3 at 44,850.  ``2.5 sqrt(2 ln m)`` (7.2 at 66
-    motions, 9.1 at 780, 11.6 at 44,850) stays above that.
+    ``|t_perp|`` varies by an order of magnitude between motions), so its tail is heavier than
+    a Gaussian's.  The bound is therefore ``2.5 sqrt(2 ln m)`` MADs (at least
+    ``OUTLIER_MADS``): the Gaussian growth with a margin for that tail
+    (``tests/test_diagnose.py`` checks that noise alone raises no outlier alarm).
     """
     return max(OUTLIER_MADS, 2.5 * float(np.sqrt(2.0 * np.log(max(m, 2)))))
 

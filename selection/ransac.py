@@ -1,7 +1,7 @@
 """RANSAC for hand-eye calibration with the dual-quaternion method.
 
 J. Schmidt, F. Vogt and H. Niemann, "Robust hand-eye calibration of an endoscopic surgery robot
-using dual quaternions", Pattern Recognition (DAGM) 2003, pp. 548-556 (review section 4.1):
+using dual quaternions", Pattern Recognition (DAGM) 2003, pp. 548-556 (the review, section 4.1):
 hypotheses of X from minimal samples of motions solved by Daniilidis' dual-quaternion method,
 inconsistent samples rejected cheaply by the screw invariants, the consensus found by residuals
 on SE(3), and X refitted on it.
@@ -97,11 +97,13 @@ _MAX_THRESHOLD_FRACTION = 1.0 / 3.0
 _SCALE_FLOOR = 1e-9
 #: Default least consensus: this fraction of the motions (and min_samples + 2).
 _MIN_INLIER_FRACTION = 0.1
-#: Local-optimisation rounds at most (they converge in 2-4 on the tests' data).
+#: Local-optimisation rounds at most (each round only moves the motions near the threshold in
+#: or out of the consensus, so few are needed; the cap ends a cycle between two consensuses).
 _MAX_REFITS = 20
 #: Hypothesis x motion products evaluated at once (bounds memory: ~10 arrays of 9 floats each).
 _EVAL_CHUNK = 1 << 17
-#: First batch of trials; doubled every batch (the adaptive count is often below 20).
+#: First batch of trials; doubled every batch.  With the defaults (``p = 0.99``, two-motion
+#: samples) the adaptive count is at most 16 once more than half of the pool are inliers.
 _FIRST_BATCH = 16
 _EPS = np.finfo(float).eps
 
@@ -158,7 +160,7 @@ def dual_quaternion_hypotheses(dA: np.ndarray, dB: np.ndarray):
 
     Notes
     -----
-    Per motion, the 6x8 block ``S_k`` of review eq. 26 (Daniilidis 1999, eq. 31) in the
+    Per motion, the 6x8 block ``S_k`` of the review's eq. 26 (Daniilidis 1999, eq. 31) in the
     vector parts ``a, a'`` of ``A_k`` and ``b, b'`` of ``B_k`` annihilates ``x = (q_X, q'_X)``.
     The two eigenvectors ``v1, v2`` of the smallest eigenvalues of ``sum_k S_k^T S_k`` span the
     solutions; ``x = alpha v1 + beta v2`` must satisfy ``q . q' = 0`` (eq. 24), a quadratic form
@@ -308,7 +310,7 @@ class _Motions:
 class DualQuaternionRANSAC(SelectorMixin):
     """RANSAC hand-eye calibration: hypotheses from minimal samples by the dual-quaternion method.
 
-    Schmidt, Vogt & Niemann (2003), review section 4.1; the trial loop follows scikit-learn's
+    Schmidt, Vogt & Niemann (2003), the review, section 4.1; the trial loop follows scikit-learn's
     ``RANSACRegressor`` (``__init__`` only stores, ``fit`` validates and returns ``self``,
     fitted attributes end in ``_``, the number of trials adapts to the inlier ratio).  The
     module docstring describes the algorithm step by step.

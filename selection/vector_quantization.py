@@ -1,8 +1,8 @@
 """Vector quantization of rotation axes: which motions of a long recording to calibrate from.
 
 Schmidt & Niemann, "Data selection for hand-eye calibration: a vector quantization
-approach", IJRR 27(9), 2008 (and Schmidt, Vogt & Niemann, VMV 2004); review of Ma &
-Chirikjian, section 4.1.  From a continuous recording, motions between poses close in
+approach", IJRR 27(9), 2008 (and Schmidt, Vogt & Niemann, VMV 2004); the review,
+section 4.1.  From a continuous recording, motions between poses close in
 time rotate too little and about nearly the same axis, so X from them is poor, and all
 ``n (n - 1) / 2`` pairs are too many to solve with every method.  Two motions determine X
 when their rotation axes are not parallel (Tsai & Lenz), and the more the axes differ and
@@ -166,27 +166,9 @@ def _robust_inliers(residual, tolerance_sigmas, floor):
 class VectorQuantizationSelector(SelectorMixin):
     """Keep one well-conditioned motion per cluster of rotation axes (Schmidt & Niemann 2008).
 
-    1. *Eligibility.*  A candidate is eligible when its gripper rotation is within
-       [`min_angle_deg`, `max_angle_deg`] and its gripper and camera motions agree on the
-       screw invariants that ``A = X B X^-1`` preserves whatever X is: the rotation angle and
-       the translation along the axis (``theta_A - theta_B`` and ``n_A . t_A - n_B . t_B``
-       within `consistency_sigmas` robust standard deviations of their medians).  This
-       rejects outlier poses and mismatched pairs, and the candidates whose noise happens
-       to be large.
-    2. *Vector quantization.*  The gripper rotation axes are mapped to the sign-invariant
-       embedding ``n n^T`` (:func:`axis_embedding`; ``n`` and ``-n`` are the same line) and
-       quantized by k-means (scikit-learn) into `n_clusters` cells of directions, fitted on
-       a random subsample of at most `max_fit_samples` eligible axes; every axis is then
-       assigned to its nearest centre.
-    3. *One well-conditioned motion per cell.*  Each cell offers its largest eligible
-       rotations, and the motions are chosen greedily, one per cell (`max_per_cluster`),
-       the largest rotation first and then always the motion that most reduces the
-       predicted variance of X's rotation, ``trace((sum_k theta_k^2 (I - n_k n_k^T))^-1)``
-       (see :func:`_greedy_information`): large angles and axes far from parallel, weighed
-       in one criterion.  An axis within `min_separation_deg` of a chosen one is not chosen,
-       and with the candidates' pose ``pairs`` no pose is used more than `max_pose_uses`
-       times (motions sharing a pose share its noise, which then does not average out).
-       ``selected_`` is in the order chosen, so every prefix is a good subset too.
+    Candidates whose gripper and camera motions agree are clustered by their rotation axes,
+    and one motion per cluster is chosen greedily by the information it adds about X (see
+    Notes for the three steps).
 
     Parameters
     ----------
@@ -219,8 +201,9 @@ class VectorQuantizationSelector(SelectorMixin):
         pose (1: the selected motions use disjoint poses).
     max_fit_samples : int, default 5000
         k-means is fitted on at most this many eligible axes drawn at random: a codebook of a
-        few dozen cells does not need all of a recording's pairs, and the subsample keeps
-        125,000 candidates well under a second.
+        few dozen cells does not need all of a recording's pairs, and the subsample bounds
+        the cost of the fit whatever the number of candidates (``benchmarks/bench_selection.py``
+        times the selection).
     n_init : int, default 1
         k-means restarts (scikit-learn's ``n_init``), fixed for reproducibility; the cells
         only need to partition the directions, not to be the best partition.
@@ -257,10 +240,32 @@ class VectorQuantizationSelector(SelectorMixin):
 
     Notes
     -----
+    1. *Eligibility.*  A candidate is eligible when its gripper rotation is within
+       [`min_angle_deg`, `max_angle_deg`] and its gripper and camera motions agree on the
+       screw invariants that ``A = X B X^-1`` preserves whatever X is: the rotation angle and
+       the translation along the axis (``theta_A - theta_B`` and ``n_A . t_A - n_B . t_B``
+       within `consistency_sigmas` robust standard deviations of their medians).  This
+       rejects outlier poses and mismatched pairs, and the candidates whose noise happens
+       to be large.
+    2. *Vector quantization.*  The gripper rotation axes are mapped to the sign-invariant
+       embedding ``n n^T`` (:func:`axis_embedding`; ``n`` and ``-n`` are the same line) and
+       quantized by k-means (scikit-learn) into `n_clusters` cells of directions, fitted on
+       a random subsample of at most `max_fit_samples` eligible axes; every axis is then
+       assigned to its nearest centre.
+    3. *One well-conditioned motion per cell.*  Each cell offers its largest eligible
+       rotations, and the motions are chosen greedily, one per cell (`max_per_cluster`),
+       the largest rotation first and then always the motion that most reduces the
+       predicted variance of X's rotation, ``trace((sum_k theta_k^2 (I - n_k n_k^T))^-1)``
+       (see :func:`_greedy_information`): large angles and axes far from parallel, weighed
+       in one criterion.  An axis within `min_separation_deg` of a chosen one is not chosen,
+       and with the candidates' pose ``pairs`` no pose is used more than `max_pose_uses`
+       times (motions sharing a pose share its noise, which then does not average out).
+       ``selected_`` is in the order chosen, so every prefix is a good subset too.
+
     Schmidt & Niemann quantize the rotation axes of all candidate motions with a vector
     quantizer and keep a representative per codebook cell, so that the kept axes cover the
     directions present and the non-parallelism criterion of Tsai & Lenz holds globally
-    (review, section 4.1).  Here the quantizer is k-means on the antipodally invariant
+    (the review, section 4.1).  Here the quantizer is k-means on the antipodally invariant
     embedding (cells of lines; folding the sphere onto a hemisphere would cut the cells
     that straddle its equator), and the representative is chosen by the information it
     adds rather than by its angle alone.
@@ -494,7 +499,7 @@ def _largest_per_cell(cand, cells, angles, r):
 def _greedy_information(axes, angles, cells, n_select, per_cell, min_separation, pose_pairs, max_uses):
     """Greedy A-optimal choice of motions from the pool, under the selection's constraints.
 
-    Linearising Park & Martin's rotation fit (review eq. 11) about the truth, an error
+    Linearising Park & Martin's rotation fit (the review's eq. 11) about the truth, an error
     ``R_X exp(hat(e))`` changes the residual of motion ``k`` by ``beta_k x e``
     (``beta_k = theta_k n_k``), so motion ``k`` informs ``R_X`` with the matrix
     ``theta_k^2 (I - n_k n_k^T)``: nothing about a rotation about its own axis, and the more

@@ -30,7 +30,7 @@ def _solver_settings(name: str, tol: float) -> dict:
 
 
 def import_cvxpy():
-    """cvxpy, imported on first use (it takes most of a second to import)."""
+    """cvxpy, imported on first use (importing it is slow, module notes)."""
     require_extra("convex", "the polynomial and convex hand-eye methods")
     import cvxpy
 

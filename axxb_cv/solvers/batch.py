@@ -1,12 +1,12 @@
 """Ackerman & Chirikjian's batch method: X from unordered sets of motions.
 
 M. K. Ackerman and G. S. Chirikjian, "A probabilistic solution to the AX = XB problem:
-sensor calibration without correspondence", GSI 2013 (the *paper*); the review of Ma &
-Chirikjian, section 3.8, eqs. (47)-(66) (the *review*).
+sensor calibration without correspondence", GSI 2013 (the *paper*); the review, section
+3.8, eqs. (47)-(66).
 
 The sets ``{A_i}`` and ``{B_j}`` are read as probability densities on SE(3).  For sets
 related by conjugation, ``{A_i} = {X B_j X^-1}`` in any order, their means and covariances
-satisfy (paper eq. 11, review eqs. 54-55)
+satisfy (paper eq. 11, the review's eqs. 54-55)
 
     M_A = X M_B X^-1   and   Sigma_A = Ad(X) Sigma_B Ad(X)^T,
 
@@ -29,7 +29,7 @@ from ..errors import DegenerateMotionError
 
 __all__ = ["solve_batch"]
 
-# The four proper sign matrices of paper eq. (14)-(15) / review eq. (65): the eigenvectors
+# The four proper sign matrices of paper eq. (14)-(15) / the review's eq. (65): the eigenvectors
 # of a covariance with distinct eigenvalues are fixed up to sign, and R_X must be proper.
 _SIGNS = np.array([np.diag(d) for d in ((1, 1, 1), (-1, -1, 1), (-1, 1, -1), (1, -1, -1))],
                   dtype=float)
@@ -45,7 +45,7 @@ _HAT_BASIS = geo.hat(np.eye(3))
 def _mean_and_covariance(T: np.ndarray, max_iterations: int, tolerance: float, name: str):
     """Mean ``M`` with ``sum_i log(M^-1 T_i) = 0`` and covariance of a set of motions.
 
-    Paper eqs. (8)-(9), review eqs. (50)-(51).  The iteration is the paper's (after its ref.
+    Paper eqs. (8)-(9), the review's eqs. (50)-(51).  The iteration is the paper's (after its ref.
     [15], Wang & Chirikjian 2008): start from ``M^0 = exp(mean_i log T_i)`` and step along
     the mean deviation, ``M <- M exp(mean_i log(M^-1 T_i))``, the descent direction of
     ``C(M) = |sum_i log(M^-1 T_i)|^2``, until the step is below ``tolerance``.  Loops over
@@ -82,7 +82,7 @@ def _rotation_eigenbasis(Sigma: np.ndarray, name: str, gap_tolerance: float):
     """Eigenvalues (ascending) and a proper eigenvector basis of the rotation block.
 
     Raises when the eigenvalues are (nearly) repeated: the eigenvectors of a repeated
-    eigenvalue are any rotation of one another, so review eq. (64) no longer confines
+    eigenvalue are any rotation of one another, so the review's eq. (64) no longer confines
     ``R_X`` to the four candidates of eq. (65) (the review, after eq. 66).
     """
     lam, Q = np.linalg.eigh(Sigma[:3, :3])
@@ -173,13 +173,13 @@ def solve_batch(A, B, *, max_iterations: int = 100, tolerance: float = 1e-12,
         two sets sample the same motions, ``{A_i} ~ {X B_j X^-1}``, clustered about their
         means with a rotation spread that differs about three axes.
     max_iterations : int
-        Iterations allowed for each mean (paper eq. 9 / review eq. 51).
+        Iterations allowed for each mean (paper eq. 9 / the review's eq. 51).
     tolerance : float
         The mean iteration stops when its step ``|mean_i log^v(M^-1 A_i)|`` is below this
         (radians plus normalised lengths).
     eigenvalue_gap : float
         Smallest accepted gap between consecutive eigenvalues of either rotation covariance,
-        relative to the largest; below it R_X is undetermined (review, after eq. 66).
+        relative to the largest; below it R_X is undetermined (the review, after eq. 66).
     ambiguity_ratio : float
         The best of the four candidates must have an error below this fraction of the
         second best, else the candidates cannot be told apart and an error is raised.
@@ -206,15 +206,15 @@ def solve_batch(A, B, *, max_iterations: int = 100, tolerance: float = 1e-12,
     Notes
     -----
     1. Means ``M_A``, ``M_B`` and covariances ``Sigma_A``, ``Sigma_B`` (6x6, ``[omega, v]``):
-       paper eqs. (8)-(9), review eqs. (50)-(51), by the iteration of
+       paper eqs. (8)-(9), the review's eqs. (50)-(51), by the iteration of
        :func:`_mean_and_covariance`.
     2. ``M_A X = X M_B`` and ``Ad(X^-1) Sigma_A Ad(X^-1)^T = Sigma_B``: paper eq. (11),
-       review eqs. (54)-(55).  For conjugate sets both hold exactly, not only to first
+       the review's eqs. (54)-(55).  For conjugate sets both hold exactly, not only to first
        order: ``log^v(M_A^-1 A_i) = Ad(X) log^v(M_B^-1 B_i)``.
-    3. The rotation blocks ``S1_A = R_X S1_B R_X^T`` (paper eq. 13, review eq. 63) have
+    3. The rotation blocks ``S1_A = R_X S1_B R_X^T`` (paper eq. 13, the review's eq. 63) have
        eigen-decompositions ``S1 = Q Lambda Q^T``, so ``Q_B^T R_X^T Q_A`` is a diagonal
-       sign matrix (paper eq. 14, review eq. 64): ``R_X = Q_A D Q_B^T`` with ``D`` one of
-       the four proper sign matrices (paper eq. 15, review eqs. 65-66).
+       sign matrix (paper eq. 14, the review's eq. 64): ``R_X = Q_A D Q_B^T`` with ``D`` one of
+       the four proper sign matrices (paper eq. 15, the review's eqs. 65-66).
     4. For each candidate, ``t_X`` from block 2 of eq. (55) (:func:`_translations`).
     5. The candidate with the smallest error in both batch equations
        (:func:`_candidate_errors`; the paper picks by eq. 12, the review by eqs. 57-58).

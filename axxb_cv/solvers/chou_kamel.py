@@ -1,8 +1,8 @@
 """Chou & Kamel (1991): the rotation quaternion as the null vector of the motions' axes.
 
 J. C. K. Chou and M. Kamel, "Finding the position and orientation of a sensor on a robot
-manipulator using quaternions", Int. J. Robotics Research 10(3), 1991.  Review (Ma &
-Chirikjian) section 3.3.1, eqs. 13-17.  The paper solves two exact motions; here the
+manipulator using quaternions", Int. J. Robotics Research 10(3), 1991.  The review,
+section 3.3.1, eqs. 13-17.  The paper solves two exact motions; here the
 normalised systems ``E0`` of any number of motions are stacked and solved in the
 least-squares sense, and the translation step is generalised likewise.
 """
@@ -111,25 +111,10 @@ def _translation(A, B, R, nA, thA):
 
 
 def solve_chou_kamel(A, B, *, min_angle=1e-6, pi_margin=1e-2):
-    """Chou & Kamel's quaternion method for any number of motions (review sec. 3.3.1).
+    """Chou & Kamel's quaternion method for any number of motions (the review, section 3.3.1).
 
-    Steps:
-
-    1. The unit quaternions of ``R_A`` and ``R_B`` with non-negative real parts, as axis
-       and angle in [0, pi]; motions rotating less than `min_angle` (either side) are left
-       out of both steps (their axis, and ``cot(theta/2)``, are undefined).
-    2. Eqs. 13-16: ``q_X`` as the least-squares null vector of the stacked normalised
-       systems ``E0_i`` (see :func:`_quaternion_rotation`).
-    3. Eq. 17 generalised: ``t_X`` by least squares of the per-motion solutions with their
-       free component along ``n_A`` projected out (see :func:`_translation`).
-
-    Near 180 degrees the real parts are near 0 and the sign of each quaternion, hence of
-    its axis, is decided by noise, independently for A and B.  Motions within `pi_margin`
-    of pi get the camera-axis sign that agrees with a sign-free rotation estimate (the
-    Kronecker null space, eq. 30; see
-    :func:`axxb_cv.solvers.shiu_ahmad.solve_with_consistent_axes`); the
-    translation step does not depend on that sign (``cot(theta/2) hat(n)`` is even in
-    ``(theta, n) -> (-theta, -n)``).
+    ``q_X`` is the least-squares null vector of the stacked quaternion systems, then the
+    translation follows by least squares (see Notes for the steps).
 
     Parameters
     ----------
@@ -154,6 +139,26 @@ def solve_chou_kamel(A, B, *, min_angle=1e-6, pi_margin=1e-2):
     DegenerateMotionError
         Fewer than two motions that rotate, parallel rotation axes, or an undetermined
         translation.
+
+    Notes
+    -----
+    Steps:
+
+    1. The unit quaternions of ``R_A`` and ``R_B`` with non-negative real parts, as axis
+       and angle in [0, pi]; motions rotating less than `min_angle` (either side) are left
+       out of both steps (their axis, and ``cot(theta/2)``, are undefined).
+    2. Eqs. 13-16: ``q_X`` as the least-squares null vector of the stacked normalised
+       systems ``E0_i`` (see :func:`_quaternion_rotation`).
+    3. Eq. 17 generalised: ``t_X`` by least squares of the per-motion solutions with their
+       free component along ``n_A`` projected out (see :func:`_translation`).
+
+    Near 180 degrees the real parts are near 0 and the sign of each quaternion, hence of
+    its axis, is decided by noise, independently for A and B.  Motions within `pi_margin`
+    of pi get the camera-axis sign that agrees with a sign-free rotation estimate (the
+    Kronecker null space, eq. 30; see
+    :func:`axxb_cv.solvers.shiu_ahmad.solve_with_consistent_axes`); the
+    translation step does not depend on that sign (``cot(theta/2) hat(n)`` is even in
+    ``(theta, n) -> (-theta, -n)``).
     """
     nA, thA, okA = _quaternion_axes(A[:, :3, :3], min_angle)
     nB, thB, okB = _quaternion_axes(B[:, :3, :3], min_angle)

@@ -1,7 +1,7 @@
 """Zhao: hand-eye calibration as L-infinity (minimax) second-order cone programmes.
 
 Z. Zhao, "Hand-eye calibration using convex optimization", IEEE ICRA 2011 (the review's
-reference [33]).  Review (Ma & Chirikjian) section 3.6.3, eqs. 39-41.
+reference [33]).  The review, section 3.6.3, eqs. 39-41.
 
 Both methods minimise the *largest* per-motion residual (eq. 39) of a linear form of
 ``A_i X = X B_i``, which makes the problem a second-order cone programme (SOCP): one cone
@@ -10,21 +10,21 @@ all local: no network, no licence), and the cones of all motions are built as on
 array and one vectorised cone constraint, never per motion in Python.
 
 ``convex_kronecker``
-    The Kronecker form (review eq. 29, Andreff et al.): ``C_i x = d_i`` with
+    The Kronecker form (the review's eq. 29, Andreff et al.): ``C_i x = d_i`` with
     ``x = [vec(R_X); t_X]`` (12 unknowns, ``vec`` stacking columns),
     ``C_i = [[I_9 - R_B (x) R_A, 0], [t_B^T (x) I_3, I_3 - R_A]]``, ``d_i = [0; t_A]``,
     and eq. 40: ``min delta s.t. |C_i x - d_i| <= delta``.  The 3 x 3 block of the optimum
-    is not a rotation; it is projected onto SO(3) (review eqs. 32-33 in their SVD form),
+    is not a rotation; it is projected onto SO(3) (the review's eqs. 32-33 in their SVD form),
     and, by default, ``t_X`` is re-solved with that rotation fixed as the smaller SOCP
     ``min delta s.t. |(I - R_A) t - (t_A - R_X t_B)| <= delta`` (the L-infinity form of
     eq. 31): after the projection the translation of eq. 40 no longer matches the rotation.
 ``convex_dual_quaternion``
-    Daniilidis' dual-quaternion form (review eqs. 25-26): ``S_i x = 0`` with
+    Daniilidis' dual-quaternion form (the review's eqs. 25-26): ``S_i x = 0`` with
     ``x = (q, q')`` (8 unknowns), and eq. 41: ``min delta s.t. |S_i x| <= delta, D x >= f``.
     ``x = 0`` would solve the cones, so the linear constraint fixes the scale:
     ``q_ref^T q >= 1`` with ``q_ref`` the closed-form least-squares rotation quaternion of
     the same equations (the eigenvector of the smallest eigenvalue of
-    ``sum_i S_i,q^T S_i,q``, the quaternion method of review eqs. 15-20).  Since shrinking
+    ``sum_i S_i,q^T S_i,q``, the quaternion method of the review's eqs. 15-20).  Since shrinking
     ``x`` shrinks every residual, the optimum has ``q_ref^T q = 1``.  ``x`` is then made a
     unit dual quaternion (``q / |q|``, ``q'`` made orthogonal to ``q``), which is the
     review's remark that ``|q_X| = 1`` must hold too.
@@ -51,14 +51,15 @@ _SINGULAR_RATIO = 1e-12
 # Under noise a degenerate rotation system is no longer singular: its would-be null
 # directions fit the data as badly as the noise, like the best one.  When the second-best
 # direction's eigenvalue is within this factor of the best one's, the rotation rows single
-# out no rotation (the axis spread is below about sqrt(3) times the noise).  Parallel-axis
-# and pure-translation scenes with 1e-3 rad of noise give ratios of 1.0-1.4; well-posed
-# scenes 1e2-1e6, and 8 at the worst we saw (4 poses, 3e-2 rad of noise).
+# out no rotation (the axis spread is below about sqrt(3) times the noise).  Degenerate
+# scenes (parallel axes, pure translations) under noise give ratios near 1; well-posed
+# ones give ratios that grow with the square of (axis spread / noise), far above 3 unless
+# the noise is nearly as large as the rotations.
 _NEXT_BEST_RATIO = 3.0
 
 
 def kronecker_system(A: np.ndarray, B: np.ndarray):
-    """``C_i`` and ``d_i`` of the Kronecker form of ``A_i X = X B_i`` (review eq. 29).
+    """``C_i`` and ``d_i`` of the Kronecker form of ``A_i X = X B_i`` (the review's eq. 29).
 
     ``R_A R_X R_B^T = R_X`` is ``(R_B (x) R_A) vec(R_X) = vec(R_X)``, and
     ``R_A t_X + t_A = R_X t_B + t_X`` is ``(t_B^T (x) I_3) vec(R_X) + (I_3 - R_A) t_X = t_A``,
@@ -87,7 +88,7 @@ def kronecker_system(A: np.ndarray, B: np.ndarray):
 
 
 def dual_quaternion_system(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Daniilidis' ``S_i`` (6 x 8) with ``S_i (q, q') = 0`` at X (review eqs. 25-26).
+    """Daniilidis' ``S_i`` (6 x 8) with ``S_i (q, q') = 0`` at X (the review's eqs. 25-26).
 
     ``S_i = [[a - b, [a + b]x, 0, 0], [a' - b', [a' + b']x, a - b, [a + b]x]]`` with
     ``a, a'`` (``b, b'``) the vector parts of the real and dual quaternions of ``A_i``
@@ -168,7 +169,7 @@ def _max_residual(rows, rhs, x):
 
 
 def solve_convex_kronecker(A, B, *, solver=None, refine_translation=True, length_scale=1.0):
-    """X minimising the largest Kronecker residual (review eq. 40), then projected to SE(3).
+    """X minimising the largest Kronecker residual (the review's eq. 40), then projected to SE(3).
 
     Parameters
     ----------
@@ -244,7 +245,7 @@ def solve_convex_kronecker(A, B, *, solver=None, refine_translation=True, length
 
 
 def solve_convex_dual_quaternion(A, B, *, solver=None, length_scale=1.0):
-    """X minimising the largest dual-quaternion residual ``|S_i x|`` (review eq. 41).
+    """X minimising the largest dual-quaternion residual ``|S_i x|`` (the review's eq. 41).
 
     Parameters
     ----------
@@ -270,7 +271,7 @@ def solve_convex_dual_quaternion(A, B, *, solver=None, length_scale=1.0):
     ------
     DegenerateMotionError
         When ``sum S_i^T S_i`` has a null space of dimension > 2 (parallel rotation axes,
-        no rotation: review eq. 28 needs exactly 2), the solver fails or reports the
+        no rotation: the review's eq. 28 needs exactly 2), the solver fails or reports the
         problem infeasible or unbounded, or the optimum has a zero rotation quaternion.
     """
     if len(A) < 2:

@@ -1,19 +1,19 @@
 """Riemannian gradient descent on SE(3) for the cost ``sum ||A_i X - X B_i||_F^2``.
 
 The machinery behind :func:`axxb_cv.solvers.gradient.solve_gradient` (Ackerman et al., ICRA
-2014; review (Ma & Chirikjian) section 3.7, eqs. 42-46) and the gradient form of
+2014; the review, section 3.7, eqs. 42-46) and the gradient form of
 :class:`axxb_cv.OnlineHandEye`, which share it: the running sufficient statistics of the cost
 (:class:`MotionMoments`), the vectorised descent (:func:`descend`) and its default starts
 (:data:`TETRAHEDRAL_STARTS`), the choice among several starts (:func:`best_of`) and the
 Hessian at the result (:func:`tangent_hessian`).
 
-The cost (review eq. 46) is taken with the *squared* Frobenius norm of the 4x4 difference,
+The cost (the review's eq. 46) is taken with the *squared* Frobenius norm of the 4x4 difference,
 
     C(X) = sum_i ||A_i X - X B_i||_F^2
          = sum_i ||R_Ai R_X - R_X R_Bi||_F^2 + w ||R_Ai t_X + t_Ai - R_X t_Bi - t_X||^2,
 
 (``w = 1`` is the plain Frobenius norm).  It is a *quadratic* in the twelve entries
-``x = [vec(R_X); t_X]``: with the Kronecker rows of review eq. 29,
+``x = [vec(R_X); t_X]``: with the Kronecker rows of the review's eq. 29,
 ``A_i X - X B_i = 0  <=>  C_i x = d_i`` and ``||A_i X - X B_i||_F = ||C_i x - d_i||`` exactly
 (``||R_A R_X - R_X R_B|| = ||R_A R_X R_B^T - R_X||`` because ``R_B`` is orthogonal).  So
 
@@ -23,7 +23,7 @@ with ``W = diag(I9, w I3)``, and the sums are *sufficient statistics*: accumulat
 the motions (vectorised), after which every cost and gradient evaluation is O(1) in the
 number of motions, and a new motion only adds its terms.
 
-``vec`` is the column-stacking vec of review eq. 29 (:func:`axxb_cv.geometry.vec`),
+``vec`` is the column-stacking vec of the review's eq. 29 (:func:`axxb_cv.geometry.vec`),
 ``vec(R)[3 j + i] = R[i, j]``, under which ``vec(R_A R_X R_B^T) = (R_B (x) R_A) vec(R_X)`` and
 ``R_X t_B = (t_B^T (x) I3) vec(R_X)``.  Lengths are in the normalised unit of
 :meth:`MotionMoments.quadratic` throughout, except inside :class:`MotionMoments` itself.
@@ -48,16 +48,16 @@ _I3 = np.eye(3)
 # Armijo's sufficient-decrease constant and the backtracking factor.
 _ARMIJO_C = 1e-4
 _BACKTRACK = 0.5
-# Step sizes are kept in this range, far outside the inverse Hessian eigenvalues of the mean
-# cost in normalised units (measured 1e-3 .. 3, from 2-degree motions to well-spread ones),
-# so the clip only acts on a degenerate Hessian.
+# Step sizes are kept in this range, far wider than the inverse Hessian eigenvalues of the
+# mean cost in normalised units (a cost of order 1 per motion) on any recording that
+# determines X, so the clip only acts on a degenerate Hessian.
 _STEP_MIN, _STEP_MAX = 1e-12, 1e6
 # Motions per chunk when accumulating moments ((chunk, 9) float64 temporaries: ~7 MB each).
 _CHUNK = 100_000
 
 
 class MotionMoments:
-    """Running sufficient statistics of the cost ``sum ||A_i X - X B_i||_F^2`` (review eq. 46).
+    """Running sufficient statistics of ``sum ||A_i X - X B_i||_F^2`` (the review's eq. 46).
 
     Everything is kept in the *input* length unit, split by the power of length each term
     carries, so that the normalised quadratic for any length scale is an exact rescaling
@@ -68,11 +68,11 @@ class MotionMoments:
     count : float
         Number of motions added.
     K : ndarray, shape (9, 9)
-        ``sum R_B (x) R_A`` (rotation rows of review eq. 29): the rotation part of the cost
+        ``sum R_B (x) R_A`` (rotation rows of the review's eq. 29): the rotation part of the cost
         is ``sum ||R_A R_X R_B^T - R_X||^2 = vec(R_X)^T (2 count I - K - K^T) vec(R_X)``.
     Mt : ndarray, shape (12, 12)
         ``sum P_i^T P_i`` with the translation rows ``P_i = [t_B^T (x) I3, I3 - R_A]``
-        (review eq. 29), blocks carrying length^2 (9x9), length (9x3, 3x9) and 1 (3x3).
+        (the review's eq. 29), blocks carrying length^2 (9x9), length (9x3, 3x9) and 1 (3x3).
     bt : ndarray, shape (12,)
         ``sum P_i^T t_A`` (length^2, length).
     ct : float
@@ -113,7 +113,7 @@ class MotionMoments:
         # BLAS product of the flattened rotations, then the index shuffle.
         outer = RB.reshape(m, 9).T @ RA.reshape(m, 9)
         self.K += outer.reshape(3, 3, 3, 3).transpose(0, 2, 1, 3).reshape(9, 9)
-        # Blocks of sum P^T P with P = [T, U], T = t_B^T (x) I3, U = I3 - R_A (review eq. 29):
+        # Blocks of sum P^T P with P = [T, U], T = t_B^T (x) I3, U = I3 - R_A (the review's eq. 29):
         # T^T T = (t_B t_B^T) (x) I3, (T^T U)[3j + l, c] = t_B[j] U[l, c],
         # U^T U = 2 I - R_A - R_A^T.
         sum_RA = RA.sum(axis=0)
@@ -201,11 +201,11 @@ def _state(X):
 def _cost_gradient(Q, q, X):
     """State ``x``, Euclidean gradient ``e`` of ``x^T Q x - 2 q^T x``, and the gradient of eq. 43.
 
-    The right Lie derivative (review eq. 42) along ``E_k`` is the directional derivative of
+    The right Lie derivative (the review's eq. 42) along ``E_k`` is the directional derivative of
     ``x(X exp(s E_k))`` at ``s = 0``: ``d R = R hat(omega)`` and ``d t = R v``.  With
     ``G_R`` the 3x3 Euclidean gradient of the rotation entries,
     ``<G_R, R hat(omega)> = omega . vee(S - S^T)`` for ``S = R^T G_R``, and the translation
-    part is ``R^T g_t``: the six components of review eq. 43, ordered ``[omega, v]``.
+    part is ``R^T g_t``: the six components of the review's eq. 43, ordered ``[omega, v]``.
     Vectorised over a leading axis of X (several descents at once).
     """
     x = _state(X)
@@ -239,19 +239,8 @@ class DescentResult:
 def descend(Q, q, X0, *, c=0.0, max_iterations=10_000, tolerance=1e-10, step=1.0) -> DescentResult:
     """Riemannian gradient descent on SE(3) for the quadratic cost ``x^T Q x - 2 q^T x + c``.
 
-    The update law is review eqs. 44-45, ``X_{s+1} = X_s exp(-alpha hat(grad f(X_s)))`` with
-    the right-invariant gradient of eq. 43 (see :func:`_cost_gradient`).  The step
-    ``alpha`` is chosen by Armijo backtracking; its first trial is the Barzilai-Borwein step
-    ``s.s / s.y`` of the previous iteration (the secant estimate of the inverse curvature
-    along the last step).  From a start 45 degrees off this takes 42 iterations on a
-    well-spread recording and 229 on one whose motions turn by at most 10 degrees, where
-    Armijo with a growing step alone takes 127 and 2,985.  It is still a pure gradient
-    method: every step is along ``-grad`` and decreases the cost.
-
-    The decrease ``f(x + dx) - f(x) = dx . (e + Q dx)`` is evaluated from the step itself,
-    without forming ``f``: near a noise-free minimum ``f`` is a difference of O(1) terms that
-    cancel to rounding, so comparing ``f`` values would stall the line search at ~1e-8
-    relative accuracy in X, long before the gradient is small.
+    The update law is the review's eqs. 44-45 with an Armijo line search whose first trial
+    is the Barzilai-Borwein step (see Notes).
 
     Parameters
     ----------
@@ -272,6 +261,22 @@ def descend(Q, q, X0, *, c=0.0, max_iterations=10_000, tolerance=1e-10, step=1.0
     Returns
     -------
     DescentResult
+
+    Notes
+    -----
+    The update is ``X_{s+1} = X_s exp(-alpha hat(grad f(X_s)))`` with the right-invariant
+    gradient of eq. 43 (see :func:`_cost_gradient`).  The step ``alpha`` is chosen by Armijo
+    backtracking; its first trial is the Barzilai-Borwein step ``s.s / s.y`` of the previous
+    iteration (the secant estimate of the inverse curvature along the last step).  That
+    trial follows the curvature of the cost along the path, which on recordings with small
+    rotations differs by orders of magnitude between directions, so it needs far fewer
+    iterations there than Armijo with a growing step alone.  It is still a pure gradient
+    method: every step is along ``-grad`` and decreases the cost.
+
+    The decrease ``f(x + dx) - f(x) = dx . (e + Q dx)`` is evaluated from the step itself,
+    without forming ``f``: near a noise-free minimum ``f`` is a difference of O(1) terms that
+    cancel to rounding, so comparing ``f`` values would stall the line search at ~1e-8
+    (``sqrt(eps)``) relative accuracy in X, long before the gradient is small.
     """
     X = np.array(X0, dtype=float)
     single = X.ndim == 2
@@ -355,9 +360,9 @@ def best_of(result: DescentResult) -> int:
 
 
 def tangent_hessian(Q, X) -> np.ndarray:
-    """Gauss-Newton Hessian ``2 J^T Q J`` (6x6) of the mean cost in the right-invariant
-    coordinates ``[omega, v]`` at X; ``J = dx / d xi`` of ``x(X exp(xi))``.
+    """Gauss-Newton Hessian ``2 J^T Q J`` (6x6) of the mean cost at X.
 
+    In the right-invariant coordinates ``[omega, v]``, ``J = dx / d xi`` of ``x(X exp(xi))``.
     A (near-)zero eigenvalue is a direction along which the motions do not constrain X.
     """
     R = X[:3, :3]

@@ -1,10 +1,10 @@
 """Ackerman et al. (2014): gradient descent on the Euclidean group SE(3).
 
 M. K. Ackerman, A. Cheng, E. Boctor and G. Chirikjian, "Online ultrasound sensor
-calibration using gradient descent on the Euclidean group", ICRA 2014.  Review (Ma &
-Chirikjian) section 3.7, eqs. 42-46.
+calibration using gradient descent on the Euclidean group", ICRA 2014.  The review,
+section 3.7, eqs. 42-46.
 
-The cost (review eq. 46) is taken with the *squared* Frobenius norm of the 4x4 difference,
+The cost (the review's eq. 46) is taken with the *squared* Frobenius norm of the 4x4 difference,
 ``C(X) = sum_i ||A_i X - X B_i||_F^2`` (with an optional weight on the translation rows).  The
 review writes the norm without the square; squaring keeps the cost smooth at a zero residual
 (the plain norm has a kink there, so plain gradient descent would oscillate around the
@@ -30,17 +30,10 @@ _HESSIAN_RANK_TOL = 1e-12
 
 def solve_gradient(A, B, *, X0=None, max_iterations=20_000, tolerance=1e-10, step=1.0,
                    translation_weight=1.0, length_scale=1.0):
-    """X minimising ``sum ||A_i X - X B_i||_F^2`` by gradient descent on SE(3) (review sec. 3.7).
+    """Gradient descent on SE(3) for ``sum ||A_i X - X B_i||_F^2`` (the review, section 3.7).
 
-    Runs :func:`~axxb_cv.solvers.descent.descend` (review eqs. 42-45 with the squared cost of eq. 46) on all motions
-    to convergence.  No closed-form estimate is used, so the result shows the descent
-    converging on its own.  The cost has local minima on SO(3), about half a turn away from
-    the global one, so one start is not enough without a guess.  By default the descent
-    therefore starts, vectorised, from the twelve rotations of the tetrahedral group (with
-    zero translation; :data:`~axxb_cv.solvers.descent.TETRAHEDRAL_STARTS`), one of which is within 90 degrees of any
-    X, and keeps the converged result of lowest cost.  In our trials (1,200 random starts
-    at each angle on noise-free, noisy, small-rotation and two-motion data) every start
-    within 90 degrees of the minimum reached it; beyond 120 degrees about 1% did not.
+    Runs :func:`~axxb_cv.solvers.descent.descend` (the review's eqs. 42-45 with the squared
+    cost of eq. 46) on all motions to convergence, by default from twelve starts (see Notes).
 
     Parameters
     ----------
@@ -53,15 +46,17 @@ def solve_gradient(A, B, *, X0=None, max_iterations=20_000, tolerance=1e-10, ste
     tolerance : float, default 1e-10
         On the norm of the gradient of the mean cost (normalised units); the rotation error
         it leaves is about ``tolerance / lambda_min`` radians, ``lambda_min`` the smallest
-        Hessian eigenvalue (1e-3 .. 1 for usual recordings).
+        Hessian eigenvalue (small when the motions rotate little or about nearly parallel
+        axes).
     step : float, default 1.0
         First trial step of the line search.
     translation_weight : float, default 1.0
         Weight of the translation residuals (normalised units) against the rotation
         residuals; 1 is the Frobenius norm of the 4x4 difference.  On noisy data the best
-        weight is about ``(rotation residual / translation residual)^2``: with 2 mrad and
-        2 mm noise on motions of 25 cm, 0.1 brings the rotation error from 0.38 to 0.24 deg
-        RMS (Park's 0.25), where 1 weighs the noisier translation rows too much.
+        weight is about ``(rotation residual / translation residual)^2`` (the rows weighted
+        by their inverse noise variances): when the translation rows are the noisier ones in
+        normalised units, 1 weighs them too much and a smaller weight gives a more accurate
+        rotation.
     length_scale : float
         Supplied by the registry: the unit of the normalised lengths (for ``X0``).
 
@@ -82,6 +77,16 @@ def solve_gradient(A, B, *, X0=None, max_iterations=20_000, tolerance=1e-10, ste
         singular (the motions leave a direction of X free).
     InvalidInputError
         For a malformed ``X0`` or out-of-range numeric options.
+
+    Notes
+    -----
+    No closed-form estimate is used, so the result shows the descent converging on its
+    own.  The cost has local minima on SO(3), about half a turn away from the global one, so
+    one start is not enough without a guess.  By default the descent therefore starts,
+    vectorised, from the twelve rotations of the tetrahedral group (with zero translation;
+    :data:`~axxb_cv.solvers.descent.TETRAHEDRAL_STARTS`), one of which is within 90 degrees
+    of any X, so nearer the global minimum than the local ones, and keeps the converged
+    result of lowest cost.
     """
     check_positive_options(max_iterations=max_iterations, tolerance=tolerance, step=step,
                            translation_weight=translation_weight)

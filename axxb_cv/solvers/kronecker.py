@@ -1,7 +1,7 @@
 """The separable Kronecker-product method: rotation from a null space, then translation.
 
 N. Andreff, R. Horaud and B. Espiau, "On-line hand-eye calibration", 3DIM 1999, in the
-separable form of the review (Ma & Chirikjian), section 3.5, eqs. 30-33: ``vec(R_X)`` is the
+separable form of the review, section 3.5, eqs. 30-33: ``vec(R_X)`` is the
 null vector of the stacked ``I9 - R_B (x) R_A`` (eq. 30), made a rotation (eqs. 32-33), and
 ``t_X`` follows from the stacked translation equations (eq. 31).  OpenCV's Andreff method
 (:mod:`axxb_cv.solvers.andreff`, the review's eq. 29) solves rotation and translation in one
@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import DegenerateMotionError
 # stacked_translation_least_squares (eq. 31) sits in _common beside the pair-sum translation
-# step; it stays importable from here, its documented home.
+# step; it is re-exported here, its documented home.
 from ._common import RANK_TOL, rank_deficient, stacked_translation_least_squares, unvec
 
 __all__ = ["solve_kronecker", "kronecker_rotation", "stacked_translation_least_squares"]
@@ -70,22 +70,10 @@ def kronecker_rotation(RA, RB):
 
 
 def solve_kronecker(A, B):
-    """Separable Kronecker solution of ``A_i X = X B_i`` (review sec. 3.5, eqs. 30-33).
+    """Separable Kronecker solution of ``A_i X = X B_i`` (the review, section 3.5, eqs. 30-33).
 
-    1. Eq. 30: ``R_A R_X R_B^T = R_X`` is ``(I9 - R_B (x) R_A) vec(R_X) = 0`` with the
-       column-major ``vec`` of the review (``vec(P M Q) = (Q^T (x) P) vec(M)``).  The
-       least-squares null vector of the ``9m x 9`` stack is the eigenvector of the smallest
-       eigenvalue of its 9x9 normal matrix ``sum (I9 - K_i)^T (I9 - K_i)``, accumulated
-       over the motions without forming the stack.
-    2. Eq. 32: the null vector, reshaped column-major, is a rotation up to scale and sign;
-       ``R (R^T R)^{-1/2}`` (the orthogonal polar factor ``U V^T`` of its SVD) removes the
-       scale and the noise.
-    3. Eq. 33: ``sign(det) / |det|^{1/3}`` fixes the arbitrary sign of the null vector
-       (after eq. 32 ``|det| = 1``, so this is the reflection fix alone; the review's
-       order of 32 and 33 and Andreff's opposite order give the same rotation, since the
-       polar factor of ``c R`` is ``sign(c)`` times that of ``R``).
-    4. Eq. 31: ``t_X`` by stacked least squares
-       (:func:`stacked_translation_least_squares`).
+    The rotation is the null vector of the stacked Kronecker system, made a rotation; the
+    translation follows by stacked least squares (see Notes for the steps).
 
     Parameters
     ----------
@@ -106,6 +94,23 @@ def solve_kronecker(A, B):
         When the null space of eq. 30 is not one-dimensional (fewer than two motions with
         non-parallel rotation axes, pure translations), when its null vector is not a
         scaled rotation of full rank, or when eq. 31 is rank deficient.
+
+    Notes
+    -----
+    1. Eq. 30: ``R_A R_X R_B^T = R_X`` is ``(I9 - R_B (x) R_A) vec(R_X) = 0`` with the
+       column-major ``vec`` of the review (``vec(P M Q) = (Q^T (x) P) vec(M)``).  The
+       least-squares null vector of the ``9m x 9`` stack is the eigenvector of the smallest
+       eigenvalue of its 9x9 normal matrix ``sum (I9 - K_i)^T (I9 - K_i)``, accumulated
+       over the motions without forming the stack.
+    2. Eq. 32: the null vector, reshaped column-major, is a rotation up to scale and sign;
+       ``R (R^T R)^{-1/2}`` (the orthogonal polar factor ``U V^T`` of its SVD) removes the
+       scale and the noise.
+    3. Eq. 33: ``sign(det) / |det|^{1/3}`` fixes the arbitrary sign of the null vector
+       (after eq. 32 ``|det| = 1``, so this is the reflection fix alone; the review's
+       order of 32 and 33 and Andreff's opposite order give the same rotation, since the
+       polar factor of ``c R`` is ``sign(c)`` times that of ``R``).
+    4. Eq. 31: ``t_X`` by stacked least squares
+       (:func:`stacked_translation_least_squares`).
     """
     R = kronecker_rotation(A[:, :3, :3], B[:, :3, :3])
     return R, stacked_translation_least_squares(A, B, R)

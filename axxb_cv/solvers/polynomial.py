@@ -3,7 +3,7 @@
 J. Heller, D. Henrion and T. Pajdla, "Hand-eye and robot-world calibration by global
 polynomial optimization", ICRA 2014 (the review's reference [15]); and J. Heller, M. Havlena
 and T. Pajdla, "Globally optimal hand-eye calibration using branch-and-bound", IEEE TPAMI
-38(5), 2016.  Review (Ma & Chirikjian) section 3.6.2, eq. 38.
+38(5), 2016.  The review, section 3.6.2, eq. 38.
 
 Eq. 38 is a quadratically constrained quadratic programme (QCQP) in the dual quaternion
 ``x = (q, q')`` of X (8 unknowns)::
@@ -20,7 +20,7 @@ semidefinite ``Z`` (8 x 8)::
 a semidefinite programme (SDP) solved here with cvxpy (Clarabel, else SCS or ECOS, all
 local: no network, no licence).
 
-What we found about tightness (documented here because it decides the design):
+Tightness of the relaxation (it decides the design):
 
 * **The relaxation is always exact in value.**  An SDP with two linear equality
   constraints has an optimal extreme point of rank ``r`` with ``r (r + 1) / 2 <= 2``, i.e.
@@ -33,9 +33,10 @@ What we found about tightness (documented here because it decides the design):
   part, dual part along the rotation quaternion) ``Z = x x^T + w e e^T`` satisfies both
   constraints for every ``w >= 0`` (``e`` has no real part, and ``x . e = q . q' = 0``), and
   costs ``w q^T M_q'q' q = w sum_i |a_i q - q b_i|^2`` more: zero on noise-free data, where
-  the optimal face is the whole ray, and tiny under small noise, where an interior-point
-  solver stops with ``w`` of order (solver tolerance / rotation residual): with Clarabel
-  at 1e-10, ``w`` ~ 0.4 on exact data, up to 0.02 at 1e-4 rad of noise, 5e-5 at 1e-3.  Such ``Z`` are not in the convex hull of the lifted feasible set
+  the optimal face is the whole ray and an interior-point solver, which converges towards
+  the centre of the optimal face, stops with ``w`` of order 1; and tiny under small noise,
+  where it stops with ``w`` of order (solver tolerance / rotation residual).  Such ``Z``
+  are not in the convex hull of the lifted feasible set
   (a point of that hull whose ``Z_qq`` is ``q q^T`` mixes only points ``(+-q, q')`` with
   ``q' . q = 0``, so its ``Z_q'q' q`` is 0), so they are an artefact of the relaxation,
   and moving along ``-e e^T`` keeps ``Z`` feasible and does not increase the cost: the
@@ -50,7 +51,8 @@ What we found about tightness (documented here because it decides the design):
 The answer is extracted from the blocks the artefact does not touch: ``q`` is the leading
 eigenvector of ``Z_qq`` and ``q' = Z_q'q q / (q^T Z_qq q)``.  It is then polished by
 Newton's method on the Lagrange (KKT) conditions of eq. 38, which makes it exact to
-rounding on noise-free data (the SDP alone is off by ~5e-7 in ``q``, 6e-5 deg) and gives
+rounding on noise-free data (the SDP's own answer is only as accurate as the
+interior-point solver's tolerance allows) and gives
 the multipliers ``(nu, mu)`` of a second, solver-independent certificate:
 ``S = M - nu E_qq - mu E_qq'`` with ``S x = 0`` and ``S >= 0`` proves
 ``f3(y) = nu + y^T S y >= f3(x)`` for every feasible ``y``, i.e. that the polished ``x`` is
@@ -88,7 +90,7 @@ def _right_matrix(p):
 
 
 def dual_quaternion_residual_matrices(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``K_i`` with ``K_i x = a_i * x - x * b_i`` for ``x = (q, q')`` (review eq. 38).
+    """``K_i`` with ``K_i x = a_i * x - x * b_i`` for ``x = (q, q')`` (the review's eq. 38).
 
     ``(a, a') (q, q') - (q, q') (b, b') = (a q - q b, a q' - q' b + a' q - q b')``, so
     ``K_i = [[D_i, 0], [D'_i, D_i]]`` with ``D = L(a) - R(b)`` and ``D' = L(a') - R(b')``.
@@ -119,7 +121,7 @@ def dual_quaternion_cost_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (8, 8)
         Symmetric positive semidefinite.  On noise-free data its null space contains the
-        dual quaternion ``(q, q')`` of X and ``(0, q)`` (review eq. 28's two vectors).
+        dual quaternion ``(q, q')`` of X and ``(0, q)`` (the two vectors of the review's eq. 28).
     """
     K = dual_quaternion_residual_matrices(A, B)
     M = np.einsum("nki,nkj->ij", K, K)
@@ -265,7 +267,7 @@ def solve_polynomial(A, B, *, solver=None, on_loose="raise", rank_tol=1e-6, gap_
     R : ndarray, shape (3, 3)
         Rotation of X.
     t : ndarray, shape (3,)
-        Translation of X, normalised length unit: ``(0, t) = 2 q' conj(q)`` (review eq. 22).
+        Translation of X, normalised length unit: ``(0, t) = 2 q' conj(q)`` (the review's eq. 22).
     extras : dict
         ``{"certificate": {...}, "solver": name, "status": cvxpy status,
         "length_scale": float}``, the certificate with ``rank`` (after removing the

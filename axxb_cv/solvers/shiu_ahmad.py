@@ -2,7 +2,7 @@
 
 Y. C. Shiu and S. Ahmad, "Calibration of wrist-mounted robotic sensors by solving
 homogeneous transform equations of the form AX = XB", IEEE Trans. Robotics and Automation
-5(1), 1989.  Review (Ma & Chirikjian) section 3.1, eqs. 5-9.  The paper intersects the
+5(1), 1989.  The review, section 3.1, eqs. 5-9.  The paper intersects the
 families of two motions (eq. 8, a 9x4 linear system); here the same linear system is
 stacked over any number of motions and solved in the least-squares sense.
 
@@ -53,17 +53,9 @@ def motion_axes(R, min_angle):
 def solve_with_consistent_axes(nA, nB, near_pi, RA, RB, solve_rotation):
     """Run an axis-based rotation solver after making the axis signs of A and B agree.
 
-    For ``A = X B X^-1`` the axes of the same rotation direction satisfy ``n_A = R_X n_B``.
-    ``log`` returns angles in [0, pi] and decides the axis sign from the skew part
-    ``sin(theta) n`` (a quaternion's, from its real part ``cos(theta/2)``); within
-    ``pi_margin`` of pi that part is below the measurement noise, so A and B may come out
-    with opposite signs, and ``n_A = -R_X n_B`` would select the wrong constraint.  The
-    sign of those motions (``near_pi``) is therefore taken from a rotation estimate that
-    does not use axes at all: the Kronecker null space of eq. 30
-    (:func:`axxb_cv.solvers.kronecker.kronecker_rotation`), which depends on ``R_A``, ``R_B``
-    only.  ``n_B -> -n_B`` where ``n_A . R n_B < 0`` (with ``theta -> -theta`` it is the
-    same rotation); the estimate has to be within 90 degrees of the truth for this, far
-    more than noise ever moves it.  The axis-based solver then runs on every motion.
+    The camera axes of the motions near a half turn (``near_pi``) get the sign that agrees
+    with a rotation estimate that does not use axes (see Notes); the axis-based solver then
+    runs on every motion.
 
     Parameters
     ----------
@@ -80,6 +72,20 @@ def solve_with_consistent_axes(nA, nB, near_pi, RA, RB, solve_rotation):
     R : ndarray, shape (3, 3)
     nB : ndarray, shape (m, 3)
         The sign-consistent camera axes.
+
+    Notes
+    -----
+    For ``A = X B X^-1`` the axes of the same rotation direction satisfy ``n_A = R_X n_B``.
+    ``log`` returns angles in [0, pi] and decides the axis sign from the skew part
+    ``sin(theta) n`` (a quaternion's, from its real part ``cos(theta/2)``); within the
+    callers' ``pi_margin`` of pi that part is below the measurement noise, so A and B may
+    come out with opposite signs, and ``n_A = -R_X n_B`` would select the wrong constraint.
+    The sign of those motions (``near_pi``) is therefore taken from a rotation estimate that
+    does not use axes at all: the Kronecker null space of the review's eq. 30
+    (:func:`axxb_cv.solvers.kronecker.kronecker_rotation`), which depends on ``R_A``, ``R_B``
+    only.  ``n_B -> -n_B`` where ``n_A . R n_B < 0`` (with ``theta -> -theta`` it is the
+    same rotation); the estimate has to be within 90 degrees of the truth for this, far
+    more than noise ever moves it.
     """
     if np.any(near_pi):
         R1 = kronecker_rotation(RA, RB)
@@ -154,24 +160,10 @@ def _family_rotation(nA, nB):
 
 
 def solve_shiu_ahmad(A, B, *, min_angle=1e-6, pi_margin=1e-2):
-    """Shiu & Ahmad's method for any number of motions (review sec. 3.1, eqs. 5-9).
+    """Shiu & Ahmad's method for any number of motions (the review, section 3.1, eqs. 5-9).
 
-    Steps:
-
-    1. The unit axes ``n_A``, ``n_B`` of every motion from ``log R`` (angles in [0, pi]);
-       motions rotating less than `min_angle` (on either side) are left out, their axes
-       being undefined.
-    2. Eq. 5 per motion: ``R_X = exp(hat(n_A) beta_i) R_Xp,i``, ``R_Xp,i`` taking ``n_B`` to
-       ``n_A``; eq. 8 generalised to ``n`` motions and solved by eliminating the
-       ``(cos beta_i, sin beta_i)`` (see :func:`_family_rotation`); projection onto SO(3).
-    3. Eq. 9 generalised: ``t_X`` by least squares of ``(I - R_A) t_X = t_A - R_X t_B`` stacked
-       over all motions, through the 3x3 normal equations.
-
-    Near 180 degrees: motions whose angle is within `pi_margin` of pi have an axis sign
-    that the measurement noise may flip between A and B; they get the camera-axis sign
-    that agrees with a sign-free rotation estimate (eq. 30) and are then used like the
-    others (:func:`solve_with_consistent_axes`).  At exactly pi the sign carries no
-    information at all, and this still gives the right one.
+    The rotation families of the motions are intersected by least squares, then the
+    translation follows by least squares (see Notes for the steps).
 
     Parameters
     ----------
@@ -196,6 +188,25 @@ def solve_shiu_ahmad(A, B, *, min_angle=1e-6, pi_margin=1e-2):
     DegenerateMotionError
         Fewer than two motions that rotate, parallel rotation axes, or a rank-deficient
         translation system.
+
+    Notes
+    -----
+    Steps:
+
+    1. The unit axes ``n_A``, ``n_B`` of every motion from ``log R`` (angles in [0, pi]);
+       motions rotating less than `min_angle` (on either side) are left out, their axes
+       being undefined.
+    2. Eq. 5 per motion: ``R_X = exp(hat(n_A) beta_i) R_Xp,i``, ``R_Xp,i`` taking ``n_B`` to
+       ``n_A``; eq. 8 generalised to ``n`` motions and solved by eliminating the
+       ``(cos beta_i, sin beta_i)`` (see :func:`_family_rotation`); projection onto SO(3).
+    3. Eq. 9 generalised: ``t_X`` by least squares of ``(I - R_A) t_X = t_A - R_X t_B`` stacked
+       over all motions, through the 3x3 normal equations.
+
+    Near 180 degrees: motions whose angle is within `pi_margin` of pi have an axis sign
+    that the measurement noise may flip between A and B; they get the camera-axis sign
+    that agrees with a sign-free rotation estimate (eq. 30) and are then used like the
+    others (:func:`solve_with_consistent_axes`).  At exactly pi the sign carries no
+    information at all, and this still gives the right one.
     """
     nA, thA, okA = motion_axes(A[:, :3, :3], min_angle)
     nB, thB, okB = motion_axes(B[:, :3, :3], min_angle)

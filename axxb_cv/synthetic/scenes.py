@@ -278,9 +278,33 @@ def opencv_scene(n_poses=10, *, setup="eye_in_hand", noise=False, random_state=N
     ``simulateDataEyeInHand`` / ``simulateDataEyeToHand`` in
     ``modules/calib3d/test/test_calibration_hand_eye.cpp`` (opencv/opencv); numpy's
     generator replaces ``cv::RNG``, so the streams differ but the distributions are
-    the same.  Lengths are in OpenCV's (unit-less, metre-like) units.  Each pose is
-    ``rvec = theta * a`` with ``a`` uniform in ``[-1, 1)^3`` (not normalised),
-    ``theta`` uniform in a range of degrees with a random sign, and each
+    the same (see Notes).  Lengths are in OpenCV's (unit-less, metre-like) units.
+
+    Parameters
+    ----------
+    n_poses : int, default 10
+        Number of stations (OpenCV's test uses 10).
+    setup : {"eye_in_hand", "eye_to_hand"}, default "eye_in_hand"
+        For ``"eye_to_hand"`` the ``R_gripper2base``/``t_gripper2base`` fields hold
+        **base2gripper** (what cv2 must be given) and X is cam2base.
+    noise : bool, default False
+        Add OpenCV's measurement noise.
+    random_state : None, int or numpy.random.Generator
+        Seed or generator, normalised with ``numpy.random.default_rng``.
+    eye_to_hand : bool, optional
+        Another spelling of ``setup="eye_to_hand"`` (True) or ``"eye_in_hand"`` (False);
+        when given, it takes precedence over ``setup``.
+
+    Returns
+    -------
+    Scene
+        ``cv2.calibrateHandEye(*scene.cv2_args())`` estimates ``scene.R_true``,
+        ``scene.t_true``.
+
+    Notes
+    -----
+    Each pose is ``rvec = theta * a`` with ``a`` uniform in ``[-1, 1)^3`` (not
+    normalised), ``theta`` uniform in a range of degrees with a random sign, and each
     translation component uniform in a positive range with a random sign:
 
     ============================  ================  ==============
@@ -300,26 +324,6 @@ def opencv_scene(n_poses=10, *, setup="eye_in_hand", noise=False, random_state=N
     OpenCV's eye-in-hand generator the robot noise is applied to a temporary copy
     that is never returned, so the eye-in-hand robot poses are exact; this is
     reproduced.)
-
-    Parameters
-    ----------
-    n_poses : int, default 10
-        Number of stations (OpenCV's test uses 10).
-    setup : {"eye_in_hand", "eye_to_hand"}, default "eye_in_hand"
-        For ``"eye_to_hand"`` the ``R_gripper2base``/``t_gripper2base`` fields hold
-        **base2gripper** (what cv2 must be given) and X is cam2base.
-    noise : bool, default False
-        Add OpenCV's measurement noise.
-    random_state : None, int or numpy.random.Generator
-        Seed or generator, normalised with ``numpy.random.default_rng``.
-    eye_to_hand : bool, optional
-        The older spelling of ``setup="eye_to_hand"`` (True) or ``"eye_in_hand"`` (False).
-
-    Returns
-    -------
-    Scene
-        ``cv2.calibrateHandEye(*scene.cv2_args())`` estimates ``scene.R_true``,
-        ``scene.t_true``.
     """
     n = _check_n(n_poses)
     if eye_to_hand is not None:
@@ -389,18 +393,8 @@ def random_scene(n_poses, *, setup="eye_in_hand", rotation_noise=0.0, translatio
                  max_angle_deg=30.0, scale=1.0, random_state=None):
     """A general, well-conditioned scene with the target in view at every station.
 
-    X (cam2gripper or cam2base) and the other fixed transform (target2base or
-    target2gripper) get uniform random rotations and translations in a box
-    (eye-in-hand: X +-0.1 m, target2base +-0.6 m; eye-to-hand: target2gripper
-    +-0.1 m, and cam2base such that the point 1.1 m along its optical axis lies
-    within +-0.5 m of the base origin, so the target stays within reach).  The
-    camera measurements are generated first, as a real recording would look: at
-    station ``i`` the target origin is at depth 0.35-0.75 m (eye-in-hand) or
-    0.8-1.4 m (eye-to-hand) in front of the camera, near the optical axis, and the
-    target faces the camera tilted by ``Q_i``: ``R_target2cam[i] = Rx(pi) Q_i^T``,
-    where ``Q_i`` turns about an axis uniform on the sphere by an angle uniform in
-    ``[max_angle_deg / 4, max_angle_deg]``.  The robot poses follow from the closure
-    of the loop, so their rotation axes are as well spread as the ``Q_i``.
+    The camera measurements are generated first, as a real recording would look, and the
+    robot poses follow from the closure of the loop (see Notes).
 
     Parameters
     ----------
@@ -432,6 +426,20 @@ def random_scene(n_poses, *, setup="eye_in_hand", rotation_noise=0.0, translatio
     -------
     Scene
         The robot poses are exact; only the camera measurements carry noise.
+
+    Notes
+    -----
+    X (cam2gripper or cam2base) and the other fixed transform (target2base or
+    target2gripper) get uniform random rotations and translations in a box
+    (eye-in-hand: X +-0.1 m, target2base +-0.6 m; eye-to-hand: target2gripper
+    +-0.1 m, and cam2base such that the point 1.1 m along its optical axis lies
+    within +-0.5 m of the base origin, so the target stays within reach).  At
+    station ``i`` the target origin is at depth 0.35-0.75 m (eye-in-hand) or
+    0.8-1.4 m (eye-to-hand) in front of the camera, near the optical axis, and the
+    target faces the camera tilted by ``Q_i``: ``R_target2cam[i] = Rx(pi) Q_i^T``,
+    where ``Q_i`` turns about an axis uniform on the sphere by an angle uniform in
+    ``[max_angle_deg / 4, max_angle_deg]``.  The robot poses follow from the closure
+    of the loop, so their rotation axes are as well spread as the ``Q_i``.
     """
     n, setup, rot, trans, max_angle, scale = _check_common(
         n_poses, setup, rotation_noise, translation_noise, max_angle_deg, scale)

@@ -1,13 +1,13 @@
 """A seeded synthetic *continuous* hand-eye recording (eye-in-hand), for data selection.
 
 A long recording of a smoothly moving robot (a video, a tracker stream) is the situation
-Schmidt & Niemann's vector quantization addresses (review, section 4.1): thousands of poses,
+Schmidt & Niemann's vector quantization addresses (the review, section 4.1): thousands of poses,
 consecutive ones nearly alike, so that motions between neighbours in time rotate too little
 to determine X, while the set of all pairs is huge.  :func:`continuous_trajectory` draws such
 a recording; :func:`axxb_cv.selection.vector_quantization.candidate_motions` turns it into motions.
 
 Conventions (the README's)
------------------------
+--------------------------
 - Frames use OpenCV's names: ``T_gripper2base`` maps gripper coordinates to base
   coordinates.  Eye-in-hand: ``G_i X C_i = Y`` for every pose ``i``, with ``G_i`` =
   gripper2base, ``C_i`` = target2cam, ``X`` = cam2gripper and ``Y`` = target2base (fixed).
@@ -101,16 +101,8 @@ def continuous_trajectory(n_poses=2000, *, rotation_amplitude_deg=(30.0, 30.0, 4
                           robot_translation_noise=0.0, random_state=None) -> ContinuousTrajectory:
     """A smooth eye-in-hand recording of ``n_poses`` poses with measurement noise.
 
-    The camera is driven first, as in a real recording where the target must stay in view:
-    at normalised time ``s_i = i / (n - 1)`` the camera sees the target tilted by
-    ``Q_i = exp(hat(r(s_i)))`` from face-on, ``R_target2cam = Rx(pi) Q_i^T``, at depth
-    ``0.55 +- 0.15 m`` and within ``0.1 * depth`` of the optical axis.  Every coordinate of
-    the tilt's rotation vector ``r(s)`` and of the position is a sum of three sinusoids with
-    random frequencies in `cycles` (cycles per recording), phases and weights, so the path
-    is smooth and does not repeat.  The robot poses follow from the closed loop
-    ``G_i = Y inv(C_i) inv(X)`` with fixed random ``X`` (cam2gripper, translation within
-    +-0.1 m) and ``Y`` (target2base, within +-0.6 m).  Noise is then added independently
-    per pose (white, no temporal correlation).
+    The camera is driven first, as in a real recording where the target must stay in view,
+    and the robot poses follow from the closed loop (see Notes).
 
     Parameters
     ----------
@@ -145,6 +137,18 @@ def continuous_trajectory(n_poses=2000, *, rotation_amplitude_deg=(30.0, 30.0, 4
     InvalidInputError
         For fewer than 3 poses, negative or non-finite amplitudes and noise levels, or a
         frequency range that is not ``0 <= low <= high``.
+
+    Notes
+    -----
+    At normalised time ``s_i = i / (n - 1)`` the camera sees the target tilted by
+    ``Q_i = exp(hat(r(s_i)))`` from face-on, ``R_target2cam = Rx(pi) Q_i^T``, at depth
+    ``0.55 +- 0.15 m`` and within ``0.1 * depth`` of the optical axis.  Every coordinate of
+    the tilt's rotation vector ``r(s)`` and of the position is a sum of three sinusoids with
+    random frequencies in `cycles` (cycles per recording), phases and weights, so the path
+    is smooth and does not repeat.  The robot poses follow from the closed loop
+    ``G_i = Y inv(C_i) inv(X)`` with fixed random ``X`` (cam2gripper, translation within
+    +-0.1 m) and ``Y`` (target2base, within +-0.6 m).  Noise is then added independently
+    per pose (white, no temporal correlation).
     """
     if isinstance(n_poses, bool) or not isinstance(n_poses, (int, np.integer)) or n_poses < 3:
         raise InvalidInputError(f"n_poses must be an integer >= 3, got {n_poses!r}")

@@ -203,9 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 success (also when the cross-check disagrees, with a WARNING line; "
                "--strict makes that 1), 1 calibration failure, 2 bad input. A failed run writes no file. "
                "The default method is park, not calibrate_hand_eye's maximum_likelihood: as accurate on "
-               "realigned streams (0.013 against 0.012 deg from the true X of sample_data) and as fast or "
-               "faster, while maximum_likelihood iterates, 2-15 times as long as park, on the inconsistent "
-               "pairs the cross-check exists to catch (e.g. a wrong --eye-convention).",
+               "realigned streams and as fast or faster, while maximum_likelihood iterates much longer "
+               "on the inconsistent pairs the cross-check exists to catch (e.g. a wrong --eye-convention).",
     )
     p.add_argument("hand", metavar=FLAGS["hand"],
                    help="gripper2base pose file, robot clock (CSV t,x,y,z,qx,qy,qz,qw or TUM)")

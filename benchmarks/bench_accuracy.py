@@ -55,7 +55,7 @@ def _cv2(scene, code):
 def run(sizes, trials, setup):
     rows = []
     for n in sizes:
-        scenes = [opencv_scene(n, eye_to_hand=(setup == "eye_to_hand"), noise=True, random_state=s)
+        scenes = [opencv_scene(n, setup=setup, noise=True, random_state=s)
                   for s in range(trials)]
         methods = [(m, "ours") for m in available_methods()] + [(m, "cv2") for m in CV2_METHODS]
         for name, kind in methods:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .motions import PoseMotions
-from .residuals import motion_residuals
+from .residuals import dense_row_blocks, motion_residuals
 
 # Thresholds of the warnings, in the units their messages use.
 SMALL_ROTATION_DEG = 10.0      # largest motion rotation below this: rotation poorly determined
@@ -74,7 +74,14 @@ def motion_diagnostics(motions: PoseMotions, X: np.ndarray, method: str, *,
     notes: list[str] = []
     K = max(motions.n_motions, 1)
     SA, _ = motions.axis_scatter()
-    largest = _largest_rotation_deg(motions)
+    check_residuals = motions.n_motions <= _MAX_RESIDUAL_MOTIONS
+    if check_residuals:
+        # One pass over the pairs gives the angle gaps of both residual checks (up to 2
+        # million values) and, from the same inner products, the largest rotation.
+        gap, smallest = _angle_gaps_deg(motions)
+        largest = _rotation_deg(smallest)
+    else:
+        largest = _largest_rotation_deg(motions)
     if largest < SMALL_ROTATION_DEG:
         notes.append(
             f"small rotations: the largest gripper rotation between poses is {largest:.2g} deg; "
@@ -91,36 +98,87 @@ def motion_diagnostics(motions: PoseMotions, X: np.ndarray, method: str, *,
             f"the translation along it are poorly determined - add motions about an axis at "
             f"least 30 deg from {where}"
         )
-    tA = motions.trans_A().moment(motions.trans_A(), motions.pairs)
-    tB = motions.trans_B().moment(motions.trans_B(), motions.pairs)
-    # Traces of PSD sums; rounding can leave them a hair below zero.
-    ra, rb = np.sqrt(max(np.trace(tA), 0.0) / K), np.sqrt(max(np.trace(tB), 0.0) / K)
+    # RMS motion translations: |t_A,ij| = |t_Gi - t_Gj| and |t_B,ij| = |u_j - u_i| (the
+    # rotations in front keep lengths), so only per-pose positions enter.
+    ra = np.sqrt(_pair_square_sum(motions, motions.tG) / K)
+    rb = np.sqrt(_pair_square_sum(motions, motions.u) / K)
     if ra > 0 and rb > 0 and max(ra / rb, rb / ra) > UNIT_RATIO:
         notes.append(
             f"unit mismatch? the gripper motions translate {ra / rb:.3g} times as far as the "
             "camera motions (RMS); gripper and camera translations must use the same unit "
             "(metres vs millimetres is a factor of 1000)"
         )
-    if motions.n_motions <= _MAX_RESIDUAL_MOTIONS:
-        # Materialised once for both checks (up to 2 million rows).
-        pairs = motions.pairs.index_pairs()
-        gap = _angle_gaps_deg(motions, pairs)
-        notes.extend(_outlier_notes(motions, pairs, gap))
+    if check_residuals:
+        notes.extend(_outlier_notes(motions, gap))
         rot, _ = residuals() if residuals is not None else motion_residuals(motions, X)
         notes.extend(_fit_notes(rot, gap))
     return notes
 
 
-def _angle_gaps_deg(motions: PoseMotions, pairs: np.ndarray) -> np.ndarray:
-    """``|theta_A - theta_B|`` per motion (rows ``(i, j)`` of `pairs`), degrees.
+def _pair_square_sum(motions: PoseMotions, x: np.ndarray) -> float:
+    """``sum_{(i, j)} |x_i - x_j|^2`` over the motions' pairs, for per-pose vectors ``x (n, 3)``.
+
+    Over all pairs ``i < j`` it is ``n sum_i |x_i - mean|^2``; a pair list gathers the
+    differences in chunks.
+    """
+    pairs = motions.pairs
+    if pairs.dense:
+        d = x - x.mean(axis=0)
+        return float(pairs.n_poses * np.einsum("nc,nc->", d, d))
+    total = 0.0
+    step = 1 << 16
+    for s in range(0, pairs.n_pairs, step):
+        d = x[pairs.i[s:s + step]] - x[pairs.j[s:s + step]]
+        total += float(np.einsum("mc,mc->", d, d))
+    return total
+
+
+def _half_angle_gap(wa: np.ndarray, wb: np.ndarray) -> np.ndarray:
+    """``arccos(wa) - arccos(wb)`` for ``wa, wb`` in [0, 1], as one ``arcsin``.
+
+    Both angles are in [0, pi/2], so their difference is too, where ``sin`` is invertible:
+    ``sin(a - b) = wb sqrt(1 - wa^2) - wa sqrt(1 - wb^2)`` (``1 - w^2`` as ``(1 - w)(1 + w)``,
+    exact near ``w = 1``).  One ``arcsin`` costs a third of two ``arccos``.
+    """
+    wa = np.minimum(wa, 1.0)
+    wb = np.minimum(wb, 1.0)
+    sa = np.sqrt((1.0 - wa) * (1.0 + wa))
+    sb = np.sqrt((1.0 - wb) * (1.0 + wb))
+    return np.arcsin(np.clip(wb * sa - wa * sb, -1.0, 1.0))
+
+
+def _angle_gaps_deg(motions: PoseMotions):
+    """``|theta_A - theta_B|`` per motion (pair order, degrees) and the smallest ``cos(theta_A / 2)``.
 
     ``A = X B X^-1`` keeps the rotation angle, so this residual does not depend on X (nor on
     the method): a bad pose shows even when it has pulled the solution towards itself.
+    ``cos(theta / 2) = |q_j . q_i|``: for all pairs a block of Gram-matrix rows at a time
+    (BLAS), for a pair list by gathering.
+
+    Returns
+    -------
+    gap : ndarray, shape (n_motions,)
+    smallest : float
+        ``min |q_Gj . q_Gi|`` over the pairs (1 without pairs), for :func:`_rotation_deg`.
     """
-    i, j = pairs[:, 0], pairs[:, 1]
-    wa = np.abs(np.einsum("md,md->m", motions.qG[j], motions.qG[i]))
-    wb = np.abs(np.einsum("md,md->m", motions.qC[j], motions.qC[i]))
-    return np.degrees(2.0 * np.abs(np.arccos(np.minimum(wa, 1.0)) - np.arccos(np.minimum(wb, 1.0))))
+    qG, qC = motions.qG, motions.qC
+    if not motions.pairs.dense:
+        i, j = motions.pairs.i, motions.pairs.j
+        wa = np.abs(np.einsum("md,md->m", qG[j], qG[i]))
+        wb = np.abs(np.einsum("md,md->m", qC[j], qC[i]))
+        return np.degrees(2.0 * np.abs(_half_angle_gap(wa, wb))), float(wa.min(initial=1.0))
+    out = np.empty(motions.n_motions)
+    smallest, s = 1.0, 0
+    for i0, i1, keep in dense_row_blocks(motions.n_poses):
+        wa = np.abs(qG[i0:i1] @ qG[i0 + 1:].T)[keep]
+        wb = np.abs(qC[i0:i1] @ qC[i0 + 1:].T)[keep]
+        smallest = min(smallest, float(wa.min()))
+        gap = out[s:s + len(wa)]
+        np.abs(_half_angle_gap(wa, wb), out=gap)
+        gap *= 2.0
+        np.degrees(gap, out=gap)
+        s += len(wa)
+    return out, smallest
 
 
 def _fit_notes(rot: np.ndarray, gap: np.ndarray) -> list[str]:
@@ -142,15 +200,19 @@ def _fit_notes(rot: np.ndarray, gap: np.ndarray) -> list[str]:
     return []
 
 
-def _outlier_notes(motions: PoseMotions, pairs: np.ndarray, gap: np.ndarray) -> list[str]:
+def _outlier_notes(motions: PoseMotions, gap: np.ndarray) -> list[str]:
     """Flag motions whose gripper and camera rotation angles disagree (see _angle_gaps_deg)."""
+    if gap.size == 0 or float(gap.max()) <= OUTLIER_MIN_DEG:
+        return []           # the bound is at least OUTLIER_MIN_DEG: no need for the medians
     med = float(np.median(gap))
     mad = 1.4826 * float(np.median(np.abs(gap - med)))
     bound = max(med + OUTLIER_MADS * mad, OUTLIER_MIN_DEG)
     bad = gap > bound
     if not np.any(bad):
         return []
-    counts = np.bincount(pairs[bad].ravel(), minlength=motions.n_poses)
+    # The pair indices only now, and only of the flagged motions' rows.
+    pairs = motions.pairs.index_pairs()[bad]
+    counts = np.bincount(pairs.ravel(), minlength=motions.n_poses)
     # A bad pose spoils every motion it takes part in: report poses in most flagged motions.
     order = np.argsort(counts)[::-1]
     worst = [int(p) for p in order[:3] if counts[p] >= max(2, 0.5 * counts[order[0]])]
@@ -174,4 +236,9 @@ def _largest_rotation_deg(motions: PoseMotions) -> float:
             smallest = min(smallest, float(g.min()))
     else:
         smallest = float(np.abs(np.einsum("md,md->m", motions.qG[pairs.j], motions.qG[pairs.i])).min())
+    return _rotation_deg(smallest)
+
+
+def _rotation_deg(smallest: float) -> float:
+    """The rotation angle (degrees) of a relative quaternion with scalar part ``smallest``."""
     return float(np.degrees(2.0 * np.arccos(min(smallest, 1.0))))

@@ -189,8 +189,8 @@ def equilibration_ratio(rot_sq: float, other_sq: float, rot_size: float, other_s
 def canonical_sign(w: np.ndarray) -> np.ndarray:
     """+1 / -1 making a quaternion's scalar part non-negative (0 counts as positive).
 
-    The 2024 fixes of OpenCV's Horaud and Daniilidis methods flip each relative (dual)
-    quaternion to a non-negative real part; per pair this is the sign of ``q_j . q_i``.
+    OpenCV's Horaud and Daniilidis methods flip each relative (dual) quaternion to a
+    non-negative real part; per pair this is the sign of ``q_j . q_i``.
     """
     return np.where(w < 0, -1.0, 1.0)
 
@@ -286,3 +286,116 @@ def stacked_translation_least_squares(A, B, R):
             "two directions (eq. 31 is rank deficient)"
         )
     return np.linalg.solve(N, rhs)
+
+
+# OpenBLAS runs a matrix product on several threads only when M N K >= 2^18, and a threaded
+# product of tall, thin matrices stalls whenever another process holds one of the cores
+# (measured on 2 shared cores: 600 ms instead of 12 ms for a (16 x 500,000) @ (500,000 x 6)
+# moment, 180 ms instead of 11 ms for (500,000 x 16) @ (16 x 3)).  The helpers below split such
+# products into row blocks under that size: single-threaded, and memory-bound anyway, they
+# run as fast on an idle machine.
+_SINGLE_THREAD_PRODUCT = 1 << 18
+
+
+def row_block(width: int) -> int:
+    """Rows per block of a tall product whose two other dimensions multiply to ``width``."""
+    return max(1, (_SINGLE_THREAD_PRODUCT - 1) // max(1, int(width)))
+
+
+def gram_rows(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """``X^T Y`` (p, q) of tall ``X (m, p)``, ``Y (m, q)``, summed over row blocks (notes above).
+
+    Parameters
+    ----------
+    X, Y : ndarray, shapes (m, p) and (m, q)
+
+    Returns
+    -------
+    ndarray, shape (p, q)
+    """
+    X = np.asarray(X, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    out = np.zeros((X.shape[1], Y.shape[1]))
+    step = row_block(X.shape[1] * Y.shape[1])
+    for s in range(0, len(X), step):
+        out += X[s:s + step].T @ Y[s:s + step]
+    return out
+
+
+def gauss_newton_factor(H: np.ndarray) -> np.ndarray:
+    """A square ``F`` with ``F^T F = H`` for a symmetric PSD normal matrix ``H = J^T J``.
+
+    What :func:`require_full_rank` needs of a tall Jacobian ``J`` is ``J^T J``: given ``F``
+    (``sqrt(max(lambda, 0)) V^T`` from ``H = V diag(lambda) V^T``) it tests the same matrix
+    (to rounding) without the tall product.
+    """
+    lam, V = np.linalg.eigh(0.5 * (H + H.T))
+    return np.sqrt(np.maximum(lam, 0.0))[:, None] * V.T
+
+
+def park_rotation(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """Park & Martin's rotation (review eq. 11) from the motions' rotation vectors.
+
+    ``R_X = (M^T M)^{-1/2} M^T`` with ``M = sum_k beta_k alpha_k^T``, ``alpha = log R_A``,
+    ``beta = log R_B``: the orthogonal polar factor of ``M^T = U S V^T``, through the SVD so
+    that it stays defined when ``M`` has rank 2 (two motions, or all axes in one plane), where
+    the unique rotation is ``U diag(1, 1, det(U V^T)) V^T`` (what
+    :func:`axxb_cv.solvers.park.solve_park` does on its pair sums).
+
+    Parameters
+    ----------
+    alpha, beta : ndarray, shape (m, 3)
+        Rotation vectors (rad) of the motions ``A_k``, ``B_k``.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+
+    Raises
+    ------
+    DegenerateMotionError
+        When ``M`` has rank < 2 (parallel axes, no rotation).
+    """
+    M = gram_rows(beta, alpha)
+    U, S, Vt = np.linalg.svd(M.T)
+    if not np.all(np.isfinite(S)) or S[1] <= 1e-12 * max(S[0], 1e-300):
+        raise DegenerateMotionError(
+            "Park's rotation is undetermined: M has rank < 2 (parallel rotation axes or no "
+            "rotation); OpenCV returns NaN here"
+        )
+    d = 1.0 if np.linalg.det(U @ Vt) > 0 else -1.0
+    return U @ np.diag([1.0, 1.0, d]) @ Vt
+
+
+def park_from_motions(A: np.ndarray, B: np.ndarray):
+    """Park & Martin (review eqs. 11-12) on explicit motions, for the refiners' start values.
+
+    What :func:`axxb_cv.solvers.park.solve_park` computes on
+    ``PoseMotions.from_motions(A, B)``, to rounding, without building that object (whose
+    per-pair features cost far more than the motions themselves for large ``m``): the rotation
+    vectors ``g(w) v`` of the motions' unit quaternions ``(w, v)`` (:func:`half_angle_log_factor`)
+    into :func:`park_rotation`, then the least-squares translation of eq. 12
+    (:func:`stacked_translation_least_squares`).
+
+    Parameters
+    ----------
+    A, B : ndarray, shape (m, 4, 4)
+        Motions with ``A_k X = X B_k``.
+
+    Returns
+    -------
+    R : ndarray, shape (3, 3)
+    t : ndarray, shape (3,)
+        In the motions' length unit.
+
+    Raises
+    ------
+    DegenerateMotionError
+        When ``M`` has rank < 2 (parallel axes, no rotation) or the translation is undetermined.
+    """
+    qA = geo.quat_from_matrix(A[:, :3, :3])
+    qB = geo.quat_from_matrix(B[:, :3, :3])
+    alpha = half_angle_log_factor(qA[:, 0])[:, None] * qA[:, 1:]
+    beta = half_angle_log_factor(qB[:, 0])[:, None] * qB[:, 1:]
+    R = park_rotation(alpha, beta)
+    return R, stacked_translation_least_squares(A, B, R)

@@ -25,7 +25,8 @@ from scipy.optimize import least_squares
 from .. import geometry as geo
 from ..errors import InvalidInputError
 from ..motions import PoseMotions
-from ._common import check_loss, require_full_rank, robust_scale
+from ._common import (check_loss, gauss_newton_factor, gram_rows, park_from_motions,
+                      require_full_rank, robust_scale)
 
 __all__ = ["solve_maximum_likelihood", "ml_residuals", "absolute_poses"]
 
@@ -36,6 +37,14 @@ _MAX_ROUNDS = 8
 # Lower bound of an estimated noise level (rad, normalised length): noise-free data leave
 # rounding-level residuals, and a zero would make the weights infinite.
 _NOISE_FLOOR = 1e-12
+# The Park start uses every pose pair up to this many, beyond a fixed pseudo-random sample
+# of this many pairs (at 1,000 poses each pose is then in ~4 of them): the start only has to
+# lie in the basin of the minimum (the fits converge to the same answer, to ~1e-10, from
+# either start), and Park on all 499,500 pairs of 1,000 poses cost more than the whole fit.
+_START_PAIRS = 2048
+# Gauss-Newton stops when a step moves no parameter by more than this (rad, normalised
+# length: both of order 1), i.e. at the rounding level of the solution.
+_STEP_TOL = 1e-13
 
 
 def absolute_poses(motions: PoseMotions):
@@ -93,11 +102,18 @@ class _Problem:
     R_X0 v_X`` (and the same for Y).  At ``p = 0`` their derivatives are those of the right
     perturbations ``X0 exp(xi_X)``, ``Y0 exp(xi_Y)``, ``xi = [omega, v]``, so the Fisher
     information at ``p = 0`` is that of the right-perturbation coordinates.
+
+    ``base``: what :meth:`base` returned for another problem around the same ``(X0, Y0)``.
+    The unwhitened residuals and Jacobian at ``p = 0`` do not depend on the whitening, so the
+    noise re-estimation, the next fit and the Fisher information share one evaluation.
     """
 
-    def __init__(self, G, C, X0, Y0, W):
+    def __init__(self, G, C, X0, Y0, W, base=None):
         self.G, self.C, self.X0, self.Y0 = G, C, X0, Y0
-        self.W = W                      # (n, 6, 6) whitening: W_i^T W_i = Sigma_i^-1
+        self._base = base
+        # Whitening W_i^T W_i = Sigma_i^-1: (n, 6, 6), or (6,) for the diagonal shared by every
+        # pose when the robot is trusted (then a scaling of the rows, not a product per pose).
+        self.W = W
         self.n = len(G)
         self._cache = (None, None)
 
@@ -108,7 +124,16 @@ class _Problem:
                                self.Y0[:3, 3] + self.Y0[:3, :3] @ p[9:12])
         return X, Y
 
+    def base(self):
+        """``(evaluation, raw Jacobian)`` at ``p = 0``, computed once."""
+        if self._base is None:
+            zero = np.zeros(12)
+            self._base = (self._evaluate(zero), self._raw_jacobian(zero))
+        return self._base
+
     def _evaluate(self, p):
+        if self._base is not None and not np.any(p):
+            return self._base[0]
         # least_squares asks for the residuals and then the Jacobian at the same point.
         key, value = self._cache
         if key is None or not np.array_equal(key, p):
@@ -121,10 +146,17 @@ class _Problem:
         return self._evaluate(p)[2]
 
     def residuals(self, p):
+        if self.W.ndim == 1:
+            return (self.raw(p) * self.W).ravel()
         return np.einsum("nab,nb->na", self.W, self.raw(p)).ravel()
 
     def raw_jacobian(self, p):
-        """d r_i / d p, (n, 6, 12), analytic (derivation in the comments)."""
+        """d r_i / d p, (n, 6, 12), analytic (derivation in :meth:`_raw_jacobian`)."""
+        if not np.any(p):
+            return self.base()[1]
+        return self._raw_jacobian(p)
+
+    def _raw_jacobian(self, p):
         X, Y, r, R_hat, t_hat = self._evaluate(p)
         RC = self.C[:, :3, :3]
         RCt = np.swapaxes(RC, 1, 2)
@@ -145,7 +177,60 @@ class _Problem:
         return J
 
     def jacobian(self, p):
+        if self.W.ndim == 1:
+            return (self.raw_jacobian(p) * self.W[:, None]).reshape(6 * self.n, 12)
         return (self.W @ self.raw_jacobian(p)).reshape(6 * self.n, 12)
+
+
+def _gauss_newton(problem: _Problem, max_nfev: int) -> np.ndarray:
+    """The minimiser ``p (12,)`` of ``|problem.residuals(p)|^2`` for the linear loss.
+
+    The problem has 12 parameters and ``6 n`` residuals, so each step solves the 12x12
+    normal equations ``(J^T J + lambda D) dp = -J^T r`` (``D = diag(J^T J)``), formed by BLAS
+    products, where :func:`scipy.optimize.least_squares` (``trf``) takes an SVD of the
+    whole ``6 n x 12`` Jacobian per step.  ``lambda = 0`` (Gauss-Newton, which converges in two
+    or three steps on these small-residual problems) until a step fails to lower the cost,
+    then Levenberg-Marquardt damping.
+
+    It stops at the minimiser ``least_squares`` finds (to ~1e-12 relative): when the decrease
+    the linearised model predicts for the Gauss-Newton step, ``-g . dp``, is below 1e-14 of
+    the cost (that step is then taken: it is exact to first order and the remaining error is
+    of second order), when a step is at the rounding level (``_STEP_TOL``), or after
+    ``max_nfev`` residual evaluations.
+    """
+    p = np.zeros(12)
+    r = problem.residuals(p)
+    cost = float(np.einsum("k,k->", r, r))      # (not a threaded BLAS dot, _common.row_block)
+    lam = 0.0
+    nfev = 1
+    while nfev < max_nfev:
+        J = problem.jacobian(p)
+        # (6 n, 12) products in row blocks: single-threaded BLAS (see _common.row_block).
+        H = gram_rows(J, J)
+        g = gram_rows(J, r[:, None])[:, 0]
+        try:
+            step = -np.linalg.solve(H + lam * np.diag(np.diag(H)), g)
+        except np.linalg.LinAlgError:
+            break               # singular: the caller's rank test reports it
+        if not np.all(np.isfinite(step)):
+            break
+        small = np.max(np.abs(step)) <= _STEP_TOL
+        if -(g @ step) <= 1e-14 * cost or small:
+            if lam == 0.0:
+                p = p + step
+            break
+        p_new = p + step
+        r_new = problem.residuals(p_new)
+        nfev += 1
+        cost_new = float(np.einsum("k,k->", r_new, r_new))
+        if cost_new < cost:
+            p, r, cost = p_new, r_new, cost_new
+            lam = 0.0 if lam <= 1e-6 else lam / 10.0
+        elif lam > 1e12:
+            break               # no descent at any damping: rounding level
+        else:
+            lam = 1e-3 if lam == 0.0 else lam * 10.0
+    return p
 
 
 def _robust_weights(f, loss, f_scale):
@@ -178,7 +263,7 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     """Joint maximum-likelihood X and Y from the absolute poses (``G_i X C_i = Y``).
 
     Minimises ``sum_i |W_i r_i|^2`` (module docstring) over ``X`` and ``Y`` on SE(3) x SE(3) with
-    :func:`scipy.optimize.least_squares` and an analytic Jacobian, ``W_i^T W_i = Sigma_i^-1``.
+    an analytic Jacobian, ``W_i^T W_i = Sigma_i^-1``.
 
     Noise model.  Each measured camera pose carries independent Gaussian errors: a rotation
     ``exp(hat(w)) R_C`` with ``w ~ N(0, rotation_noise^2 I3)`` and an additive translation error
@@ -195,8 +280,13 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     change by less than 0.1 % (at most 8 fits).  With a robust loss the levels come from the
     median absolute residual instead, so outliers do not inflate them.
 
-    Start: Park & Martin on all pose pairs (review eqs. 11-12), then ``Y`` as the mean of
-    ``G_i X C_i`` (chordal mean of the rotations, arithmetic mean of the translations).
+    Start: Park & Martin on the pose pairs (review eqs. 11-12; all pairs up to 2,048 of them,
+    beyond a fixed pseudo-random sample of 2,048 pairs), then ``Y`` as the mean of ``G_i X
+    C_i`` (chordal mean of the rotations, arithmetic mean of the translations).
+
+    Solver.  With the linear loss each fit is a Gauss-Newton / Levenberg-Marquardt iteration
+    on the 12x12 normal equations (``_gauss_newton``); with a robust loss it is
+    :func:`scipy.optimize.least_squares` (``trf``), whose losses are used as they are.
 
     Parameters
     ----------
@@ -259,18 +349,23 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     sig_t = 1.0 if estimate_t else max(sig_t, _NOISE_FLOOR)
 
     fits = 0
+    base = None        # the evaluation at the current (X, Y), shared by the problems around it
     while True:
         W = _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t)
-        problem = _Problem(G, C, X, Y, W)
-        sol = least_squares(problem.residuals, np.zeros(12), jac=problem.jacobian, loss=loss,
-                            f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        problem = _Problem(G, C, X, Y, W, base)
+        if loss == "linear":
+            x = _gauss_newton(problem, max_nfev)
+        else:
+            x = least_squares(problem.residuals, np.zeros(12), jac=problem.jacobian, loss=loss,
+                              f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
+                              xtol=1e-12, ftol=1e-12, gtol=1e-12).x
         fits += 1
-        X, Y = problem.transforms(sol.x)
+        X, Y = problem.transforms(x)
+        base = None
         if not (estimate_r or estimate_t) or fits >= _MAX_ROUNDS:
             break
-        new_r, new_t = _update_noise(G, C, X, Y, sig_r, sig_t, rob_r, rob_t, loss,
-                                     estimate_r, estimate_t)
+        new_r, new_t, base = _update_noise(G, C, X, Y, sig_r, sig_t, rob_r, rob_t, loss,
+                                           estimate_r, estimate_t)
         change = max(abs(new_r - sig_r) / sig_r, abs(new_t - sig_t) / sig_t)
         sig_r, sig_t = new_r, new_t
         if change < _NOISE_RTOL and fits > 1:
@@ -278,15 +373,16 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
 
     # Fisher information at the solution, in right-perturbation coordinates (p = 0).
     W = _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t)
-    problem = _Problem(G, C, X, Y, W)
+    problem = _Problem(G, C, X, Y, W, base)
     # Whether X and Y are determined is a property of the model, not of the noise levels,
     # whose ratio can be extreme (a level at its floor on exact data): test the unwhitened one.
-    require_full_rank(problem.raw_jacobian(np.zeros(12)).reshape(-1, 12), "maximum-likelihood")
+    raw = problem.raw_jacobian(np.zeros(12)).reshape(-1, 12)
+    require_full_rank(gauss_newton_factor(gram_rows(raw, raw)), "maximum-likelihood")
     J = problem.jacobian(np.zeros(12))
     if loss != "linear":
         w = _robust_weights(problem.residuals(np.zeros(12)), loss, float(f_scale))
         J = np.sqrt(w)[:, None] * J
-    cov = np.linalg.inv(J.T @ J)[:6, :6]
+    cov = np.linalg.inv(gram_rows(J, J))[:6, :6]
     # Every length handed back is in the input's unit (only X itself stays normalised: the
     # registry rescales it).
     s = float(length_scale)
@@ -311,12 +407,29 @@ def _covariance_to_input_unit(cov: np.ndarray, s: float) -> np.ndarray:
     return 0.5 * (out + out.T)
 
 
+def _start_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pose pairs ``(i, j)`` of the Park start: all ``i < j`` up to ``_START_PAIRS``,
+    else that many fixed pseudo-random pairs (the same poses give the same start)."""
+    if n * (n - 1) // 2 <= _START_PAIRS:
+        return np.triu_indices(n, 1)
+    rng = np.random.default_rng(0)
+    i = rng.integers(0, n, size=_START_PAIRS)
+    j = (i + rng.integers(1, n, size=_START_PAIRS)) % n
+    return np.minimum(i, j), np.maximum(i, j)
+
+
 def _initial(G, C):
-    """Park & Martin on all pairs of the poses, then Y as the mean of ``G_i X C_i``."""
-    from .park import solve_park
-    pm = PoseMotions(G, C)
-    R0, t0 = solve_park(pm)
-    X = geo.make_transform(geo.project_to_so3(R0), np.asarray(t0) * pm.length_scale)
+    """Park & Martin on pairs of the poses (``_start_pairs``), then Y as the mean of ``G_i X C_i``.
+
+    The motions ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)`` of those pairs are formed
+    explicitly (at most ``_START_PAIRS``) for :func:`park_from_motions`.
+    """
+    i, j = _start_pairs(len(G))
+    Ginv = geo.se3_inverse(G[j])
+    A = Ginv @ G[i]
+    B = C[j] @ geo.se3_inverse(C[i])
+    R0, t0 = park_from_motions(A, B)
+    X = geo.make_transform(geo.project_to_so3(R0), np.asarray(t0))
     loops = G @ X @ C
     Y = geo.make_transform(_rotation_mean(loops[:, :3, :3]), loops[:, :3, 3].mean(axis=0))
     return X, Y
@@ -336,7 +449,14 @@ def _pose_covariances(G, Y, sig_r, sig_t, rob_r, rob_t):
 
 
 def _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t):
-    """``W_i = L_i^-1`` with ``Sigma_i = L_i L_i^T`` (Cholesky), so ``W_i^T W_i = Sigma_i^-1``."""
+    """``W_i = L_i^-1`` with ``Sigma_i = L_i L_i^T`` (Cholesky), so ``W_i^T W_i = Sigma_i^-1``.
+
+    Returns (n, 6, 6); or, when the robot is trusted (``Sigma_i = Sigma_C`` for every pose),
+    the (6,) diagonal ``[1 / s_r] * 3 + [1 / s_t] * 3`` that :class:`_Problem` applies as a row
+    scaling.
+    """
+    if not (rob_r > 0 or rob_t > 0):
+        return np.array([1.0 / sig_r] * 3 + [1.0 / sig_t] * 3)
     S = _pose_covariances(G, Y, sig_r, sig_t, rob_r, rob_t)
     L = np.linalg.cholesky(S)
     return np.linalg.inv(L)
@@ -349,6 +469,8 @@ def _update_noise(G, C, X, Y, sig_r, sig_t, rob_r, rob_t, loss, estimate_r, esti
     of squares ``3 n - h`` where ``h`` is that block's part of the trace of the hat matrix
     ``J (J^T J)^-1 J^T`` (the degrees of freedom the fit took from it).  Its observed sum,
     rescaled, gives the variance of that block; the robot's known share is subtracted.
+
+    Returns the new levels and the problem's evaluation at ``(X, Y)`` (:meth:`_Problem.base`).
     """
     n = len(G)
     W = _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t)
@@ -372,4 +494,4 @@ def _update_noise(G, C, X, Y, sig_r, sig_t, rob_r, rob_t, loss, estimate_r, esti
                           np.trace(robot[:, 3:, 3:], axis1=1, axis2=2).mean()]) / 3.0
         var = var - share
     new = np.sqrt(np.maximum(var, _NOISE_FLOOR ** 2))
-    return (new[0] if estimate_r else sig_r), (new[1] if estimate_t else sig_t)
+    return (new[0] if estimate_r else sig_r), (new[1] if estimate_t else sig_t), problem.base()

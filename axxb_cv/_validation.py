@@ -94,6 +94,7 @@ BOTTOM_ROW_TOL = 1e-9
 # where three iterations reach machine precision; larger errors go through an SVD.
 _NEWTON_MAX_ERROR = 1e-3
 _ONE_AND_A_HALF_I = 1.5 * np.eye(3)
+_I3 = np.eye(3)
 
 _MATRIX_SHAPES = frozenset({(3, 3), (3, 3, 1)})
 _VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3), (3, 1, 1), (1, 3, 1), (1, 1, 3)})
@@ -393,8 +394,21 @@ def _rodrigues(v: np.ndarray) -> np.ndarray:
     return R
 
 
+# Below this many matrices one stacked product (``R R^T``, ``det``) is cheaper than the six
+# row products (few numpy calls); above it the row products are (the stacked 3x3 products
+# cost per matrix: 3.4 ms for 10,000 matrices against 0.5 ms, measured).
+_STACKED_PRODUCTS_BELOW = 64
+
+
 def _orthonormality_error(R: np.ndarray) -> np.ndarray:
     """``max |R R^T - I|`` per matrix of ``(k, 3, 3)``, from the six row products."""
+    if len(R) < _STACKED_PRODUCTS_BELOW:
+        # (matmul, unlike einsum, reports the overflow of huge entries; they are refused
+        # by the caller, with their own message)
+        with np.errstate(over="ignore", invalid="ignore"):
+            G = R @ R.transpose(0, 2, 1)
+        G -= _I3
+        return np.abs(G.reshape(len(R), 9)).max(axis=1)
     r0, r1, r2 = R[:, 0], R[:, 1], R[:, 2]
 
     def dot(p, q):
@@ -411,6 +425,8 @@ def _orthonormality_error(R: np.ndarray) -> np.ndarray:
 
 def _det3(R: np.ndarray) -> np.ndarray:
     """Determinants of ``(k, 3, 3)`` matrices, by the cofactor expansion."""
+    if len(R) < _STACKED_PRODUCTS_BELOW:
+        return np.linalg.det(R)
     return (R[:, 0, 0] * (R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
             - R[:, 0, 1] * (R[:, 1, 0] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 0])
             + R[:, 0, 2] * (R[:, 1, 0] * R[:, 2, 1] - R[:, 1, 1] * R[:, 2, 0]))
@@ -535,6 +551,11 @@ def _check_rotations(name, idx, R, limits, suffix=""):
             f"poses were produced",
             HandEyeWarning, stacklevel=_user_stacklevel(),
         )
+    _project_inexact(R, err)
+
+
+def _project_inexact(R, err):
+    """Replace, in place, the matrices of `R` with an error `err` above 1e-12 by their polar factor."""
     fix = err > PROJECTION_THRESHOLD
     if fix.all():
         R[...] = _nearest_rotation(R, err)
@@ -568,6 +589,89 @@ def _check_translation_norms(label, t, suffix=""):
             f"{MAX_TRANSLATION:g}: no unit makes such a pose meaningful, and it would "
             f"overflow the solvers' squared sums"
         )
+
+
+# ----------------------------------------------------------------------------------
+# The common forms, checked without the general machinery
+# ----------------------------------------------------------------------------------
+# Nearly every call passes a list of (3, 3) or (3, 1) float64 arrays, or one stacked float64
+# array, that passes every check.  The general path (per-item dtypes, shape groups, index
+# bookkeeping for the messages) costs ten times the checks themselves on the 10 or 30 poses
+# of a typical recording.  The fast path below runs the same checks on the stack and accepts
+# only what the general path accepts without a word, with the same result; anything else
+# (another form, a failed check, a projection that warns) goes through the general path,
+# which raises or warns with the usual message.  Its thresholds are float64's, the strictest
+# of every dtype's (float16's are looser), so a mixed list it accepts is accepted quietly by
+# the per-item rule too.
+
+_FAST_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
+
+
+def _fast_stack(value, tail_shapes):
+    """``value`` as one numeric array whose item shape is in `tail_shapes`, or None.
+
+    Only lists and tuples of arrays that ``np.asarray`` stacks, and plain ndarrays, of
+    float64 or float32 qualify; for a list the stack is already a new array.
+    """
+    kind = type(value)
+    if kind is np.ndarray:
+        stack = value
+    elif (kind is list or kind is tuple) and value:
+        try:
+            stack = np.asarray(value)
+        except (ValueError, TypeError, OverflowError):  # items of different shapes
+            return None
+    else:
+        return None
+    if stack.ndim < 2 or stack.shape[1:] not in tail_shapes or stack.dtype not in _FAST_DTYPES \
+            or len(stack) == 0:
+        return None
+    return stack
+
+
+def _fresh_float64(stack, source):
+    """A C-contiguous float64 array of `stack` that shares no memory with `source`."""
+    if stack is not source and stack.dtype == np.float64 and stack.flags.c_contiguous:
+        return stack  # np.asarray of a list made it
+    return np.array(stack, dtype=np.float64, order="C")
+
+
+def _fast_rotation_batch(value, tol):
+    """:func:`as_rotation_batch` of a stack of matrices that passes quietly, or None."""
+    stack = _fast_stack(value, _FAST_MATRIX_SHAPES)
+    if stack is None:
+        return None
+    quiet = ROUNDING_TOL
+    if tol is not None:
+        if not (isinstance(tol, float) and tol > 0 and np.isfinite(tol)):
+            return None  # the general path validates it
+        quiet = min(quiet, tol)
+    R = _fresh_float64(stack, value)
+    # NaN or inf make the error non-finite, so this one comparison also checks finiteness.
+    err = _orthonormality_error(R)
+    worst = float(err.max())
+    if not (worst <= quiet and _det3(R).min() > 0):
+        return None
+    if worst > PROJECTION_THRESHOLD:
+        _project_inexact(R, err)
+    return R
+
+
+def _fast_translation_batch(value):
+    """:func:`as_translation_batch` of a stack of translations that passes, or None."""
+    stack = _fast_stack(value, _FAST_VECTOR_SHAPES)
+    if stack is None:
+        return None
+    t = _fresh_float64(stack, value).reshape(len(stack), 3)
+    sq = np.einsum("ij,ij->i", t, t)
+    # (NaN and inf fail the comparison too)
+    if not sq.max() <= MAX_TRANSLATION ** 2:
+        return None
+    return t
+
+
+_FAST_MATRIX_SHAPES = frozenset({(3, 3)})
+_FAST_VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3)})
 
 
 # ----------------------------------------------------------------------------------
@@ -647,6 +751,9 @@ def as_rotation_batch(value, name, *, tol=None):
     >>> as_rotation_batch([[0.0, 0.0, 0.0]], "R").shape
     (1, 3, 3)
     """
+    fast = _fast_rotation_batch(value, tol)
+    if fast is not None:
+        return fast
     batch = _gather(value, name, "rotation")
     limits = _resolve_limits(tol, batch)
     grouped = _group_items(
@@ -709,6 +816,9 @@ def as_translation_batch(value, name):
         input; complex numbers; NaN or inf; a norm above 1e12 (no unit makes such a
         pose meaningful, and it would overflow the solvers' squared sums).
     """
+    fast = _fast_translation_batch(value)
+    if fast is not None:
+        return fast
     batch = _gather(value, name, "translation")
     grouped = _group_items(
         batch, {"vector": (_VECTOR_SHAPES, (3,))},

@@ -12,12 +12,14 @@ usual causes leave the angles untouched:
 - Tsai's parameterisation near its singularity (X rotating by 180 degrees), where the modified
   Rodrigues vector ``P' = tan(theta / 2) n`` of X is infinite.
 
-:func:`explain_misfit` tries each alternative on a small, fixed subset of the motions (O(n)
-work) and names the one that fits.  The checks run only after a calibration, on data the
+:func:`explain_misfit` judges X on a small, fixed subset of the motions (O(n) work, straight
+from the poses: :func:`pose_fit`), and only when X does not fit tries each alternative and
+names the one that fits.  The checks run only after a calibration, on data the
 solver already accepted; they never change an answer of the OpenCV façade.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,8 +30,8 @@ from .motions import PoseMotions
 from .registry import get_method
 from .residuals import motion_residuals
 
-__all__ = ["Fit", "check_pairs", "fit_of", "explain_misfit", "failure_hint", "half_turn_singularity_note",
-           "solve_in_turned_frame",
+__all__ = ["Fit", "check_pairs", "fit_of", "pose_fit", "explain_misfit", "failure_hint",
+           "half_turn_singularity_note", "solve_in_turned_frame",
            "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG"]
 
 #: X does not fit when its RMS rotation residual exceeds both FIT_RATIO times the motions'
@@ -41,6 +43,7 @@ FIT_MIN_DEG = 2.0
 #: error is 1.4x Park's at 178 deg, 2.5x at 179.5 deg and 9x at 179.8 deg; with larger noise
 #: the bad region widens, so the warning starts well before it.
 TSAI_SINGULAR_MARGIN_DEG = 10.0
+_COS_HALF_TURN_LIMIT = float(np.cos(np.radians(180.0 - TSAI_SINGULAR_MARGIN_DEG)))
 #: Methods without Tsai's singular point, named in its warning.
 NON_SINGULAR_METHODS = ("park", "horaud", "andreff", "daniilidis")
 
@@ -71,12 +74,58 @@ def check_pairs(n: int) -> np.ndarray:
     ``(i, i + 1)`` and ``(i, i + n // 2)``: about ``1.5 n`` motions, O(n), with both short and
     long baselines so that a slowly moving recording still rotates between some of them.
     """
-    i = np.arange(n - 1)
-    near = np.stack([i, i + 1], axis=1)
+    return np.stack(_check_pair_indices(n), axis=1)
+
+
+@functools.lru_cache(maxsize=32)
+def _check_pair_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`check_pairs` as read-only ``(i, j)`` arrays, cached: every calibration checks."""
     half = max(n // 2, 2)
-    k = np.arange(n - half)
-    far = np.stack([k, k + half], axis=1)
-    return np.concatenate([near, far]) if half < n else near
+    far = max(n - half, 0)
+    i = np.concatenate([np.arange(n - 1), np.arange(far)])
+    j = i + np.repeat(np.array([1, half]), [n - 1, far])
+    i.flags.writeable = False
+    j.flags.writeable = False
+    return i, j
+
+
+def pose_fit(G: np.ndarray, C: np.ndarray, X: np.ndarray, pairs) -> Fit:
+    """:class:`Fit` of ``X`` on the motions of the pose pairs ``pairs``, from the poses directly.
+
+    The same quantities as :func:`fit_of` on ``PoseMotions(G, C, pairs)``, without forming the
+    motions: the check runs after every calibration and must cost little beside the solve.
+    Every angle is a chord: a rotation ``R`` turns by ``2 asin(|R - I|_F / (2 sqrt 2))``, and
+    the norms needed are differences of per-pose matrices (norms are invariant under
+    rotations): ``|R_A - I| = |R_Gi - R_Gj|``, ``|R_B - I| = |R_Cj - R_Ci|``, and the residual
+    ``|R_A R_X - R_X R_B| = |Y_i - Y_j|`` with ``Y = R_G R_X R_C``, constant where X fits.
+
+    Parameters
+    ----------
+    G, C : ndarray, shape (n, 4, 4)
+        The poses as the solver took them.
+    X : ndarray, shape (4, 4)
+    pairs : ndarray of int, shape (m, 2), or a tuple ``(i, j)`` of two (m,) arrays
+
+    Returns
+    -------
+    Fit
+        The RMS angle between ``R_A R_X`` and ``R_X R_B`` and the RMS gap between the
+        rotation angles of ``A`` and ``B`` (degrees).
+    """
+    i, j = (pairs[:, 0], pairs[:, 1]) if isinstance(pairs, np.ndarray) else pairs
+    n, m = len(G), len(i)
+    RX = np.asarray(X, dtype=float)[:3, :3]
+    P = np.empty((3, n, 3, 3))
+    P[0] = G[:, :3, :3]
+    P[1] = C[:, :3, :3]
+    np.matmul(P[0] @ RX, P[1], out=P[2])
+    P = P.reshape(3, n, 9)
+    D = P[:, i] - P[:, j]                                      # (3, m, 9)
+    half_chord = np.sqrt(np.einsum("kmd,kmd->km", D, D)) * (0.5 / np.sqrt(2.0))
+    theta = 2.0 * np.arcsin(np.minimum(half_chord, 1.0))       # [angle A, angle B, residual]
+    gap = theta[0] - theta[1]
+    res = theta[2]
+    return Fit(float(np.degrees(np.sqrt(res @ res / m))), float(np.degrees(np.sqrt(gap @ gap / m))))
 
 
 def _angle_gap_rms_deg(motions: PoseMotions) -> float:
@@ -97,22 +146,20 @@ def fit_of(motions: PoseMotions, X: np.ndarray) -> Fit:
 def _park_fit(G, C, pairs) -> Fit | None:
     from .solvers import solve  # the registry imports this package's solvers lazily
 
-    motions = PoseMotions(G, C, pairs)
     try:
-        X = solve(motions, "park")
+        X = solve(PoseMotions(G, C, pairs), "park")
     except HandEyeError:
         return None
-    return fit_of(motions, X)
+    return pose_fit(G, C, X, pairs)
 
 
 def _turned_fit(G, C, pairs, R_start, method) -> Fit | None:
     """``method`` in a camera frame turned so that X is near the identity (:func:`solve_in_turned_frame`)."""
-    motions = PoseMotions(G, C, pairs)
     try:
         X = solve_in_turned_frame(G, C, pairs, R_start, method)
     except HandEyeError:
         return None
-    return fit_of(motions, X)
+    return pose_fit(G, C, X, pairs)
 
 
 def solve_in_turned_frame(G, C, pairs, R_start, method) -> np.ndarray:
@@ -137,7 +184,12 @@ def half_turn_singularity_note(R_X: np.ndarray, method: str = "tsai") -> str | N
 
     For the methods registered with ``singular_at_half_turn`` (Tsai's).
     """
-    angle = float(np.degrees(geo.rotation_angle(np.asarray(R_X)[None])[0]))
+    R_X = np.asarray(R_X, dtype=float)
+    # cos(angle) = (trace - 1) / 2 decides at once for all but a sliver around the threshold,
+    # where the accurate angle (and the message's) is computed.
+    if 0.5 * (float(np.trace(R_X)) - 1.0) > _COS_HALF_TURN_LIMIT + 1e-9:
+        return None
+    angle = float(np.degrees(geo.rotation_angle(R_X[None])[0]))
     if angle <= 180.0 - TSAI_SINGULAR_MARGIN_DEG:
         return None
     return _half_turn_message(method, f"X rotates by {angle:.1f} deg")
@@ -182,10 +234,12 @@ def explain_misfit(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
     n = len(G)
     if n < 3:
         return None
-    pairs = check_pairs(n)
-    fit = fit_of(PoseMotions(G, C, pairs), X)
+    # Only the first fit runs after every calibration (a few batched products on the poses,
+    # pose_fit); the alternatives are tried when it fails.
+    fit = pose_fit(G, C, X, _check_pair_indices(n))
     if fit.fits:
         return None
+    pairs = check_pairs(n)
     seen = (f"X does not fit the motions: RMS rotation residual {fit.rms_residual_deg:.3g} deg, "
             f"while the motions' own angle consistency is {fit.angle_consistency_deg:.2g} deg RMS")
     if get_method(method).singular_at_half_turn:

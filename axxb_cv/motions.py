@@ -14,13 +14,15 @@ therefore identical, up to rounding, whether the user measured in metres or mill
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import geometry as geo
 from .errors import DegenerateMotionError, InvalidInputError
-from .pairs import Bilinear, PairSet
+from .pairs import Bilinear, DeferredBilinear, PairSet
 
-__all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter"]
+__all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "matrix_of_quaternion"]
 
 
 def _hamilton_tensor() -> np.ndarray:
@@ -40,6 +42,90 @@ def _hamilton_tensor() -> np.ndarray:
 HAMILTON = _hamilton_tensor()
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 _I3 = np.eye(3)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+# The coefficient tensors of the bilinear quantities are constants; built once here (each
+# einsum costs as much as a small pair sum) and shared read-only by every PoseMotions.
+_E_ROT_A = _read_only(np.einsum("ac,bd,me->abmced", _I3, _I3, _I3).reshape(9, 9, 9))
+_E_ROT_B = _read_only(np.einsum("ac,bd,me->abcmde", _I3, _I3, _I3).reshape(9, 9, 9))
+_E_TRANS_A = np.zeros((3, 12, 4))
+_E_TRANS_A[:, :9, :3] = np.einsum("ac,me->amce", _I3, _I3).reshape(3, 9, 3)
+_E_TRANS_A[:, 9:, 3] = -_I3
+_read_only(_E_TRANS_A)
+_E_TRANS_B = np.zeros((3, 12, 4))
+_E_TRANS_B[:, :3, 0] = _I3
+_E_TRANS_B[:, 3:, 1:] = -np.einsum("ac,me->acme", _I3, _I3).reshape(3, 9, 3)
+_read_only(_E_TRANS_B)
+_E_QUAT_A = _read_only(HAMILTON * _CONJ[None, :, None])
+_E_QUAT_B = _read_only(HAMILTON * _CONJ[None, None, :])
+_E_ONES = _read_only(np.ones((1, 1, 1)))
+# (0, t) q = sum_ab H[k, a, b] t_a q_b over the vector part a of the pure quaternion: the
+# per-pose map t -> ((0, t) q) as one (3, 16) matrix acting on t, then contracted with q.
+_PURE_LEFT = _read_only(HAMILTON[:, 1:, :].transpose(1, 0, 2).reshape(3, 16).copy())
+
+# Shepperd's matrix K = 4 q q^T as a linear function of vec(R) (row-major): K = vec(R) P + c.
+_SHEPPERD = np.zeros((9, 4, 4))
+_SHEPPERD_ONE = np.zeros((4, 4))
+
+
+def _shepperd_tables():
+    r = {(a, b): 3 * a + b for a in range(3) for b in range(3)}
+    P = _SHEPPERD
+    for k, signs in enumerate([(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]):
+        for a, sign in enumerate(signs):
+            P[r[a, a], k, k] = sign
+        _SHEPPERD_ONE[k, k] = 1.0
+    for (k, l), (plus, minus) in {(0, 1): ((2, 1), (1, 2)), (0, 2): ((0, 2), (2, 0)),
+                                  (0, 3): ((1, 0), (0, 1))}.items():
+        P[r[plus], k, l] = P[r[plus], l, k] = 1.0
+        P[r[minus], k, l] = P[r[minus], l, k] = -1.0
+    for (k, l), (a, b) in {(1, 2): ((0, 1), (1, 0)), (1, 3): ((0, 2), (2, 0)),
+                           (2, 3): ((1, 2), (2, 1))}.items():
+        P[r[a], k, l] = P[r[a], l, k] = 1.0
+        P[r[b], k, l] = P[r[b], l, k] = 1.0
+
+
+_shepperd_tables()
+_SHEPPERD = _read_only(_SHEPPERD.reshape(9, 16))
+_SHEPPERD_ONE = _read_only(_SHEPPERD_ONE.reshape(16))
+
+
+def matrix_of_quaternion(q) -> np.ndarray:
+    """The rotation matrix (3, 3) of one quaternion ``(w, x, y, z)`` of any non-zero norm.
+
+    What :func:`axxb_cv.geometry.matrix_from_quat` gives for one quaternion (to rounding),
+    in Python floats: the closed forms end with one quaternion, and for it the batched
+    function's fixed cost (its stacks) is six times the arithmetic.
+    """
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    s = 2.0 / (w * w + x * x + y * y + z * z)
+    return np.array([[1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+                     [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
+                     [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)]])
+
+
+def _quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(k, 4)``, ``w >= 0``, of rotations ``(k, 3, 3)``: Shepperd's method.
+
+    The method of :func:`axxb_cv.geometry.quat_from_matrix` (the row of ``K = 4 q q^T``
+    with the largest diagonal, normalised), with ``K`` formed by one matrix product instead
+    of sixteen stacked expressions: the same quaternions to rounding, in a fifth of the time
+    for the few poses of a typical recording.
+    """
+    k = len(R)
+    K = R.reshape(k, 9) @ _SHEPPERD
+    K += _SHEPPERD_ONE
+    K = K.reshape(k, 4, 4)
+    row = K[np.arange(k), np.argmax(K[:, (0, 1, 2, 3), (0, 1, 2, 3)], axis=1)]
+    # 1 / |row|, with the sign that makes w >= 0 (w = 0 keeps the row's own sign)
+    scale = 1.0 / np.sqrt(np.einsum("kd,kd->k", row, row))
+    row *= np.where(row[:, 0] < 0.0, -scale, scale)[:, None]
+    return row
 
 
 class PoseMotions:
@@ -75,53 +161,56 @@ class PoseMotions:
         #: True when built by :meth:`from_motions` (no absolute poses behind it).
         self.from_relative = False
         self.pairs = PairSet(n, pairs)
-        RG = G[:, :3, :3]
-        RC = C[:, :3, :3]
-        tG = G[:, :3, 3]
-        u = np.einsum("nmc,nm->nc", RC, C[:, :3, 3])  # R_C^T t_C: minus the camera position
-        # Centring: motions only see differences of tG and of u.
-        tG_mean, u_mean = tG.mean(axis=0), u.mean(axis=0)
-        tG = tG - tG_mean
-        u = u - u_mean
-        spread = self._motion_translation_rms(tG, u)
+        # Both sides' rotations in one array: one quaternion pass for the 2n rotations, and
+        # RG, RC are its contiguous halves.
+        R = np.concatenate([G[:, :3, :3], C[:, :3, :3]])
+        RG, RC = R[:n], R[n:]
+        # [t_G, u] per pose, u = R_C^T t_C (minus the camera position): motions only see
+        # differences of t_G and of u, so both are centred at once.
+        tu = np.empty((n, 6))
+        tu[:, :3] = G[:, :3, 3]
+        np.einsum("nmc,nm->nc", RC, C[:, :3, 3], out=tu[:, 3:])
         # A spread at the rounding level of the coordinates (all positions equal: rotations
         # about fixed points) carries no length information; then the coordinates' own size
         # (or 1) is the unit, so nothing is divided by a subnormal number.
-        size = max(float(np.abs(tG + tG_mean).max(initial=0.0)), float(np.abs(u + u_mean).max(initial=0.0)))
+        size = float(np.abs(tu).max(initial=0.0))
+        mean = tu.sum(axis=0) * (1.0 / n) if n else np.zeros(6)
+        tu -= mean
+        spread = self._motion_translation_rms(tu)
         if np.isfinite(spread) and spread > 1e-12 * size and spread > 0:
             self.length_scale = float(spread)
         else:
             self.length_scale = size if 0 < size < np.inf else 1.0
         # The centring offsets, kept for estimators of absolute poses (whose noise model lives
         # in the input's own frames); normalised units.
-        self._tG_offset = tG_mean / self.length_scale
-        self._u_offset = u_mean / self.length_scale
-        tG = tG / self.length_scale
-        u = u / self.length_scale
-        self.RG = np.ascontiguousarray(RG)
-        self.RC = np.ascontiguousarray(RC)
-        self.tG = tG
-        self.u = u
-        self.tC = np.einsum("ncm,nm->nc", RC, u)
-        self.qG = geo.quat_from_matrix(RG)
-        self.qC = geo.quat_from_matrix(RC)
+        self._tG_offset = mean[:3] / self.length_scale
+        self._u_offset = mean[3:] / self.length_scale
+        tu /= self.length_scale
+        self.RG = RG
+        self.RC = RC
+        self.tG = np.ascontiguousarray(tu[:, :3])
+        self.u = np.ascontiguousarray(tu[:, 3:])
+        self.tC = np.einsum("ncm,nm->nc", RC, self.u)
+        q = _quaternions(R)
+        self.qG = q[:n]
+        self.qC = q[n:]
 
-    def _motion_translation_rms(self, tG: np.ndarray, u: np.ndarray) -> float:
+    def _motion_translation_rms(self, tu: np.ndarray) -> float:
         """RMS over motions of ``(|t_A|^2 + |t_B|^2) / 2``: a property of the motions alone.
 
-        ``|t_A,ij| = |t_Gi - t_Gj|`` and ``|t_B,ij| = |u_j - u_i|``; over all pairs the sum of
-        squared differences is ``n`` times the scatter about the (zero) mean.
+        ``tu`` holds the centred ``[t_G, u]`` per pose (n, 6): ``|t_A,ij| = |t_Gi - t_Gj|`` and
+        ``|t_B,ij| = |u_j - u_i|``; over all pairs the sum of squared differences is ``n``
+        times the scatter about the (zero) mean.
         """
         pairs = self.pairs
         # Scale first so that the squares cannot overflow for large coordinates.
-        big = max(float(np.abs(tG).max(initial=0.0)), float(np.abs(u).max(initial=0.0)), 1e-300)
-        a, b = tG / big, u / big
+        big = max(float(np.abs(tu).max(initial=0.0)), 1e-300)
         if pairs.dense:
-            total = self.n_poses * (np.sum(a * a) + np.sum(b * b))
+            a = (tu / big).ravel()
+            total = self.n_poses * float(a @ a)
         else:
-            da = a[pairs.i] - a[pairs.j]
-            db = b[pairs.i] - b[pairs.j]
-            total = np.sum(da * da) + np.sum(db * db)
+            d = ((tu[pairs.i] - tu[pairs.j]) / big).ravel()
+            total = float(d @ d)
         return big * float(np.sqrt(total / (2.0 * max(pairs.n_pairs, 1))))
 
     @classmethod
@@ -220,75 +309,188 @@ class PoseMotions:
         return self.pairs.n_pairs
 
     # ------------------------------------------------------------ bilinear quantities
+    # Each quantity is built once per PoseMotions (a solver and its translation step ask for
+    # the same ones) and shared: Bilinear is immutable.  Over an explicit pair set (few poses,
+    # :data:`axxb_cv.pairs.EXPLICIT_MAX_PAIRS`) it also carries its per-pair values, so that
+    # every sum over the motions is one matrix product on values computed once.
+    def _quantity(self, name: str) -> Bilinear:
+        cache = self.__dict__.setdefault("_quantities", {})
+        q = cache.get(name)
+        if q is None:
+            build = getattr(self, "_features_" + name)
+            if self.pairs.explicit:
+                q = DeferredBilinear(build, self.pairs, self._pair_values(name, build))
+            else:
+                q = Bilinear(*build())
+            cache[name] = q
+        return q
+
+    def _pair_values(self, name: str, build) -> np.ndarray:
+        """The values ``(m, K)`` of quantity ``name`` (features ``build()``) over the pairs."""
+        if name == "ones":
+            return np.ones((self.pairs.n_pairs, 1))
+        m = self.pairs.n_pairs
+        if name in ("rot_A", "rot_B"):
+            R = self._explicit_motions()[0]
+            return (R[:m] if name == "rot_A" else R[m:]).reshape(m, 9)
+        if name in ("trans_A", "trans_B"):
+            t = self._explicit_motions()[1]
+            return t[:m] if name == "trans_A" else t[m:]
+        if name in ("quat_A", "quat_B"):
+            qAB = self._explicit_quaternions()
+            return qAB[:, :4] if name == "quat_A" else qAB[:, 4:]
+        return self.pairs.evaluate(*build())
+
+    def _explicit_motions(self):
+        """Rotations ``(2m, 3, 3)`` and translations ``(2m, 3)`` of every A, then every B.
+
+        ``R_A = R_Gj^T R_Gi``, ``t_A = R_Gj^T (t_Gi - t_Gj)`` and ``R_B = R_Cj R_Ci^T =
+        (R_Cj^T)^T (R_Ci^T)``, ``t_B = R_Cj (u_j - u_i) = (R_Cj^T)^T ((-u_i) - (-u_j))``: with
+        ``Z = [R_G; R_C^T]`` and ``V = [t_G; -u]`` both sides are ``Z_j^T Z_i`` and
+        ``Z_j^T (V_i - V_j)``.  For all pairs of a recording, the products of every pose with
+        every pose are two BLAS products, from which the pairs are gathered (stacked 3x3
+        products cost about 0.3 us per matrix, BLAS a few ns).
+        """
+        cache = self.__dict__.setdefault("_pair_cache", {})
+        if "motions" not in cache:
+            n = self.n_poses
+            i, j = self.pairs.pair_indices()
+            ii, jj = np.concatenate([i, i + n]), np.concatenate([j, j + n])
+            Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
+            V = np.concatenate([self.tG, -self.u])
+            if self.pairs.dense:
+                Zt = Z.transpose(0, 2, 1).reshape(6 * n, 3)            # rows (p, a): Z_p[:, a]
+                ZZ = (Zt @ Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(2 * n, 3, 2 * n, 3)
+                ZV = (Zt @ V.T).reshape(2 * n, 3, 2 * n)                # [p, a, q] = (Z_p^T V_q)_a
+                cache["motions"] = (ZZ[jj, :, ii, :], ZV[jj, :, ii] - ZV[jj, :, jj])
+            else:
+                Zj = Z[jj]
+                cache["motions"] = (Zj.transpose(0, 2, 1) @ Z[ii],
+                                    ((V[ii] - V[jj])[:, None, :] @ Zj)[:, 0, :])
+        return cache["motions"]
+
+    def _explicit_quaternions(self) -> np.ndarray:
+        """``[q_A, q_B]`` per pair ``(m, 8)``: both sides' quaternion products in one evaluation.
+
+        The features ``[q_G, q_C]`` with the block-diagonal coefficients of both products.
+        """
+        cache = self.__dict__.setdefault("_pair_cache", {})
+        if "quaternions" not in cache:
+            q = np.concatenate([self.qG, self.qC], axis=1)
+            cache["quaternions"] = self.pairs.evaluate(_E_QUAT_AB, q, q, _E_QUAT_AB_LEFT)
+        return cache["quaternions"]
+
+    def _features_ones(self):
+        one = np.ones((self.n_poses, 1))
+        return _E_ONES, one, one
+
+    def _features_rot_A(self):
+        RG = self.RG.reshape(self.n_poses, 9)
+        return _E_ROT_A, RG, RG
+
+    def _features_trans_A(self):
+        n = self.n_poses
+        L = np.empty((n, 12))
+        L[:, :9] = self.RG.reshape(n, 9)
+        np.einsum("nma,nm->na", self.RG, self.tG, out=L[:, 9:])
+        R = np.ones((n, 4))
+        R[:, :3] = self.tG
+        return _E_TRANS_A, L, R
+
+    def _features_rot_B(self):
+        RC = self.RC.reshape(self.n_poses, 9)
+        return _E_ROT_B, RC, RC
+
+    def _features_trans_B(self):
+        n = self.n_poses
+        L = np.empty((n, 12))
+        L[:, :3] = self.tC
+        L[:, 3:] = self.RC.reshape(n, 9)
+        R = np.ones((n, 4))
+        R[:, 1:] = self.u
+        return _E_TRANS_B, L, R
+
+    def _features_quat_A(self):
+        return _E_QUAT_A, self.qG, self.qG
+
+    def _features_quat_B(self):
+        return _E_QUAT_B, self.qC, self.qC
+
+    def _features_dualquat_A(self):
+        d = _dual_quaternions(self.qG, self.tG)
+        return _E_DUAL_A, d, d
+
+    def _features_dualquat_B(self):
+        d = _dual_quaternions(self.qC, self.tC)
+        return _E_DUAL_B, d, d
+
     def ones(self) -> Bilinear:
         """The constant 1 per pair: its sum counts (or weighs) the pairs."""
-        one = np.ones((self.n_poses, 1))
-        return Bilinear(np.ones((1, 1, 1)), one, one)
+        return self._quantity("ones")
 
     def rot_A(self) -> Bilinear:
         """``vec(R_A,ij)`` (row-major, 9): ``R_Gj^T R_Gi``."""
-        n = self.n_poses
-        E = np.einsum("ac,bd,me->abmced", _I3, _I3, _I3).reshape(9, 9, 9)
-        return Bilinear(E, self.RG.reshape(n, 9), self.RG.reshape(n, 9))
+        return self._quantity("rot_A")
 
     def trans_A(self) -> Bilinear:
         """``t_A,ij = R_Gj^T (t_Gi - t_Gj)`` (3), in normalised length units."""
-        n = self.n_poses
-        L = np.hstack([self.RG.reshape(n, 9), np.einsum("nma,nm->na", self.RG, self.tG)])
-        R = np.hstack([self.tG, np.ones((n, 1))])
-        E = np.zeros((3, 12, 4))
-        E[:, :9, :3] = np.einsum("ac,me->amce", _I3, _I3).reshape(3, 9, 3)
-        E[:, 9:, 3] = -_I3
-        return Bilinear(E, L, R)
+        return self._quantity("trans_A")
 
     def rot_B(self) -> Bilinear:
         """``vec(R_B,ij)`` (row-major, 9): ``R_Cj R_Ci^T``."""
-        n = self.n_poses
-        E = np.einsum("ac,bd,me->abcmde", _I3, _I3, _I3).reshape(9, 9, 9)
-        return Bilinear(E, self.RC.reshape(n, 9), self.RC.reshape(n, 9))
+        return self._quantity("rot_B")
 
     def trans_B(self) -> Bilinear:
         """``t_B,ij = t_Cj - R_Cj u_i`` with ``u_i = R_Ci^T t_Ci`` (3), normalised units."""
-        n = self.n_poses
-        L = np.hstack([self.tC, self.RC.reshape(n, 9)])
-        R = np.hstack([np.ones((n, 1)), self.u])
-        E = np.zeros((3, 12, 4))
-        E[:, :3, 0] = _I3
-        E[:, 3:, 1:] = -np.einsum("ac,me->acme", _I3, _I3).reshape(3, 9, 3)
-        return Bilinear(E, L, R)
+        return self._quantity("trans_B")
 
     def quat_A(self) -> Bilinear:
         """``q_A,ij = conj(q_Gj) q_Gi`` (4); its sign follows the per-pose signs."""
-        return Bilinear(HAMILTON * _CONJ[None, :, None], self.qG, self.qG)
+        return self._quantity("quat_A")
 
     def quat_B(self) -> Bilinear:
         """``q_B,ij = q_Cj conj(q_Ci)`` (4)."""
-        return Bilinear(HAMILTON * _CONJ[None, None, :], self.qC, self.qC)
+        return self._quantity("quat_B")
 
     def dualquat_A(self) -> Bilinear:
         """Dual quaternion of ``A_ij`` (8): ``conj(d_Gj) d_Gi`` with ``d = (q, t q / 2)``."""
-        d = geo.dualquat_from_transform(geo.make_transform(self.RG, self.tG))
-        return Bilinear(_dual_hamilton(conj_left=True), d, d)
+        return self._quantity("dualquat_A")
 
     def dualquat_B(self) -> Bilinear:
         """Dual quaternion of ``B_ij`` (8): ``d_Cj conj(d_Ci)``."""
-        d = geo.dualquat_from_transform(geo.make_transform(self.RC, self.tC))
-        return Bilinear(_dual_hamilton(conj_left=False), d, d)
+        return self._quantity("dualquat_B")
 
     # ------------------------------------------------------------ pair weights
     def w_A(self, block) -> np.ndarray:
         """Scalar part of ``q_A,ij`` (``cos(theta_A / 2)`` up to the pose signs)."""
+        if block.whole_of is not None:
+            q = self.quat_A()
+            if q.values_over is block.whole_of:
+                return q.pair_values[:, 0]  # q_Gj . q_Gi, already at hand
         return block.gram(self.qG)
 
     def w_B(self, block) -> np.ndarray:
+        """Scalar part of ``q_B,ij``."""
+        if block.whole_of is not None:
+            q = self.quat_B()
+            if q.values_over is block.whole_of:
+                return q.pair_values[:, 0]
         return block.gram(self.qC)
 
     # ------------------------------------------------------------ checks
     def axis_scatter(self):
         """Scatter ``sum sin^2(theta/2) n n^T`` of the rotation axes of A and of B (3x3 each)."""
+        if self.pairs.explicit:
+            S = self._explicit_axis_scatters()
+            return S[0], S[1]
         qa = self.quat_A().map(np.eye(4)[1:])
         qb = self.quat_B().map(np.eye(4)[1:])
         return qa.moment(qa, self.pairs), qb.moment(qb, self.pairs)
+
+    def _explicit_axis_scatters(self) -> np.ndarray:
+        """Both scatters ``(2, 3, 3)`` from the per-pair quaternions, in one product."""
+        v = self._explicit_quaternions().reshape(-1, 2, 4)[:, :, 1:]
+        return np.einsum("mki,mkj->kij", v, v)
 
     def require_informative_rotations(self) -> None:
         """Raise :class:`DegenerateMotionError` when the rotations cannot determine X.
@@ -297,7 +499,8 @@ class PoseMotions:
         the eigenvalues ``l1 >= l2 >= l3`` of the axis scatter of each side: ``l1`` ~ 0 means
         no motion rotates (pure translations); ``l2 / l1`` ~ 0 means all axes are parallel.
         """
-        check_rotation_scatter(self.axis_scatter(), self.n_motions)
+        scatters = self._explicit_axis_scatters() if self.pairs.explicit else self.axis_scatter()
+        check_rotation_scatter(scatters, self.n_motions)
 
 
 def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
@@ -305,7 +508,7 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
 
     Parameters
     ----------
-    scatters : (ndarray (3, 3), ndarray (3, 3))
+    scatters : (ndarray (3, 3), ndarray (3, 3)) or ndarray (2, 3, 3)
         ``sum sin^2(theta/2) n n^T`` over the motions of the gripper (A) and the camera (B).
     count : float
         Number of motions (the scatters are divided by it).
@@ -320,17 +523,21 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
     1e-5 they are parallel.
     """
     K = max(float(count), 1.0)
-    for side, S in zip(("gripper (A)", "camera (B)"), scatters):
-        lam = np.linalg.eigvalsh(S)[::-1] / K
-        if not np.all(np.isfinite(lam)):
+    # Both sides' eigenvalues in one call, judged as Python floats: the fixed cost of small
+    # numpy calls is what a 10-pose calibration spends its time on.
+    S = scatters if isinstance(scatters, np.ndarray) else np.stack(scatters)
+    both = (np.linalg.eigvalsh(S) / K).tolist()
+    for side, ascending in zip(("gripper (A)", "camera (B)"), both):
+        lam = ascending[::-1]
+        if not all(math.isfinite(x) for x in lam):
             raise DegenerateMotionError(f"{prefix}the {side} motions are not finite")
         if lam[0] < 1e-14:
             raise DegenerateMotionError(
                 f"{prefix}the {side} motions are (almost) pure translations (RMS rotation "
-                f"{np.degrees(2 * np.arcsin(min(np.sqrt(max(lam[0], 0.0)), 1.0))):.2g} deg): the "
+                f"{math.degrees(2 * math.asin(min(math.sqrt(max(lam[0], 0.0)), 1.0))):.2g} deg): the "
                 "rotations cannot determine X; add motions that rotate by tens of degrees"
             )
-        spread = np.sqrt(max(lam[1], 0.0) / lam[0])
+        spread = math.sqrt(max(lam[1], 0.0) / lam[0])
         if spread < 1e-5:
             raise DegenerateMotionError(
                 f"{prefix}all {side} rotation axes are parallel (axis spread "
@@ -352,3 +559,28 @@ def _dual_hamilton(conj_left: bool) -> np.ndarray:
     E[4:, :4, 4:] = Hc
     E[4:, 4:, :4] = Hc
     return E
+
+
+_E_DUAL_A = _read_only(_dual_hamilton(conj_left=True))
+_E_DUAL_B = _read_only(_dual_hamilton(conj_left=False))
+# Both quaternion products at once, on the features [q_G, q_C] (8): block-diagonal
+# coefficients, and their (8, 8 * 8) form that PairSet.evaluate multiplies the features by.
+_E_QUAT_AB = np.zeros((8, 8, 8))
+_E_QUAT_AB[:4, :4, :4] = _E_QUAT_A
+_E_QUAT_AB[4:, 4:, 4:] = _E_QUAT_B
+_read_only(_E_QUAT_AB)
+_E_QUAT_AB_LEFT = _read_only(_E_QUAT_AB.transpose(1, 0, 2).reshape(8, 64).copy())
+
+
+def _dual_quaternions(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Unit dual quaternions ``(n, 8)`` ``[q, (0, t) q / 2]`` of poses with quaternions ``q``.
+
+    What :func:`axxb_cv.geometry.dualquat_from_transform` gives for ``[[R(q), t], [0, 1]]``,
+    from the quaternions already at hand (``w >= 0``, as there) instead of the matrices.
+    """
+    n = len(q)
+    d = np.empty((n, 8))
+    d[:, :4] = q
+    np.einsum("nkb,nb->nk", (t @ _PURE_LEFT).reshape(n, 4, 4), q, out=d[:, 4:])
+    d[:, 4:] *= 0.5
+    return d

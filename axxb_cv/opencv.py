@@ -19,6 +19,7 @@ from .registry import METHOD_NAMES, Kind, get_method, method_name
 from .errors import DegenerateMotionError, HandEyeWarning
 from .motions import PoseMotions
 from .optional_dependencies import require_extra
+from .pairs import single_threaded_blas
 from .solvers import solve
 
 __all__ = ["calibrateHandEye", "patch_cv2", "unpatch_cv2"]
@@ -82,6 +83,7 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
         rotates by nearly 180 deg, the singular point of its parameterisation.
     """
     name = method_name(method)
+    spec = get_method(name)
     RG = as_rotation_batch(R_gripper2base, "R_gripper2base")
     tG = as_translation_batch(t_gripper2base, "t_gripper2base")
     RC = as_rotation_batch(R_target2cam, "R_target2cam")
@@ -92,20 +94,23 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     # poses (all pairs of a recording do not scatter about one mean); every other method uses
     # all pairs i < j, as OpenCV does.
     n = len(RG)
-    correspondence_free = get_method(name).kind is Kind.SETS
+    correspondence_free = spec.kind is Kind.SETS
     pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1) if correspondence_free else None
     G, C = geo.make_transform(RG, tG), geo.make_transform(RC, tC)
-    try:
-        X = solve(PoseMotions(G, C, pairs), name)
-    except DegenerateMotionError as exc:
-        # Inconsistent data break some closed forms (cv2 returns NaN there): say why if known.
-        hint = failure_hint(G, C, api="cv2")
-        if hint is None:
-            raise
-        raise DegenerateMotionError(f"{exc}; {hint}") from exc
-    # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
-    note = half_turn_singularity_note(X[:3, :3], name) if get_method(name).singular_at_half_turn else None
-    note = note or explain_misfit(G, C, X, name, api="cv2")
+    # Large recordings' skinny products run on one BLAS thread (pairs.single_threaded_blas):
+    # spread over busy cores they wait for each other, several times the single-threaded time.
+    with single_threaded_blas(n):
+        try:
+            X = solve(PoseMotions(G, C, pairs), name)
+        except DegenerateMotionError as exc:
+            # Inconsistent data break some closed forms (cv2 returns NaN there): say why if known.
+            hint = failure_hint(G, C, api="cv2")
+            if hint is None:
+                raise
+            raise DegenerateMotionError(f"{exc}; {hint}") from exc
+        # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
+        note = half_turn_singularity_note(X[:3, :3], name) if spec.singular_at_half_turn else None
+        note = note or explain_misfit(G, C, X, name, api="cv2")
     if note:
         warnings.warn(note, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])

@@ -3,7 +3,9 @@
 For each of OpenCV's five closed-form methods and each recording size ``n`` (poses; all
 pairs ``i < j`` are used, i.e. ``n (n - 1) / 2`` motions), both functions are called in
 this one process on the same seeded noisy scene, given the same Python lists of arrays
-(as users call cv2).  Reported per method and size:
+(as users call cv2), under one or both BLAS settings (``--blas``): numpy's BLAS limited to
+one thread (threadpoolctl, what ``OMP_NUM_THREADS=1`` does) and as the environment leaves
+it.  Reported per method, size and setting:
 
 - our time (best of ``--repeat``, ``time.perf_counter``),
 - cv2's time (skipped above ``--cv2-max-n``, with a quadratic extrapolation instead),
@@ -13,7 +15,8 @@ this one process on the same seeded noisy scene, given the same Python lists of 
 - the peak memory allocated during our call (``tracemalloc``, which numpy reports to),
   measured in a separate, untimed call.
 
-Run ``python benchmarks/bench_opencv.py --help`` for the options.
+A summary table of all sizes, methods and settings ends the output.  Run
+``python benchmarks/bench_opencv.py --help`` for the options.
 """
 from __future__ import annotations
 
@@ -33,9 +36,10 @@ import numpy as np
 
 
 import cv2
+from threadpoolctl import threadpool_info, threadpool_limits
 
 import axxb_cv
-from axxb_cv.synthetic import random_scene
+from axxb_cv.synthetic import opencv_scene, random_scene
 
 #: OpenCV's five methods, in the order of its enum: (name, cv2 constant).
 METHODS = (
@@ -46,7 +50,10 @@ METHODS = (
     ("daniilidis", cv2.CALIB_HAND_EYE_DANIILIDIS),
 )
 
-DEFAULT_SIZES = (10, 100, 1000, 10000)
+DEFAULT_SIZES = (10, 30, 100, 1000, 10000)
+
+#: The BLAS settings of ``--blas``: numpy's BLAS on one thread, or as the environment says.
+BLAS_SETTINGS = ("single", "default")
 
 #: Environment variables that change how BLAS / OpenCV thread; reported, never modified.
 _ENV_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -81,16 +88,25 @@ def default_repeat(n):
     Returns
     -------
     int
-        3 for ``n <= 1000``, 1 above.
+        100 for ``n <= 30`` (a call takes about a millisecond, and on a shared machine the
+        best of 30 still varies by tens of percent), 30 for ``n <= 100``, 3 for
+        ``n <= 1000``, 1 above.
     """
+    if n <= 30:
+        return 100
+    if n <= 100:
+        return 30
     return 3 if n <= 1000 else 1
 
 
 def time_call(func, args, kwargs, repeat):
     """Run ``func(*args, **kwargs)`` `repeat` times and time each run.
 
-    The garbage collector is disabled during each run (as :mod:`timeit` does), so a
-    collection triggered by earlier allocations does not land in the timing.
+    The garbage collector runs once before and is disabled during the runs (as in
+    :mod:`timeit`), so a collection triggered by earlier allocations does not land in the
+    timing; a collection before every run would also evict the caches before each of them,
+    which at a millisecond per call doubles both functions' times.  With more than one run,
+    one untimed call comes first (lazy imports and caches are not what is measured).
 
     Parameters
     ----------
@@ -112,16 +128,60 @@ def time_call(func, args, kwargs, repeat):
     """
     times = []
     result = None
-    for _ in range(repeat):
-        gc.collect()
-        gc.disable()
-        try:
+    gc.collect()
+    gc.disable()
+    try:
+        if repeat > 1:
+            func(*args, **kwargs)
+        for _ in range(repeat):
             start = time.perf_counter()
             result = func(*args, **kwargs)
             times.append(time.perf_counter() - start)
-        finally:
-            gc.enable()
+    finally:
+        gc.enable()
     return times, result
+
+
+def time_interleaved(funcs, args, kwargs, repeat):
+    """Time several functions on the same arguments, alternating their runs.
+
+    Side by side in the strict sense: run ``k`` of every function follows run ``k`` of the
+    one before, so that the load of other processes, which changes over seconds, weighs on
+    all of them alike.  Each function is called once untimed first (which also finds the
+    ones that raise); the garbage collector is off during the runs, as in :func:`time_call`.
+
+    Parameters
+    ----------
+    funcs : list of callable
+    args : tuple
+    kwargs : dict
+    repeat : int
+        Timed runs of each function (>= 1).
+
+    Returns
+    -------
+    list of (list of float or None, object, str or None)
+        Per function: the run times (None if it raised), its last result, and the text of
+        its exception (or None).
+    """
+    out = []
+    for func in funcs:
+        try:
+            out.append([[], func(*args, **kwargs), None])
+        except Exception as exc:  # noqa: BLE001  (reported verbatim in the table)
+            out.append([None, None, _error_text(exc)])
+    gc.collect()
+    gc.disable()
+    try:
+        for _ in range(repeat):
+            for record, func in zip(out, funcs):
+                if record[0] is not None:
+                    start = time.perf_counter()
+                    record[1] = func(*args, **kwargs)
+                    record[0].append(time.perf_counter() - start)
+    finally:
+        gc.enable()
+    return [tuple(record) for record in out]
 
 
 def peak_memory_mb(func, args, kwargs):
@@ -218,6 +278,41 @@ def _cv2_estimate(done, n):
     return done[n_ref] * n_motions(n) / n_motions(n_ref), n_ref
 
 
+def blas_context(setting):
+    """The context a cell runs in for a ``--blas`` setting.
+
+    Parameters
+    ----------
+    setting : {"single", "default"}
+        ``"single"``: numpy's BLAS (and any other loaded BLAS) limited to one thread with
+        threadpoolctl, what ``OMP_NUM_THREADS=1`` does to OpenBLAS; ``"default"``: the thread
+        counts the environment gives.
+
+    Returns
+    -------
+    context manager
+    """
+    if setting == "single":
+        return threadpool_limits(limits=1, user_api="blas")
+    return threadpool_limits(limits=None)
+
+
+def blas_threads(setting):
+    """``{library: threads}`` of the loaded BLAS libraries under a ``--blas`` setting.
+
+    Parameters
+    ----------
+    setting : {"single", "default"}
+
+    Returns
+    -------
+    dict
+    """
+    with blas_context(setting):
+        return {Path(i["filepath"]).name: i["num_threads"] for i in threadpool_info()
+                if i["user_api"] == "blas"}
+
+
 def bench_one(scene_args, truth, method_name, method, n, repeat, run_cv2, cv2_repeat,
               cv2_done):
     """Time ours and cv2's on one recording and compare their answers.
@@ -260,28 +355,38 @@ def bench_one(scene_args, truth, method_name, method, n, repeat, run_cv2, cv2_re
         "ours_err_rot_deg": None, "ours_err_t": None, "cv2_err_rot_deg": None, "cv2_err_t": None,
         "max_rss_after_ours_mb": None, "max_rss_after_cv2_mb": None,
     }
-    ours = None
-    try:
-        times, ours = time_call(axxb_cv.calibrateHandEye, scene_args, kwargs, repeat)
-        row["ours_times_s"] = times
-        row["ours_best_s"] = min(times)
+    ours = theirs = None
+    if run_cv2 and cv2_repeat == repeat:
+        # Both at the same count: their runs alternate (time_interleaved).
+        (times, ours, error), (cv_times, theirs, cv_error) = time_interleaved(
+            [axxb_cv.calibrateHandEye, cv2.calibrateHandEye], scene_args, kwargs, repeat)
+        if error is None:
+            row["ours_times_s"], row["ours_best_s"] = times, min(times)
+        row["ours_error"] = error
+        if cv_error is None:
+            row["cv2_times_s"], row["cv2_best_s"] = cv_times, min(cv_times)
+            cv2_done[n] = min(cv_times)
+        row["cv2_error"] = cv_error
+    else:
+        try:
+            times, ours = time_call(axxb_cv.calibrateHandEye, scene_args, kwargs, repeat)
+            row["ours_times_s"], row["ours_best_s"] = times, min(times)
+        except Exception as exc:  # noqa: BLE001  (reported verbatim in the table)
+            row["ours_error"] = _error_text(exc)
+    if ours is not None:
         row["peak_mb"] = peak_memory_mb(axxb_cv.calibrateHandEye, scene_args, kwargs)
         row["ours_err_rot_deg"] = rotation_deviation_deg(ours[0], truth[0])
         row["ours_err_t"] = float(np.linalg.norm(np.ravel(ours[1]) - truth[1]))
-    except Exception as exc:  # noqa: BLE001  (reported verbatim in the table)
-        row["ours_error"] = _error_text(exc)
-        ours = None
 
     row["max_rss_after_ours_mb"] = max_rss_mb()
     if run_cv2:
-        try:
-            times, theirs = time_call(cv2.calibrateHandEye, scene_args, kwargs, cv2_repeat)
-            row["cv2_times_s"] = times
-            row["cv2_best_s"] = min(times)
-            cv2_done[n] = min(times)
-        except Exception as exc:  # noqa: BLE001
-            row["cv2_error"] = _error_text(exc)
-            theirs = None
+        if cv2_repeat != repeat:
+            try:
+                times, theirs = time_call(cv2.calibrateHandEye, scene_args, kwargs, cv2_repeat)
+                row["cv2_times_s"], row["cv2_best_s"] = times, min(times)
+                cv2_done[n] = min(times)
+            except Exception as exc:  # noqa: BLE001
+                row["cv2_error"] = _error_text(exc)
         if ours is not None and theirs is not None:
             row["ratio"] = row["cv2_best_s"] / row["ours_best_s"]
             row["dev_rot_deg"] = rotation_deviation_deg(ours[0], theirs[0])
@@ -326,7 +431,7 @@ def _fmt_cv2(row):
     return _fmt_ms(row["cv2_best_s"])
 
 
-def format_table(method_name, rows):
+def format_table(method_name, rows, setting=None):
     """A Markdown table of one method's rows, columns padded to a common width.
 
     Parameters
@@ -335,6 +440,8 @@ def format_table(method_name, rows):
         Title of the table.
     rows : list of dict
         Rows returned by :func:`bench_one`, in size order.
+    setting : str, optional
+        The BLAS setting of the rows, named in the title.
 
     Returns
     -------
@@ -366,12 +473,57 @@ def format_table(method_name, rows):
         # n and the numbers right-aligned, as numbers are read.
         return "| " + " | ".join(c.rjust(w) for c, w in zip(cells, widths)) + " |"
 
-    out = [f"### {method_name} (cv2.CALIB_HAND_EYE_{method_name.upper()})", "",
-           line(header), "|" + "|".join("-" * (w + 1) + ":" for w in widths) + "|"]
+    title = f"### {method_name} (cv2.CALIB_HAND_EYE_{method_name.upper()})"
+    if setting is not None:
+        title += f", BLAS {setting}"
+    out = [title, "", line(header), "|" + "|".join("-" * (w + 1) + ":" for w in widths) + "|"]
     out += [line(cells) for cells in body]
     if notes:
         out += [""] + notes
     return "\n".join(out)
+
+
+def format_summary(rows, methods, settings):
+    """One Markdown table of every size and setting: our time, cv2's and their ratio per method.
+
+    Parameters
+    ----------
+    rows : dict
+        ``{(setting, method): [row, ...]}`` of :func:`bench_one` rows in size order.
+    methods : list of str
+    settings : list of str
+
+    Returns
+    -------
+    str
+        Cells read ``ours / cv2 ms (cv2/ours)``; ``~`` marks cv2 times extrapolated from a
+        smaller size.
+    """
+    def cell(r):
+        if r["ours_error"] is not None:
+            return "error"
+        ours = _fmt_ms(r["ours_best_s"])
+        if r["cv2_best_s"] is not None:
+            return f"{ours} / {_fmt_ms(r['cv2_best_s'])} ({r['ratio']:,.2f}x)"
+        if r["cv2_estimate_s"] is not None:
+            est = r["cv2_estimate_s"]
+            return f"{ours} / ~{_fmt_ms(est)} (~{est / r['ours_best_s']:,.0f}x)"
+        return f"{ours} / -"
+
+    header = ["n", "BLAS"] + methods
+    body = []
+    sizes = [r["n"] for r in rows[(settings[0], methods[0])]]
+    for k, n in enumerate(sizes):
+        for setting in settings:
+            body.append([str(n), setting] + [cell(rows[(setting, m)][k]) for m in methods])
+    widths = [max(len(line[c]) for line in [header] + body) for c in range(len(header))]
+
+    def line(cells):
+        return "| " + " | ".join(c.rjust(w) for c, w in zip(cells, widths)) + " |"
+
+    out = ["### Summary: ours / cv2 [ms] (ratio cv2/ours; above 1 we are faster)", "",
+           line(header), "|" + "|".join("-" * (w + 1) + ":" for w in widths) + "|"]
+    return "\n".join(out + [line(cells) for cells in body])
 
 
 def environment():
@@ -382,8 +534,9 @@ def environment():
     dict
         Python, numpy, OpenCV and axxb_cv versions, platform, CPU count, cv2's thread
         count, the values of the BLAS/OpenMP environment variables (None when unset; this
-        script never changes them) and the load averages (other processes competing for
-        the cores distort the timings).
+        script never changes them), the BLAS libraries' thread counts under each ``--blas``
+        setting, and the load averages (other processes competing for the cores distort
+        the timings).
     """
     return {
         "python": platform.python_version(),
@@ -395,6 +548,7 @@ def environment():
         "cpu_count": os.cpu_count(),
         "cv2_num_threads": cv2.getNumThreads(),
         "env": {k: os.environ.get(k) for k in _ENV_VARS},
+        "blas_threads": {setting: blas_threads(setting) for setting in BLAS_SETTINGS},
         "load_average": _load_average(),
     }
 
@@ -427,9 +581,9 @@ def build_parser():
              "default: %(default)s")
     parser.add_argument(
         "--repeat", type=int, default=None, metavar="R",
-        help="timed runs of our call per (method, n), best reported; default 3 for n<=1000 "
-             "and 1 above. cv2 gets the same number of runs below n=1000 and a single run "
-             "from n=1000 on (each takes seconds)")
+        help="timed runs of our call per (method, n), best reported; default 100 for n<=30, "
+             "30 for n<=100, 3 for n<=1000 and 1 above. cv2 gets the same number of runs "
+             "below n=1000 and a single run from n=1000 on (each takes seconds)")
     parser.add_argument(
         "--cv2-max-n", type=int, default=1000, metavar="N",
         help="largest n at which cv2 is run; above it cv2 is skipped and its time "
@@ -440,12 +594,22 @@ def build_parser():
         choices=[m for m, _ in METHODS], metavar="METHOD",
         help="methods to run, among %(choices)s; default: all five")
     parser.add_argument(
+        "--blas", choices=("single", "default", "both"), default="both",
+        help="numpy's BLAS threads: 'single' limits them to one (threadpoolctl, what "
+             "OMP_NUM_THREADS=1 does), 'default' leaves the environment's, 'both' runs every "
+             "cell under each, in this one process (default: %(default)s)")
+    parser.add_argument(
+        "--scene", choices=("opencv", "random"), default="opencv",
+        help="'opencv': axxb_cv.synthetic.opencv_scene(n, noise=True), OpenCV's own test "
+             "distribution and noise; 'random': random_scene with --rotation-noise and "
+             "--translation-noise (default: %(default)s)")
+    parser.add_argument(
         "--rotation-noise", type=float, default=0.002, metavar="RAD",
-        help="std of the rotation-vector noise on the camera poses, radians "
-             "(default: %(default)s)")
+        help="with --scene random: std of the rotation-vector noise on the camera poses, "
+             "radians (default: %(default)s)")
     parser.add_argument(
         "--translation-noise", type=float, default=0.002, metavar="M",
-        help="std of the translation noise on the camera poses, metres "
+        help="with --scene random: std of the translation noise on the camera poses, metres "
              "(default: %(default)s)")
     parser.add_argument(
         "--seed", type=int, default=0,
@@ -489,6 +653,7 @@ def main(argv=None):
         parser.error("--repeat must be >= 1")
     sizes = sorted(set(args.sizes))
     methods = [(name, code) for name, code in METHODS if name in args.methods]
+    settings = list(BLAS_SETTINGS) if args.blas == "both" else [args.blas]
     env = environment()
 
     print("# axxb_cv.calibrateHandEye vs cv2.calibrateHandEye (side by side, one process)")
@@ -499,55 +664,83 @@ def main(argv=None):
     print(f"load average (1, 5, 15 min) at start: {env['load_average']}")
     print("environment (not changed by this script): "
           + ", ".join(f"{k}={v if v is not None else '(unset)'}" for k, v in env["env"].items()))
-    print(f"scene: random_scene(n, rotation_noise={args.rotation_noise}, "
-          f"translation_noise={args.translation_noise}, random_state={args.seed}+n), "
-          f"eye-in-hand, inputs as lists of (3,3) and (3,1) arrays")
-    print("ours: best of --repeat runs (default 3 for n<=1000, 1 above); cv2: same runs "
-          f"below n=1000, one run from n=1000, skipped above n={args.cv2_max_n}")
+    print("BLAS threads per setting: " + "; ".join(
+        f"{setting}: " + ", ".join(f"{lib} {k}" for lib, k in env["blas_threads"][setting].items())
+        for setting in settings))
+    if args.scene == "opencv":
+        print(f"scene: opencv_scene(n, noise=True, random_state={args.seed}+n), eye-in-hand, "
+              "inputs as lists of (3,3) and (3,1) arrays")
+    else:
+        print(f"scene: random_scene(n, rotation_noise={args.rotation_noise}, "
+              f"translation_noise={args.translation_noise}, random_state={args.seed}+n), "
+              f"eye-in-hand, inputs as lists of (3,3) and (3,1) arrays")
+    print("ours: best of --repeat runs (default 100 for n<=30, 30 for n<=100, 3 for n<=1000, "
+          "1 above); cv2: "
+          f"same runs below n=1000, one run from n=1000, skipped above n={args.cv2_max_n}")
     print()
     sys.stdout.flush()
 
-    rows = {name: [] for name, _ in methods}
-    cv2_done = {name: {} for name, _ in methods}
+    rows = {(setting, name): [] for setting in settings for name, _ in methods}
+    cv2_done = {key: {} for key in rows}
+    # A few untimed calls of both functions first: the process's first calls (imports done
+    # lazily, caches, page faults) would otherwise land in the first cell only.
+    warm = _as_cv2_lists(opencv_scene(10, noise=True, random_state=args.seed))
+    for _ in range(20):
+        for _, code in methods:
+            axxb_cv.calibrateHandEye(*warm, method=code)
+            cv2.calibrateHandEye(*warm, method=code)
     started = time.perf_counter()
     for n in sizes:
-        scene = random_scene(n, rotation_noise=args.rotation_noise,
-                             translation_noise=args.translation_noise,
-                             random_state=args.seed + n)
+        if args.scene == "opencv":
+            scene = opencv_scene(n, noise=True, random_state=args.seed + n)
+        else:
+            scene = random_scene(n, rotation_noise=args.rotation_noise,
+                                 translation_noise=args.translation_noise,
+                                 random_state=args.seed + n)
         scene_args = _as_cv2_lists(scene)
         repeat = args.repeat if args.repeat is not None else default_repeat(n)
         run_cv2 = n <= args.cv2_max_n
         cv2_repeat = repeat if n < 1000 else 1
         for name, code in methods:
-            row = bench_one(scene_args, (scene.R_true, scene.t_true), name, code, n, repeat,
-                            run_cv2, cv2_repeat, cv2_done[name])
-            rows[name].append(row)
-            print(f"[{time.perf_counter() - started:7.1f} s] {name:<10} n={n:<6} "
-                  f"ours={_fmt_ms(row['ours_best_s'])} ms  cv2={_fmt_cv2(row)}"
-                  + (f"  ERROR {row['ours_error']}" if row["ours_error"] else ""),
-                  file=sys.stderr, flush=True)
+            # The settings of one cell run back to back, so that load changes between them
+            # are as small as the run allows.
+            for setting in settings:
+                with blas_context(setting):
+                    row = bench_one(scene_args, (scene.R_true, scene.t_true), name, code, n,
+                                    repeat, run_cv2, cv2_repeat, cv2_done[(setting, name)])
+                row["blas"] = setting
+                rows[(setting, name)].append(row)
+                print(f"[{time.perf_counter() - started:7.1f} s] {name:<10} n={n:<6} "
+                      f"BLAS {setting:<7} ours={_fmt_ms(row['ours_best_s'])} ms  "
+                      f"cv2={_fmt_cv2(row)}"
+                      + (f"  ERROR {row['ours_error']}" if row["ours_error"] else ""),
+                      file=sys.stderr, flush=True)
         del scene, scene_args
 
     for name, _ in methods:
-        print(format_table(name, rows[name]))
-        print()
+        for setting in settings:
+            print(format_table(name, rows[(setting, name)], setting if len(settings) > 1 else None))
+            print()
+    print(format_summary(rows, [name for name, _ in methods], settings))
+    print()
     rss = max_rss_mb()
     total = time.perf_counter() - started
     print(f"max RSS of the process (resource.getrusage, whole run incl. cv2): {rss:.1f} MB")
     print(f"total wall time: {total:.1f} s; load average (1, 5, 15 min) at end: "
           f"{_load_average()}")
     print("dev rot: geodesic angle between the two rotations; dev t: norm of the difference "
-          "of the two translations (metres); peak MB: tracemalloc peak during one extra "
+          "of the two translations (data unit); peak MB: tracemalloc peak during one extra "
           "untimed call of ours")
 
     if args.json is not None:
         record = {
             "environment": env,
             "settings": {"sizes": sizes, "repeat": args.repeat, "cv2_max_n": args.cv2_max_n,
+                         "blas": settings, "scene": args.scene,
                          "rotation_noise": args.rotation_noise,
                          "translation_noise": args.translation_noise, "seed": args.seed},
-            "results": rows, "max_rss_mb": rss, "total_wall_s": total,
-            "load_average_end": _load_average(),
+            "results": {f"{name} {setting}": r for (setting, name), r in rows.items()},
+            "max_rss_mb": rss, "total_wall_s": total, "load_average_end": _load_average(),
         }
         args.json.write_text(json.dumps(record, indent=2) + "\n")
         print(f"raw numbers written to {args.json}")

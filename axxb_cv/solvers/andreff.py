@@ -6,12 +6,18 @@ separable Kronecker method (eqs. 30-33) is a different solver.
 """
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions
 from ..pairs import moments
 from ._common import equilibration_ratio, translation_least_squares
+
+_I3 = np.eye(3)
+_I9 = np.eye(9)
+_R3 = np.arange(3)
 
 
 def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
@@ -47,20 +53,23 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     # sum kron(R_A, R_B)[(a, c), (b, d)] = sum R_A[a, b] R_B[c, d]
     s_kron = m_kron.reshape(3, 3, 3, 3).transpose(0, 2, 1, 3).reshape(9, 9)
     # (I - K)^T (I - K) = 2 I - K - K^T for rotations: the rotation rows' normal block.
-    N_rot = 2.0 * K * np.eye(9) - s_kron - s_kron.T
+    N_rot = 2.0 * K * _I9 - s_kron - s_kron.T
     # The translation rows, with lengths in units of c (x = [vec R, t / c]): their blocks
     # scale as c^-2 (t_B t_B^T, t_A t_B^T, |t_A|^2), c^-1 (mixed) and c^0 ((I - R_A)^T (I - R_A)).
-    T_RR = np.kron(np.eye(3), m_tBtB)
+    T_RR = np.zeros((9, 9))   # kron(I3, sum t_B t_B^T)
+    for r in range(3):
+        T_RR[3 * r:3 * r + 3, 3 * r:3 * r + 3] = m_tBtB
     # kron(I3, t_B) (I3 - R_A): [(r, c), k] = t_B[c] (delta_rk - R_A[r, k])
-    T_Rt = (np.einsum("rk,c->rck", np.eye(3), s_tB)
-            - np.einsum("rkc->rck", m_RA_tB.reshape(3, 3, 3))).reshape(9, 3)
-    T_tt = 2.0 * K * np.eye(3) - s_RA - s_RA.T
+    T_Rt = -m_RA_tB.reshape(3, 3, 3).transpose(0, 2, 1)
+    T_Rt[_R3, :, _R3] += s_tB
+    T_Rt = T_Rt.reshape(9, 3)
+    T_tt = 2.0 * K * _I3 - s_RA - s_RA.T
     b_R = m_tAtB.reshape(9)  # kron(I3, t_B) t_A = vec(t_A t_B^T)
-    b_t = s_tA - np.einsum("aba->b", m_RA_tA.reshape(3, 3, 3))
+    b_t = s_tA - np.trace(m_RA_tA.reshape(3, 3, 3), axis1=0, axis2=2)
     tA2 = float(np.trace(m_tAtA))
 
     def assemble(c):
-        N = np.zeros((12, 12))
+        N = np.empty((12, 12))
         N[:9, :9] = N_rot + T_RR / c**2
         N[:9, 9:] = T_Rt / c
         N[9:, :9] = N[:9, 9:].T
@@ -81,8 +90,11 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
             break
         r = x[:9]
         rot_sq = float(r @ N_rot @ r)
-        # translation rows: |M_t x - t_A / c|^2 = x^T N_t x - 2 x^T b + |t_A|^2 / c^2
-        trans_sq = float(x @ (N - np.pad(N_rot, ((0, 3), (0, 3)))) @ x - 2 * x @ rhs + tA2 / c**2)
+        # translation rows: |M_t x - t_A / c|^2 = x^T N_t x - 2 x^T b + |t_A|^2 / c^2, with
+        # N_t = N minus the rotation rows' block
+        N_t = N.copy()
+        N_t[:9, :9] -= N_rot
+        trans_sq = float(x @ N_t @ x - 2 * x @ rhs + tA2 / c**2)
         ratio = equilibration_ratio(rot_sq, trans_sq, np.trace(N_rot), np.trace(T_tt))
         if ratio is None:
             break
@@ -105,3 +117,9 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     # are re-weighted that leak grows, so t is re-solved from the translation rows with the
     # final rotation (for exact data this is the same t).
     return Rp, translation_least_squares(motions, Rp)
+
+
+# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
+# options; a stored __signature__ is returned at once instead of being rebuilt from the code
+# (16 us, a tenth of cv2's whole time at 10 poses).
+solve_andreff.__signature__ = inspect.signature(solve_andreff)

@@ -5,11 +5,14 @@ K. Daniilidis, "Hand-eye calibration using dual quaternions", Int. J. Robotics R
 """
 from __future__ import annotations
 
+import inspect
+import math
+
 import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from ..motions import PoseMotions
+from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import moments
 from ._common import equilibration_ratio, sign_agreement, translation_least_squares
 
@@ -34,6 +37,25 @@ def _system_basis() -> np.ndarray:
 
 
 _BASIS = _system_basis()
+# _GRAM_ROT[(k, l), (r, s)] = sum_p T_k[p, r] T_l[p, s] over the unitless rows p < 3, and
+# _GRAM_DUAL over the rows p >= 3 that carry lengths.
+_GRAM_ROT = np.einsum("kpr,lps->klrs", _BASIS[:, :3], _BASIS[:, :3]).reshape(144, 64)
+_GRAM_DUAL = np.einsum("kpr,lps->klrs", _BASIS[:, 3:], _BASIS[:, 3:]).reshape(144, 64)
+_SELECT = np.eye(8)[_VEC]
+_DUAL = np.r_[np.zeros(3), np.ones(3), np.zeros(3), np.ones(3)].astype(bool)
+
+
+def _translation_of(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``t = 2 vec(q' conj(q))`` of the dual quaternion ``(q, q')`` of a unit ``q``, in floats.
+
+    ``q' conj(q) = (w' w + v'.v, w v' - w' v - v' x v)``; what
+    ``geometry.quat_multiply(qd, quat_conjugate(q))`` gives, without its fixed cost.
+    """
+    w, x, y, z = q.tolist()
+    wd, xd, yd, zd = qd.tolist()
+    return 2.0 * np.array([w * xd - wd * x - (yd * z - zd * y),
+                           w * yd - wd * y - (zd * x - xd * z),
+                           w * zd - wd * z - (xd * y - yd * x)])
 
 
 def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
@@ -64,24 +86,27 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         Normalised length unit.
     """
     pairs = motions.pairs
-    sel = np.eye(8)[_VEC]
-    alpha = motions.dualquat_A().map(sel)
-    beta = motions.dualquat_B().map(sel)
+    alpha = motions.dualquat_A().map(_SELECT)
+    beta = motions.dualquat_B().map(_SELECT)
 
     def sign_product(block):
         return sign_agreement(motions.w_A(block), motions.w_B(block))
 
     (D_aa, D_bb) = moments(pairs, None, [(alpha, alpha), (beta, beta)])
     D_ab = alpha.moment(beta, pairs, sign_product)
-    D = np.block([[D_aa, D_ab], [D_ab.T, D_bb]])
+    D = np.empty((12, 12))
+    D[:6, :6] = D_aa
+    D[:6, 6:] = D_ab
+    D[6:, :6] = D_ab.T
+    D[6:, 6:] = D_bb
     # Rows 0-2 of each S_i (eq. 26) are unitless; rows 3-5 carry lengths through a', b'.
-    TT_rot = np.einsum("kl,kpr,lps->rs", D, _BASIS[:, :3], _BASIS[:, :3])
-    dual = np.r_[np.zeros(3), np.ones(3), np.zeros(3), np.ones(3)].astype(bool)
+    # sum_kl D[k, l] T_k^T T_l over either block of rows is one product with a constant.
+    TT_rot = (D.reshape(144) @ _GRAM_ROT).reshape(8, 8)
     scale = 1.0
     for _ in range(3 if equilibrate else 1):
         # Lengths in units of `scale`: a', b' (and q'_X) divide by it.
-        S = np.where(dual, 1.0 / scale, 1.0)
-        TT_dual = np.einsum("kl,kpr,lps->rs", D * np.outer(S, S), _BASIS[:, 3:], _BASIS[:, 3:])
+        S = np.where(_DUAL, 1.0 / scale, 1.0)
+        TT_dual = ((D * np.outer(S, S)).reshape(144) @ _GRAM_DUAL).reshape(8, 8)
         dq = _null_space_solution(TT_rot + TT_dual)
         if not equilibrate:
             break
@@ -91,9 +116,9 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
             break
         scale *= ratio
     q, qd = dq[:4], dq[4:]
-    R = geo.matrix_from_quat(q)
+    R = matrix_of_quaternion(q)
     if scale == 1.0:
-        return R, 2.0 * geo.quat_multiply(qd, geo.quat_conjugate(q))[1:]
+        return R, _translation_of(q, qd)
     # Re-weighted rows trade translation accuracy for rotation accuracy inside the joint
     # null vector; t is then re-solved from the translation equations with the final
     # rotation (for exact data this is the same t).
@@ -109,12 +134,16 @@ def _null_space_solution(TT: np.ndarray) -> np.ndarray:
             "X (parallel rotation axes or no rotation)"
         )
     v7, v8 = V[:, 1], V[:, 0]  # OpenCV's v(:, 6) and v(:, 7)
-    u1, v1, u2, v2 = v7[:4], v7[4:], v8[:4], v8[4:]
-    a = u1 @ v1
-    b = u1 @ v2 + u2 @ v1
-    c = u2 @ v2
+    # Every inner product of u1, v1, u2, v2 (v7 = [u1, v1], v8 = [u2, v2]) in one product,
+    # then the quadratic in Python floats.
+    W = V[:, 1::-1].T.reshape(4, 4)  # rows u1, v1, u2, v2
+    P = (W @ W.T).tolist()
+    u1u1, a, u1u2, u1v2 = P[0]
+    v1u2 = P[1][2]
+    u2u2, c = P[2][2], P[2][3]
+    b = u1v2 + v1u2
     disc = b * b - 4 * a * c
-    if not np.isfinite(disc) or disc < 0:
+    if not math.isfinite(disc) or disc < 0:
         raise DegenerateMotionError(
             f"Daniilidis' quadratic for the null-space combination has no real root "
             f"(a = {a:.3g}, discriminant = {disc:.3g}); OpenCV returns NaN here"
@@ -122,18 +151,24 @@ def _null_space_solution(TT: np.ndarray) -> np.ndarray:
     if abs(a) <= 1e-12 * max(abs(b), abs(c)):
         # v7 alone already satisfies q . q' = 0: one root s = lambda1 / lambda2 is infinite,
         # and it is the one OpenCV's rule (larger |s u1 + u2|^2) picks in the limit.
-        norm = np.sqrt(u1 @ u1)
+        norm = math.sqrt(u1u1)
         if not norm > 0:
             raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
         return v7 / norm
-    root = np.sqrt(disc)
+    root = math.sqrt(disc)
     s1 = (-b + root) / (2 * a)
     s2 = (-b - root) / (2 * a)
-    val1 = s1 * s1 * (u1 @ u1) + 2 * s1 * (u1 @ u2) + u2 @ u2
-    val2 = s2 * s2 * (u1 @ u1) + 2 * s2 * (u1 @ u2) + u2 @ u2
+    val1 = s1 * s1 * u1u1 + 2 * s1 * u1u2 + u2u2
+    val2 = s2 * s2 * u1u1 + 2 * s2 * u1u2 + u2u2
     s, val = (s1, val1) if val1 > val2 else (s2, val2)
     if not val > 0:
         raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
-    lambda2 = np.sqrt(1.0 / val)
+    lambda2 = math.sqrt(1.0 / val)
     lambda1 = s * lambda2
     return lambda1 * v7 + lambda2 * v8
+
+
+# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
+# options; a stored __signature__ is returned at once instead of being rebuilt from the code
+# (16 us, a tenth of cv2's whole time at 10 poses).
+solve_daniilidis.__signature__ = inspect.signature(solve_daniilidis)

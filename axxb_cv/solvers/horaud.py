@@ -5,12 +5,16 @@ Review section 3.3.2, eqs. 18-20 (with the quaternion product of eq. 14).
 """
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
-from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from ..motions import HAMILTON, PoseMotions
+from ..motions import HAMILTON, PoseMotions, matrix_of_quaternion
 from ._common import sign_agreement, translation_least_squares
+
+_HH = np.einsum("kap,kqb->abpq", HAMILTON, HAMILTON).reshape(16, 16)
+_I4 = np.eye(4)
 
 
 def solve_horaud(motions: PoseMotions):
@@ -28,15 +32,22 @@ def solve_horaud(motions: PoseMotions):
 
     qA, qB = motions.quat_A(), motions.quat_B()
     D = qA.moment(qB, pairs, sign_product)
-    # (Q(r)^T W(s))[p, q] = sum_ab r_a s_b sum_k H[k, a, p] H[k, q, b]
-    T = np.einsum("ab,kap,kqb->pq", D, HAMILTON, HAMILTON)
-    A = 2.0 * pairs.n_pairs * np.eye(4) - (T + T.T)
+    # (Q(r)^T W(s))[p, q] = sum_ab r_a s_b sum_k H[k, a, p] H[k, q, b]: one product with the
+    # constant (16, 16) contraction of the two Hamilton tensors.
+    T = (D.reshape(16) @ _HH).reshape(4, 4)
+    A = 2.0 * pairs.n_pairs * _I4 - (T + T.T)
     lam, V = np.linalg.eigh(A)
     if lam[1] - lam[0] <= 1e-12 * max(lam[-1], 1e-300):
         raise DegenerateMotionError(
             "Horaud's rotation is undetermined: the two smallest eigenvalues coincide "
             "(parallel rotation axes or no rotation)"
         )
-    R = geo.matrix_from_quat(V[:, 0])
+    R = matrix_of_quaternion(V[:, 0])
     t = translation_least_squares(motions, R)
     return R, t
+
+
+# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
+# options; a stored __signature__ is returned at once instead of being rebuilt from the code
+# (16 us, a tenth of cv2's whole time at 10 poses).
+solve_horaud.__signature__ = inspect.signature(solve_horaud)

@@ -6,11 +6,16 @@ group", IEEE Trans. Robotics and Automation 10(5), 1994.  Review (Ma & Chirikjia
 """
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions
 from ._common import half_angle_log_factor, translation_least_squares
+
+_VECTOR_PART = np.eye(4)[1:]
+_FLIP_LAST = np.array([1.0, 1.0, -1.0])
 
 
 def solve_park(motions: PoseMotions):
@@ -32,8 +37,8 @@ def solve_park(motions: PoseMotions):
     def log_weights(block):
         return half_angle_log_factor(motions.w_A(block)) * half_angle_log_factor(motions.w_B(block))
 
-    vA = motions.quat_A().map(np.eye(4)[1:])
-    vB = motions.quat_B().map(np.eye(4)[1:])
+    vA = motions.quat_A().map(_VECTOR_PART)
+    vB = motions.quat_B().map(_VECTOR_PART)
     M = vB.moment(vA, pairs, log_weights)
     # (M^T M)^{-1/2} M^T is the orthogonal polar factor of M^T = U S V^T, i.e. U V^T.  Through
     # the SVD it stays defined when M has rank 2 (two motions, or all axes in one plane), where
@@ -45,7 +50,14 @@ def solve_park(motions: PoseMotions):
             "Park's rotation is undetermined: M has rank < 2 (parallel rotation axes or no "
             "rotation); OpenCV returns NaN here"
         )
-    d = 1.0 if np.linalg.det(U @ Vt) > 0 else -1.0
-    R = U @ np.diag([1.0, 1.0, d]) @ Vt
+    R = U @ Vt
+    if np.linalg.det(R) <= 0:
+        R = (U * _FLIP_LAST) @ Vt  # U diag(1, 1, -1) V^T
     t = translation_least_squares(motions, R)
     return R, t
+
+
+# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
+# options; a stored __signature__ is returned at once instead of being rebuilt from the code
+# (16 us, a tenth of cv2's whole time at 10 poses).
+solve_park.__signature__ = inspect.signature(solve_park)

@@ -6,11 +6,12 @@ in the review's section 3).
 """
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
-from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from ..motions import PoseMotions
+from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import pair_sums
 from ._common import sign_agreement, translation_least_squares
 
@@ -27,6 +28,8 @@ def _levi_civita() -> np.ndarray:
 
 
 LEVI_CIVITA = _levi_civita()
+_VECTOR_PART = np.eye(4)[1:]
+_I3 = np.eye(3)
 
 
 def solve_tsai(motions: PoseMotions):
@@ -56,9 +59,9 @@ def solve_tsai(motions: PoseMotions):
     w2_lo, w2_hi = 1.0 - (P_MAX / 2) ** 2, 1.0 - (P_MIN / 2) ** 2
 
     def informative_mask(wa, wb):
-        a = wa * wa
-        b = wb * wb
-        return (a >= w2_lo) & (a <= w2_hi) & (b >= w2_lo) & (b <= w2_hi)
+        w2 = np.stack([wa, wb])
+        w2 *= w2
+        return ((w2 >= w2_lo) & (w2 <= w2_hi)).all(axis=0)
 
     # The translation pass reuses the rotation pass's masks (one byte per pair).
     masks = {}
@@ -67,7 +70,8 @@ def solve_tsai(motions: PoseMotions):
         wa, wb = motions.w_A(block), motions.w_B(block)
         F = informative_mask(wa, wb)
         masks[block.key] = F
-        return F.astype(float), np.where(F, sign_agreement(wa, wb), 0.0)
+        w = F.astype(float)
+        return w, w * sign_agreement(wa, wb)
 
     def informative_only(block):
         F = masks.pop(block.key, None)
@@ -75,8 +79,8 @@ def solve_tsai(motions: PoseMotions):
             F = informative_mask(motions.w_A(block), motions.w_B(block))
         return F.astype(float)
 
-    vA = motions.quat_A().map(np.eye(4)[1:])
-    vB = motions.quat_B().map(np.eye(4)[1:])
+    vA = motions.quat_A().map(_VECTOR_PART)
+    vB = motions.quat_B().map(_VECTOR_PART)
     count, Mgg, Mcc, Mgc = pair_sums(
         pairs, informative, [(motions.ones(), 0), (vA, vA, 0), (vB, vB, 0), (vA, vB, 1)])
     count = float(count[0])
@@ -88,9 +92,11 @@ def solve_tsai(motions: PoseMotions):
         )
     # With P_A = 2 v_A, P_B = 2 s v_B and p = P_A + P_B:
     #   sum skew(p)^T skew(p) = sum |p|^2 I - p p^T,   sum skew(p)^T (P_B - P_A) = -2 sum P_A x P_B.
-    cross = Mgc + Mgc.T
-    N = 4.0 * ((np.trace(Mgg) + np.trace(Mcc) + np.trace(cross)) * np.eye(3) - (Mgg + Mcc + cross))
-    rhs = -8.0 * np.einsum("kab,ab->k", LEVI_CIVITA, Mgc)
+    S = Mgg + Mcc + Mgc + Mgc.T
+    N = 4.0 * (np.trace(S) * _I3 - S)
+    # -8 sum_ab eps_kab Mgc_ab: the vee of the antisymmetric part of Mgc
+    g = Mgc.ravel()
+    rhs = -8.0 * (g[[5, 6, 1]] - g[[7, 2, 3]])
     lam = np.linalg.eigvalsh(N)
     if lam[0] <= 1e-12 * lam[-1]:
         # Parallel gripper axes make the scatter of the P_A rank one.  If they are not
@@ -112,7 +118,13 @@ def solve_tsai(motions: PoseMotions):
     P = 2.0 * P_prime / np.sqrt(1.0 + P_prime @ P_prime)  # eq. 14
     # |P| = 2 sin(theta/2) < 2: P / 2 is the vector part of a unit quaternion with w > 0.
     q = P / 2.0
-    R = geo.matrix_from_quat(np.r_[np.sqrt(max(1.0 - q @ q, 0.0)), q])
+    R = matrix_of_quaternion([np.sqrt(max(1.0 - q @ q, 0.0)), *q])
 
     t = translation_least_squares(motions, R, weight=informative_only)
     return R, t
+
+
+# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
+# options; a stored __signature__ is returned at once instead of being rebuilt from the code
+# (16 us, a tenth of cv2's whole time at 10 poses).
+solve_tsai.__signature__ = inspect.signature(solve_tsai)

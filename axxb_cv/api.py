@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import geometry as geo
-from ._validation import as_pairs, as_transform_batch, check_pose_count
+from .validation import as_pairs, as_transform_batch, check_pose_count
 from .consistency import explain_misfit, failure_hint, solve_in_turned_frame, half_turn_singularity_note
 from .registry import Kind, get_method, method_name
 from .diagnostics import motion_diagnostics

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import geometry as geo
-from ._validation import as_transform_batch, check_pose_count
+from .validation import as_transform_batch, check_pose_count
 from .optional_dependencies import require_extra
 from .errors import DegenerateMotionError, InvalidInputError
 from .estimator import EstimatorMixin

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 
 from . import geometry as geo
-from ._validation import as_rotation_batch, as_translation_batch, check_pose_count
+from .validation import as_rotation_batch, as_translation_batch, check_pose_count
 from .consistency import explain_misfit, failure_hint, half_turn_singularity_note
 from .constants import CALIB_HAND_EYE_TSAI
 from .registry import METHOD_NAMES, Kind, get_method, method_name

@@ -55,12 +55,12 @@ N = 8  # poses of the base scenes: enough for every method, small enough to be f
 # the issue and leaves room for the rounding of det() and R R^T themselves (about 1e-15).
 ORTHO_TOL = 1e-9
 # The library's orthonormality thresholds for float64 input (documented in
-# axxb_cv._validation.as_rotation_batch): errors up to QUIET_TOL (the rounding of 4 significant
+# axxb_cv.validation.as_rotation_batch): errors up to QUIET_TOL (the rounding of 4 significant
 # digits) are projected quietly, up to REFUSE_TOL with a HandEyeWarning, larger ones refused.
 # Perturbations are classified against them.
 QUIET_TOL = 2e-4
 REFUSE_TOL = 5e-3
-# Largest accepted translation norm (axxb_cv._validation.MAX_TRANSLATION).
+# Largest accepted translation norm (axxb_cv.validation.MAX_TRANSLATION).
 MAX_TRANSLATION = 1e12
 
 
@@ -161,7 +161,7 @@ class Expect:
 
 # The projection warnings of the latest _call, judged by the next _judge.
 _PROJECTION_WARNINGS: list = []
-# Start of the projection warning (axxb_cv._validation._check_rotations): "R_target2cam:
+# Start of the projection warning (axxb_cv.validation._check_rotations): "R_target2cam:
 # projected 2 of 8 rotation matrices onto the nearest rotation; ...".
 _PROJECTION_MESSAGE = r"[\w.\[\]]+: projected \d+ of \d+ rotation (matri|block)"
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validation import as_transform_batch
+from ..validation import as_transform_batch
 from ..errors import DegenerateMotionError
 from .descent import (TETRAHEDRAL_STARTS, MotionMoments, best_of, check_positive_options,
                       descend, tangent_hessian)

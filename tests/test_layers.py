@@ -1,0 +1,115 @@
+"""The layers of the package, read from the source: the data flow goes one way.
+
+- The core (``axxb_cv`` outside its ``selection`` and ``association`` subpackages) imports
+  nothing from either, lazily or not: named selectors reach it as entry-point plug-ins.
+- ``axxb_cv.selection`` may use the core, never ``axxb_cv.association``.
+- No module imports a private module (``_name``) or a private name of another package.
+
+Read with :mod:`ast` from the checkout's files, so lazy imports inside functions count too.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# Repository folder -> the package it installs as.
+FOLDERS = {ROOT / "axxb_cv": "axxb_cv", ROOT / "selection": "axxb_cv.selection",
+           ROOT / "association": "axxb_cv.association"}
+
+
+def _modules():
+    """(installed module name, package name, path) of every source file."""
+    for folder, package in FOLDERS.items():
+        for path in sorted(folder.rglob("*.py")):
+            parts = list(path.relative_to(folder).with_suffix("").parts)
+            is_init = parts[-1] == "__init__"
+            if is_init:
+                parts = parts[:-1]
+            module = ".".join([package, *parts])
+            pkg = module if is_init else module.rpartition(".")[0]
+            yield module, pkg, path
+
+
+def _imports(path: Path, module: str, package: str):
+    """(line, imported module, imported names) of every import in a file, resolved."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield node.lineno, alias.name, []
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            yield node.lineno, target, [a.name for a in node.names]
+
+
+def _package_of(target: str) -> str:
+    """The package a module name belongs to (its parent, or itself for a package)."""
+    for _, pkg, path in MODULES:
+        if pkg == target and path.name == "__init__.py":
+            return target
+    return target.rpartition(".")[0]
+
+
+MODULES = list(_modules())
+CORE = [(m, p, path) for m, p, path in MODULES
+        if not (m.startswith("axxb_cv.selection") or m.startswith("axxb_cv.association"))]
+
+
+def _is_under(target: str, package: str) -> bool:
+    return target == package or target.startswith(package + ".")
+
+
+@pytest.mark.parametrize("module, package, path", CORE, ids=[m for m, _, _ in CORE])
+def test_the_core_never_imports_selection_or_association(module, package, path):
+    bad = [(line, target) for line, target, names in _imports(path, module, package)
+           for full in [target] + [f"{target}.{n}" for n in names]
+           if _is_under(full, "axxb_cv.selection") or _is_under(full, "axxb_cv.association")]
+    assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+SELECTION = [(m, p, path) for m, p, path in MODULES if m.startswith("axxb_cv.selection")]
+
+
+@pytest.mark.parametrize("module, package, path", SELECTION, ids=[m for m, _, _ in SELECTION])
+def test_selection_never_imports_association(module, package, path):
+    bad = [(line, target) for line, target, names in _imports(path, module, package)
+           if _is_under(target, "axxb_cv.association")]
+    assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def _private_imports(module, package, path):
+    for line, target, names in _imports(path, module, package):
+        if not target.startswith("axxb_cv"):
+            continue
+        owner = _package_of(target)
+        private_module = any(part.startswith("_") and not part.startswith("__")
+                             for part in target.split(".")[1:])
+        if private_module and owner != package:
+            yield line, target
+        for name in names:
+            if name.startswith("_") and not name.startswith("__") and owner != package:
+                yield line, f"{target}.{name}"
+
+
+@pytest.mark.parametrize("module, package, path", MODULES, ids=[m for m, _, _ in MODULES])
+def test_no_private_name_crosses_a_package(module, package, path):
+    bad = list(_private_imports(module, package, path))
+    assert not bad, f"{path.relative_to(ROOT)} imports private names of another package: {bad}"
+
+
+def test_the_checks_see_the_whole_source():
+    names = {m for m, _, _ in MODULES}
+    assert {"axxb_cv.api", "axxb_cv.selection.ransac", "axxb_cv.association.cli",
+            "axxb_cv.solvers.park", "axxb_cv.synthetic"} <= names
+    # A relative import is resolved against the importer's package.
+    resolved = {t for _, t, _ in _imports(ROOT / "axxb_cv" / "solvers" / "park.py",
+                                           "axxb_cv.solvers.park", "axxb_cv.solvers")}
+    assert "axxb_cv.solvers._common" in resolved and "axxb_cv.motions" in resolved

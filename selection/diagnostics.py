@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from axxb_cv._validation import as_pairs, as_transform_batch
+from axxb_cv.validation import as_pairs, as_transform_batch
 from axxb_cv.diagnostics import (OUTLIER_MADS, OUTLIER_MIN_DEG, PARALLEL_AXES_DEG, SMALL_ROTATION_DEG,
                                  UNIT_RATIO, axis_spread, format_axis)
 from axxb_cv.errors import InvalidInputError
@@ -259,7 +259,7 @@ def diagnose(A: ArrayLike, B: ArrayLike, *, pairs: ArrayLike | None = None) -> M
     Raises
     ------
     InvalidInputError
-        Malformed or empty transforms (see :func:`axxb_cv._validation.as_transform_batch`), A
+        Malformed or empty transforms (see :func:`axxb_cv.validation.as_transform_batch`), A
         and B of different lengths, or ``pairs`` not an (m, 2) array of pose indices.
 
     Notes

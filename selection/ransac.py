@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from axxb_cv import geometry as geo
-from axxb_cv._validation import as_pairs, as_transform_batch
+from axxb_cv.validation import as_pairs, as_transform_batch
 from axxb_cv.api import calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.estimator import SelectorMixin

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from axxb_cv import geometry as geo
-from axxb_cv._validation import as_pairs, as_transform_batch, check_pose_count
+from axxb_cv.validation import as_pairs, as_transform_batch, check_pose_count
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.estimator import SelectorMixin
 
@@ -111,7 +111,7 @@ def candidate_motions(T_gripper2base, T_target2cam, *, step=1, pairs="all"):
     Raises
     ------
     InvalidInputError
-        For malformed poses (see :func:`axxb_cv._validation.as_transform_batch`), unequal
+        For malformed poses (see :func:`axxb_cv.validation.as_transform_batch`), unequal
         lengths, a ``step`` that is not a positive integer, or invalid pairs.
     """
     G = as_transform_batch(T_gripper2base, "T_gripper2base")

@@ -20,7 +20,6 @@ nonlinear least-squares problem on SE(3) x SE(3).
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .. import geometry as geo
 from ..errors import InvalidInputError
@@ -356,6 +355,10 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
         if loss == "linear":
             x = _gauss_newton(problem, max_nfev)
         else:
+            # scipy.optimize costs a large share of a fresh process's first call: imported
+            # only for the robust losses, which need its loss functions.
+            from scipy.optimize import least_squares
+
             x = least_squares(problem.residuals, np.zeros(12), jac=problem.jacobian, loss=loss,
                               f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
                               xtol=1e-12, ftol=1e-12, gtol=1e-12).x

@@ -20,7 +20,6 @@ residual by its size and stay with ``least_squares``.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
@@ -374,6 +373,8 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
         spread = robust_scale(residuals(p0))
         # Noise-free data leave rounding-level residuals; any positive margin then works.
         f_scale = 3.0 * spread if spread > 1e-12 else 1.0
+    from scipy.optimize import least_squares   # only the robust losses need it (import cost)
+
     sol = least_squares(residuals, p0, jac=jacobian, loss=loss, f_scale=float(f_scale),
                         method="trf", x_scale="jac", max_nfev=max_nfev,
                         xtol=1e-12, ftol=1e-12, gtol=1e-12)

@@ -11,6 +11,7 @@ a solver that needs the scale for that (or for options that are lengths) is regi
 """
 from __future__ import annotations
 
+import functools
 import inspect
 from dataclasses import dataclass
 
@@ -36,18 +37,30 @@ class Solution:
     extras: dict
 
 
-def _call(method: Method, args, options, length_scale):
-    func = method.load()
+@functools.lru_cache(maxsize=None)
+def _keywords(func) -> tuple[frozenset, bool, tuple]:
+    """The solver's keyword names, whether it takes ``**kwargs``, and its keyword-only options.
+
+    Cached per function: rebuilding a signature costs more than a small closed form's solve.
+    """
     params = inspect.signature(func).parameters
     accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-    # The user's options are checked against the solver's keywords (length_scale is ours).
-    unknown = [k for k in options if k == "length_scale" or (k not in params and not accepts_any)]
-    if unknown:
-        allowed = [k for k, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY
-                   and k != "length_scale"]
-        raise InvalidInputError(
-            f"unknown option(s) {sorted(unknown)} for method {method.name!r}; it takes {allowed or 'none'}"
-        )
+    allowed = tuple(k for k, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY
+                    and k != "length_scale")
+    return frozenset(params), accepts_any, allowed
+
+
+def _call(method: Method, args, options, length_scale):
+    func = method.load()
+    if options:
+        names, accepts_any, allowed = _keywords(func)
+        # The user's options are checked against the solver's keywords (length_scale is ours).
+        unknown = [k for k in options if k == "length_scale" or (k not in names and not accepts_any)]
+        if unknown:
+            raise InvalidInputError(
+                f"unknown option(s) {sorted(unknown)} for method {method.name!r}; it takes "
+                f"{list(allowed) or 'none'}"
+            )
     if method.takes_length_scale:
         options = dict(options, length_scale=length_scale)
     return func(*args, **options)

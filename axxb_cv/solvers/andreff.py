@@ -6,7 +6,6 @@ separable Kronecker method (eqs. 30-33) is a different solver.
 """
 from __future__ import annotations
 
-import inspect
 
 import numpy as np
 
@@ -117,9 +116,3 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     # are re-weighted that leak grows, so t is re-solved from the translation rows with the
     # final rotation (for exact data this is the same t).
     return Rp, translation_least_squares(motions, Rp)
-
-
-# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
-# options; a stored __signature__ is returned at once instead of being rebuilt from the code
-# (16 us, a tenth of cv2's whole time at 10 poses).
-solve_andreff.__signature__ = inspect.signature(solve_andreff)

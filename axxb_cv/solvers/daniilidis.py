@@ -5,7 +5,6 @@ K. Daniilidis, "Hand-eye calibration using dual quaternions", Int. J. Robotics R
 """
 from __future__ import annotations
 
-import inspect
 import math
 
 import numpy as np
@@ -166,9 +165,3 @@ def _null_space_solution(TT: np.ndarray) -> np.ndarray:
     lambda2 = math.sqrt(1.0 / val)
     lambda1 = s * lambda2
     return lambda1 * v7 + lambda2 * v8
-
-
-# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
-# options; a stored __signature__ is returned at once instead of being rebuilt from the code
-# (16 us, a tenth of cv2's whole time at 10 poses).
-solve_daniilidis.__signature__ = inspect.signature(solve_daniilidis)

@@ -5,7 +5,6 @@ Review section 3.3.2, eqs. 18-20 (with the quaternion product of eq. 14).
 """
 from __future__ import annotations
 
-import inspect
 
 import numpy as np
 
@@ -45,9 +44,3 @@ def solve_horaud(motions: PoseMotions):
     R = matrix_of_quaternion(V[:, 0])
     t = translation_least_squares(motions, R)
     return R, t
-
-
-# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
-# options; a stored __signature__ is returned at once instead of being rebuilt from the code
-# (16 us, a tenth of cv2's whole time at 10 poses).
-solve_horaud.__signature__ = inspect.signature(solve_horaud)

@@ -6,7 +6,6 @@ group", IEEE Trans. Robotics and Automation 10(5), 1994.  Review (Ma & Chirikjia
 """
 from __future__ import annotations
 
-import inspect
 
 import numpy as np
 
@@ -55,9 +54,3 @@ def solve_park(motions: PoseMotions):
         R = (U * _FLIP_LAST) @ Vt  # U diag(1, 1, -1) V^T
     t = translation_least_squares(motions, R)
     return R, t
-
-
-# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
-# options; a stored __signature__ is returned at once instead of being rebuilt from the code
-# (16 us, a tenth of cv2's whole time at 10 poses).
-solve_park.__signature__ = inspect.signature(solve_park)

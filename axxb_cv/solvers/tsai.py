@@ -6,7 +6,6 @@ in the review's section 3).
 """
 from __future__ import annotations
 
-import inspect
 
 import numpy as np
 
@@ -122,9 +121,3 @@ def solve_tsai(motions: PoseMotions):
 
     t = translation_least_squares(motions, R, weight=informative_only)
     return R, t
-
-
-# The dispatcher (axxb_cv.solvers._call) reads the signature on every call to check the
-# options; a stored __signature__ is returned at once instead of being rebuilt from the code
-# (16 us, a tenth of cv2's whole time at 10 poses).
-solve_tsai.__signature__ = inspect.signature(solve_tsai)

@@ -127,5 +127,8 @@ def _checked_transform(R, t, length_scale, method) -> np.ndarray:
             "rotations are inconsistent (wrong frames or corrupted poses?)"
         )
     # Closed forms give rotations up to rounding; make them exact so that callers can rely
-    # on orthonormality to 1e-12 (this moves the answer by the rounding error only).
-    return geo.make_transform(geo.project_to_so3(R), t)
+    # on orthonormality to 1e-12 (this moves the answer by the rounding error only).  Most
+    # already are: the SVD then costs more than the check.
+    if geo.orthonormality_error(R) > 1e-13:
+        R = geo.project_to_so3(R)
+    return geo.make_transform(R, t)

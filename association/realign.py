@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from axxb_cv import geometry as geo
 from axxb_cv.api import HandEyeResult, calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 

@@ -28,9 +28,8 @@ from . import geometry as geo
 from .errors import HandEyeError
 from .motions import PoseMotions
 from .registry import get_method
-from .residuals import motion_residuals
 
-__all__ = ["Fit", "check_pairs", "fit_of", "pose_fit", "explain_misfit", "failure_hint",
+__all__ = ["Fit", "check_pairs", "pose_fit", "explain_misfit", "failure_hint",
            "half_turn_singularity_note", "solve_in_turned_frame",
            "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG"]
 
@@ -92,8 +91,8 @@ def _check_pair_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
 def pose_fit(G: np.ndarray, C: np.ndarray, X: np.ndarray, pairs) -> Fit:
     """:class:`Fit` of ``X`` on the motions of the pose pairs ``pairs``, from the poses directly.
 
-    The same quantities as :func:`fit_of` on ``PoseMotions(G, C, pairs)``, without forming the
-    motions: the check runs after every calibration and must cost little beside the solve.
+    The rotation residuals of :func:`axxb_cv.residuals.motion_residuals` and the angle gaps of
+    the diagnostics, on ``PoseMotions(G, C, pairs)``, without forming the motions: the check runs after every calibration and must cost little beside the solve.
     Every angle is a chord: a rotation ``R`` turns by ``2 asin(|R - I|_F / (2 sqrt 2))``, and
     the norms needed are differences of per-pose matrices (norms are invariant under
     rotations): ``|R_A - I| = |R_Gi - R_Gj|``, ``|R_B - I| = |R_Cj - R_Ci|``, and the residual
@@ -126,21 +125,6 @@ def pose_fit(G: np.ndarray, C: np.ndarray, X: np.ndarray, pairs) -> Fit:
     gap = theta[0] - theta[1]
     res = theta[2]
     return Fit(float(np.degrees(np.sqrt(res @ res / m))), float(np.degrees(np.sqrt(gap @ gap / m))))
-
-
-def _angle_gap_rms_deg(motions: PoseMotions) -> float:
-    pairs = motions.pairs.index_pairs()
-    i, j = pairs[:, 0], pairs[:, 1]
-    wa = np.abs(np.einsum("md,md->m", motions.qG[j], motions.qG[i]))
-    wb = np.abs(np.einsum("md,md->m", motions.qC[j], motions.qC[i]))
-    gap = np.degrees(2.0 * np.abs(np.arccos(np.minimum(wa, 1.0)) - np.arccos(np.minimum(wb, 1.0))))
-    return float(np.sqrt(np.mean(gap * gap)))
-
-
-def fit_of(motions: PoseMotions, X: np.ndarray) -> Fit:
-    """:class:`Fit` of ``X`` (input unit) on ``motions``."""
-    rot, _ = motion_residuals(motions, X)
-    return Fit(float(np.sqrt(np.mean(rot * rot))), _angle_gap_rms_deg(motions))
 
 
 def _park_fit(G, C, pairs) -> Fit | None:

@@ -22,7 +22,7 @@ from . import geometry as geo
 from .errors import DegenerateMotionError, InvalidInputError
 from .pairs import Bilinear, DeferredBilinear, PairSet
 
-__all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "matrix_of_quaternion"]
+__all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "matrix_of_quaternion", "translation_rms"]
 
 
 def _hamilton_tensor() -> np.ndarray:
@@ -126,6 +126,29 @@ def _quaternions(R: np.ndarray) -> np.ndarray:
     scale = 1.0 / np.sqrt(np.einsum("kd,kd->k", row, row))
     row *= np.where(row[:, 0] < 0.0, -scale, scale)[:, None]
     return row
+
+
+def translation_rms(*translations: np.ndarray) -> float:
+    """The length unit of a set of motions: the RMS of ``|t|`` over the rows of all arrays.
+
+    For two equally long sets of corresponding motions this is the RMS over motions of
+    ``(|t_A|^2 + |t_B|^2) / 2``, the unit :class:`PoseMotions` uses.  Squares are taken of
+    lengths divided by the largest coordinate, so they cannot overflow.
+
+    Parameters
+    ----------
+    *translations : ndarray, shape (m, 3)
+        Translations, any length unit.
+
+    Returns
+    -------
+    float
+        In the input's unit; 1.0 when every translation is zero (a unit is still needed).
+    """
+    t = np.concatenate(translations)
+    big = max(float(np.abs(t).max(initial=0.0)), 1e-300)
+    rms = big * float(np.sqrt(np.mean(np.sum((t / big) ** 2, axis=1))))
+    return rms if rms > 0 and np.isfinite(rms) else 1.0
 
 
 class PoseMotions:

@@ -60,7 +60,7 @@ from axxb_cv.api import calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.estimator import SelectorMixin
 from axxb_cv.invariants import gaps_of, screw_invariants
-from axxb_cv.motions import PoseMotions
+from axxb_cv.motions import PoseMotions, translation_rms
 from axxb_cv.outliers import outlier_poses
 from axxb_cv.registry import Kind, get_method, method_name
 from axxb_cv.solvers import solve_full
@@ -244,10 +244,7 @@ class _Motions:
 
     def __init__(self, A: np.ndarray, B: np.ndarray):
         tA, tB = A[:, :3, 3], B[:, :3, 3]
-        # RMS over motions of (|t_A|^2 + |t_B|^2) / 2, as PoseMotions defines its unit.
-        big = max(float(np.abs(tA).max(initial=0.0)), float(np.abs(tB).max(initial=0.0)), 1e-300)
-        rms = big * float(np.sqrt(0.5 * np.mean(np.sum((tA / big) ** 2 + (tB / big) ** 2, axis=1))))
-        self.length_scale = rms if rms > 0 and np.isfinite(rms) else 1.0
+        self.length_scale = translation_rms(tA, tB)     # PoseMotions' unit
         self.A_input, self.B_input = A, B
         self.RA, self.RB = A[:, :3, :3], B[:, :3, :3]
         self.tA, self.tB = tA / self.length_scale, tB / self.length_scale

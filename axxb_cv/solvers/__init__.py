@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..motions import PoseMotions
+from ..motions import PoseMotions, translation_rms
 from ..registry import Kind, Method, available_methods, get_method
 
 __all__ = ["available_methods", "solve", "solve_full", "solve_sets", "Solution",
@@ -100,10 +100,7 @@ def solve_sets(A: np.ndarray, B: np.ndarray, method: str, **options) -> np.ndarr
     spec = get_method(method)
     if spec.kind is not Kind.SETS:
         raise InvalidInputError(f"method {method!r} needs corresponding motions")
-    t = np.concatenate([A[:, :3, 3], B[:, :3, 3]])
-    big = max(float(np.abs(t).max(initial=0.0)), 1e-300)
-    scale = big * float(np.sqrt(np.mean(np.sum((t / big) ** 2, axis=1))))
-    scale = scale if scale > 0 and np.isfinite(scale) else 1.0
+    scale = translation_rms(A[:, :3, 3], B[:, :3, 3])
     An, Bn = A.copy(), B.copy()
     An[:, :3, 3] /= scale
     Bn[:, :3, 3] /= scale

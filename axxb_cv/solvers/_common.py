@@ -11,7 +11,6 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..geometry import unvec, vec  # noqa: F401  (re-exported: kronecker imports unvec from here)
 from ..motions import PoseMotions
 from ..pairs import pair_sums
 

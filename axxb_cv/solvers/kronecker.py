@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DegenerateMotionError
+from ..geometry import unvec
 # stacked_translation_least_squares (eq. 31) sits in _common beside the pair-sum translation
 # step; it is re-exported here, its documented home.
-from ._common import RANK_TOL, rank_deficient, stacked_translation_least_squares, unvec
+from ._common import RANK_TOL, rank_deficient, stacked_translation_least_squares
 
 __all__ = ["solve_kronecker", "kronecker_rotation", "stacked_translation_least_squares"]
 

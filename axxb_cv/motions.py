@@ -392,6 +392,30 @@ class PoseMotions:
                                     ((V[ii] - V[jj])[:, None, :] @ Zj)[:, 0, :])
         return cache["motions"]
 
+    def explicit_motions(self):
+        """The motions of a small (explicit) pair set as stacked arrays, computed once.
+
+        Returns
+        -------
+        R_A : ndarray, shape (m, 3, 3)
+        t_A : ndarray, shape (m, 3)
+        R_B : ndarray, shape (m, 3, 3)
+        t_B : ndarray, shape (m, 3)
+            Normalised length units; views of one cached array (do not modify).
+        """
+        R, t = self._explicit_motions()
+        m = self.pairs.n_pairs
+        return R[:m], t[:m], R[m:], t[m:]
+
+    def explicit_quaternions(self):
+        """Unit quaternions ``q_A, q_B (m, 4)`` of a small (explicit) pair set's motions.
+
+        ``q_A = conj(q_Gj) q_Gi`` and ``q_B = q_Cj conj(q_Ci)`` (scalar first; the sign of each
+        follows the poses' quaternions); views of one cached array (do not modify).
+        """
+        q = self._explicit_quaternions()
+        return q[:, :4], q[:, 4:]
+
     def _explicit_quaternions(self) -> np.ndarray:
         """``[q_A, q_B]`` per pair ``(m, 8)``: both sides' quaternion products in one evaluation.
 

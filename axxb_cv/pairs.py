@@ -37,6 +37,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 __all__ = ["PairSet", "Bilinear", "DeferredBilinear", "PairBlock", "moments", "pair_sums",
+           "explicit_weights",
            "single_threaded_blas", "EXPLICIT_MAX_PAIRS", "ONE_BLAS_THREAD_FROM"]
 
 #: Pair sets of at most this many pairs (32 poses, all pairs) are summed explicitly (module
@@ -254,6 +255,18 @@ def moments(pairs: "PairSet", weight, specs) -> list[np.ndarray]:
     return [spec[0].contract_product(spec[1], S) for spec, S in zip(specs, sums)]
 
 
+def explicit_weights(pairs: "PairSet", weight) -> tuple[np.ndarray, ...]:
+    """A weight function's values ``(m,)`` on every pair of an explicit set, as a tuple.
+
+    The weights are evaluated on one sparse :class:`PairBlock` holding the whole set, with
+    the key ``(0, m)`` (the key of the first block of the other paths too); a weight function
+    returning one array gives a 1-tuple.
+    """
+    i, j = pairs.pair_indices()
+    W = weight(PairBlock(j, i, dense=False, key=(0, pairs.n_pairs), whole_of=pairs))
+    return W if isinstance(W, tuple) else (W,)
+
+
 def _explicit_sums(pairs: "PairSet", weight, specs) -> list[np.ndarray]:
     """:func:`pair_sums` for an explicit pair set: quantities per pair, then matrix products.
 
@@ -265,11 +278,7 @@ def _explicit_sums(pairs: "PairSet", weight, specs) -> list[np.ndarray]:
     sparse :class:`PairBlock` with the key ``(0, m)``, the key of the first block of the
     other paths too).  The results are read-only views of those products.
     """
-    weights = None
-    if weight is not None:
-        i, j = pairs.pair_indices()
-        W = weight(PairBlock(j, i, dense=False, key=(0, pairs.n_pairs), whole_of=pairs))
-        weights = W if isinstance(W, tuple) else (W,)
+    weights = None if weight is None else explicit_weights(pairs, weight)
     slots: dict = {}   # id(quantity) -> its columns of V (a spec names a quantity twice)
     columns = []
     width = 0

@@ -12,7 +12,7 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..motions import PoseMotions
-from ..pairs import pair_sums
+from ..pairs import explicit_weights, pair_sums
 
 #: The robust losses of :func:`scipy.optimize.least_squares`.
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
@@ -21,6 +21,7 @@ LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 # rounding leaves eigenvalues of ~1e-16 * largest, while any informative motion set (axes
 # more than ~1e-5 rad apart, the registry's own threshold) gives more than ~1e-10.
 RANK_TOL = 1e-12
+_I3 = np.eye(3)
 
 # Relative residual below which the data count as exact and equilibration stops.
 _EXACT = 1e-14
@@ -225,11 +226,18 @@ def translation_least_squares(motions: PoseMotions, R: np.ndarray, weight=None) 
 
     This is the translation step of Tsai & Lenz (their eq. 15), Park & Martin and Horaud &
     Dornaika as OpenCV implements them (an SVD least-squares solve of the stacked system);
-    here through its 3x3 normal equations, whose sums are pair sums.
+    here through its 3x3 normal equations, whose sums are pair sums.  Over a small (explicit)
+    pair set the motions are at hand and the stacked system is summed directly
+    (:func:`stacked_translation_least_squares`): one product instead of the moments of the
+    bilinear quantities.
 
     Returns the translation in the normalised length unit of ``motions``.
     """
     pairs = motions.pairs
+    if pairs.explicit:
+        RA, tA, _, tB = motions.explicit_motions()
+        w = None if weight is None else explicit_weights(pairs, weight)[0]
+        return _stacked_translation(RA, tA, tB, R, w)
     rotA, transA, transB = motions.rot_A(), motions.trans_A(), motions.trans_B()
     count, s_RA, s_tA, s_tB, m_RA_tA, m_RA_tB = pair_sums(
         pairs, weight, [motions.ones(), rotA, transA, transB, (rotA, transA), (rotA, transB)])
@@ -241,10 +249,27 @@ def translation_least_squares(motions: PoseMotions, R: np.ndarray, weight=None) 
     # (I - R_A^T)(t_A - R t_B) = t_A - R t_B - R_A^T t_A + R_A^T R t_B
     rhs = (s_tA - R @ s_tB - np.einsum("aba->b", m_RA_tA)
            + np.einsum("abc,ac->b", m_RA_tB, R))
+    return _solve_translation(N, rhs, "")
+
+
+def _stacked_translation(RA, tA, tB, R, w=None, equation="") -> np.ndarray:
+    """``t_X`` from stacked motions ``R_A (m, 3, 3)``, ``t_A, t_B (m, 3)``, optional weights ``w (m,)``.
+
+    The normal equations ``sum w (I - R_A)^T (I - R_A) t_X = sum w (I - R_A)^T (t_A - R_X t_B)``
+    as two products over the ``3 m`` stacked rows.
+    """
+    m = len(RA)
+    C = (_I3 - RA).reshape(3 * m, 3)
+    d = (tA - tB @ R.T).reshape(3 * m)
+    Cw = C if w is None else C * np.repeat(w, 3)[:, None]
+    return _solve_translation(Cw.T @ C, d @ Cw, equation)
+
+
+def _solve_translation(N, rhs, equation) -> np.ndarray:
     if rank_deficient(np.linalg.eigvalsh(N)):
         raise DegenerateMotionError(
             "the translation of X is undetermined: the rotation axes of the motions do not "
-            "span two directions"
+            f"span two directions{equation}"
         )
     return np.linalg.solve(N, rhs)
 
@@ -275,16 +300,8 @@ def stacked_translation_least_squares(A, B, R):
         When the normal matrix is singular: the rotation axes of A do not span two
         directions, so the translation along the common axis is free.
     """
-    C = np.eye(3) - A[:, :3, :3]
-    d = A[:, :3, 3] - B[:, :3, 3] @ R.T
-    N = np.einsum("mki,mkj->ij", C, C)
-    rhs = np.einsum("mki,mk->i", C, d)
-    if rank_deficient(np.linalg.eigvalsh(N)):
-        raise DegenerateMotionError(
-            "the translation of X is undetermined: the rotation axes of the motions do not span "
-            "two directions (eq. 31 is rank deficient)"
-        )
-    return np.linalg.solve(N, rhs)
+    return _stacked_translation(A[:, :3, :3], A[:, :3, 3], B[:, :3, 3], R,
+                                equation=" (eq. 31 is rank deficient)")
 
 
 # OpenBLAS runs a matrix product on several threads only when M N K >= 2^18, and a threaded

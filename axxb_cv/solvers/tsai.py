@@ -78,11 +78,21 @@ def solve_tsai(motions: PoseMotions):
             F = informative_mask(motions.w_A(block), motions.w_B(block))
         return F.astype(float)
 
-    vA = motions.quat_A().map(_VECTOR_PART)
-    vB = motions.quat_B().map(_VECTOR_PART)
-    count, Mgg, Mcc, Mgc = pair_sums(
-        pairs, informative, [(motions.ones(), 0), (vA, vA, 0), (vB, vB, 0), (vA, vB, 1)])
-    count = float(count[0])
+    if pairs.explicit:
+        # The motions' quaternions are at hand: the sums are products of their informative rows.
+        qA, qB = motions.explicit_quaternions()
+        F = informative_mask(qA[:, 0], qB[:, 0])
+        masks[(0, pairs.n_pairs)] = F
+        vA = qA[F, 1:]
+        vB = qB[F, 1:] * sign_agreement(qA[F, 0], qB[F, 0])[:, None]
+        count = float(len(vA))
+        Mgg, Mcc, Mgc = vA.T @ vA, vB.T @ vB, vA.T @ vB
+    else:
+        vA = motions.quat_A().map(_VECTOR_PART)
+        vB = motions.quat_B().map(_VECTOR_PART)
+        count, Mgg, Mcc, Mgc = pair_sums(
+            pairs, informative, [(motions.ones(), 0), (vA, vA, 0), (vB, vB, 0), (vA, vB, 1)])
+        count = float(count[0])
     if count < 2:
         raise DegenerateMotionError(
             f"Tsai's method needs at least 2 informative motions (rotation between "

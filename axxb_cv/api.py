@@ -192,6 +192,8 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     name = method_name(method)
     if setup not in _SETUPS:
         raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
+    if get_method(name).takes_setup:
+        options = dict(options, setup=setup)
     G = as_transform_batch(T_gripper2base, "T_gripper2base")
     C = as_transform_batch(T_target2cam, "T_target2cam")
     check_pose_count({"T_gripper2base": len(G), "T_target2cam": len(C)}, minimum=3)
@@ -275,7 +277,8 @@ def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
             cause = explain_misfit(G, C, result.X, name, api="pythonic", setup=setup)
             if cause is not None:
                 notes[k] = cause
-    return notes
+    # What the solver itself found worth saying (e.g. starts that end in different minima).
+    return notes + [line for line in result.extras.get("notes", ()) if line not in notes]
 
 
 def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options,

@@ -23,7 +23,9 @@ of the motions and returns ``(R (3, 3), t (3,))`` or ``(R, t, extras)``, see
     relative motions.
 
 A solver whose row says ``takes_length_scale=True`` also gets ``length_scale=`` (the normalised
-unit, in the input's unit), to convert options and extras that are lengths.
+unit, in the input's unit), to convert options and extras that are lengths; one whose row says
+``takes_setup=True`` gets the pythonic entry's ``setup=`` (``"eye_in_hand"`` or
+``"eye_to_hand"``), for a noise model of the robot's flange frame.
 """
 from __future__ import annotations
 
@@ -70,6 +72,8 @@ class Method:
         The extra of the distribution the method needs (:data:`axxb_cv.optional_dependencies.EXTRAS`).
     takes_length_scale : bool
         The solver takes ``length_scale=`` (module notes).
+    takes_setup : bool
+        The solver takes ``setup=`` from :func:`axxb_cv.calibrate_hand_eye` (module notes).
     singular_at_half_turn : bool
         The method's parameterisation is singular when X rotates by 180 deg (Tsai's), which
         the entry points check for (:mod:`axxb_cv.consistency`).
@@ -82,6 +86,7 @@ class Method:
     separable: bool = False
     requires: str | None = None
     takes_length_scale: bool = False
+    takes_setup: bool = False
     singular_at_half_turn: bool = False
 
     def load(self) -> Callable:
@@ -119,7 +124,7 @@ _BUILT_IN = [
     Method("gradient", 107, _S + "gradient:solve_gradient", Kind.MOTIONS, takes_length_scale=True),
     Method("batch", 108, _S + "batch:solve_batch", Kind.SETS, separable=True),
     Method("maximum_likelihood", 109, _S + "maximum_likelihood:solve_maximum_likelihood",
-           Kind.POSES, takes_length_scale=True),
+           Kind.POSES, takes_length_scale=True, takes_setup=True),
 ]
 
 _BY_NAME: dict[str, Method] = {}

@@ -5,45 +5,57 @@ Beyond the review.  The relative motions ``A_ij X = X B_ij`` of all pairs use ev
 weighs the data wrongly.  The absolute poses have independent errors: at every station ``i``
 the loop ``G_i X C_i = Y`` closes (eye-in-hand: ``G`` gripper2base, ``X`` cam2gripper, ``C``
 target2cam, ``Y`` target2base; eye-to-hand, where the caller passes ``G`` = base2gripper:
-``X`` cam2base, ``Y`` target2gripper).  With Gaussian errors on the measured camera poses,
-the maximum-likelihood ``(X, Y)`` minimise the whitened camera-pose residuals
+``X`` cam2base, ``Y`` target2gripper).  Both setups have this one form, with the camera's
+measurement ``C_i`` of the target on the same side, so the noise is modelled where it arises:
+on the camera's measurement, in the camera's frame, and on the robot, in the flange frame.
 
-``r_i = [log(R_Ci^T R_hat_i), R_Ci^T (t_hat_i - t_Ci)]``,   ``C_hat_i = X^-1 G_i^-1 Y``,
+The residual of station ``i`` is the camera-frame error of the predicted camera pose
+``C_hat_i = X^-1 G_i^-1 Y``,
 
-an se(3) vector ``[omega, v]`` that equals ``se3_log(C_i^-1 C_hat_i)`` to first order (its
-translation part skips the factor ``V^-1 = I - hat(omega) / 2 + ...``, so that it is exactly
-the camera-frame translation error rotated into the target frame: additive translation noise
-stays additive).  This is the AX = YB formulation of robot-world/hand-eye calibration (Zhuang,
-Roth & Sudhakar, IEEE T-RA 1994; Dornaika & Horaud, IEEE T-RA 1998) solved as a weighted
-nonlinear least-squares problem on SE(3) x SE(3).
+``r_i = [log(R_hat_i R_Ci^T), t_hat_i - t_Ci]``   (rad, length),
+
+which for a measurement ``R_Ci = exp(hat(w)) R_i``, ``t_Ci = t_i + v`` (the convention of
+:mod:`axxb_cv.synthetic`, and of a PnP covariance in the camera frame) is ``-[w, v]`` to first
+order: a camera whose error along its optical axis is several times the lateral one, with
+rotation and translation errors correlated, has a 6x6 covariance that is constant in this
+frame (or, per pose, the covariance its PnP solve reports).  This is the AX = YB formulation of
+robot-world/hand-eye calibration (Zhuang, Roth & Sudhakar, IEEE T-RA 1994; Dornaika & Horaud,
+IEEE T-RA 1998) solved as a weighted nonlinear least-squares problem on SE(3) x SE(3).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .. import geometry as geo
-from ..errors import InvalidInputError
+from ..errors import DegenerateMotionError, HandEyeError, InvalidInputError
 from ..motions import PoseMotions
 from ._common import (check_loss, gauss_newton_factor, gram_rows, park_from_motions,
                       require_full_rank, robust_scale)
 
-__all__ = ["solve_maximum_likelihood", "ml_residuals", "absolute_poses"]
+__all__ = ["solve_maximum_likelihood", "ml_residuals", "absolute_poses", "NOISE_MODELS"]
 
+#: ``noise_model`` values: ``"camera"`` (a full 6x6 covariance constant in the camera frame,
+#: estimated) and ``"isotropic"`` (one rotation and one translation level, estimated).
+NOISE_MODELS = ("camera", "isotropic")
+_SETUPS = ("eye_in_hand", "eye_to_hand")
 # Noise levels are estimated from the residuals (when not given) by repeated fits; stop when
-# they change by less than this fraction, or after _MAX_ROUNDS fits.
+# the covariance changes by less than this fraction, or after _MAX_ROUNDS fits.
 _NOISE_RTOL = 1e-3
 _MAX_ROUNDS = 8
-# Lower bound of an estimated noise level (rad, normalised length): noise-free data leave
-# rounding-level residuals, and a zero would make the weights infinite.
+# Lower bound of an estimated standard deviation (rad, normalised length): noise-free data
+# leave rounding-level residuals, and a zero would make the weights infinite.
 _NOISE_FLOOR = 1e-12
 # The Park start uses every pose pair up to this many, beyond a fixed pseudo-random sample
 # of this many pairs (at 1,000 poses each pose is then in ~4 of them): the start only has to
-# lie in the basin of the minimum (the fits converge to the same answer, to ~1e-10, from
-# either start), and Park on all 499,500 pairs of 1,000 poses cost more than the whole fit.
+# lie in the basin of the minimum, and Park on all 499,500 pairs of 1,000 poses cost more
+# than the whole fit.
 _START_PAIRS = 2048
 # Gauss-Newton stops when a step moves no parameter by more than this (rad, normalised
 # length: both of order 1), i.e. at the rounding level of the solution.
 _STEP_TOL = 1e-13
+# Two starts that end within this distance (rad, normalised length) reached the same minimum.
+_SAME_MINIMUM = 1e-6
+_I3 = np.eye(3)
 
 
 def absolute_poses(motions: PoseMotions):
@@ -52,10 +64,9 @@ def absolute_poses(motions: PoseMotions):
     The noise model of the absolute poses refers to the frames in which they were measured:
     the camera's translation error is that of the *target origin* in the camera frame.
     :meth:`PoseMotions.poses` centres the camera positions in the target frame (harmless for
-    the motions, which do not see it), and that moves the point whose error the translation
-    residual measures by the mean camera-target distance, mixing the rotation noise, times
-    that lever arm, into it.  So the un-centred poses are used (``poses(centred=False)``;
-    lengths still divided by ``length_scale``).
+    the motions, which do not see it), which would move the point whose error the translation
+    residual measures.  So the un-centred poses are used (``poses(centred=False)``; lengths
+    still divided by ``length_scale``).
     """
     return motions.poses(centred=False)
 
@@ -66,7 +77,7 @@ def _rotation_mean(R: np.ndarray) -> np.ndarray:
 
 
 def ml_residuals(G, C, X, Y):
-    """Unwhitened camera-pose residuals ``r_i`` (module docstring) and the predicted poses.
+    """Unwhitened camera-frame residuals ``r_i`` (module docstring) and the predicted poses.
 
     Parameters
     ----------
@@ -77,11 +88,11 @@ def ml_residuals(G, C, X, Y):
     Returns
     -------
     r : ndarray, shape (n, 6)
-        ``[omega (rad), v (length)]`` per pose.
+        ``[log(R_hat R_C^T) (rad), t_hat - t_C (length)]`` per pose, camera frame.
     R_hat : ndarray, shape (n, 3, 3)
         Predicted target2cam rotations ``R_X^T R_G^T R_Y``.
     t_hat : ndarray, shape (n, 3)
-        Predicted target2cam translations.
+        Predicted target2cam translations ``R_X^T (R_G^T (t_Y - t_G) - t_X)``.
     """
     RX, tX, RY, tY = X[:3, :3], X[:3, 3], Y[:3, :3], Y[:3, 3]
     RG, tG, RC, tC = G[:, :3, :3], G[:, :3, 3], C[:, :3, :3], C[:, :3, 3]
@@ -89,9 +100,15 @@ def ml_residuals(G, C, X, Y):
     R_hat = RX.T @ RGt @ RY
     q = np.einsum("nab,nb->na", RGt, tY - tG)
     t_hat = (q - tX) @ RX
-    r_rot = geo.so3_log(np.swapaxes(RC, 1, 2) @ R_hat)
-    r_trans = np.einsum("nba,nb->na", RC, t_hat - tC)
-    return np.concatenate([r_rot, r_trans], axis=1), R_hat, t_hat
+    r_rot = geo.so3_log(R_hat @ np.swapaxes(RC, 1, 2))
+    return np.concatenate([r_rot, t_hat - tC], axis=1), R_hat, t_hat
+
+
+def _whiten(W: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """``W_i V_i`` for a whitening ``W`` shared (6, 6) or per pose (n, 6, 6), ``V (n, 6, ...)``."""
+    if W.ndim == 2:
+        return np.einsum("ab,nb...->na...", W, V)
+    return np.einsum("nab,nb...->na...", W, V)
 
 
 class _Problem:
@@ -102,6 +119,7 @@ class _Problem:
     perturbations ``X0 exp(xi_X)``, ``Y0 exp(xi_Y)``, ``xi = [omega, v]``, so the Fisher
     information at ``p = 0`` is that of the right-perturbation coordinates.
 
+    ``W``: the whitening, ``W_i^T W_i = Sigma_i^-1``, shared (6, 6) or per pose (n, 6, 6).
     ``base``: what :meth:`base` returned for another problem around the same ``(X0, Y0)``.
     The unwhitened residuals and Jacobian at ``p = 0`` do not depend on the whitening, so the
     noise re-estimation, the next fit and the Fisher information share one evaluation.
@@ -110,8 +128,6 @@ class _Problem:
     def __init__(self, G, C, X0, Y0, W, base=None):
         self.G, self.C, self.X0, self.Y0 = G, C, X0, Y0
         self._base = base
-        # Whitening W_i^T W_i = Sigma_i^-1: (n, 6, 6), or (6,) for the diagonal shared by every
-        # pose when the robot is trusted (then a scaling of the rows, not a product per pose).
         self.W = W
         self.n = len(G)
         self._cache = (None, None)
@@ -145,9 +161,7 @@ class _Problem:
         return self._evaluate(p)[2]
 
     def residuals(self, p):
-        if self.W.ndim == 1:
-            return (self.raw(p) * self.W).ravel()
-        return np.einsum("nab,nb->na", self.W, self.raw(p)).ravel()
+        return _whiten(self.W, self.raw(p)).ravel()
 
     def raw_jacobian(self, p):
         """d r_i / d p, (n, 6, 12), analytic (derivation in :meth:`_raw_jacobian`)."""
@@ -157,28 +171,25 @@ class _Problem:
 
     def _raw_jacobian(self, p):
         X, Y, r, R_hat, t_hat = self._evaluate(p)
-        RC = self.C[:, :3, :3]
-        RCt = np.swapaxes(RC, 1, 2)
         RX, RX0, RY0 = X[:3, :3], self.X0[:3, :3], self.Y0[:3, :3]
         RGt = np.swapaxes(self.G[:, :3, :3], 1, 2)
-        Jinv = geo.so3_right_jacobian_inverse(r[:, :3])
+        # d log(E) for a left increment E -> exp(c) E is J_l^-1(log E) c = J_r^-1(-log E) c.
+        Jl_inv = geo.so3_right_jacobian_inverse(-r[:, :3])
         JX = geo.so3_right_jacobian(p[0:3])
         JY = geo.so3_right_jacobian(p[6:9])
         J = np.zeros((self.n, 6, 12))
-        # R_X -> R_X exp(a), a = J_r(omega_X) d:  R_C^T R_hat -> (R_C^T R_hat) exp(-R_hat^T a).
-        J[:, :3, 0:3] = -Jinv @ np.swapaxes(R_hat, 1, 2) @ JX
-        # R_Y -> R_Y exp(b):  R_C^T R_hat -> (R_C^T R_hat) exp(b).
-        J[:, :3, 6:9] = Jinv @ JY
-        # t_hat = R_X^T (q - t_X):  d t_hat = hat(t_hat) a  for the rotation increment a.
-        J[:, 3:, 0:3] = RCt @ geo.hat(t_hat) @ JX
-        J[:, 3:, 3:6] = -(RCt @ (RX.T @ RX0))
-        J[:, 3:, 9:12] = RCt @ (RX.T @ RGt @ RY0)
+        # R_X -> R_X exp(a), a = J_r(omega_X) d:  R_hat R_C^T -> exp(-a) R_hat R_C^T.
+        J[:, :3, 0:3] = -Jl_inv @ JX
+        # R_Y -> R_Y exp(b):  R_hat -> R_hat exp(b) = exp(R_hat b) R_hat.
+        J[:, :3, 6:9] = Jl_inv @ R_hat @ JY
+        # t_hat = R_X^T (q - t_X) -> exp(-a) t_hat = t_hat + hat(t_hat) a.
+        J[:, 3:, 0:3] = geo.hat(t_hat) @ JX
+        J[:, 3:, 3:6] = -(RX.T @ RX0)
+        J[:, 3:, 9:12] = RX.T @ RGt @ RY0
         return J
 
     def jacobian(self, p):
-        if self.W.ndim == 1:
-            return (self.raw_jacobian(p) * self.W[:, None]).reshape(6 * self.n, 12)
-        return (self.W @ self.raw_jacobian(p)).reshape(6 * self.n, 12)
+        return _whiten(self.W, self.raw_jacobian(p)).reshape(6 * self.n, 12)
 
 
 def _gauss_newton(problem: _Problem, max_nfev: int) -> np.ndarray:
@@ -191,11 +202,10 @@ def _gauss_newton(problem: _Problem, max_nfev: int) -> np.ndarray:
     or three steps on these small-residual problems) until a step fails to lower the cost,
     then Levenberg-Marquardt damping.
 
-    It stops at the minimiser ``least_squares`` finds (to ~1e-12 relative): when the decrease
-    the linearised model predicts for the Gauss-Newton step, ``-g . dp``, is below 1e-14 of
-    the cost (that step is then taken: it is exact to first order and the remaining error is
-    of second order), when a step is at the rounding level (``_STEP_TOL``), or after
-    ``max_nfev`` residual evaluations.
+    It stops when the decrease the linearised model predicts for the Gauss-Newton step,
+    ``-g . dp``, is below 1e-14 of the cost (that step is then taken: it is exact to first
+    order and the remaining error is of second order), when a step is at the rounding level
+    (``_STEP_TOL``), or after ``max_nfev`` residual evaluations.
     """
     p = np.zeros(12)
     r = problem.residuals(p)
@@ -246,6 +256,128 @@ def _robust_weights(f, loss, f_scale):
     return 1.0 / (1.0 + z * z)  # arctan
 
 
+# ----------------------------------------------------------------------------- noise model
+
+class _NoiseModel:
+    """The covariances ``Sigma_i`` of the residuals: camera part plus the robot's share.
+
+    ``Sigma_i = Sigma_C,i + B_i Sigma_G B_i^T``: ``Sigma_C`` constant (6, 6) or per pose
+    (n, 6, 6), camera frame; ``Sigma_G`` the robot's (6, 6) in the flange frame, mapped by
+    :func:`_robot_map` (``None``: the robot is trusted).  Normalised length units.
+    """
+
+    def __init__(self, camera, robot, setup):
+        self.camera = camera
+        self.robot = robot
+        self.setup = setup
+
+    def covariances(self, G, X, t_hat):
+        """``Sigma_i`` (6, 6) when shared by every pose, else (n, 6, 6)."""
+        if self.robot is None:
+            return self.camera
+        B = _robot_map(G, X, t_hat, self.setup)
+        return self.camera + B @ self.robot @ np.swapaxes(B, 1, 2)
+
+    def robot_share(self, G, X, t_hat):
+        if self.robot is None:
+            return 0.0
+        B = _robot_map(G, X, t_hat, self.setup)
+        return B @ self.robot @ np.swapaxes(B, 1, 2)
+
+
+def _robot_map(G, X, t_hat, setup):
+    """``B_i`` (n, 6, 6): a flange-frame twist error of the robot pose -> the residual ``r_i``.
+
+    Eye-in-hand (``G`` gripper2base, measured ``G exp(eta)``): ``C_hat -> exp(-Ad(X^-1) eta)
+    C_hat``; eye-to-hand (``G`` base2gripper, the inverse of a measured ``G^-1 exp(eta)``):
+    ``C_hat -> exp(Ad(X^-1 G^-1) eta) C_hat``.  A left increment ``exp([c, u]) C_hat`` moves the
+    residual by ``[c, u - hat(t_hat) c]``.
+    """
+    n = len(G)
+    if setup == "eye_in_hand":
+        Ad = np.broadcast_to(-geo.se3_adjoint(geo.se3_inverse(X)), (n, 6, 6))
+    else:
+        Ad = geo.se3_adjoint(geo.se3_inverse(X) @ geo.se3_inverse(G))
+    L = np.zeros((n, 6, 6))
+    L[:, :3, :3] = _I3
+    L[:, 3:, 3:] = _I3
+    L[:, 3:, :3] = -geo.hat(t_hat)
+    return L @ Ad
+
+
+def _whitening(S: np.ndarray) -> np.ndarray:
+    """``W = L^-1`` with ``S = L L^T`` (Cholesky), shared (6, 6) or per pose (n, 6, 6)."""
+    try:
+        return np.linalg.inv(np.linalg.cholesky(S))
+    except np.linalg.LinAlgError as exc:
+        raise InvalidInputError("a noise covariance is not positive definite") from exc
+
+
+def _shrink_to_diagonal(S: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``S`` with its correlations shrunk towards 0 by the data-driven amount of Schaefer &
+    Strimmer (Stat. Appl. Genet. Mol. Biol. 4(1), 2005, target "D": diagonal, unequal variances).
+
+    ``r (n, 6)``: the residuals ``S`` was estimated from.  A 6x6 covariance from a handful of
+    poses has unreliable correlations; the shrinkage ``lambda = sum Var(r_kl) / sum r_kl^2``
+    over the off-diagonal correlations keeps those the data support.
+    """
+    n = len(r)
+    d = np.sqrt(np.maximum(np.diag(S), _NOISE_FLOOR ** 2))
+    if n < 3:
+        return np.diag(np.diag(S))
+    x = r / d
+    w = x[:, :, None] * x[:, None, :]                        # (n, 6, 6)
+    w_mean = w.mean(axis=0)
+    var = n / (n - 1.0) ** 3 * ((w - w_mean) ** 2).sum(axis=0)
+    off = ~np.eye(6, dtype=bool)
+    corr = S / np.outer(d, d)
+    denom = float((corr[off] ** 2).sum())
+    lam = 1.0 if denom <= 0 else min(1.0, float(var[off].sum()) / denom)
+    out = S * (1.0 - lam)
+    out[np.diag_indices(6)] = np.diag(S)
+    return out
+
+
+def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str, first: bool):
+    """A new camera covariance (6, 6) from the residuals of the fit at the problem's base point.
+
+    ``E[r_i r_i^T] = Sigma_i - J_i P J_i^T`` for the linearised weighted fit (``P`` the
+    parameters' covariance), so ``mean_i (r_i r_i^T + J_i P J_i^T)`` estimates the mean
+    ``Sigma_i``; the robot's known share is subtracted.  ``"camera"`` keeps the whole matrix
+    (correlations shrunk, :func:`_shrink_to_diagonal`); ``"isotropic"`` keeps one level per
+    block.  With a robust loss the levels come from the median absolute residual instead, so
+    that outliers do not inflate them.  After the ``first`` fit, whose weights are arbitrary,
+    ``P`` would be too: the 12 fitted parameters are then accounted for by dividing the sum
+    of squares by ``n - 2`` instead.
+    """
+    (X, Y, r, R_hat, t_hat), J = problem.base()
+    n = len(r)
+    if first:
+        S = np.einsum("na,nb->ab", r, r) / max(n - 2, 1)
+    else:
+        Jw = _whiten(problem.W, J).reshape(6 * n, 12)
+        P = np.linalg.pinv(gram_rows(Jw, Jw))
+        S = (np.einsum("na,nb->ab", r, r) + np.einsum("nai,ij,nbj->ab", J, P, J)) / n
+    share = noise.robot_share(problem.G, X, t_hat)
+    if not np.isscalar(share):
+        S = S - share.mean(axis=0)
+    if loss != "linear":
+        levels = np.array([robust_scale(r[:, :3]), robust_scale(r[:, 3:])]) ** 2
+        if not np.isscalar(share):
+            levels = levels - np.array([np.trace(share.mean(axis=0)[:3, :3]),
+                                        np.trace(share.mean(axis=0)[3:, 3:])]) / 3.0
+        return np.diag(np.repeat(np.maximum(levels, _NOISE_FLOOR ** 2), 3))
+    if model == "isotropic":
+        levels = np.array([np.trace(S[:3, :3]), np.trace(S[3:, 3:])]) / 3.0
+        return np.diag(np.repeat(np.maximum(levels, _NOISE_FLOOR ** 2), 3))
+    S = _shrink_to_diagonal(0.5 * (S + S.T), r)
+    # A covariance: eigenvalues clipped at the floor (the robot's share can exceed the sample).
+    lam, V = np.linalg.eigh(S)
+    return (V * np.maximum(lam, _NOISE_FLOOR ** 2)) @ V.T
+
+
+# ----------------------------------------------------------------------------- options
+
 def _check_noise(name, value, length_scale=1.0):
     if value is None:
         return None
@@ -255,52 +387,83 @@ def _check_noise(name, value, length_scale=1.0):
     return v / length_scale
 
 
-def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, translation_noise=None,
-                             robot_rotation_noise=0.0, robot_translation_noise=0.0,
-                             loss: str = "linear", f_scale: float = 3.0, max_nfev: int = 100,
+def _length_weights(length_scale: float) -> np.ndarray:
+    """``D`` with ``D Sigma D`` the covariance of ``[omega, v / length_scale]``."""
+    return np.array([1.0] * 3 + [1.0 / length_scale] * 3)
+
+
+def _check_covariances(name, value, shape, length_scale):
+    """A user's (..., 6, 6) camera-frame covariance(s) in normalised length units."""
+    if value is None:
+        return None
+    S = np.asarray(value, dtype=float)
+    if S.shape != shape:
+        raise InvalidInputError(f"{name} must have shape {shape} ([omega (rad), v (length)] in "
+                                f"the camera frame), got {S.shape}")
+    if not np.all(np.isfinite(S)):
+        raise InvalidInputError(f"{name} holds NaN or inf")
+    if not np.allclose(S, np.swapaxes(S, -1, -2), rtol=1e-8, atol=1e-300):
+        raise InvalidInputError(f"{name} must be symmetric")
+    lam = np.linalg.eigvalsh(S)
+    if np.any(lam <= 0):
+        where = "" if S.ndim == 2 else f" (pose {int(np.argmin(lam.min(axis=-1)))})"
+        raise InvalidInputError(f"{name} must be positive definite{where}")
+    D = _length_weights(length_scale)
+    return S * D[:, None] * D[None, :]
+
+
+def _robot_covariance(rob_r, rob_t):
+    if not (rob_r > 0 or rob_t > 0):
+        return None
+    return np.diag([rob_r ** 2] * 3 + [rob_t ** 2] * 3)
+
+
+# ----------------------------------------------------------------------------- the solver
+
+def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera",
+                             rotation_noise=None, translation_noise=None, camera_covariance=None,
+                             pose_covariances=None, robot_rotation_noise=0.0,
+                             robot_translation_noise=0.0, setup: str = "eye_in_hand",
+                             starts=("park", "horaud", "daniilidis"), loss: str = "linear",
+                             f_scale: float = 3.0, max_nfev: int = 100,
                              length_scale: float = 1.0):
     """Joint maximum-likelihood X and Y from the absolute poses (``G_i X C_i = Y``).
 
     Minimises ``sum_i |W_i r_i|^2`` (module docstring) over ``X`` and ``Y`` on SE(3) x SE(3) with
     an analytic Jacobian, ``W_i^T W_i = Sigma_i^-1``.
 
-    Noise model.  Each measured camera pose carries independent Gaussian errors: a rotation
-    ``exp(hat(w)) R_C`` with ``w ~ N(0, rotation_noise^2 I3)`` and an additive translation error
-    ``N(0, translation_noise^2 I3)`` (camera frame); both are isotropic, so in the residual's
-    target frame ``Sigma_C = diag(rotation_noise^2 I3, translation_noise^2 I3)``.  Optionally the
-    robot poses carry the same kind of errors, ``G_i exp(eta)`` with ``eta ~ N(0,
-    diag(robot_rotation_noise^2 I3, robot_translation_noise^2 I3))``; to first order they enter
-    the residual as ``-Ad(Y^-1 G_i) eta``, so ``Sigma_i = Sigma_C + Ad Sigma_G Ad^T`` (the robot
-    poses are then effectively marginalised out, exact for the linearised model).
-
-    Noise levels left at None are estimated: fit, set each level so that its block of whitened
-    residuals has the expected sum of squares (``3 n`` minus that block's share of the 12
-    fitted parameters, the trace of the hat matrix over the block), refit, until the levels
-    change by less than 0.1 % (at most 8 fits).  With a robust loss the levels come from the
-    median absolute residual instead, so outliers do not inflate them.
-
-    Start: Park & Martin on the pose pairs (review eqs. 11-12; all pairs up to 2,048 of them,
-    beyond a fixed pseudo-random sample of 2,048 pairs), then ``Y`` as the mean of ``G_i X
-    C_i`` (chordal mean of the rotations, arithmetic mean of the translations).
-
-    Solver.  With the linear loss each fit is a Gauss-Newton / Levenberg-Marquardt iteration
-    on the 12x12 normal equations (``_gauss_newton``); with a robust loss it is
-    :func:`scipy.optimize.least_squares` (``trf``), whose losses are used as they are.
-
     Parameters
     ----------
     motions : PoseMotions
-        Its normalised poses (already in the eye-in-hand form, see :func:`absolute_poses`);
-        its pair set is not used: every pose enters once.
-    rotation_noise : float, optional
-        Standard deviation (rad) of each component of the camera rotation error; None:
+        Its normalised poses (already in the solver's form, see :func:`absolute_poses`); its
+        pair set is not used: every pose enters once.
+    noise_model : {"camera", "isotropic"}, default "camera"
+        How the camera's noise covariance is estimated when it is not given: ``"camera"``, a
+        full 6x6 covariance of ``[w, v]`` constant in the camera frame (a depth error several
+        times the lateral one, rotation-translation correlations), its correlations shrunk
+        towards zero as far as the data do not support them; ``"isotropic"``, one level for
+        the rotation components and one for the translation components.
+    rotation_noise, translation_noise : float, optional
+        Standard deviation of each camera rotation component (rad) and translation component
+        (input length unit); a given level fixes that block (isotropic), the other, if None, is
         estimated.
-    translation_noise : float, optional
-        Standard deviation of each camera translation component, in the input's length unit;
-        None: estimated.
+    camera_covariance : array_like, shape (6, 6), optional
+        The camera's covariance of ``[w (rad), v (length)]``, camera frame, fixed.
+    pose_covariances : array_like, shape (n, 6, 6), optional
+        One such covariance per pose (e.g. from each ``cv2.solvePnP``'s Jacobian), fixed.
     robot_rotation_noise, robot_translation_noise : float, default 0.0
-        The same for the robot poses (as the solver receives them: base2gripper for
-        eye-to-hand); 0 trusts the robot.
+        Standard deviations of a twist error of each robot pose in the flange frame (rad,
+        length); 0 trusts the robot.  Mapped into each residual by the pose (eye-in-hand:
+        ``-Ad(X^-1)``; eye-to-hand: ``Ad(X^-1 G_i^-1)``), so ``Sigma_i = Sigma_C + B_i
+        Sigma_G B_i^T`` (the robot poses marginalised out, exact for the linearised model).
+    setup : {"eye_in_hand", "eye_to_hand"}
+        Where the robot's flange frame is (for the robot's noise): supplied by
+        :func:`axxb_cv.calibrate_hand_eye`.
+    starts : sequence of str, default ("park", "horaud", "daniilidis")
+        Closed forms the fit starts from (Y from the mean of ``G_i X C_i``).  The first start
+        estimates the noise; every other start is refitted with that noise model and the
+        lowest cost wins.  Starts that end in different minima are reported in
+        ``extras["notes"]``.
     loss : {"linear", "huber", "soft_l1", "cauchy", "arctan"}, default "linear"
         :func:`scipy.optimize.least_squares`' loss on the whitened residual components.
     f_scale : float, default 3.0
@@ -318,13 +481,21 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     extras : dict
         Every length in the input's unit.  ``"covariance"``: (6, 6) covariance of X's right
         perturbation ``X exp(xi)``, ``xi = [omega (rad), v (length)]``, the inverse Fisher
-        information ``(J^T W J)^-1`` at the solution marginalised over Y (with a robust loss,
-        rows weighted by the loss's IRLS weights).  ``"Y"``: the other fixed transform
-        (target2base eye-in-hand, target2gripper eye-to-hand) in the frames of
-        :func:`absolute_poses` (the input's, when :class:`PoseMotions` provides un-centred
-        poses).  ``"noise"``: ``(rotation sigma (rad), translation sigma (length))``, given or
-        estimated, at the solution.  ``"initial"``: the Park start (4, 4).  ``"n_fits"``: fits
-        run.
+        information at the solution marginalised over Y (with a robust loss, rows weighted by
+        the loss's IRLS weights).  ``"Y"``: the other fixed transform (target2base eye-in-hand,
+        target2gripper eye-to-hand) in the frames of :func:`absolute_poses`.
+        ``"camera_covariance"``: the camera covariance (6, 6), given or estimated (absent with
+        ``pose_covariances``).  ``"noise"``: ``(rotation sigma (rad), translation sigma
+        (length))``, the RMS standard deviations of its blocks.  ``"initial"``: the first
+        start (4, 4).  ``"n_fits"``: fits run from the first start.  ``"notes"``: what the caller should know.
+
+    Notes
+    -----
+    Noise estimation: fit, estimate the camera covariance from the residuals with the
+    parameters' share added back (:func:`_camera_update`), refit, until the covariance changes
+    by less than 0.1 % (at most 8 fits).  Solver: with the linear loss each fit is a
+    Gauss-Newton / Levenberg-Marquardt iteration on the 12x12 normal equations
+    (``_gauss_newton``); with a robust loss, :func:`scipy.optimize.least_squares` (``trf``).
 
     Raises
     ------
@@ -334,49 +505,67 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     check_loss(loss, f_scale)
     if f_scale is None:
         raise InvalidInputError("f_scale must be a number of standard deviations, got None")
+    if noise_model not in NOISE_MODELS:
+        raise InvalidInputError(f"noise_model={noise_model!r}; expected one of {NOISE_MODELS}")
+    if setup not in _SETUPS:
+        raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
+    starts = _check_starts(starts)
+    s = float(length_scale)
+    n = motions.n_poses
     sig_r = _check_noise("rotation_noise", rotation_noise)
-    sig_t = _check_noise("translation_noise", translation_noise, length_scale)
+    sig_t = _check_noise("translation_noise", translation_noise, s)
     rob_r = _check_noise("robot_rotation_noise", robot_rotation_noise) or 0.0
-    rob_t = _check_noise("robot_translation_noise", robot_translation_noise, length_scale) or 0.0
-    estimate_r, estimate_t = sig_r is None, sig_t is None
+    rob_t = _check_noise("robot_translation_noise", robot_translation_noise, s) or 0.0
+    fixed = _check_covariances("camera_covariance", camera_covariance, (6, 6), s)
+    per_pose = _check_covariances("pose_covariances", pose_covariances, (n, 6, 6), s)
+    given = [k for k, v in (("rotation_noise/translation_noise", sig_r if sig_t is None else sig_t),
+                            ("camera_covariance", fixed), ("pose_covariances", per_pose))
+             if v is not None]
+    if len(given) > 1:
+        raise InvalidInputError(f"give one camera noise description, not {' and '.join(given)}")
+    model = "isotropic" if (sig_r is not None or sig_t is not None) else noise_model
 
     G, C = absolute_poses(motions)
-    X, Y = _initial(G, C)
-    X_start = X
-    # A first pass without known levels weighs radians and normalised lengths equally.
-    sig_r = 1.0 if estimate_r else max(sig_r, _NOISE_FLOOR)
-    sig_t = 1.0 if estimate_t else max(sig_t, _NOISE_FLOOR)
+    first, *others = _starts(motions, G, C, starts)
+    X, Y = first
+    if per_pose is not None or fixed is not None:
+        camera, estimate = (per_pose if per_pose is not None else fixed), None
+    else:
+        # A first pass without known levels weighs radians and normalised lengths equally;
+        # given levels stay fixed.
+        camera = np.diag([1.0 if sig_r is None else max(sig_r, _NOISE_FLOOR) ** 2] * 3
+                         + [1.0 if sig_t is None else max(sig_t, _NOISE_FLOOR) ** 2] * 3)
+        estimate = (sig_r is None, sig_t is None)
+    noise = _NoiseModel(camera, _robot_covariance(rob_r, rob_t), setup)
 
     fits = 0
     base = None        # the evaluation at the current (X, Y), shared by the problems around it
     while True:
-        W = _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t)
-        problem = _Problem(G, C, X, Y, W, base)
-        if loss == "linear":
-            x = _gauss_newton(problem, max_nfev)
-        else:
-            # scipy.optimize costs a large share of a fresh process's first call: imported
-            # only for the robust losses, which need its loss functions.
-            from scipy.optimize import least_squares
-
-            x = least_squares(problem.residuals, np.zeros(12), jac=problem.jacobian, loss=loss,
-                              f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
-                              xtol=1e-12, ftol=1e-12, gtol=1e-12).x
+        problem, x = _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev)
         fits += 1
         X, Y = problem.transforms(x)
         base = None
-        if not (estimate_r or estimate_t) or fits >= _MAX_ROUNDS:
+        if estimate is None or not any(estimate) or fits >= _MAX_ROUNDS:
             break
-        new_r, new_t, base = _update_noise(G, C, X, Y, sig_r, sig_t, rob_r, rob_t, loss,
-                                           estimate_r, estimate_t)
-        change = max(abs(new_r - sig_r) / sig_r, abs(new_t - sig_t) / sig_t)
-        sig_r, sig_t = new_r, new_t
+        around = _problem_at(G, C, X, Y, noise)
+        new = _camera_update(around, noise, model, loss, first=fits == 1)
+        # A given level keeps its block.
+        new[:3, :3] = new[:3, :3] if estimate[0] else noise.camera[:3, :3]
+        new[3:, 3:] = new[3:, 3:] if estimate[1] else noise.camera[3:, 3:]
+        if not all(estimate):
+            new[:3, 3:] = new[3:, :3] = 0.0
+        d = np.sqrt(np.diag(noise.camera))
+        change = float(np.max(np.abs(new - noise.camera) / np.outer(d, d)))
+        noise.camera = new
+        base = around.base()
         if change < _NOISE_RTOL and fits > 1:
             break
 
+    notes = []
+    X, Y, base = _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, notes)
+
     # Fisher information at the solution, in right-perturbation coordinates (p = 0).
-    W = _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t)
-    problem = _Problem(G, C, X, Y, W, base)
+    problem = _problem_at(G, C, X, Y, noise, base)
     # Whether X and Y are determined is a property of the model, not of the noise levels,
     # whose ratio can be extreme (a level at its floor on exact data): test the unwhitened one.
     raw = problem.raw_jacobian(np.zeros(12)).reshape(-1, 12)
@@ -388,11 +577,106 @@ def solve_maximum_likelihood(motions: PoseMotions, *, rotation_noise=None, trans
     cov = np.linalg.inv(gram_rows(J, J))[:6, :6]
     # Every length handed back is in the input's unit (only X itself stays normalised: the
     # registry rescales it).
-    s = float(length_scale)
     extras = {"covariance": _covariance_to_input_unit(cov, s), "Y": _to_input_unit(Y, s),
-              "noise": (float(sig_r), float(sig_t) * s), "initial": _to_input_unit(X_start, s),
-              "n_fits": fits}
+              "initial": _to_input_unit(first[0], s), "n_fits": fits, "notes": notes}
+    if noise.camera.ndim == 2:
+        cam = _covariance_to_input_unit(noise.camera, s)
+        extras["camera_covariance"] = cam
+        extras["noise"] = (float(np.sqrt(np.trace(cam[:3, :3]) / 3)),
+                           float(np.sqrt(np.trace(cam[3:, 3:]) / 3)))
     return X[:3, :3], X[:3, 3], extras
+
+
+def _check_starts(starts):
+    from ..registry import get_method
+
+    if isinstance(starts, str):
+        starts = (starts,)
+    try:
+        names = tuple(starts)
+    except TypeError:
+        raise InvalidInputError(f"starts={starts!r}; expected a sequence of method names") from None
+    if not names:
+        raise InvalidInputError("starts must name at least one closed form")
+    for name in names:
+        if not isinstance(name, str) or name == "maximum_likelihood":
+            raise InvalidInputError(f"starts: {name!r} is not a closed-form method name")
+        get_method(name)   # raises for an unknown name
+    return names
+
+
+def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None) -> _Problem:
+    """The problem around ``(X, Y)`` whitened by ``noise`` (at the predicted poses there)."""
+    problem = _Problem(G, C, X, Y, np.eye(6), base)
+    if noise.robot is None:
+        problem.W = _whitening(noise.camera)
+    else:
+        t_hat = problem.base()[0][4]
+        problem.W = _whitening(noise.covariances(G, X, t_hat))
+    return problem
+
+
+def _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev):
+    """One weighted fit from ``(X, Y)``: the problem around the start and its minimiser."""
+    problem = _problem_at(G, C, X, Y, noise, base)
+    if loss == "linear":
+        return problem, _gauss_newton(problem, max_nfev)
+    # scipy.optimize costs a large share of a fresh process's first call: imported only for
+    # the robust losses, which need its loss functions.
+    from scipy.optimize import least_squares
+
+    x = least_squares(problem.residuals, np.zeros(12), jac=problem.jacobian, loss=loss,
+                      f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
+                      xtol=1e-12, ftol=1e-12, gtol=1e-12).x
+    return problem, x
+
+
+def _cost(problem: _Problem, loss, f_scale) -> float:
+    f = problem.residuals(np.zeros(12))
+    if loss == "linear":
+        return float(f @ f)
+    z = (f / float(f_scale)) ** 2
+    rho = {"huber": lambda: np.where(z <= 1, z, 2 * np.sqrt(z) - 1),
+           "soft_l1": lambda: 2 * (np.sqrt(1 + z) - 1),
+           "cauchy": lambda: np.log1p(z),
+           "arctan": lambda: np.arctan(z)}[loss]()
+    return float(rho.sum())
+
+
+def _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, notes):
+    """Refit from the other starts with the final noise model; keep the lowest cost."""
+    if not others:
+        return X, Y, base
+    best = _problem_at(G, C, X, Y, noise, base)
+    best_cost = _cost(best, loss, f_scale)
+    ends = []
+    for name, (X0, Y0) in others:
+        if _distance(X0, X) < _SAME_MINIMUM and _distance(Y0, Y) < _SAME_MINIMUM:
+            continue
+        problem, x = _fit(G, C, X0, Y0, noise, None, loss, f_scale, max_nfev)
+        X1, Y1 = problem.transforms(x)
+        at = _problem_at(G, C, X1, Y1, noise)
+        cost = _cost(at, loss, f_scale)
+        # A different minimum: elsewhere, at a clearly different cost (the first fit's end is
+        # the minimum of the noise model before its last update, a hair from this one's).
+        far = _distance(X1, X) > _SAME_MINIMUM and abs(cost - best_cost) > 1e-6 * best_cost
+        ends.append((name, cost, far))
+        if cost < best_cost * (1 - 1e-12):
+            X, Y, best, best_cost = X1, Y1, at, cost
+    distinct = [(name, cost) for name, cost, far in ends if far]
+    if distinct:
+        notes.append(
+            "maximum likelihood: the fit ends in different minima from different closed-form "
+            "starts (" + ", ".join(f"{name}: cost {cost:.4g}" for name, cost in distinct)
+            + f"; kept cost {best_cost:.4g}): the poses may not determine X well, check the "
+            "rotations' spread (axxb_cv.selection.diagnose)")
+    return X, Y, best.base()
+
+
+def _distance(T1, T2) -> float:
+    """A size of ``T1^-1 T2`` (rad, normalised length): the larger of its angle and shift."""
+    D = geo.se3_inverse(T1) @ T2
+    return max(float(geo.rotation_angle(D[None, :3, :3])[0]), float(np.linalg.norm(D[:3, 3])))
 
 
 def _to_input_unit(T: np.ndarray, s: float) -> np.ndarray:
@@ -421,80 +705,37 @@ def _start_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(i, j), np.maximum(i, j)
 
 
-def _initial(G, C):
-    """Park & Martin on pairs of the poses (``_start_pairs``), then Y as the mean of ``G_i X C_i``.
-
-    The motions ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)`` of those pairs are formed
-    explicitly (at most ``_START_PAIRS``) for :func:`park_from_motions`.
-    """
-    i, j = _start_pairs(len(G))
-    Ginv = geo.se3_inverse(G[j])
-    A = Ginv @ G[i]
-    B = C[j] @ geo.se3_inverse(C[i])
-    R0, t0 = park_from_motions(A, B)
-    X = geo.make_transform(geo.project_to_so3(R0), np.asarray(t0))
+def _with_Y(G, C, X):
+    """``(X, Y)`` with Y the mean of ``G_i X C_i`` (chordal mean of the rotations)."""
     loops = G @ X @ C
-    Y = geo.make_transform(_rotation_mean(loops[:, :3, :3]), loops[:, :3, 3].mean(axis=0))
-    return X, Y
+    return X, geo.make_transform(_rotation_mean(loops[:, :3, :3]), loops[:, :3, 3].mean(axis=0))
 
 
-def _pose_covariances(G, Y, sig_r, sig_t, rob_r, rob_t):
-    """``Sigma_i = Sigma_C + Ad(Y^-1 G_i) Sigma_G Ad(Y^-1 G_i)^T``, (n, 6, 6)."""
-    n = len(G)
-    S = np.zeros((n, 6, 6))
-    S[:, :3, :3] = sig_r ** 2 * np.eye(3)
-    S[:, 3:, 3:] = sig_t ** 2 * np.eye(3)
-    if rob_r > 0 or rob_t > 0:
-        Ad = geo.se3_adjoint(geo.se3_inverse(Y) @ G)
-        SG = np.diag([rob_r ** 2] * 3 + [rob_t ** 2] * 3)
-        S = S + Ad @ SG @ np.swapaxes(Ad, 1, 2)
-    return S
+def _starts(motions: PoseMotions, G, C, names):
+    """``[(X, Y), (name, (X, Y)), ...]``: the first start, then the others that could be solved.
 
-
-def _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t):
-    """``W_i = L_i^-1`` with ``Sigma_i = L_i L_i^T`` (Cholesky), so ``W_i^T W_i = Sigma_i^-1``.
-
-    Returns (n, 6, 6); or, when the robot is trusted (``Sigma_i = Sigma_C`` for every pose),
-    the (6,) diagonal ``[1 / s_r] * 3 + [1 / s_t] * 3`` that :class:`_Problem` applies as a row
-    scaling.
+    Park (the usual first) runs on the explicit motions of ``_start_pairs``; any other closed
+    form on the recording's own pairs.  A start whose closed form fails on these data is
+    skipped, unless it is the first.
     """
-    if not (rob_r > 0 or rob_t > 0):
-        return np.array([1.0 / sig_r] * 3 + [1.0 / sig_t] * 3)
-    S = _pose_covariances(G, Y, sig_r, sig_t, rob_r, rob_t)
-    L = np.linalg.cholesky(S)
-    return np.linalg.inv(L)
+    from . import solve  # the registry loads the solvers lazily
 
-
-def _update_noise(G, C, X, Y, sig_r, sig_t, rob_r, rob_t, loss, estimate_r, estimate_t):
-    """New camera noise levels from the residuals of the fit at ``(X, Y)``.
-
-    Each block (rotation, translation) of the whitened residuals should have the expected sum
-    of squares ``3 n - h`` where ``h`` is that block's part of the trace of the hat matrix
-    ``J (J^T J)^-1 J^T`` (the degrees of freedom the fit took from it).  Its observed sum,
-    rescaled, gives the variance of that block; the robot's known share is subtracted.
-
-    Returns the new levels and the problem's evaluation at ``(X, Y)`` (:meth:`_Problem.base`).
-    """
-    n = len(G)
-    W = _whitening(G, C, X, Y, sig_r, sig_t, rob_r, rob_t)
-    problem = _Problem(G, C, X, Y, W)
-    J = problem.jacobian(np.zeros(12)).reshape(n, 6, 12)
-    raw = problem.raw(np.zeros(12))
-    H = np.einsum("nai,naj->ij", J, J)
-    Hinv = np.linalg.pinv(H)
-    leverage = np.einsum("nai,ij,naj->a", J, Hinv, J)       # per residual row type (6)
-    dof = np.array([3 * n - leverage[:3].sum(), 3 * n - leverage[3:].sum()])
-    dof = np.maximum(dof, 1.0)
-    if loss == "linear":
-        ss = np.array([np.sum(raw[:, :3] ** 2), np.sum(raw[:, 3:] ** 2)])
-    else:
-        # 1.4826 MAD per block, as a sum of squares over 3 n components.
-        ss = 3 * n * np.array([robust_scale(raw[:, :3]), robust_scale(raw[:, 3:])]) ** 2
-    var = ss / dof
-    if rob_r > 0 or rob_t > 0:
-        robot = _pose_covariances(G, Y, 0.0, 0.0, rob_r, rob_t)
-        share = np.array([np.trace(robot[:, :3, :3], axis1=1, axis2=2).mean(),
-                          np.trace(robot[:, 3:, 3:], axis1=1, axis2=2).mean()]) / 3.0
-        var = var - share
-    new = np.sqrt(np.maximum(var, _NOISE_FLOOR ** 2))
-    return (new[0] if estimate_r else sig_r), (new[1] if estimate_t else sig_t), problem.base()
+    out = []
+    for k, name in enumerate(names):
+        try:
+            if name == "park" and k == 0:
+                i, j = _start_pairs(len(G))
+                A = geo.se3_inverse(G[j]) @ G[i]
+                B = C[j] @ geo.se3_inverse(C[i])
+                R0, t0 = park_from_motions(A, B)
+                X = geo.make_transform(geo.project_to_so3(R0), np.asarray(t0))
+            else:
+                X = solve(motions, name)
+                X[:3, 3] /= motions.length_scale
+        except (DegenerateMotionError, HandEyeError):
+            if k == 0:
+                raise
+            continue
+        start = _with_Y(G, C, X)
+        out.append(start if k == 0 else (name, start))
+    return out

@@ -162,10 +162,10 @@ def _outlier_shifts_deg(seed):
 # Ratio bounds of the robust losses' shift to the linear loss's.  Tuned on seeds 0-5
 # (measured, nonlinear: linear 0.80-1.40 deg, huber 0.24-0.67 (ratio <= 0.66), cauchy
 # 0.09-0.34 (ratio <= 0.38); maximum likelihood: linear 0.14-0.44 deg (0.85-1.67 with
-# un-centred poses, as now), huber ratio <= 0.61, cauchy <= 0.24 (now <= 0.26 and <= 0.04));
-# run on the held-out seeds 1000-1003, measured: nonlinear linear 0.54-1.35 deg, huber ratio
-# <= 0.63, cauchy <= 0.34; maximum likelihood linear 0.87-2.06 deg, huber <= 0.09, cauchy
-# <= 0.03.
+# un-centred poses), huber ratio <= 0.61, cauchy <= 0.24).  With the weights of eq. 34
+# estimated from the residuals, on the held-out seeds 1000-1003, measured: nonlinear linear
+# 0.06-0.57 deg, huber ratio <= 0.71, cauchy <= 0.17; maximum likelihood (camera-frame
+# residuals) linear 0.17-0.44 deg, huber <= 0.54, cauchy <= 0.05.
 ROBUST_RATIO = {("nonlinear", "cauchy"): 0.5, ("nonlinear", "huber"): 0.8,
                 ("maximum_likelihood", "cauchy"): 0.35, ("maximum_likelihood", "huber"): 0.75}
 

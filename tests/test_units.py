@@ -60,7 +60,7 @@ SOLVER_NOISE = {"artefact_weight", "gap", "relative_gap", "sdp_dual_slack_min_ei
 DIMENSIONLESS = COUNTS | {
     "n_motions_used", "cost", "status", "solver", "max_residual", "max_residual_final",
     "reference_quaternion", "converged", "eigenvalues_A", "eigenvalues_B",
-    "candidates", "candidate", "notes",
+    "candidates", "candidate", "notes", "lambda1", "lambda2",
     # the polynomial method's certificate: eigenvalues and costs of the normalised problem
     "rank", "raw_rank", "eigenvalues", "purified_eigenvalues", "artefact_weight", "lower_bound",
     "upper_bound", "gap", "relative_gap", "sdp_primal_value", "sdp_dual_slack_min_eigenvalue",

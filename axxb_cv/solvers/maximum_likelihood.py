@@ -313,29 +313,43 @@ def _whitening(S: np.ndarray) -> np.ndarray:
         raise InvalidInputError("a noise covariance is not positive definite") from exc
 
 
-def _shrink_to_diagonal(S: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """``S`` with its correlations shrunk towards 0 by the data-driven amount of Schaefer &
-    Strimmer (Stat. Appl. Genet. Mol. Biol. 4(1), 2005, target "D": diagonal, unequal variances).
+def _structured(S: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The camera covariance the residuals support: isotropic, diagonal or full (6, 6).
 
-    ``r (n, 6)``: the residuals ``S`` was estimated from.  A 6x6 covariance from a handful of
-    poses has unreliable correlations; the shrinkage ``lambda = sum Var(r_kl) / sum r_kl^2``
-    over the off-diagonal correlations keeps those the data support.
+    A 6x6 covariance from a handful of poses is noisy, and a camera whose noise is isotropic
+    would pay for 19 needless parameters.  The three structures (one level per block; six
+    variances; the whole matrix, its correlations shrunk towards 0 by the data-driven amount of
+    Schaefer & Strimmer, Stat. Appl. Genet. Mol. Biol. 4(1), 2005, target "D") are compared by
+    the Bayesian information criterion of Gaussian residuals with covariance ``S``'s structured
+    version, ``n (log det Sigma + tr(Sigma^-1 S)) + k log n`` for ``k`` = 2, 6 or 21
+    parameters, and the lowest wins.
     """
     n = len(r)
-    d = np.sqrt(np.maximum(np.diag(S), _NOISE_FLOOR ** 2))
-    if n < 3:
-        return np.diag(np.diag(S))
-    x = r / d
-    w = x[:, :, None] * x[:, None, :]                        # (n, 6, 6)
-    w_mean = w.mean(axis=0)
-    var = n / (n - 1.0) ** 3 * ((w - w_mean) ** 2).sum(axis=0)
-    off = ~np.eye(6, dtype=bool)
-    corr = S / np.outer(d, d)
-    denom = float((corr[off] ** 2).sum())
-    lam = 1.0 if denom <= 0 else min(1.0, float(var[off].sum()) / denom)
-    out = S * (1.0 - lam)
-    out[np.diag_indices(6)] = np.diag(S)
-    return out
+    diag = np.maximum(np.diag(S), _NOISE_FLOOR ** 2)
+    iso = np.diag(np.repeat([diag[:3].mean(), diag[3:].mean()], 3))
+    candidates = [(iso, 2), (np.diag(diag), 6)]
+    if n >= 3:
+        d = np.sqrt(diag)
+        x = r / d
+        w = x[:, :, None] * x[:, None, :]                    # (n, 6, 6)
+        var_c = n / (n - 1.0) ** 3 * ((w - w.mean(axis=0)) ** 2).sum(axis=0)
+        off = ~np.eye(6, dtype=bool)
+        corr = S / np.outer(d, d)
+        denom = float((corr[off] ** 2).sum())
+        lam = 1.0 if denom <= 0 else min(1.0, float(var_c[off].sum()) / denom)
+        if lam < 1.0:
+            full = corr * (1.0 - lam)
+            full[np.diag_indices(6)] = 1.0
+            candidates.append((full * np.outer(d, d), 21))
+
+    def bic(item):
+        Sigma, k = item
+        sign, logdet = np.linalg.slogdet(Sigma)
+        if sign <= 0:
+            return np.inf
+        return n * (logdet + float(np.trace(np.linalg.solve(Sigma, S)))) + k * np.log(max(n, 2))
+
+    return min(candidates, key=bic)[0]
 
 
 def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str, first: bool):
@@ -344,7 +358,7 @@ def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str,
     ``E[r_i r_i^T] = Sigma_i - J_i P J_i^T`` for the linearised weighted fit (``P`` the
     parameters' covariance), so ``mean_i (r_i r_i^T + J_i P J_i^T)`` estimates the mean
     ``Sigma_i``; the robot's known share is subtracted.  ``"camera"`` keeps the whole matrix
-    (correlations shrunk, :func:`_shrink_to_diagonal`); ``"isotropic"`` keeps one level per
+    (in the structure the residuals support, :func:`_structured`); ``"isotropic"`` keeps one level per
     block.  With a robust loss the levels come from the median absolute residual instead, so
     that outliers do not inflate them.  After the ``first`` fit, whose weights are arbitrary,
     ``P`` would be too: the 12 fitted parameters are then accounted for by dividing the sum
@@ -370,10 +384,11 @@ def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str,
     if model == "isotropic":
         levels = np.array([np.trace(S[:3, :3]), np.trace(S[3:, 3:])]) / 3.0
         return np.diag(np.repeat(np.maximum(levels, _NOISE_FLOOR ** 2), 3))
-    S = _shrink_to_diagonal(0.5 * (S + S.T), r)
-    # A covariance: eigenvalues clipped at the floor (the robot's share can exceed the sample).
+    S = 0.5 * (S + S.T)
+    # A covariance: eigenvalues clipped at a floor (the robot's share can exceed the sample).
     lam, V = np.linalg.eigh(S)
-    return (V * np.maximum(lam, _NOISE_FLOOR ** 2)) @ V.T
+    S = (V * np.maximum(lam, max(_NOISE_FLOOR ** 2, 1e-10 * lam[-1]))) @ V.T
+    return _structured(S, r)
 
 
 # ----------------------------------------------------------------------------- options
@@ -440,8 +455,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
     noise_model : {"camera", "isotropic"}, default "camera"
         How the camera's noise covariance is estimated when it is not given: ``"camera"``, a
         full 6x6 covariance of ``[w, v]`` constant in the camera frame (a depth error several
-        times the lateral one, rotation-translation correlations), its correlations shrunk
-        towards zero as far as the data do not support them; ``"isotropic"``, one level for
+        times the lateral one, rotation-translation correlations), or of a simpler structure
+        (diagonal, isotropic) where the residuals do not support the full one; ``"isotropic"``, one level for
         the rotation components and one for the translation components.
     rotation_noise, translation_noise : float, optional
         Standard deviation of each camera rotation component (rad) and translation component

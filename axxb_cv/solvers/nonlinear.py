@@ -240,8 +240,9 @@ def _cost(A, B, fA, fB, w_rot, w_trans, R, t) -> float:
     return 0.5 * float(total)
 
 
-def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambda2: float = 1.0,
-                    rotation_term: str = "axis", loss: str = "linear", f_scale=None,
+def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float | None = None,
+                    lambda2: float | None = None,
+                    rotation_term: str = "quaternion", loss: str = "linear", f_scale=None,
                     initial: str = "park", max_nfev: int = 200, length_scale: float = 1.0):
     """Minimise the review's eq. 34 over ``(R_X, t_X)`` with :func:`scipy.optimize.least_squares`.
 
@@ -263,15 +264,18 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
     ----------
     A, B : ndarray, shape (m, 4, 4)
         Gripper and camera motions, translations in the normalised length unit (order 1).
-    lambda1, lambda2 : float, default 1.0
-        Weights of the translation and rotation terms (eq. 34's ``lambda1``, ``lambda2``).  In
-        normalised units both terms are of order 1 (translations have RMS 1, axes unit norm),
-        so equal weights make them comparable; raise ``lambda1`` when the translations are much
-        more precise than the rotations, relative to the motions' size.
-    rotation_term : {"axis", "quaternion"}, default "axis"
-        ``"axis"`` compares unit rotation axes, as in eq. 34; motions turning less than 1e-6
-        rad have no axis and get no rotation residual.  ``"quaternion"`` compares the vector
-        parts ``sin(theta / 2) n``, which down-weights small, axis-noisy rotations.
+    lambda1, lambda2 : float, optional
+        Weights of the translation and rotation terms (eq. 34's ``lambda1``, ``lambda2``).  By
+        default each term is weighted by the inverse variance of its own residual components
+        (see Notes), the weighting under which the cost is the likelihood of residuals that
+        are Gaussian with one level per term.  Given numbers are used as they are (in
+        normalised units both terms are of order 1: translations have RMS 1, axes unit norm).
+    rotation_term : {"quaternion", "axis"}, default "quaternion"
+        ``"quaternion"`` compares the vector parts ``sin(theta / 2) n`` (those of eq. 18's
+        ``q_A q_X = q_X q_B``), whose noise is about half the rotation noise whatever the
+        angle; ``"axis"`` compares unit rotation axes, as eq. 34 does, whose noise grows as
+        ``1 / (2 sin(theta / 2))`` for small rotations; motions turning less than 1e-6 rad have
+        no axis and get no rotation residual.
     loss : {"linear", "huber", "soft_l1", "cauchy", "arctan"}, default "linear"
         :func:`scipy.optimize.least_squares`' loss on each residual component; a robust loss
         limits the pull of outlier motions.
@@ -291,7 +295,8 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
     t : ndarray, shape (3,)
         Normalised length unit.
     extras : dict
-        ``"initial"``: the Park start ``(4, 4)``, translation in the input's unit; ``"cost"``:
+        ``"initial"``: the Park start ``(4, 4)``, translation in the input's unit;
+        ``"lambda1"``, ``"lambda2"``: the weights used; ``"cost"``:
         the final cost (half the weighted sum of squares, after the loss; dimensionless, on the
         normalised motions); ``"nfev"``: cost evaluations;
         ``"status"``: the optimiser's status (:func:`scipy.optimize.least_squares`' codes).
@@ -301,13 +306,29 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
     DegenerateMotionError
         When the residuals do not determine all six degrees of freedom of X at the solution
         (parallel axes, pure translations, too few motions), or the start is undetermined.
+
+    Notes
+    -----
+    Eq. 34 with equal weights adds radians of axis error to normalised lengths of
+    translation error, whatever their noise: where the translations are poor (a monocular
+    camera's scale, a wrong unit, a long lever arm) the translation term drags the rotation
+    away from what the rotations alone say, and the refinement ends farther from the truth
+    than its start.  With the default weights the two levels are estimated from the
+    residuals: at the start, ``lambda2 = 1`` and ``lambda1 = s_rot^2 / s_trans^2`` (the mean
+    squares of each term's components, the median-based :func:`robust_scale` with a robust
+    loss), then refit and re-estimated until the ratio changes by less than 0.1 % (at most
+    ten fits).  The minimiser is then the maximum-likelihood estimate under that model.
     """
     if rotation_term not in ("axis", "quaternion"):
         raise InvalidInputError(f"rotation_term={rotation_term!r}; expected 'axis' or 'quaternion'")
     if initial != "park":
         raise InvalidInputError(f"initial={initial!r}; the only start available is 'park'")
     check_loss(loss, f_scale)
-    lam_t, lam_r = float(lambda1), float(lambda2)
+    auto = lambda1 is None and lambda2 is None
+    if (lambda1 is None) != (lambda2 is None):
+        raise InvalidInputError("give both lambda1 and lambda2, or neither (weights estimated "
+                                "from the residuals)")
+    lam_t, lam_r = (1.0, 1.0) if auto else (float(lambda1), float(lambda2))
     if not (np.isfinite(lam_t) and np.isfinite(lam_r) and lam_t >= 0 and lam_r >= 0
             and lam_t + lam_r > 0):
         raise InvalidInputError(f"lambda1, lambda2 must be finite and >= 0, not both 0; got "
@@ -330,20 +351,49 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
     flip = near[np.einsum("ka,ab,kb->k", fA[near], R0, fB[near]) < 0]
     fB[flip] *= -1.0
     w_rot = np.sqrt(lam_r) * (defA & defB)
-    w_trans = np.sqrt(lam_t)
     moments = _Moments(A, B, w_rot[:, None] * fA, w_rot[:, None] * fB)
     t0 = moments.translation(R0)
+    # Each term's sum of squares is a quadratic form of its own (Q(w) = Q_rot + w^2 Q_trans):
+    # the weights' re-estimation costs O(1) per round, whatever the number of motions.
+    Q_rot = moments.quadratic_form(0.0)
+    Q_trans = moments.quadratic_form(1.0) - Q_rot
+    n_rot = max(3 * int(np.count_nonzero(w_rot)), 1)
+
+    def weight_ratio(R, t):
+        """``s_rot^2 / s_trans^2``, the mean squares of each term's components at ``(R, t)``."""
+        if loss == "linear":
+            z = np.concatenate([R.ravel(), t, [1.0]])
+            s_rot, s_trans = float(z @ Q_rot @ z) / n_rot, float(z @ Q_trans @ z) / (3 * m)
+        else:
+            defined = w_rot > 0
+            s_rot = robust_scale(fA[defined] - fB[defined] @ R.T) ** 2
+            s_trans = robust_scale(tB @ R.T - (RA - np.eye(3)) @ t - tA) ** 2
+        # Exact data leave rounding-level residuals in both terms: any weighting works there.
+        floor = 1e-30
+        return max(s_rot, floor) / max(s_trans, floor)
+
+    if auto:
+        lam_t = weight_ratio(R0, t0) / lam_r
+    w_trans = np.sqrt(lam_t)
 
     extras = {"initial": geo.make_transform(R0, np.asarray(t0) * length_scale)}
     if loss == "linear":
+        R, t, nfev, status = _gauss_newton(moments.quadratic_form(w_trans), R0, t0, max_nfev)
+        for _ in range(9 if auto else 0):
+            new = weight_ratio(R, t)
+            if abs(new / lam_t - 1.0) < 1e-3:
+                break
+            lam_t = new
+            w_trans = np.sqrt(lam_t)
+            R, t, more, status = _gauss_newton(moments.quadratic_form(w_trans), R, t, max_nfev)
+            nfev += more
         Q = moments.quadratic_form(w_trans)
-        R, t, nfev, status = _gauss_newton(Q, R0, t0, max_nfev)
         # The Gauss-Newton matrix D^T Q D = J^T J, as the 6x6 factor F with F^T F = J^T J that
         # the rank test takes in place of the (6 m, 6) Jacobian.
         D = _tangent(R)
         require_full_rank(gauss_newton_factor(D.T @ Q @ D), "nonlinear (Horaud-Dornaika eq. 34)")
         extras.update(cost=_cost(A, B, fA, fB, w_rot, w_trans, R, t), nfev=int(nfev),
-                      status=int(status))
+                      status=int(status), lambda1=lam_t, lambda2=lam_r)
         return R, t, extras
 
     # Robust losses: least_squares on the stacked residuals.
@@ -368,18 +418,34 @@ def solve_nonlinear(A: np.ndarray, B: np.ndarray, *, lambda1: float = 1.0, lambd
         J[1, :, :, 3:] = -w_trans * I_minus_RA
         return J.reshape(6 * m, 6)
 
-    p0 = np.concatenate([np.zeros(3), t0])
-    if f_scale is None:
-        spread = robust_scale(residuals(p0))
-        # Noise-free data leave rounding-level residuals; any positive margin then works.
-        f_scale = 3.0 * spread if spread > 1e-12 else 1.0
     from scipy.optimize import least_squares   # only the robust losses need it (import cost)
 
-    sol = least_squares(residuals, p0, jac=jacobian, loss=loss, f_scale=float(f_scale),
-                        method="trf", x_scale="jac", max_nfev=max_nfev,
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    def margin(p):
+        if f_scale is not None:
+            return float(f_scale)
+        spread = robust_scale(residuals(p))
+        # Noise-free data leave rounding-level residuals; any positive margin then works.
+        return 3.0 * spread if spread > 1e-12 else 1.0
+
+    p = np.concatenate([np.zeros(3), t0])
+    nfev = 0
+    # With estimated weights the robust fit is repeated with the weights (and the default
+    # margin) of its own solution, where the outliers no longer set the levels (at most 3).
+    for _ in range(3 if auto else 1):
+        sol = least_squares(residuals, p, jac=jacobian, loss=loss, f_scale=margin(p),
+                            method="trf", x_scale="jac", max_nfev=max_nfev,
+                            xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        p, nfev = sol.x, nfev + int(sol.nfev)
+        if not auto:
+            break
+        new = weight_ratio(*unpack(p)) / lam_r
+        if abs(new / lam_t - 1.0) < 1e-2:
+            break
+        lam_t = new
+        w_trans = np.sqrt(lam_t)
     require_full_rank(jacobian(sol.x), "nonlinear (Horaud-Dornaika eq. 34)")
     R, t = unpack(sol.x)
-    extras.update(cost=float(sol.cost), nfev=int(sol.nfev), status=int(sol.status))
+    extras.update(cost=float(sol.cost), nfev=nfev, status=int(sol.status),
+                  lambda1=lam_t, lambda2=lam_r)
     return R, t, extras
 

@@ -11,7 +11,11 @@ One package for every kind of simulated data, with one set of conventions:
   camera poses), the case of outlier rejection;
 - :mod:`~axxb_cv.synthetic.streams`: two asynchronous pose streams of one session on clocks
   that differ by an offset (``simulate_streams``), with jitter, drops and a gap, the case of
-  :mod:`axxb_cv.association`.
+  :mod:`axxb_cv.association`;
+- :mod:`~axxb_cv.synthetic.rigs`: a simulated UR5 rig with realistic noise (``rig_scene``,
+  ``random_rig_scene``): flange-twist, joint-encoder and kinematic-model robot errors,
+  anisotropic and PnP camera errors (``simulate_pnp``), optional Student-t tails, and the
+  arm's kinematics (``forward_kinematics``, ``body_jacobian``, ``UR5_DH``).
 
 Conventions: frames use OpenCV's names (``T_gripper2base`` maps gripper to base coordinates);
 eye-in-hand ``G_i X C_i = Y`` with ``G`` gripper2base, ``C`` target2cam, ``X`` cam2gripper and
@@ -21,10 +25,27 @@ the noise-free path), and perturbs a pose in the frame it is expressed in: a cam
 measurement ``C = target2cam`` becomes ``exp(hat(w)) R_C`` and ``t_C + v`` (rotation and
 translation noise in the camera frame), a robot pose likewise in the base frame, with ``w`` and
 ``v`` Gaussian per component; OpenCV's test scenes add their rotation noise to the rotation
-vector instead, as OpenCV's test does.  ``random_state`` (None, an int or a
+vector instead, as OpenCV's test does, and the rig simulator's models are not of this kind
+(robot errors in the flange frame, through the joints or the kinematic model; camera errors
+correlated, anisotropic or from PnP; optionally heavy-tailed), each documented in
+:mod:`~axxb_cv.synthetic.rigs`.  ``random_state`` (None, an int or a
 ``numpy.random.Generator``) is normalised with ``numpy.random.default_rng``.
 """
 from .corruption import corrupt_poses
+from .rigs import (
+    CAMERA_NOISE_MODELS,
+    ROBOT_NOISE_MODELS,
+    UR5_DH,
+    DHParameters,
+    PnPCamera,
+    body_jacobian,
+    camera_covariance,
+    forward_kinematics,
+    perturb_dh,
+    random_rig_scene,
+    rig_scene,
+    simulate_pnp,
+)
 from .scenes import Scene, opencv_scene, parallel_axis_scene, pure_translation_scene, random_scene
 from .streams import SimulationTruth, simulate_streams
 from .trajectory import ContinuousTrajectory, continuous_trajectory
@@ -32,5 +53,7 @@ from .trajectory import ContinuousTrajectory, continuous_trajectory
 __all__ = [
     "Scene", "opencv_scene", "random_scene", "parallel_axis_scene", "pure_translation_scene",
     "ContinuousTrajectory", "continuous_trajectory", "corrupt_poses", "simulate_streams",
-    "SimulationTruth",
+    "SimulationTruth", "DHParameters", "UR5_DH", "forward_kinematics", "body_jacobian",
+    "perturb_dh", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
+    "random_rig_scene", "ROBOT_NOISE_MODELS", "CAMERA_NOISE_MODELS",
 ]

@@ -85,6 +85,25 @@ class Scene:
     Y_true : ndarray, shape (4, 4)
         The other fixed transform of the scene: target2base (eye-in-hand) or
         target2gripper (eye-to-hand).  Useful for AX = YB / maximum-likelihood tests.
+    T_gripper2base_true : ndarray, shape (n, 4, 4), optional
+        The noise-free gripper2base poses, when the generator records them (None
+        otherwise).  With `T_target2cam_true` they close the loop exactly.
+    T_target2cam_true : ndarray, shape (n, 4, 4), optional
+        The noise-free target2cam poses, when the generator records them.
+    cov_target2cam : ndarray, shape (n, 6, 6), optional
+        Covariance of each camera measurement's error ``(w, v)`` with
+        ``R_meas = exp(hat(w)) R_true`` and ``t_meas = t_true + v`` (camera frame,
+        rotation first; radians and the scene's length unit), when the noise model has
+        one.
+    cov_gripper2base : ndarray, shape (n, 6, 6), optional
+        Covariance of each robot pose's error twist ``xi = (w, v)`` with
+        ``T_gripper2base = G_ref se3_exp(xi)`` (flange frame, rotation first; radians and
+        the scene's length unit), when the noise model has one; ``G_ref`` is the true pose,
+        or the robot's own model of it when that model is wrong (see
+        :func:`~axxb_cv.synthetic.rigs.rig_scene`).  It always describes gripper2base, also
+        eye-to-hand.
+    noise_model : dict, optional
+        A description of the noise models and levels that made the scene.
     """
 
     R_gripper2base: np.ndarray
@@ -98,6 +117,11 @@ class Scene:
     X_true: np.ndarray
     setup: str
     Y_true: np.ndarray
+    T_gripper2base_true: np.ndarray | None = None
+    T_target2cam_true: np.ndarray | None = None
+    cov_target2cam: np.ndarray | None = None
+    cov_gripper2base: np.ndarray | None = None
+    noise_model: dict | None = None
 
     @property
     def n_poses(self) -> int:

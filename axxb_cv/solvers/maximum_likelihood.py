@@ -76,7 +76,7 @@ def _rotation_mean(R: np.ndarray) -> np.ndarray:
     return geo.project_to_so3(R.mean(axis=0))
 
 
-def ml_residuals(G, C, X, Y):
+def ml_residuals(G, C, X, Y, scale=1.0):
     """Unwhitened camera-frame residuals ``r_i`` (module docstring) and the predicted poses.
 
     Parameters
@@ -84,11 +84,14 @@ def ml_residuals(G, C, X, Y):
     G, C : ndarray, shape (n, 4, 4)
         Robot poses and measured camera poses (target2cam) in the solver's form.
     X, Y : ndarray, shape (4, 4)
+        In the robot's length unit.
+    scale : float, default 1.0
+        The camera's length unit relative to the robot's: it measures ``scale * t_hat``.
 
     Returns
     -------
     r : ndarray, shape (n, 6)
-        ``[log(R_hat R_C^T) (rad), t_hat - t_C (length)]`` per pose, camera frame.
+        ``[log(R_hat R_C^T) (rad), scale t_hat - t_C (length)]`` per pose, camera frame.
     R_hat : ndarray, shape (n, 3, 3)
         Predicted target2cam rotations ``R_X^T R_G^T R_Y``.
     t_hat : ndarray, shape (n, 3)
@@ -101,7 +104,7 @@ def ml_residuals(G, C, X, Y):
     q = np.einsum("nab,nb->na", RGt, tY - tG)
     t_hat = (q - tX) @ RX
     r_rot = geo.so3_log(R_hat @ np.swapaxes(RC, 1, 2))
-    return np.concatenate([r_rot, t_hat - tC], axis=1), R_hat, t_hat
+    return np.concatenate([r_rot, scale * t_hat - tC], axis=1), R_hat, t_hat
 
 
 def _whiten(W: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -125,11 +128,16 @@ class _Problem:
     noise re-estimation, the next fit and the Fisher information share one evaluation.
     """
 
-    def __init__(self, G, C, X0, Y0, W, base=None):
+    def __init__(self, G, C, X0, Y0, W, base=None, scale0=None):
         self.G, self.C, self.X0, self.Y0 = G, C, X0, Y0
         self._base = base
         self.W = W
         self.n = len(G)
+        #: The camera's length scale at the base point, when it is a parameter (else None):
+        #: the camera measures ``lambda`` times the robot's lengths, ``lambda = scale0 (1 +
+        #: p[12])``.
+        self.scale0 = scale0
+        self.n_params = 12 if scale0 is None else 13
         self._cache = (None, None)
 
     def transforms(self, p):
@@ -139,10 +147,17 @@ class _Problem:
                                self.Y0[:3, 3] + self.Y0[:3, :3] @ p[9:12])
         return X, Y
 
+    def scale(self, p) -> float:
+        """The camera's length scale ``lambda`` at ``p`` (1 when it is not a parameter)."""
+        return 1.0 if self.scale0 is None else self.scale0 * (1.0 + float(p[12]))
+
+    def zero(self) -> np.ndarray:
+        return np.zeros(self.n_params)
+
     def base(self):
         """``(evaluation, raw Jacobian)`` at ``p = 0``, computed once."""
         if self._base is None:
-            zero = np.zeros(12)
+            zero = self.zero()
             self._base = (self._evaluate(zero), self._raw_jacobian(zero))
         return self._base
 
@@ -153,7 +168,7 @@ class _Problem:
         key, value = self._cache
         if key is None or not np.array_equal(key, p):
             X, Y = self.transforms(p)
-            value = (X, Y) + ml_residuals(self.G, self.C, X, Y)
+            value = (X, Y) + ml_residuals(self.G, self.C, X, Y, self.scale(p))
             self._cache = (np.array(p, copy=True), value)
         return value
 
@@ -164,7 +179,7 @@ class _Problem:
         return _whiten(self.W, self.raw(p)).ravel()
 
     def raw_jacobian(self, p):
-        """d r_i / d p, (n, 6, 12), analytic (derivation in :meth:`_raw_jacobian`)."""
+        """d r_i / d p, (n, 6, n_params), analytic (derivation in :meth:`_raw_jacobian`)."""
         if not np.any(p):
             return self.base()[1]
         return self._raw_jacobian(p)
@@ -177,19 +192,23 @@ class _Problem:
         Jl_inv = geo.so3_right_jacobian_inverse(-r[:, :3])
         JX = geo.so3_right_jacobian(p[0:3])
         JY = geo.so3_right_jacobian(p[6:9])
-        J = np.zeros((self.n, 6, 12))
+        lam = self.scale(p)
+        J = np.zeros((self.n, 6, self.n_params))
         # R_X -> R_X exp(a), a = J_r(omega_X) d:  R_hat R_C^T -> exp(-a) R_hat R_C^T.
         J[:, :3, 0:3] = -Jl_inv @ JX
         # R_Y -> R_Y exp(b):  R_hat -> R_hat exp(b) = exp(R_hat b) R_hat.
         J[:, :3, 6:9] = Jl_inv @ R_hat @ JY
-        # t_hat = R_X^T (q - t_X) -> exp(-a) t_hat = t_hat + hat(t_hat) a.
-        J[:, 3:, 0:3] = geo.hat(t_hat) @ JX
-        J[:, 3:, 3:6] = -(RX.T @ RX0)
-        J[:, 3:, 9:12] = RX.T @ RGt @ RY0
+        # t_hat = R_X^T (q - t_X) -> exp(-a) t_hat = t_hat + hat(t_hat) a; the camera
+        # measures lambda t_hat.
+        J[:, 3:, 0:3] = lam * (geo.hat(t_hat) @ JX)
+        J[:, 3:, 3:6] = -lam * (RX.T @ RX0)
+        J[:, 3:, 9:12] = lam * (RX.T @ RGt @ RY0)
+        if self.scale0 is not None:
+            J[:, 3:, 12] = self.scale0 * t_hat
         return J
 
     def jacobian(self, p):
-        return _whiten(self.W, self.raw_jacobian(p)).reshape(6 * self.n, 12)
+        return _whiten(self.W, self.raw_jacobian(p)).reshape(6 * self.n, self.n_params)
 
 
 def _gauss_newton(problem: _Problem, max_nfev: int) -> np.ndarray:
@@ -207,7 +226,7 @@ def _gauss_newton(problem: _Problem, max_nfev: int) -> np.ndarray:
     order and the remaining error is of second order), when a step is at the rounding level
     (``_STEP_TOL``), or after ``max_nfev`` residual evaluations.
     """
-    p = np.zeros(12)
+    p = problem.zero()
     r = problem.residuals(p)
     cost = float(np.einsum("k,k->", r, r))      # (not a threaded BLAS dot, _common.row_block)
     lam = 0.0
@@ -369,7 +388,7 @@ def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str,
     if first:
         S = np.einsum("na,nb->ab", r, r) / max(n - 2, 1)
     else:
-        Jw = _whiten(problem.W, J).reshape(6 * n, 12)
+        Jw = _whiten(problem.W, J).reshape(6 * n, problem.n_params)
         P = np.linalg.pinv(gram_rows(Jw, Jw))
         S = (np.einsum("na,nb->ab", r, r) + np.einsum("nai,ij,nbj->ab", J, P, J)) / n
     share = noise.robot_share(problem.G, X, t_hat)
@@ -439,7 +458,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
                              rotation_noise=None, translation_noise=None, camera_covariance=None,
                              pose_covariances=None, robot_rotation_noise=0.0,
                              robot_translation_noise=0.0, setup: str = "eye_in_hand",
-                             starts=("park", "horaud", "daniilidis"), loss: str = "linear",
+                             starts=("park", "horaud", "daniilidis"), estimate_scale: bool = False,
+                             loss: str = "linear",
                              f_scale: float = 3.0, max_nfev: int = 100,
                              length_scale: float = 1.0):
     """Joint maximum-likelihood X and Y from the absolute poses (``G_i X C_i = Y``).
@@ -479,6 +499,11 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         estimates the noise; every other start is refitted with that noise model and the
         lowest cost wins.  Starts that end in different minima are reported in
         ``extras["notes"]``.
+    estimate_scale : bool, default False
+        Estimate the camera's length unit relative to the robot's, ``lambda``, jointly with
+        X and Y: the camera then measures ``lambda`` times the robot's lengths (a monocular
+        sensor's unknown scale; a PnP target whose size or focal length is slightly wrong,
+        which scales every depth).  X and Y stay in the robot's unit.
     loss : {"linear", "huber", "soft_l1", "cauchy", "arctan"}, default "linear"
         :func:`scipy.optimize.least_squares`' loss on the whitened residual components.
     f_scale : float, default 3.0
@@ -502,7 +527,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         ``"camera_covariance"``: the camera covariance (6, 6), given or estimated (absent with
         ``pose_covariances``).  ``"noise"``: ``(rotation sigma (rad), translation sigma
         (length))``, the RMS standard deviations of its blocks.  ``"initial"``: the first
-        start (4, 4).  ``"n_fits"``: fits run from the first start.  ``"notes"``: what the caller should know.
+        start (4, 4).  ``"n_fits"``: fits run from the first start.  With ``estimate_scale``,
+        ``"scale"`` (``lambda``, unitless) and ``"scale_std"``, its standard error.  ``"notes"``: what the caller should know.
 
     Notes
     -----
@@ -554,15 +580,17 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
     noise = _NoiseModel(camera, _robot_covariance(rob_r, rob_t), setup)
 
     fits = 0
+    scale = 1.0 if estimate_scale else None     # the camera's length unit, robot's = 1
     base = None        # the evaluation at the current (X, Y), shared by the problems around it
     while True:
-        problem, x = _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev)
+        problem, x = _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev, scale)
         fits += 1
         X, Y = problem.transforms(x)
+        scale = None if scale is None else problem.scale(x)
         base = None
         if estimate is None or not any(estimate) or fits >= _MAX_ROUNDS:
             break
-        around = _problem_at(G, C, X, Y, noise)
+        around = _problem_at(G, C, X, Y, noise, None, scale)
         new = _camera_update(around, noise, model, loss, first=fits == 1)
         # A given level keeps its block.
         new[:3, :3] = new[:3, :3] if estimate[0] else noise.camera[:3, :3]
@@ -577,23 +605,29 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
             break
 
     notes = []
-    X, Y, base = _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, notes)
+    X, Y, base, scale = _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev,
+                                      notes, scale)
 
     # Fisher information at the solution, in right-perturbation coordinates (p = 0).
-    problem = _problem_at(G, C, X, Y, noise, base)
+    problem = _problem_at(G, C, X, Y, noise, base, scale)
+    zero = problem.zero()
     # Whether X and Y are determined is a property of the model, not of the noise levels,
     # whose ratio can be extreme (a level at its floor on exact data): test the unwhitened one.
-    raw = problem.raw_jacobian(np.zeros(12)).reshape(-1, 12)
+    raw = problem.raw_jacobian(zero).reshape(-1, problem.n_params)
     require_full_rank(gauss_newton_factor(gram_rows(raw, raw)), "maximum-likelihood")
-    J = problem.jacobian(np.zeros(12))
+    J = problem.jacobian(zero)
     if loss != "linear":
-        w = _robust_weights(problem.residuals(np.zeros(12)), loss, float(f_scale))
+        w = _robust_weights(problem.residuals(zero), loss, float(f_scale))
         J = np.sqrt(w)[:, None] * J
-    cov = np.linalg.inv(gram_rows(J, J))[:6, :6]
+    information_inverse = np.linalg.inv(gram_rows(J, J))
+    cov = information_inverse[:6, :6]
     # Every length handed back is in the input's unit (only X itself stays normalised: the
     # registry rescales it).
     extras = {"covariance": _covariance_to_input_unit(cov, s), "Y": _to_input_unit(Y, s),
               "initial": _to_input_unit(first[0], s), "n_fits": fits, "notes": notes}
+    if scale is not None:
+        extras["scale"] = float(scale)
+        extras["scale_std"] = float(scale * np.sqrt(information_inverse[12, 12]))
     if noise.camera.ndim == 2:
         cam = _covariance_to_input_unit(noise.camera, s)
         extras["camera_covariance"] = cam
@@ -620,9 +654,10 @@ def _check_starts(starts):
     return names
 
 
-def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None) -> _Problem:
-    """The problem around ``(X, Y)`` whitened by ``noise`` (at the predicted poses there)."""
-    problem = _Problem(G, C, X, Y, np.eye(6), base)
+def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None, scale=None) -> _Problem:
+    """The problem around ``(X, Y)`` (and the camera's ``scale``, None: fixed at 1) whitened by
+    ``noise`` (at the predicted poses there)."""
+    problem = _Problem(G, C, X, Y, np.eye(6), base, scale)
     if noise.robot is None:
         problem.W = _whitening(noise.camera)
     else:
@@ -631,23 +666,23 @@ def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None) -> _Problem:
     return problem
 
 
-def _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev):
+def _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev, scale=None):
     """One weighted fit from ``(X, Y)``: the problem around the start and its minimiser."""
-    problem = _problem_at(G, C, X, Y, noise, base)
+    problem = _problem_at(G, C, X, Y, noise, base, scale)
     if loss == "linear":
         return problem, _gauss_newton(problem, max_nfev)
     # scipy.optimize costs a large share of a fresh process's first call: imported only for
     # the robust losses, which need its loss functions.
     from scipy.optimize import least_squares
 
-    x = least_squares(problem.residuals, np.zeros(12), jac=problem.jacobian, loss=loss,
+    x = least_squares(problem.residuals, problem.zero(), jac=problem.jacobian, loss=loss,
                       f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
                       xtol=1e-12, ftol=1e-12, gtol=1e-12).x
     return problem, x
 
 
 def _cost(problem: _Problem, loss, f_scale) -> float:
-    f = problem.residuals(np.zeros(12))
+    f = problem.residuals(problem.zero())
     if loss == "linear":
         return float(f @ f)
     z = (f / float(f_scale)) ** 2
@@ -658,26 +693,28 @@ def _cost(problem: _Problem, loss, f_scale) -> float:
     return float(rho.sum())
 
 
-def _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, notes):
+def _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, notes, scale):
     """Refit from the other starts with the final noise model; keep the lowest cost."""
     if not others:
-        return X, Y, base
-    best = _problem_at(G, C, X, Y, noise, base)
+        return X, Y, base, scale
+    best = _problem_at(G, C, X, Y, noise, base, scale)
     best_cost = _cost(best, loss, f_scale)
     ends = []
     for name, (X0, Y0) in others:
         if _distance(X0, X) < _SAME_MINIMUM and _distance(Y0, Y) < _SAME_MINIMUM:
             continue
-        problem, x = _fit(G, C, X0, Y0, noise, None, loss, f_scale, max_nfev)
+        start_scale = None if scale is None else 1.0
+        problem, x = _fit(G, C, X0, Y0, noise, None, loss, f_scale, max_nfev, start_scale)
         X1, Y1 = problem.transforms(x)
-        at = _problem_at(G, C, X1, Y1, noise)
+        scale1 = None if scale is None else problem.scale(x)
+        at = _problem_at(G, C, X1, Y1, noise, None, scale1)
         cost = _cost(at, loss, f_scale)
         # A different minimum: elsewhere, at a clearly different cost (the first fit's end is
         # the minimum of the noise model before its last update, a hair from this one's).
         far = _distance(X1, X) > _SAME_MINIMUM and abs(cost - best_cost) > 1e-6 * best_cost
         ends.append((name, cost, far))
         if cost < best_cost * (1 - 1e-12):
-            X, Y, best, best_cost = X1, Y1, at, cost
+            X, Y, best, best_cost, scale = X1, Y1, at, cost, scale1
     distinct = [(name, cost) for name, cost, far in ends if far]
     if distinct:
         notes.append(
@@ -685,7 +722,7 @@ def _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, note
             "starts (" + ", ".join(f"{name}: cost {cost:.4g}" for name, cost in distinct)
             + f"; kept cost {best_cost:.4g}): the poses may not determine X well, check the "
             "rotations' spread (axxb_cv.selection.diagnose)")
-    return X, Y, best.base()
+    return X, Y, best.base(), scale
 
 
 def _distance(T1, T2) -> float:

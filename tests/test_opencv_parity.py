@@ -110,9 +110,10 @@ def test_unit_normalised_methods_stay_close_to_cv2(setup, method):
     # user's unit (metres here).  On noisy data the answers differ, by less than the error the
     # noise itself causes (measured eye-in-hand on the held-out seeds 1000-1099: 0.64 / 0.72 of
     # it in rotation and 0.34 / 0.26 in translation for Andreff / Daniilidis; 0.54 / 0.65 and
-    # 0.37 / 0.27 on the tuning seeds 0-99).  Ours are at least as accurate in rotation; in
-    # translation too, except Daniilidis eye-to-hand (measured 1.26x cv2's RMS error; 1.25x on
-    # the tuning seeds).
+    # 0.37 / 0.27 on the tuning seeds 0-99).  Ours are at least as accurate in rotation and in
+    # translation in both setups (held-out translation RMS over cv2's: Andreff 0.98 / 0.79,
+    # Daniilidis 0.96 / 0.92, eye-in-hand / eye-to-hand; Daniilidis re-solves t from the
+    # rotation of both sides, see solvers/daniilidis.py).
     dev_r, err_r, dev_t, err_t, ours_r, ours_t = [], [], [], [], [], []
     for scene in _trials(setup, noise=True):
         R, t, R_cv, t_cv = _run_both(scene, METHODS[method])
@@ -125,4 +126,4 @@ def test_unit_normalised_methods_stay_close_to_cv2(setup, method):
     rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
     assert rms(dev_r) < 0.8 * rms(err_r), (rms(dev_r), rms(err_r))
     assert rms(dev_t) < 0.8 * rms(err_t), (rms(dev_t), rms(err_t))
-    assert rms(ours_r) <= rms(err_r) and rms(ours_t) <= 1.3 * rms(err_t)
+    assert rms(ours_r) <= rms(err_r) and rms(ours_t) <= rms(err_t)

@@ -12,11 +12,22 @@ import numpy as np
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions
 from ..pairs import moments
-from ._common import equilibration_ratio, translation_least_squares
+from ._common import equilibration_ratio, rank_deficient, translation_least_squares
 
 _I3 = np.eye(3)
 _I9 = np.eye(9)
 _R3 = np.arange(3)
+# Smallest cube root of det of the joint solution's rotation block (mu R_X + noise, mu = 1 on
+# exact data) that counts as a scale fixed by the translation rows.  The rotation rows pull mu
+# towards 0 by their noise, the translation rows towards 1 by the part of the gripper
+# translations that is not a rotation about one common point; below 1/2 the noise has won.
+_MIN_BLOCK_SCALE = 0.5
+# Largest share of sum |R_X t_B|^2 that a rotation about one common point may leave
+# unexplained for a shrunk rotation block to be put down to such motions (rather than to
+# inconsistent data, where the joint solution is kept): a third of it in RMS, above what
+# measurement noise leaves of wrist rotations and below what translations that are not
+# rotations about one point give.
+_ONE_POINT_SHARE = 0.1
 
 
 def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
@@ -39,6 +50,37 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     equilibrate : bool
         Re-weight the translation rows by the residual ratio of a first solve (up to three
         passes); ``False`` solves once in the normalised unit.
+
+    Returns
+    -------
+    R : ndarray (3, 3)
+    t : ndarray (3,)
+        Normalised length unit.
+
+    Raises
+    ------
+    DegenerateMotionError
+        When the rotation rows do not determine ``R_X`` up to scale (parallel rotation axes,
+        no rotation), or the joint system is singular, or its rotation block is, on motions
+        that do not all rotate about one point.
+
+    Notes
+    -----
+    The rotation rows are homogeneous: only the translation rows fix the scale of the
+    rotation block, through ``R_X t_B = t_A - (I - R_A) t_X``.  When every motion rotates
+    about one common point ``p`` (pure wrist rotations: ``t_A = (I - R_A) p`` for every
+    motion, and ``t_B = (I - R_B) X^-1 p``), ``(vec(R_X), t_X - p)`` is a null vector of the
+    joint system, and ``(0, p)`` solves it exactly whatever the camera measured (OpenCV
+    raises "determinant(R) is null" there): the joint system cannot separate the scale of the
+    rotation block from the translation, and with noise its solution shrinks towards that
+    zero block.  The rotation rows alone (eq. 30) still determine ``R_X`` up to scale, and
+    eq. 31 then ``t_X``, as for the separable methods.
+    So when the joint system is singular, or its rotation block has shrunk to
+    ``|det|^(1/3) < 1/2`` (about 1 whenever the scale is fixed), and a rotation about one point
+    explains all but a tenth of ``sum |R_X t_B|^2`` (:func:`_share_not_about_one_point`),
+    ``R_X`` is taken from the rotation rows (made a rotation by eqs. 32-33) and ``t_X`` from
+    eq. 31 with it.  A block that shrinks on other motions signals inconsistent data: it is
+    made a rotation as usual, or reported singular.
     """
     pairs = motions.pairs
     rotA, rotB, transA, transB = motions.rot_A(), motions.rot_B(), motions.trans_A(), motions.trans_B()
@@ -77,13 +119,15 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
         return N, rhs
 
     c = 1.0
+    x = None
     for _ in range(3 if equilibrate else 1):
         N, rhs = assemble(c)
         lam = np.linalg.eigvalsh(N)
-        if not np.all(np.isfinite(lam)) or lam[0] <= 1e-13 * lam[-1]:
-            raise DegenerateMotionError(
-                "Andreff's linear system is rank deficient: the motions do not determine X"
-            )
+        if not np.all(np.isfinite(lam)):
+            raise DegenerateMotionError("Andreff's linear system is not finite")
+        if lam[0] <= 1e-13 * lam[-1]:
+            x = None  # singular: see the Notes; the rotation rows alone are tried below
+            break
         x = np.linalg.solve(N, rhs)
         if not equilibrate:
             break
@@ -98,21 +142,107 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
         if ratio is None:
             break
         c *= ratio
-    R = x[:9].reshape(3, 3)
-    with np.errstate(all="ignore"):  # a singular block is reported just below, not warned about
-        det = np.linalg.det(R)
+    det = np.nan
+    if x is not None:
+        with np.errstate(all="ignore"):  # a shrunk or singular block is handled just below
+            det = float(np.linalg.det(x[:9].reshape(3, 3)))
+    if not abs(det) >= _MIN_BLOCK_SCALE ** 3:
+        # The translation rows have not fixed the scale of the rotation block.  If that is
+        # because the motions rotate about one point (Notes), the rotation rows still
+        # determine R_X, and the translation equations then t_X.
+        R = _rotation_of_rows(N_rot)
+        if _share_not_about_one_point(R, T_tt, s_tB, m_RA_tB, m_tBtB) <= _ONE_POINT_SHARE:
+            return R, translation_least_squares(motions, R)
+    if x is None:
+        raise DegenerateMotionError(
+            "Andreff's linear system is rank deficient: the motions do not determine X"
+        )
     if not np.isfinite(det) or abs(det) < np.finfo(np.float32).eps:
         raise DegenerateMotionError(
             f"Andreff's rotation block is singular (det = {det:.3g}); OpenCV raises 'determinant(R) is null'"
         )
-    R = np.cbrt(np.copysign(1.0, det) / abs(det)) * R
-    U, _, Vt = np.linalg.svd(R)
-    Rp = U @ Vt
-    if np.linalg.det(Rp) < 0:
-        Rp = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
+    Rp = _nearest_rotation(x[:9].reshape(3, 3), det)
     if not equilibrate:
         return Rp, c * x[9:]
     # The joint t absorbs the scale error of the unconstrained rotation block; once the rows
     # are re-weighted that leak grows, so t is re-solved from the translation rows with the
     # final rotation (for exact data this is the same t).
     return Rp, translation_least_squares(motions, Rp)
+
+
+def _nearest_rotation(M: np.ndarray, det: float) -> np.ndarray:
+    """The rotation of a block ``M`` ~ ``mu R_X``: scaled to unit determinant (review eq. 33),
+    then the nearest orthogonal matrix (eq. 32) with OpenCV's reflection fix.
+
+    Parameters
+    ----------
+    M : ndarray (3, 3)
+    det : float
+        ``det(M)``, non-zero.
+    """
+    M = np.cbrt(np.copysign(1.0, det) / abs(det)) * M
+    U, _, Vt = np.linalg.svd(M)
+    R = U @ Vt
+    if np.linalg.det(R) < 0:
+        R = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
+    return R
+
+
+def _share_not_about_one_point(R, T_tt, s_tB, m_RA_tB, m_tBtB) -> float:
+    """Share of ``sum |R_X t_B|^2`` that no rotation about one common point explains.
+
+    ``min_p sum |R_X t_B - (I - R_A) p|^2 / sum |t_B|^2``: the translation rows fix the scale
+    of the rotation block only through this part of their ``R_X t_B`` column (the rest is
+    absorbed by ``t_X``).  On exact data ``R_X t_B = t_A - (I - R_A) t_X``, so it is 0 exactly
+    when ``t_A = (I - R_A) p`` for every motion: all rotate about the point ``p``.
+
+    Parameters
+    ----------
+    R : ndarray (3, 3)
+        Rotation of X.
+    T_tt : ndarray (3, 3)
+        ``sum (I - R_A)^T (I - R_A)``.
+    s_tB : ndarray (3,)
+        ``sum t_B``.
+    m_RA_tB : ndarray (9, 3)
+        ``sum vec(R_A) t_B^T``.
+    m_tBtB : ndarray (3, 3)
+        ``sum t_B t_B^T``.
+
+    Returns
+    -------
+    float
+        In [0, 1]; 1 when ``T_tt`` is singular (parallel axes: no common point is determined)
+        and 0 when no motion translates the camera.
+    """
+    size = float(np.trace(m_tBtB))
+    if not size > 0:
+        return 0.0
+    if rank_deficient(np.linalg.eigvalsh(T_tt)):
+        return 1.0
+    # sum (I - R_A)^T R t_B = R sum t_B - sum R_A^T R t_B
+    b = R @ s_tB - np.einsum("abc,ac->b", m_RA_tB.reshape(3, 3, 3), R)
+    return max(size - float(b @ np.linalg.solve(T_tt, b)), 0.0) / size
+
+
+def _rotation_of_rows(N_rot: np.ndarray) -> np.ndarray:
+    """R_X from the rotation rows ``(I9 - R_A (x) R_B) vec(R_X) = 0`` alone (review eq. 30).
+
+    Their normal matrix has a 1-dimensional null space, ``vec(R_X)`` up to scale, whenever the
+    rotation axes span two directions; its eigenvector of the smallest eigenvalue is made a
+    rotation as in the joint solve (eqs. 32-33).
+
+    Raises
+    ------
+    DegenerateMotionError
+        When that null space has more dimensions (parallel rotation axes, no rotation).
+    """
+    lam, V = np.linalg.eigh(N_rot)
+    if rank_deficient(lam, nullity=1):
+        raise DegenerateMotionError(
+            "Andreff's linear system is rank deficient: the motions do not determine X (its "
+            "rotation rows have a null space of dimension > 1: parallel rotation axes or no "
+            "rotation)"
+        )
+    M = V[:, 0].reshape(3, 3)
+    return _nearest_rotation(M, float(np.linalg.det(M)))

@@ -12,10 +12,25 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions, matrix_of_quaternion
-from ..pairs import moments
-from ._common import equilibration_ratio, sign_agreement, translation_least_squares
+from ..pairs import moments, pair_sums
+from ._common import equilibration_ratio, rank_deficient, sign_agreement
 
 _VEC = [1, 2, 3, 5, 6, 7]  # vector parts of the real and dual quaternions
+_I3 = np.eye(3)
+# Largest shortfall -disc / (a + c)^2 = 1 - (mu / delta)^2 of the returned solve's quadratic
+# that is clamped to its double root (see _null_space_solution): a noise shift delta of the
+# constraint form up to 0.5 % past the one that merges the two roots, where the double root
+# continues the real roots of data just short of the merge.  The answer moves like the square
+# root of the discriminant there, so little more is admitted; further out no combination of
+# the null vectors comes close to q . q' = 0, and the motions are reported as fitting no X.
+_CLAMP_SHORTFALL = 0.01
+# _translation_two_sided: at most so many alternations of its two closed-form steps (each
+# lowers the cost, and they settle well within that), the change of w at which they stop (t
+# moves by about that fraction of the two sides' disagreement, far below the noise), and the
+# relative size of sum |E t|^2 below which the two sides' rotations agree to rounding.
+_TWO_SIDED_ITERATIONS = 30
+_TWO_SIDED_TOL = 1e-6
+_EXACT_DISAGREEMENT = 1e-24
 
 
 def _system_basis() -> np.ndarray:
@@ -76,13 +91,39 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     ----------
     motions : PoseMotions
     equilibrate : bool
-        Re-weight the dual rows by the residual ratio of a first solve (up to three passes).
+        Re-weight the dual rows by the residual ratio of a first solve (up to three passes),
+        then re-solve the translation with the final rotation from both motions' rotations
+        (:func:`_translation_two_sided`).  ``False`` solves once in the normalised unit and
+        returns the translation of that dual quaternion, as OpenCV does.
 
     Returns
     -------
     R : ndarray (3, 3)
     t : ndarray (3,)
         Normalised length unit.
+
+    Raises
+    ------
+    DegenerateMotionError
+        When ``T`` has more than two null directions (parallel rotation axes, no rotation),
+        when the quadratic of the returned solve has clearly no real root (no combination of
+        the null vectors is a dual quaternion: the motions fit no X), or when the translation
+        is undetermined.
+
+    Notes
+    -----
+    The quadratic ``a s^2 + b s + c = 0`` (``s = lambda1 / lambda2``) is the constraint
+    ``q . q' = 0`` (eq. 24) on the null plane.  On exact data its discriminant is positive;
+    noise shifts it, and it can fall below zero when the roots have merged.  Its double root
+    ``s = -b / (2 a)`` is then taken (the discriminant clamped to 0):
+
+    - in every solve but the returned one, whatever the discriminant: such a solve only sets
+      the weights of the next, and a poor first weighting (small rotations, in the normalised
+      unit) can tilt the null plane off the constraint where the equilibrated one does not;
+    - in the returned solve, while ``-disc / (a + c)^2 <= 0.01`` (a measure of the shortfall
+      that does not depend on the basis of the null plane, see :func:`_null_space_solution`);
+      beyond it :class:`DegenerateMotionError` is raised.  OpenCV returns NaN for every
+      negative discriminant.
     """
     pairs = motions.pairs
     alpha = motions.dualquat_A().map(_SELECT)
@@ -106,7 +147,7 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         # Lengths in units of `scale`: a', b' (and q'_X) divide by it.
         S = np.where(_DUAL, 1.0 / scale, 1.0)
         TT_dual = ((D * np.outer(S, S)).reshape(144) @ _GRAM_DUAL).reshape(8, 8)
-        dq = _null_space_solution(TT_rot + TT_dual)
+        dq, shortfall = _null_space_solution(TT_rot + TT_dual)
         if not equilibrate:
             break
         rot_sq, dual_sq = float(dq @ TT_rot @ dq), float(dq @ TT_dual @ dq)
@@ -114,18 +155,117 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         if ratio is None:
             break
         scale *= ratio
+    # Only the returned solve is judged: an earlier one merely sets the rows' weights, and a
+    # weighting that is poor for the data (small rotations in the normalised unit) can tilt
+    # its null space off the constraint where a better one does not.
+    if shortfall > _CLAMP_SHORTFALL:
+        raise DegenerateMotionError(
+            f"Daniilidis' quadratic for the null-space combination has no real root: its "
+            f"discriminant is {-shortfall:.3g} times (a + c)^2, beyond the -{_CLAMP_SHORTFALL:g} "
+            "accepted as noise: no combination of the null vectors is a dual quaternion, so no "
+            "X fits these motions (OpenCV returns NaN here)"
+        )
     q, qd = dq[:4], dq[4:]
     R = matrix_of_quaternion(q)
-    if scale == 1.0:
+    if not equilibrate:
         return R, _translation_of(q, qd)
     # Re-weighted rows trade translation accuracy for rotation accuracy inside the joint
-    # null vector; t is then re-solved from the translation equations with the final
-    # rotation (for exact data this is the same t).
-    return R, translation_least_squares(motions, R)
+    # null vector, so t is re-solved with the final rotation (for exact data this is the
+    # same t).
+    return R, _translation_two_sided(motions, R)
 
 
-def _null_space_solution(TT: np.ndarray) -> np.ndarray:
-    """The unit dual quaternion in the span of the two smallest eigenvectors (eqs. 28, 34-35)."""
+def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
+    """Least-squares ``t_X`` of ``(I - M_w) t_X = t_A - R_X t_B`` with a fitted mixture ``M_w``.
+
+    ``M_w = (1 - w) R_A + w R_X R_B R_X^T``.  The translation equation (review eq. 12,
+    eq. 31) holds with either estimate of the rotation of A, the gripper's ``R_A`` or the
+    camera's ``R_X R_B R_X^T`` (eq. 21: ``a = q_X b conj(q_X)``), and so with any mixture.
+    The noise of each estimate multiplies ``t_X`` and partly cancels the same sensor's noise
+    in ``d = t_A - R_X t_B``: the camera's rotation noise reaches ``t_B`` with the
+    camera-to-target distance as lever arm, and with the camera's coefficient that lever
+    becomes the distance from the target to the origin of A's frame (the gripper eye-in-hand,
+    the robot base eye-to-hand, where the camera is far away and that distance much shorter).
+    Neither side is the better coefficient in general, so ``w`` in [0, 1] is fitted with
+    ``t_X``: the pair minimising ``sum |(I - R_A) t - d + w E t|^2`` with
+    ``E = R_A - R_X R_B R_X^T``, by alternating the two closed-form steps; ``w E t`` is the part
+    of the residual that follows the two rotation estimates' disagreement.  On exact data
+    ``E t = 0`` and every ``w`` gives the exact ``t_X``.  (Daniilidis' own dual rows, eq. 26
+    with ``q_X`` held fixed, weigh the two sides about evenly.)
+
+    Parameters
+    ----------
+    motions : PoseMotions
+    R : ndarray (3, 3)
+        The final rotation of X.
+
+    Returns
+    -------
+    ndarray (3,)
+        Normalised length unit.
+
+    Raises
+    ------
+    DegenerateMotionError
+        When the rotation axes do not span two directions (the translation along the common
+        axis is free).
+    """
+    pairs = motions.pairs
+    rotA, rotB = motions.rot_A(), motions.rot_B()
+    transA, transB = motions.trans_A(), motions.trans_B()
+    (count, s_RA, s_RB, s_tA, s_tB, m_RA_RB, m_RA_tA, m_RA_tB, m_RB_tA,
+     m_RB_tB) = pair_sums(pairs, None, [
+        motions.ones(), rotA, rotB, transA, transB, (rotA, rotB), (rotA, transA),
+        (rotA, transB), (rotB, transA), (rotB, transB)])
+    K = float(count[0])
+    s_RA, s_RB = s_RA.reshape(3, 3), s_RB.reshape(3, 3)
+    m_RA_tA, m_RA_tB = m_RA_tA.reshape(3, 3, 3), m_RA_tB.reshape(3, 3, 3)
+    m_RB_tA, m_RB_tB = m_RB_tA.reshape(3, 3, 3), m_RB_tB.reshape(3, 3, 3)
+    # P = sum R_A^T R R_B R^T from sum R_A[k, i] R_B[l, m]
+    P = np.einsum("kilm,kl,jm->ij", m_RA_RB.reshape(3, 3, 3, 3), R, R)
+    # Normal blocks of C0 = I - R_A and E = R_A - R R_B R^T, and their right-hand sides with d.
+    N00 = 2.0 * K * _I3 - s_RA - s_RA.T
+    N0E = s_RA - R @ s_RB @ R.T - K * _I3 + P
+    NEE = 2.0 * K * _I3 - P - P.T
+    RtA = np.einsum("aba->b", m_RA_tA)            # sum R_A^T t_A
+    RtRtB = np.einsum("abc,ac->b", m_RA_tB, R)    # sum R_A^T R t_B
+    b0 = s_tA - R @ s_tB - RtA + RtRtB
+    bE = RtA - RtRtB - R @ np.einsum("abc,ca->b", m_RB_tA, R) + R @ np.einsum("aba->b", m_RB_tB)
+    N0E_sym = N0E + N0E.T
+    scale = float(np.trace(N00))
+    w = 0.5
+    N = N00 + w * N0E_sym + (w * w) * NEE
+    # A common rotation axis n makes every N singular alike (C0 n = 0, and E n = 0 up to
+    # noise), so one test covers every w.
+    if rank_deficient(np.linalg.eigvalsh(N)):
+        raise DegenerateMotionError(
+            "the translation of X is undetermined: the rotation axes of the motions do not "
+            "span two directions"
+        )
+    for _ in range(_TWO_SIDED_ITERATIONS):
+        t = np.linalg.solve(N, b0 + w * bE)
+        disagreement = float(t @ NEE @ t)  # sum |E t|^2
+        if not disagreement > _EXACT_DISAGREEMENT * scale * float(t @ t):
+            break  # exact rotations: every w gives this t
+        w_next = min(max(-float(t @ N0E @ t - bE @ t) / disagreement, 0.0), 1.0)
+        if abs(w_next - w) <= _TWO_SIDED_TOL:
+            break
+        w = w_next
+        N = N00 + w * N0E_sym + (w * w) * NEE
+    return t
+
+
+def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
+    """The unit dual quaternion in the span of the two smallest eigenvectors (eqs. 28, 34-35).
+
+    Returns
+    -------
+    dq : ndarray (8,)
+    shortfall : float
+        0 when the quadratic in ``s = lambda1 / lambda2`` has real roots; otherwise how
+        clearly it has none, ``-disc / (a + c)^2`` in (0, 1], and ``dq`` is its double root
+        ``s = -b / (2 a)`` (the discriminant clamped to 0).
+    """
     lam, V = np.linalg.eigh(TT)
     if lam[2] <= 1e-10 * max(lam[-1], 1e-300):
         raise DegenerateMotionError(
@@ -142,18 +282,29 @@ def _null_space_solution(TT: np.ndarray) -> np.ndarray:
     u2u2, c = P[2][2], P[2][3]
     b = u1v2 + v1u2
     disc = b * b - 4 * a * c
-    if not math.isfinite(disc) or disc < 0:
+    if not math.isfinite(disc):
         raise DegenerateMotionError(
-            f"Daniilidis' quadratic for the null-space combination has no real root "
-            f"(a = {a:.3g}, discriminant = {disc:.3g}); OpenCV returns NaN here"
+            "Daniilidis' quadratic for the null-space combination is not finite; OpenCV "
+            "returns NaN here"
         )
+    shortfall = 0.0
+    if disc < 0:
+        # a s^2 + b s + c is q . q' on the null plane: the form [[a, b/2], [b/2, c]], whose
+        # eigenvalues delta +- mu are +-mu on exact data (delta = 0: both roots real, the
+        # true X and (0, q_X), which has no rotation part); noise moves their mean
+        # delta.  disc < 0 once |delta| > mu: the roots have merged into the double root
+        # -b / 2a and left the real line.  -disc / (a + c)^2 = 1 - (mu / delta)^2 measures how
+        # far, independently of the basis (v7, v8) the eigensolver picked - unlike
+        # b^2 + 4|ac|, which equals -disc whenever that basis diagonalises the form.
+        shortfall = -disc / ((a + c) * (a + c))
+        disc = 0.0
     if abs(a) <= 1e-12 * max(abs(b), abs(c)):
         # v7 alone already satisfies q . q' = 0: one root s = lambda1 / lambda2 is infinite,
         # and it is the one OpenCV's rule (larger |s u1 + u2|^2) picks in the limit.
         norm = math.sqrt(u1u1)
         if not norm > 0:
             raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
-        return v7 / norm
+        return v7 / norm, shortfall
     root = math.sqrt(disc)
     s1 = (-b + root) / (2 * a)
     s2 = (-b - root) / (2 * a)
@@ -164,4 +315,4 @@ def _null_space_solution(TT: np.ndarray) -> np.ndarray:
         raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
     lambda2 = math.sqrt(1.0 / val)
     lambda1 = s * lambda2
-    return lambda1 * v7 + lambda2 * v8
+    return lambda1 * v7 + lambda2 * v8, shortfall

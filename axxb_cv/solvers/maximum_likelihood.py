@@ -637,7 +637,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
 
 
 def _check_starts(starts):
-    from ..registry import get_method
+    """``starts`` as a tuple of method names of closed forms on corresponding motions."""
+    from ..registry import Kind, get_method, method_name
 
     if isinstance(starts, str):
         starts = (starts,)
@@ -646,12 +647,15 @@ def _check_starts(starts):
     except TypeError:
         raise InvalidInputError(f"starts={starts!r}; expected a sequence of method names") from None
     if not names:
-        raise InvalidInputError("starts must name at least one closed form")
-    for name in names:
-        if not isinstance(name, str) or name == "maximum_likelihood":
-            raise InvalidInputError(f"starts: {name!r} is not a closed-form method name")
-        get_method(name)   # raises for an unknown name
-    return names
+        raise InvalidInputError("starts must name at least one method to start from")
+    out = []
+    for item in names:
+        name = method_name(item)            # raises InvalidInputError for an unknown name
+        if get_method(name).kind not in (Kind.PAIRS, Kind.MOTIONS):
+            raise InvalidInputError(f"starts: {name!r} cannot start maximum likelihood (it is not "
+                                    "a method on corresponding motions)")
+        out.append(name)
+    return tuple(out)
 
 
 def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None, scale=None) -> _Problem:

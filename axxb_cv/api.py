@@ -100,6 +100,17 @@ class HandEyeResult:
         return self._covariance
 
     @property
+    def Y(self) -> np.ndarray | None:
+        """The other fixed transform (4, 4), for methods that estimate it, else None.
+
+        target2base for ``setup="eye_in_hand"``, target2gripper (the marker on the gripper)
+        for ``"eye_to_hand"``; translation in the input's length unit.  Maximum likelihood
+        estimates it with X from the absolute poses.
+        """
+        Y = self.extras.get("Y")
+        return None if Y is None else np.asarray(Y)
+
+    @property
     def pairs(self) -> np.ndarray:
         return self._motions.pairs.index_pairs()
 

@@ -100,6 +100,9 @@ def table(model, setup, n, scenes, seed0):
           f"{best_cv2[2] / default[2]:.2f} | {best_cv2[3] / default[3]:.2f} | |")
     print(f"| best of ours / default | {best_other[0] / default[0]:.2f} | {best_other[1] / default[1]:.2f} | "
           f"{best_other[2] / default[2]:.2f} | {best_other[3] / default[3]:.2f} | |")
+    # The refinement of eq. 34 against its own start (above 1: it improved on Park).
+    park, refined = np.array(stats["park"][:4]), np.array(stats["nonlinear"][:4])
+    print("| park / nonlinear | " + " | ".join(f"{v:.2f}" for v in park / refined) + " | |")
     return stats
 
 

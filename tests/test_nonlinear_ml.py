@@ -74,15 +74,21 @@ def test_maximum_likelihood_exact(setup, pairs):
     assert result.extras["covariance"].shape == (6, 6)
 
 
-def test_maximum_likelihood_Y_is_the_other_fixed_transform():
-    scene = random_scene(9, max_angle_deg=40, random_state=8)
-    result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
+@pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
+def test_maximum_likelihood_Y_is_the_other_fixed_transform(setup):
+    # target2base eye-in-hand, target2gripper (the marker on the gripper) eye-to-hand, in
+    # millimetres here: both fixed transforms come back in the input's unit.
+    scene = random_scene(9, setup=setup, max_angle_deg=40, scale=1000.0, random_state=8)
+    result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup=setup,
                                         method="maximum_likelihood")
-    Y = result.extras["Y"]
-    # The rotation of Y (target2base) does not depend on the centring; exact data: rounding.
+    Y = result.Y
+    np.testing.assert_array_equal(Y, result.extras["Y"])
+    # The rotation of Y does not depend on the centring; exact data: rounding.
     assert geo.rotation_distance_deg(Y[:3, :3], scene.Y_true[:3, :3]) < 1e-9
     # Its translation is in the input's unit and frames, like X's.
-    np.testing.assert_allclose(Y[:3, 3], scene.Y_true[:3, 3], atol=1e-9)
+    np.testing.assert_allclose(Y[:3, 3], scene.Y_true[:3, 3], atol=1e-6)
+    assert axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup=setup,
+                                      method="park").Y is None
 
 
 def test_solve_axxb_rejects_maximum_likelihood():

@@ -48,7 +48,8 @@ def _errors_table(setup, camera_noise, seeds=HELD_OUT, n=15):
 def test_default_beats_every_cv2_method_on_realistic_noise(setup, camera_noise):
     # Median and 90th percentile, rotation and translation, no worse than the best of cv2's
     # five; in translation at the median at least 1.3x better (the issue's target).  Held-out
-    # benchmark ratios (100 scenes): 1.2-3.4 everywhere, translation medians 1.5-3.1.
+    # benchmark ratios (100 scenes, seeds 100000-100099) in these four cells: 1.41-3.32, and
+    # 1.59-3.20 for the translation medians.
     E = _errors_table(setup, camera_noise)
     for q in (50, 90):
         ours = np.percentile(E["default"], q, axis=0)

@@ -45,6 +45,7 @@ LENGTH_FACTORS = {
     "initial": _transform,
     "covariance": _covariance,
     "camera_covariance": _covariance,
+    "covariance_XY": lambda v: np.kron(np.ones((2, 2)), _covariance(None)),
     "noise": lambda v: np.array([1.0, MM]),          # (rotation sigma, translation sigma)
     "length_scale": MM,
     "translation_max_residual": MM,

@@ -522,7 +522,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         Every length in the input's unit.  ``"covariance"``: (6, 6) covariance of X's right
         perturbation ``X exp(xi)``, ``xi = [omega (rad), v (length)]``, the inverse Fisher
         information at the solution marginalised over Y (with a robust loss, rows weighted by
-        the loss's IRLS weights).  ``"Y"``: the other fixed transform (target2base eye-in-hand,
+        the loss's IRLS weights).  ``"covariance_XY"``: the joint (12, 12) of ``[xi_X, xi_Y]``
+        (``Y exp(xi_Y)``, same units), marginalised over the scale if estimated.  ``"Y"``: the other fixed transform (target2base eye-in-hand,
         target2gripper eye-to-hand) in the frames of :func:`absolute_poses`.
         ``"camera_covariance"``: the camera covariance (6, 6), given or estimated (absent with
         ``pose_covariances``).  ``"noise"``: ``(rotation sigma (rad), translation sigma
@@ -623,8 +624,11 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
     cov = information_inverse[:6, :6]
     # Every length handed back is in the input's unit (only X itself stays normalised: the
     # registry rescales it).
+    joint = information_inverse[:12, :12]
+    joint = _covariance_to_input_unit(_covariance_to_input_unit(joint, s, 6), s, 0)
     extras = {"covariance": _covariance_to_input_unit(cov, s), "Y": _to_input_unit(Y, s),
-              "initial": _to_input_unit(first[0], s), "n_fits": fits, "notes": notes}
+              "covariance_XY": joint, "initial": _to_input_unit(first[0], s), "n_fits": fits,
+              "notes": notes}
     if scale is not None:
         extras["scale"] = float(scale)
         extras["scale_std"] = float(scale * np.sqrt(information_inverse[12, 12]))
@@ -742,11 +746,14 @@ def _to_input_unit(T: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
-def _covariance_to_input_unit(cov: np.ndarray, s: float) -> np.ndarray:
-    """A (6, 6) ``[omega, v]`` covariance with ``v`` in normalised units -> input units."""
+def _covariance_to_input_unit(cov: np.ndarray, s: float, at: int = 0) -> np.ndarray:
+    """A covariance whose ``[omega, v]`` block starts at row ``at``: ``v`` normalised -> input units.
+
+    (6, 6) for X alone; for the joint (12, 12) of ``[xi_X, xi_Y]`` applied at 0 and at 6.
+    """
     out = np.array(cov, dtype=float, copy=True)
-    out[3:, :] *= s
-    out[:, 3:] *= s
+    out[at + 3:at + 6, :] *= s
+    out[:, at + 3:at + 6] *= s
     return 0.5 * (out + out.T)
 
 

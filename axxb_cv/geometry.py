@@ -491,7 +491,9 @@ def make_transform(R, t):
     """
     R = _as_float_array(R, "R", (3, 3))
     t = _as_float_array(t, "t", (3,))
-    batch = np.broadcast_shapes(R.shape[:-2], t.shape[:-1])
+    batch = R.shape[:-2]
+    if batch != t.shape[:-1]:
+        batch = np.broadcast_shapes(batch, t.shape[:-1])
     T = np.zeros(batch + (4, 4))
     T[..., :3, :3] = R
     T[..., :3, 3] = t

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,18 +115,27 @@ def solve(motions: PoseMotions, method: str, **options) -> np.ndarray:
 
 
 def _checked_transform(R, t, length_scale, method) -> np.ndarray:
-    R = np.asarray(R, dtype=float)
+    R = np.asarray(R, dtype=float).reshape(3, 3)
     t = np.asarray(t, dtype=float).reshape(3) * length_scale
-    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+    # One 3x3 matrix: its checks in Python floats (numpy's per-call cost is the larger part).
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    if not all(math.isfinite(x) for x in (a, b, c, d, e, f, g, h, i, *t.tolist())):
         raise DegenerateMotionError(f"the {method} solver produced a non-finite X")
-    if np.linalg.det(R) <= 0:
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0:
         raise DegenerateMotionError(
             f"the {method} solver produced a reflection, not a rotation: the gripper and camera "
             "rotations are inconsistent (wrong frames or corrupted poses?)"
         )
     # Closed forms give rotations up to rounding; make them exact so that callers can rely
     # on orthonormality to 1e-12 (this moves the answer by the rounding error only).  Most
-    # already are: the SVD then costs more than the check.
-    if geo.orthonormality_error(R) > 1e-13:
+    # already are: the SVD then costs more than the check, max |R R^T - I|.
+    error = max(abs(a * a + b * b + c * c - 1.0), abs(d * d + e * e + f * f - 1.0),
+                abs(g * g + h * h + i * i - 1.0), abs(a * d + b * e + c * f),
+                abs(a * g + b * h + c * i), abs(d * g + e * h + f * i))
+    if error > 1e-13:
         R = geo.project_to_so3(R)
-    return geo.make_transform(R, t)
+    T = np.zeros((4, 4))
+    T[:3, :3] = R
+    T[:3, 3] = t
+    T[3, 3] = 1.0
+    return T

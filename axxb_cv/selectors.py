@@ -2,8 +2,8 @@
 
 The core never imports :mod:`axxb_cv.selection` (it builds on the core, not the other way):
 selectors are named through the entry-point group ``axxb_cv.selectors`` of the installed
-distributions.  axxb-cv itself declares ``ransac`` (``DualQuaternionRANSAC``) and ``vq``
-(``VectorQuantizationSelector``); another distribution can add its own the same way.  A
+distributions.  axxb-cv itself declares ``ransac`` (``DualQuaternionRANSAC``), ``vq``
+(``VectorQuantizationSelector``) and ``info`` (``InformationSelector``); another distribution can add its own the same way.  A
 selector instance can always be passed directly: anything with ``fit(A, B)`` and
 ``get_support()`` (scikit-learn's ``SelectorMixin`` contract, :mod:`axxb_cv.estimator`).
 """

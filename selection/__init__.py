@@ -2,25 +2,29 @@
 
 - :class:`DualQuaternionRANSAC`: robust estimation with the dual-quaternion method on minimal
   samples, screw-invariant pre-filtering and an adaptive number of trials (Schmidt, Vogt &
-  Niemann 2003); ``fit_poses`` also flags outlier poses.
+  Niemann 2003); ``fit_poses`` also flags outlier poses; with known pose pairs the thresholds
+  follow the index gap, for poses that drift (visual odometry).
 - :class:`VectorQuantizationSelector`: for long recordings, one well-conditioned motion per
   cluster of rotation axes (Schmidt & Niemann 2008);
   :func:`axxb_cv.selection.vector_quantization.candidate_motions` forms the candidates.
+- :class:`InformationSelector`: for the same candidates, the motions that carry the most
+  information about X, a greedy D-optimal design on the linearised ``A X = X B`` equations.
 - :func:`diagnose`: what a set of motions can and cannot determine, in plain language.
 - :func:`screw_invariants`: rotation angle and pitch of motions, which ``A = X B X^-1`` keeps.
 
-Both selectors follow scikit-learn's estimator and ``SelectorMixin`` contracts (``fit``
+The selectors follow scikit-learn's estimator and ``SelectorMixin`` contracts (``fit``
 returns ``self``, ``get_support()``, ``get_params``/``set_params``), so
-``axxb_cv.calibrate_hand_eye(select=...)`` takes them, or their names ``"ransac"`` and
-``"vq"``.  This package builds on :mod:`axxb_cv`; the core never imports it.  Simulated data
+``axxb_cv.calibrate_hand_eye(select=...)`` takes them, or their names ``"ransac"``,
+``"vq"`` and ``"info"``.  This package builds on :mod:`axxb_cv`; the core never imports it.  Simulated data
 for trying them are in :mod:`axxb_cv.synthetic`.
 """
 from .diagnostics import MotionDiagnosis, diagnose
+from .information import InformationSelector
 from .invariants import ScrewInvariants, screw_invariants
 from .ransac import DualQuaternionRANSAC
 from .vector_quantization import VectorQuantizationSelector
 
 __all__ = [
-    "DualQuaternionRANSAC", "VectorQuantizationSelector", "diagnose", "MotionDiagnosis",
-    "screw_invariants", "ScrewInvariants",
+    "DualQuaternionRANSAC", "VectorQuantizationSelector", "InformationSelector", "diagnose",
+    "MotionDiagnosis", "screw_invariants", "ScrewInvariants",
 ]

@@ -18,7 +18,9 @@ The algorithm, step by step (each constant is named below with its reason):
 1. Screw invariants (:mod:`axxb_cv.selection.invariants`): every motion's angle gap
    ``|theta_A - theta_B|`` and pitch gap ``|d_A - d_B|``, zero up to noise for any X.  Their
    25th percentiles give X-free noise scales (the lower quartile still measures the inliers
-   when up to ~75 % of the motions are corrupted, where the median would not).
+   when up to ~75 % of the motions are corrupted, where the median would not).  When the
+   motions' pose pairs ``(i, j)`` are known, the scales are those of each motion's *index
+   gap* ``|j - i|`` (see "Drift" below); otherwise one scale holds for all motions.
 2. The sampling pool: motions whose gaps are within ``_GATE_SIGMAS`` noise scales and whose
    rotation is at least ``min_rotation_deg`` away from 0 and from 180 degrees (at 0 the axis,
    at 180 the sign of the quaternion is not determined by the data, and the dual-quaternion
@@ -34,8 +36,40 @@ The algorithm, step by step (each constant is named below with its reason):
    ``N = log(1 - p) / log(1 - w^s)`` with ``p = stop_probability``, ``w`` the inlier ratio of the
    best consensus within the pool and ``s = min_samples``; skipped samples count as trials.
 5. Local optimisation: X is refitted on the consensus with ``final_method``; with the default
-   threshold the threshold is re-estimated from the consensus residuals; repeat until the
-   consensus no longer changes.
+   threshold the threshold is re-estimated from the consensus residuals (per index gap when
+   the pairs are known); repeat until the consensus no longer changes.
+
+Drift.  Poses that are measured by chaining relative measurements (visual odometry, dead
+reckoning) drift: the error of the motion between poses ``i`` and ``j`` grows with the number
+of steps ``|j - i|`` between them (a random walk: its standard deviation with the square root
+of the gap, faster for translations, whose error also takes the rotation drift times the
+lever arm; :func:`axxb_cv.synthetic.drift.drifting_poses` simulates it).  One threshold for
+all motions then either rejects the motions between distant poses, although no pose is an
+outlier, or accepts gross errors between near ones.  So, when the pose pairs are known
+(:meth:`DualQuaternionRANSAC.fit_poses`, ``fit(A, B, pairs)``, or motions recognised as all
+pairs ``i < j`` of a recording in cv2's order, which is what
+``calibrate_hand_eye(select="ransac")`` passes), every noise scale and threshold is a function
+of the gap fitted from the data:
+
+- the motions are binned by gap (bins growing geometrically, ``_GAP_BIN_RATIO``, with at least
+  ``_MIN_BIN_MOTIONS`` motions each, so that a bin's robust statistic is stable);
+- per bin the robust statistic of step 1 (X-free) or of step 5 (the consensus residuals);
+- the bin values made non-decreasing in the gap by isotonic regression weighted by the bin
+  counts (scikit-learn's ``isotonic_regression``): drift only adds error with the gap, and
+  pooling adjacent bins that violate this damps the noise of small bins.  No growth law is
+  assumed: the square root of a random walk, the faster growth of translations, and the
+  flat profile of white noise alone are all fitted;
+- every motion gets the value of its bin (bins without data the value of the nearest smaller
+  gap);
+- the caps and floors below apply per motion.  A motion whose fitted thresholds exceed the
+  caps (poses so far apart that their drift is of the order of the motions themselves) is not
+  judged by its residuals, which could neither tell drift from a gross error nor be trusted
+  with a threshold grown that far: it is an inlier when neither of its poses is an outlier
+  pose, as the judged motions tell (:func:`outlier_poses`; ``judged_mask_``).
+
+Without drift the profile is flat up to noise and the thresholds are those of a single scale;
+with only one bin (few motions, or consecutive pairs) the behaviour is exactly that of a
+single scale.
 
 The residual on SE(3) of a motion under X is the pair
 
@@ -43,13 +77,14 @@ The residual on SE(3) of a motion under X is the pair
 - translation: ``|R_A t_X + t_A - R_X t_B - t_X|`` (the input's length unit),
 
 the same as :class:`axxb_cv.HandEyeResult`'s, and a motion is an inlier when both are within
-their thresholds ``threshold_ = (rotation_deg, translation)``; ``residuals_`` is the larger of
-the two ratios residual / threshold (an inlier has ``residuals_ <= 1``).
+its thresholds ``motion_thresholds_[k] = (rotation_deg, translation)``; ``residuals_`` is the
+larger of the two ratios residual / threshold (an inlier has ``residuals_ <= 1``).
 """
 from __future__ import annotations
 
 import math
 from itertools import combinations
+from math import isqrt
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -67,6 +102,7 @@ from axxb_cv.solvers import solve_full
 
 __all__ = [
     "DualQuaternionRANSAC", "dual_quaternion_hypotheses", "dynamic_max_trials", "outlier_poses",
+    "recording_pairs",
 ]
 
 # --------------------------------------------------------------------------- constants
@@ -105,6 +141,19 @@ _EVAL_CHUNK = 1 << 17
 #: First batch of trials; doubled every batch.  With the defaults (``p = 0.99``, two-motion
 #: samples) the adaptive count is at most 16 once more than half of the pool are inliers.
 _FIRST_BATCH = 16
+#: Index-gap bins grow geometrically by this ratio: under a random walk the noise scale changes
+#: by its square root, ~12 % from one bin to the next, well below the margin between a
+#: threshold and the residuals it accepts.
+_GAP_BIN_RATIO = 1.25
+#: Least motions per gap bin: the median of 30 Maxwell-distributed residuals is within ~10 %
+#: of the true one (one standard deviation), the lower quartile of 30 half-normal invariant gaps
+#: within ~35 %, which the isotonic fit across bins and the wider first-stage threshold absorb.
+_MIN_BIN_MOTIONS = 30
+#: Motions recognised as all pairs of a recording when the composition ``A_ij = A_0j inv(A_0i)``
+#: (and likewise B) holds to this (rotation entries; translations relative to the largest one):
+#: rounding of products of float64 transforms is ~1e-15, while motions of different poses
+#: differ in the first digits.
+_COMPOSITION_TOLERANCE = 1e-9
 _EPS = np.finfo(float).eps
 
 
@@ -136,6 +185,115 @@ def dynamic_max_trials(n_inliers: int, n_samples: int, min_samples: int, probabi
     if denom == 1.0:
         return math.inf
     return float(abs(math.ceil(math.log(nom) / math.log(denom))))
+
+
+def recording_pairs(A: np.ndarray, B: np.ndarray):
+    """The pose pairs ``(i, j)`` of motions that are all pairs ``i < j`` of one recording, or None.
+
+    ``calibrate_hand_eye`` (``pairs="all"``, its default) and cv2 form the motions of ``n``
+    poses as every ``i < j`` in cv2's order (``i`` ascending, then ``j``); the first ``n - 1``
+    are then ``(0, j)``, and every motion is their composition
+    ``A_ij = inv(H_j) H_i = A_0j inv(A_0i)``, ``B_ij = C_j inv(C_i) = B_0j inv(B_0i)``.  This holds
+    to rounding for such motions whatever the poses (outliers included), and for nothing else.
+
+    Parameters
+    ----------
+    A, B : ndarray, shape (m, 4, 4)
+        Validated motions, any length unit.
+
+    Returns
+    -------
+    ndarray of int, shape (m, 2), or None
+        The pairs when ``m = n (n - 1) / 2`` for some ``n >= 3`` and every motion is the
+        composition above; None otherwise.
+    """
+    m = len(A)
+    n = (1 + isqrt(1 + 8 * m)) // 2
+    if n < 3 or n * (n - 1) // 2 != m:
+        return None
+    i, j = np.nonzero(np.tri(n, n, -1, dtype=bool).T)   # cv2's order, as axxb_cv.pairs
+    for T in (A, B):
+        P = np.concatenate([np.eye(4)[None], T[:n - 1]])  # P_k = T_0k, P_0 = I
+        P_inv = geo.se3_inverse(P)
+        scale = max(float(np.abs(T[:, :3, 3]).max()), _EPS)
+        # In chunks, so that the memory of the check is bounded whatever the number of motions.
+        for s in range(0, m, _EVAL_CHUNK):
+            sl = slice(s, s + _EVAL_CHUNK)
+            err = P[j[sl]] @ P_inv[i[sl]] - T[sl]
+            if (np.abs(err[:, :3, :3]).max() > _COMPOSITION_TOLERANCE
+                    or np.abs(err[:, :3, 3]).max() > _COMPOSITION_TOLERANCE * scale):
+                return None
+    return np.column_stack([i, j]).astype(np.intp)
+
+
+def _gap_bins(gaps: np.ndarray):
+    """Bins of index gaps: ``labels (m,)`` in order of the gap, and their number.
+
+    Distinct gaps are grouped by ``floor(log(gap) / log(_GAP_BIN_RATIO))``; a bin is closed at a
+    group boundary once it holds ``_MIN_BIN_MOTIONS`` motions, and a short last bin joins the
+    one before it.
+    """
+    u, inverse, counts = np.unique(gaps, return_inverse=True, return_counts=True)
+    group = np.floor(np.log(np.maximum(u, 1)) / np.log(_GAP_BIN_RATIO) + 1e-9).astype(np.intp)
+    label = np.empty(len(u), dtype=np.intp)
+    b, held = 0, 0
+    for k in range(len(u)):   # a loop over the distinct gaps (at most the number of poses)
+        label[k] = b
+        held += counts[k]
+        if held >= _MIN_BIN_MOTIONS and (k + 1 == len(u) or group[k + 1] != group[k]):
+            b, held = b + 1, 0
+    if held and b > 0:        # the last bin is short: it joins the one before
+        label[label == b] = b - 1
+    return label[inverse.ravel()], int(label.max()) + 1
+
+
+def _binned_statistic(values: np.ndarray, labels: np.ndarray, n_bins: int, q: float,
+                      mask: np.ndarray):
+    """Per bin the ``q``-quantile (linear interpolation, as ``np.quantile``) of the masked values.
+
+    Returns ``(stat (n_bins,), counts (n_bins,))``; ``stat`` is NaN in empty bins.  One sort of
+    all values by (bin, value) instead of a quantile per bin.
+    """
+    sel = np.flatnonzero(mask)
+    v, lab = values[sel], labels[sel]
+    order = np.lexsort((v, lab))
+    v = v[order]
+    counts = np.bincount(lab, minlength=n_bins)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    last = np.maximum(counts - 1, 0)
+    pos = q * last
+    lo = np.floor(pos).astype(np.intp)
+    hi = np.minimum(lo + 1, last)
+    frac = pos - lo
+    stat = np.full(n_bins, np.nan)
+    ok = counts > 0
+    a, b = v[start[ok] + lo[ok]], v[start[ok] + hi[ok]]
+    stat[ok] = a + (b - a) * frac[ok]
+    return stat, counts
+
+
+def _nondecreasing(stat: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Isotonic (non-decreasing) fit of bin values weighted by their counts; empty bins filled.
+
+    Empty bins take the fitted value of the nearest non-empty bin of a smaller gap (of the
+    first non-empty bin before it).
+    """
+    from sklearn.isotonic import isotonic_regression
+
+    ok = counts > 0
+    out = np.full(len(stat), np.nan)
+    if not ok.any():
+        return out
+    out[ok] = isotonic_regression(stat[ok], sample_weight=counts[ok].astype(float), increasing=True)
+    idx = np.maximum.accumulate(np.where(ok, np.arange(len(stat)), -1))
+    first = int(np.flatnonzero(ok)[0])
+    return out[np.where(idx < 0, first, idx)]
+
+
+def _span(values: np.ndarray, fmt: str = ".3g") -> str:
+    """``"a"`` for equal values, ``"a-b"`` (smallest to largest) otherwise: for messages."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    return f"{lo:{fmt}}" if lo == hi else f"{lo:{fmt}}-{hi:{fmt}}"
 
 
 # --------------------------------------------------------------------------- kernels
@@ -240,9 +398,13 @@ def _residual_quadratic_form(qA: np.ndarray, qB: np.ndarray) -> np.ndarray:
 
 
 class _Motions:
-    """Validated motions in normalised length units, with what every stage needs of them."""
+    """Validated motions in normalised length units, with what every stage needs of them.
 
-    def __init__(self, A: np.ndarray, B: np.ndarray):
+    ``pairs`` (m, 2), the pose indices ``(i, j)`` of the motions in temporal order, or None
+    when unknown; ``gaps`` are then ``|j - i|``.
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, pairs: np.ndarray | None = None):
         tA, tB = A[:, :3, 3], B[:, :3, 3]
         self.length_scale = translation_rms(tA, tB)     # PoseMotions' unit
         self.A_input, self.B_input = A, B
@@ -260,6 +422,32 @@ class _Motions:
         self.axis_B = self.dB[:, 1:4] / np.maximum(np.linalg.norm(self.dB[:, 1:4], axis=1), 1e-300)[:, None]
         self._residual_form = _residual_quadratic_form(self.dA[:, :4], self.dB[:, :4])
         self._RA_minus_I = (self.RA - np.eye(3)).reshape(-1, 3)
+        self.pairs = pairs
+        if pairs is None:
+            self.gaps = None
+            self.gap_labels, self.n_bins = np.zeros(len(A), dtype=np.intp), 1
+        else:
+            self.gaps = np.abs(pairs[:, 1] - pairs[:, 0])
+            self.gap_labels, self.n_bins = _gap_bins(self.gaps)
+
+    def profile(self, values: np.ndarray, q: float, mask: np.ndarray) -> np.ndarray:
+        """Per motion, the ``q``-quantile of ``values`` over the masked motions of its gap bin.
+
+        The bin values are made non-decreasing in the gap (:func:`_nondecreasing`).  With one
+        bin it is the plain quantile (``np.median`` for ``q = 0.5``) for every motion.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            NaN where no motion is masked at all.
+        """
+        if self.n_bins == 1:
+            if not mask.any():
+                return np.full(self.n, np.nan)
+            v = values[mask]
+            return np.full(self.n, np.median(v) if q == 0.5 else np.quantile(v, q))
+        stat, counts = _binned_statistic(values, self.gap_labels, self.n_bins, q, mask)
+        return _nondecreasing(stat, counts)[self.gap_labels]
 
     @property
     def n(self) -> int:
@@ -321,7 +509,8 @@ class DualQuaternionRANSAC(SelectorMixin):
         screw-invariant gaps (X-free), then ``3.5`` times the median residual of the consensus,
         re-estimated until the consensus is stable; capped at a third of the median gripper
         rotation angle and of the RMS motion translation (a larger threshold would accept
-        motions that X does not explain).
+        motions that X does not explain).  With `gap_thresholds` and known pose pairs, both
+        are functions of the index gap (module docstring, "Drift").
     max_trials : int, default 1000
         Most samples drawn (skipped ones included).
     min_samples : int, default 2
@@ -343,6 +532,13 @@ class DualQuaternionRANSAC(SelectorMixin):
         (their axis, or their quaternion's sign, is noise); they still count in the consensus.
     min_inliers : int, optional
         Least consensus; default ``max(min_samples + 2, ceil(0.1 m))`` for ``m`` motions.
+    gap_thresholds : bool, default True
+        With the default threshold and known pose pairs ``(i, j)`` (:meth:`fit_poses`,
+        ``fit(A, B, pairs)``, or motions recognised as all pairs of a recording,
+        :func:`recording_pairs`), let the noise scales and thresholds grow with the index gap
+        ``|j - i|``, as the drift of poses measured by odometry makes the errors grow; the
+        growth is fitted from the data (module docstring, "Drift").  False: one threshold for
+        all motions.
     random_state : None, int or numpy.random.Generator
         Normalised with ``numpy.random.default_rng`` at every ``fit``.
 
@@ -351,18 +547,33 @@ class DualQuaternionRANSAC(SelectorMixin):
     X_ : ndarray, shape (4, 4)
         X refitted on the consensus with ``final_method`` (cam2gripper eye-in-hand), input units.
     inlier_mask_ : ndarray of bool, shape (m,)
-        The consensus: ``residuals_ <= 1``.
+        The consensus: ``residuals_ <= 1`` for the motions in `judged_mask_` (all, without
+        drift), the verdict of their poses for the others.
     n_trials_ : int
         Samples drawn before the adaptive count (or ``max_trials``) was reached.
     n_skips_degenerate_, n_skips_inconsistent_ : int
         Of those, samples skipped for (near-)parallel axes or a failed solve, and for axis
         angles that differ between gripper and camera.
     residuals_ : ndarray, shape (m,)
-        ``max(rotation / threshold_[0], translation / threshold_[1])`` under ``X_``.
+        ``max(rotation / motion_thresholds_[:, 0], translation / motion_thresholds_[:, 1])``
+        under ``X_``; ``inlier_mask_`` is ``residuals_ <= 1`` where `judged_mask_`.
     rotation_residuals_deg_, translation_residuals_ : ndarray, shape (m,)
         The two residuals under ``X_``, degrees and the input's length unit.
+    motion_thresholds_ : ndarray, shape (m, 2)
+        ``(rotation_deg, translation)`` of every motion in the consensus test; the same in
+        every row unless the thresholds follow the index gap.
+    judged_mask_ : ndarray of bool, shape (m,)
+        Motions judged by their residuals.  All, unless the thresholds follow the index gap
+        and the noise of the largest gaps exceeds the caps: motions between poses that far
+        apart are inliers when neither of their poses is an outlier pose (most of its judged
+        motions outliers, :func:`outlier_poses`), and their `motion_thresholds_` are the
+        uncapped ones, the noise expected at their gap.
     threshold_ : ndarray, shape (2,)
-        ``(rotation_deg, translation)`` used for the consensus.
+        The median over the motions of `motion_thresholds_` (the threshold itself when it is
+        the same for all motions).
+    gaps_ : ndarray of int, shape (m,), or None
+        The index gaps ``|j - i|`` the thresholds followed; None when they were not used
+        (unknown pairs, ``gap_thresholds=False`` or a fixed `residual_threshold`).
     candidate_mask_ : ndarray of bool, shape (m,)
         The sampling pool: motions consistent in their screw invariants, rotating enough.
     invariant_gaps_ : ndarray, shape (m, 2)
@@ -392,7 +603,7 @@ class DualQuaternionRANSAC(SelectorMixin):
     def __init__(self, *, residual_threshold=None, max_trials=1000, min_samples=2,
                  stop_probability=0.99, final_method="park", final_options=None,
                  min_axis_angle_deg=10.0, min_rotation_deg=3.0, min_inliers=None,
-                 random_state=None):
+                 gap_thresholds=True, random_state=None):
         self.residual_threshold = residual_threshold
         self.max_trials = max_trials
         self.min_samples = min_samples
@@ -402,6 +613,7 @@ class DualQuaternionRANSAC(SelectorMixin):
         self.min_axis_angle_deg = min_axis_angle_deg
         self.min_rotation_deg = min_rotation_deg
         self.min_inliers = min_inliers
+        self.gap_thresholds = gap_thresholds
         self.random_state = random_state
 
     def _get_support_mask(self):
@@ -409,7 +621,7 @@ class DualQuaternionRANSAC(SelectorMixin):
         return self.inlier_mask_
 
     # ------------------------------------------------------------ fitting
-    def fit(self, A: ArrayLike, B: ArrayLike) -> "DualQuaternionRANSAC":
+    def fit(self, A: ArrayLike, B: ArrayLike, pairs: ArrayLike | None = None) -> "DualQuaternionRANSAC":
         """Find the consensus of corresponding motions ``A_k X = X B_k`` and X on it.
 
         Parameters
@@ -417,6 +629,11 @@ class DualQuaternionRANSAC(SelectorMixin):
         A, B : array_like, shape (m, 4, 4)
             Gripper and camera motions (eye-in-hand: ``A = inv(G_j) G_i``,
             ``B = C_j inv(C_i)``); validated with ``as_transform_batch``.
+        pairs : array_like of int, shape (m, 2), optional
+            The pose indices ``(i, j)`` of every motion, in temporal order of the poses: with
+            `gap_thresholds`, the thresholds follow the index gap ``|j - i|``.  Without them,
+            motions that are all pairs ``i < j`` of a recording in cv2's order (what
+            ``calibrate_hand_eye`` forms by default) are recognised (:func:`recording_pairs`).
 
         Returns
         -------
@@ -428,8 +645,17 @@ class DualQuaternionRANSAC(SelectorMixin):
             raise InvalidInputError(f"A and B must have the same number of motions; got A: {len(A)}, "
                                     f"B: {len(B)}")
         params = self._checked_params(poses=False)
+        ij = None
+        if pairs is not None:
+            arr = np.asarray(pairs)
+            if arr.shape != (len(A), 2):
+                raise InvalidInputError(f"pairs has shape {arr.shape}; expected ({len(A)}, 2), the pose "
+                                        "indices (i, j) of each motion")
+            ij = as_pairs(arr, int(np.max(arr, initial=0)) + 1)
+        elif self._gaps_used(params):
+            ij = recording_pairs(A, B)
         self._forget_fit()
-        self._fit_motions(_Motions(A, B), params)
+        self._fit_motions(_Motions(A, B, ij if self._gaps_used(params) else None), params)
         return self
 
     def fit_poses(self, T_gripper2base, T_target2cam, *, setup="eye_in_hand", pairs="all"):
@@ -442,7 +668,9 @@ class DualQuaternionRANSAC(SelectorMixin):
         setup : {"eye_in_hand", "eye_to_hand"}
             Eye-to-hand inverts the gripper poses (OpenCV's rule) and gives cam2base.
         pairs : {"all", "consecutive"} or array_like of int, shape (m, 2)
-            The motions: ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)`` for rows ``(i, j)``.
+            The motions: ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)`` for rows ``(i, j)``.  With
+            `gap_thresholds` the poses are taken to be in temporal order, and the thresholds
+            follow the index gap ``|j - i|``.
 
         Returns
         -------
@@ -468,7 +696,7 @@ class DualQuaternionRANSAC(SelectorMixin):
         Ginv = geo.se3_inverse(G)
         A = Ginv[j] @ G[i]
         B = C[j] @ geo.se3_inverse(C)[i]
-        motions = _Motions(A, B)
+        motions = _Motions(A, B, ij if self._gaps_used(params) else None)
         pose_only = get_method(params["final"]).kind is Kind.POSES
         if pose_only:
             params = dict(params, final="park", final_options={})
@@ -485,7 +713,7 @@ class DualQuaternionRANSAC(SelectorMixin):
                     "to refit with maximum likelihood")
             X = calibrate_hand_eye(G_in[keep], C[keep], method=self._method_name(),
                                    setup=setup, **(self.final_options or {})).X
-            self._set_result(motions, X, self.threshold_)
+            self._set_result(motions, X, self.motion_thresholds_, self.judged_mask_)
         return self
 
     # ------------------------------------------------------------ internals
@@ -496,6 +724,10 @@ class DualQuaternionRANSAC(SelectorMixin):
 
     def _method_name(self):
         return method_name(self.final_method)
+
+    def _gaps_used(self, params: dict) -> bool:
+        """Whether the thresholds may follow the index gap: the default threshold, and asked for."""
+        return bool(self.gap_thresholds) and params["threshold"] is None
 
     def _checked_params(self, poses: bool) -> dict:
         final = self._method_name()
@@ -570,8 +802,12 @@ class DualQuaternionRANSAC(SelectorMixin):
                 f"only {int(rotating.sum())} of {m} motions rotate by between {self.min_rotation_deg:g} "
                 f"and {180 - self.min_rotation_deg:g} deg on both sides; at least {s} are needed to "
                 "sample hypotheses (add motions that rotate by tens of degrees)")
-        sigma_angle = max(np.quantile(motions.angle_gap[rotating], 0.25) / _HALF_NORMAL_Q25, _SCALE_FLOOR)
-        sigma_pitch = max(np.quantile(motions.pitch_gap[rotating], 0.25) / _HALF_NORMAL_Q25, _SCALE_FLOOR)
+        # Per motion (m,): the scale of its index-gap bin, or one scale for all.
+        sigma_angle = np.maximum(motions.profile(motions.angle_gap, 0.25, rotating) / _HALF_NORMAL_Q25,
+                                 _SCALE_FLOOR)
+        sigma_pitch = np.maximum(motions.profile(motions.pitch_gap, 0.25, rotating) / _HALF_NORMAL_Q25,
+                                 _SCALE_FLOOR)
+        self.gaps_ = None if motions.gaps is None else np.asarray(motions.gaps)
 
         # 2. The sampling pool.
         pool_mask = (rotating & (motions.angle_gap <= _GATE_SIGMAS * sigma_angle)
@@ -582,8 +818,8 @@ class DualQuaternionRANSAC(SelectorMixin):
         if len(pool) < s:
             raise DegenerateMotionError(
                 f"no consensus: only {len(pool)} of {m} motions have consistent screw invariants "
-                f"(angle gap within {np.degrees(_GATE_SIGMAS * sigma_angle):.3g} deg, pitch gap within "
-                f"{_GATE_SIGMAS * sigma_pitch * L:.3g}); at least {s} are needed")
+                f"(angle gap within {_span(np.degrees(_GATE_SIGMAS * sigma_angle))} deg, pitch gap within "
+                f"{_span(_GATE_SIGMAS * sigma_pitch * L)}); at least {s} are needed")
 
         # All candidate axes within half the minimum angle of one line: every sample is degenerate.
         axes = motions.axis_A[pool]
@@ -597,16 +833,17 @@ class DualQuaternionRANSAC(SelectorMixin):
                 "axis and the translation along it are undetermined; add motions about an axis at "
                 "least 30 deg away")
 
-        # Thresholds in internal units: radians, RMS motion translations.
+        # Thresholds in internal units (radians, RMS motion translations), per motion: (2, m).
         cap = np.array([_MAX_THRESHOLD_FRACTION * float(np.median(motions.angle_A)),
-                        _MAX_THRESHOLD_FRACTION])
+                        _MAX_THRESHOLD_FRACTION])[:, None]
+        floor = _MEDIAN_FACTOR * _MAXWELL_MEDIAN * _SCALE_FLOOR
         fixed = params["threshold"]
         if fixed is not None:
-            tau = np.array([np.deg2rad(fixed[0]), fixed[1] / L])
+            tau = np.repeat(np.array([[np.deg2rad(fixed[0])], [fixed[1] / L]]), m, axis=1)
         else:
-            tau = _MINIMAL_SAMPLE_INFLATION * _MEDIAN_FACTOR * _MAXWELL_MEDIAN * np.array(
+            tau = _MINIMAL_SAMPLE_INFLATION * _MEDIAN_FACTOR * _MAXWELL_MEDIAN * np.stack(
                 [sigma_angle, sigma_pitch])
-            tau = np.maximum(np.minimum(tau, cap), _MEDIAN_FACTOR * _MAXWELL_MEDIAN * _SCALE_FLOOR)
+            tau = np.maximum(np.minimum(tau, cap), floor)
 
         # 3-4. Trials.
         best = self._search(motions, pool, tau, rng, params, sigma_angle)
@@ -616,6 +853,7 @@ class DualQuaternionRANSAC(SelectorMixin):
                 f"({self.n_skips_degenerate_} had (near-)parallel axes, {self.n_skips_inconsistent_} "
                 f"inconsistent axis angles) among {len(pool)} candidate motions of {m}")
         inliers = best
+        judged = np.ones(m, dtype=bool)
 
         # 5. Local optimisation: refit, re-estimate the threshold, until the consensus is stable.
         for _ in range(_MAX_REFITS):
@@ -624,9 +862,12 @@ class DualQuaternionRANSAC(SelectorMixin):
             X = self._refit(motions, inliers, params)
             rot, trans = motions.residuals(X)
             if fixed is None:
-                tau = _MEDIAN_FACTOR * np.array([np.median(rot[inliers]), np.median(trans[inliers])])
-                tau = np.maximum(np.minimum(tau, cap), _MEDIAN_FACTOR * _MAXWELL_MEDIAN * _SCALE_FLOOR)
-            new = (rot <= tau[0]) & (trans <= tau[1])
+                # The median of the consensus residuals of each motion's gap bin (of all).
+                tau = _MEDIAN_FACTOR * np.stack([motions.profile(rot, 0.5, inliers),
+                                                 motions.profile(trans, 0.5, inliers)])
+                judged = self._judged(motions, tau, cap)
+                tau = np.where(judged, np.maximum(np.minimum(tau, cap), floor), tau)
+            new = self._verdict(motions, (rot <= tau[0]) & (trans <= tau[1]), judged)
             if np.array_equal(new, inliers):
                 break
             inliers = new
@@ -634,23 +875,63 @@ class DualQuaternionRANSAC(SelectorMixin):
         if count < min_inliers:
             raise DegenerateMotionError(
                 f"no consensus: the best of {self.n_trials_} hypotheses explains {count} of {m} motions "
-                f"within {np.degrees(tau[0]):.3g} deg and {tau[1] * L:.3g} (at least {min_inliers} "
+                f"within {_span(np.degrees(tau[0]))} deg and {_span(tau[1] * L)} (at least {min_inliers} "
                 f"needed); {len(pool)} motions had consistent screw invariants")
-        self._set_result(motions, X, np.array([np.degrees(tau[0]), tau[1] * L]))
+        self._set_result(motions, X, np.column_stack([np.degrees(tau[0]), tau[1] * L]), judged)
 
-    def _set_result(self, motions: _Motions, X: np.ndarray, threshold: np.ndarray) -> None:
+    @staticmethod
+    def _judged(motions: _Motions, tau: np.ndarray, cap: np.ndarray) -> np.ndarray:
+        """Which motions the residual test can judge: those whose gap's thresholds are within the caps.
+
+        Between poses so far apart that the noise at their gap exceeds the caps, a residual test
+        would either reject motions that only drifted or, with the threshold grown to the
+        noise, accept gross errors; such motions take the verdict of their poses instead
+        (:meth:`_verdict`), which the judged motions give (the nearest poses are judged first,
+        and a chain of neighbours already judges every pose).  When none is judged (or the pairs
+        are unknown), every motion is judged with the capped thresholds, as with one threshold
+        for all.
+        """
+        if motions.pairs is None:
+            return np.ones(motions.n, dtype=bool)
+        judged = np.all(tau <= cap, axis=0)
+        return judged if judged.any() else np.ones(motions.n, dtype=bool)
+
+    @staticmethod
+    def _verdict(motions: _Motions, inliers: np.ndarray, judged: np.ndarray) -> np.ndarray:
+        """Inliers: judged motions within their thresholds, the others when neither pose is an outlier.
+
+        ``inliers`` (m,) is the residual test of every motion.  A pose is an outlier when most
+        of its judged motions are (:func:`outlier_poses`, which discounts the motions of the
+        poses flagged before it).
+        """
+        if judged.all():
+            return inliers
+        i, j = motions.pairs[:, 0], motions.pairs[:, 1]
+        flagged = outlier_poses(motions.pairs[judged], inliers[judged], int(motions.pairs.max()) + 1)
+        return np.where(judged, inliers, ~(flagged[i] | flagged[j]))
+
+    def _set_result(self, motions: _Motions, X: np.ndarray, thresholds: np.ndarray,
+                    judged: np.ndarray) -> None:
+        """Attributes of the fit from X, the per-motion thresholds (m, 2) in input units and
+        which motions the residual test judges (m,)."""
         rot, trans = motions.residuals(X)
-        tau = np.array([np.deg2rad(threshold[0]), threshold[1] / motions.length_scale])
+        tau = np.array([np.deg2rad(thresholds[:, 0]), thresholds[:, 1] / motions.length_scale])
         self.X_ = X
-        self.threshold_ = threshold
+        self.motion_thresholds_ = thresholds
+        self.threshold_ = np.median(thresholds, axis=0)
+        self.judged_mask_ = judged
         self.rotation_residuals_deg_ = np.degrees(rot)
         self.translation_residuals_ = trans * motions.length_scale
         self.residuals_ = np.maximum(rot / tau[0], trans / tau[1])
-        self.inlier_mask_ = self.residuals_ <= 1.0
+        self.inlier_mask_ = self._verdict(motions, self.residuals_ <= 1.0, judged)
 
     def _search(self, motions: _Motions, pool: np.ndarray, tau: np.ndarray, rng, params: dict,
-                sigma_angle: float):
-        """The trial loop; sets ``n_trials_`` and the skip counts, returns the best consensus."""
+                sigma_angle: np.ndarray):
+        """The trial loop; sets ``n_trials_`` and the skip counts, returns the best consensus.
+
+        ``tau`` (2, m) are the thresholds and ``sigma_angle`` (m,) the angle noise scales of the
+        motions (internal units).
+        """
         s, max_trials, p = params["s"], params["max_trials"], params["p"]
         P = len(pool)
         in_pool = np.zeros(motions.n, dtype=bool)
@@ -676,7 +957,7 @@ class DualQuaternionRANSAC(SelectorMixin):
             # about sigma / (2 sin(theta / 2)) per axis (the quaternion's vector part moves by
             # half the rotation noise), four axes per pair.
             half = np.sin(0.5 * motions.angle_A[sample])
-            axis_noise = sigma_angle / (2.0 * np.maximum(half, 1e-12))
+            axis_noise = sigma_angle[sample] / (2.0 * np.maximum(half, 1e-12))
             gap = np.abs(np.arccos(np.clip(cosA, -1, 1)) - np.arccos(np.clip(cosB, -1, 1)))
             pair_tol = np.stack([_GATE_SIGMAS * np.sqrt(2.0 * (axis_noise[:, u] ** 2 + axis_noise[:, v] ** 2))
                                  for u, v in combos], axis=1)

@@ -270,6 +270,11 @@ class VectorQuantizationSelector(SelectorMixin):
     that straddle its equator), and the representative is chosen by the information it
     adds rather than by its angle alone.
 
+    See Also
+    --------
+    axxb_cv.selection.InformationSelector : the same candidates and cells, the motions chosen
+        by the determinant of their information about X, any number per cell.
+
     Examples
     --------
     >>> A, B, pairs = candidate_motions(T_gripper2base, T_target2cam, step=4)  # doctest: +SKIP
@@ -353,42 +358,11 @@ class VectorQuantizationSelector(SelectorMixin):
             pose_pairs = _pose_pairs(pairs, len(A))
         rng = np.random.default_rng(self.random_state)
 
-        wA, wB = geo.so3_log(A[:, :3, :3]), geo.so3_log(B[:, :3, :3])
-        thA, thB = np.linalg.norm(wA, axis=1), np.linalg.norm(wB, axis=1)
-        axis_ok = thA >= max(lo, 1e-12)
-        nA = np.zeros_like(wA)
-        nA[axis_ok] = wA[axis_ok] / thA[axis_ok, None]
-        nB = np.divide(wB, thB[:, None], out=np.zeros_like(wB), where=thB[:, None] > 0)
+        thA, nA, axis_ok, eligible = _eligibility(A, B, lo, hi, sig)
         self.rotation_angles_deg_ = np.degrees(thA)
-
-        # Screw invariants: A = X B X^-1 keeps the angle and the translation along the axis
-        # (n . t), so their differences measure noise and outliers without knowing X.
-        in_range = axis_ok & (thA <= hi)
-        eligible = in_range.copy()
-        if np.count_nonzero(in_range) >= 2:
-            scale = float(np.sqrt(np.mean(np.sum(A[in_range, :3, 3] ** 2, axis=1)))) or 1.0
-            e_theta = (thA - thB)[in_range]
-            pitch_A = np.einsum("ka,ka->k", nA[in_range], A[in_range, :3, 3])
-            pitch_B = np.einsum("ka,ka->k", nB[in_range], B[in_range, :3, 3])
-            e_pitch = pitch_A - pitch_B
-            eligible[in_range] = (_robust_inliers(e_theta, sig, 1e-9)
-                                  & _robust_inliers(e_pitch, sig, 1e-9 * scale))
         self.eligible_mask_ = eligible
         cand = np.flatnonzero(eligible)
-        if cand.size < 2:
-            raise DegenerateMotionError(
-                f"only {cand.size} of {len(A)} candidate motions rotate between "
-                f"{np.degrees(lo):g} and {np.degrees(hi):g} deg with consistent gripper and camera "
-                f"motions (largest gripper rotation {np.degrees(thA.max(initial=0.0)):.3g} deg); at "
-                "least 2 with non-parallel axes are needed: use pose pairs further apart in time"
-            )
-
-        # Codebook from a random subsample of the eligible axes, then every axis assigned.
-        emb = axis_embedding(nA)
-        fit_idx = cand if cand.size <= n_fit else rng.choice(cand, size=n_fit, replace=False)
-        centers = self._kmeans(emb[fit_idx], min(k, fit_idx.size), n_init, rng)
-        labels = np.full(len(A), -1, dtype=np.intp)
-        labels[axis_ok] = _nearest(emb[axis_ok], centers)
+        centers, labels = _codebook(nA, axis_ok, cand, k, n_fit, n_init, rng)
 
         # From each cell its largest eligible rotations, then the greedy information order
         # with at most max_per_cluster per cell, disjoint poses and non-parallel axes.
@@ -422,22 +396,6 @@ class VectorQuantizationSelector(SelectorMixin):
             "record more poses"
         )
 
-    @staticmethod
-    def _kmeans(E, k, n_init, rng):
-        """k-means centres (scikit-learn) of embeddings E (p, 6); empty cells dropped."""
-        from sklearn.cluster import KMeans
-        from sklearn.exceptions import ConvergenceWarning
-
-        km = KMeans(n_clusters=k, n_init=n_init, random_state=int(rng.integers(2 ** 31 - 1)),
-                    max_iter=100)
-        with warnings.catch_warnings():
-            # Fewer distinct axes than cells (e.g. exact, repeated motions) is handled below
-            # by dropping the cells that received no point.
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            km.fit(E)
-        used = np.unique(km.labels_)
-        return km.cluster_centers_[used]
-
     def select(self, A, B, pairs=None):
         """Fit on the candidates and return the selected motions.
 
@@ -456,6 +414,95 @@ class VectorQuantizationSelector(SelectorMixin):
         """
         A, B = self._fit(A, B, pairs)
         return A[self.selected_], B[self.selected_]
+
+
+def _eligibility(A, B, lo, hi, sig):
+    """Step 1 of the selection (VectorQuantizationSelector's Notes): angles, axes, eligibility.
+
+    Parameters
+    ----------
+    A, B : ndarray, shape (m, 4, 4)
+        Validated candidate motions.
+    lo, hi : float
+        Gripper rotation range of eligible candidates (radians).
+    sig : float
+        Half-width of the screw-invariant consistency test, robust standard deviations.
+
+    Returns
+    -------
+    angles : ndarray, shape (m,)
+        Gripper rotation angles (radians).
+    axes : ndarray, shape (m, 3)
+        Unit gripper rotation axes (zero where the angle is below ``lo``).
+    axis_ok : ndarray of bool, shape (m,)
+        Angle at least ``lo``: the axis is defined well enough to be quantized.
+    eligible : ndarray of bool, shape (m,)
+        In range and consistent.
+
+    Raises
+    ------
+    DegenerateMotionError
+        With fewer than two eligible candidates.
+    """
+    wA, wB = geo.so3_log(A[:, :3, :3]), geo.so3_log(B[:, :3, :3])
+    thA, thB = np.linalg.norm(wA, axis=1), np.linalg.norm(wB, axis=1)
+    axis_ok = thA >= max(lo, 1e-12)
+    nA = np.zeros_like(wA)
+    nA[axis_ok] = wA[axis_ok] / thA[axis_ok, None]
+    nB = np.divide(wB, thB[:, None], out=np.zeros_like(wB), where=thB[:, None] > 0)
+
+    # Screw invariants: A = X B X^-1 keeps the angle and the translation along the axis
+    # (n . t), so their differences measure noise and outliers without knowing X.
+    in_range = axis_ok & (thA <= hi)
+    eligible = in_range.copy()
+    if np.count_nonzero(in_range) >= 2:
+        scale = float(np.sqrt(np.mean(np.sum(A[in_range, :3, 3] ** 2, axis=1)))) or 1.0
+        e_theta = (thA - thB)[in_range]
+        pitch_A = np.einsum("ka,ka->k", nA[in_range], A[in_range, :3, 3])
+        pitch_B = np.einsum("ka,ka->k", nB[in_range], B[in_range, :3, 3])
+        e_pitch = pitch_A - pitch_B
+        eligible[in_range] = (_robust_inliers(e_theta, sig, 1e-9)
+                              & _robust_inliers(e_pitch, sig, 1e-9 * scale))
+    n_eligible = int(np.count_nonzero(eligible))
+    if n_eligible < 2:
+        raise DegenerateMotionError(
+            f"only {n_eligible} of {len(A)} candidate motions rotate between "
+            f"{np.degrees(lo):g} and {np.degrees(hi):g} deg with consistent gripper and camera "
+            f"motions (largest gripper rotation {np.degrees(thA.max(initial=0.0)):.3g} deg); at "
+            "least 2 with non-parallel axes are needed: use pose pairs further apart in time"
+        )
+    return thA, nA, axis_ok, eligible
+
+
+def _codebook(axes, axis_ok, cand, k, n_fit, n_init, rng):
+    """Step 2: k-means cells of the axes, fitted on a subsample of the eligible ones.
+
+    Returns ``(centers (c, 6), labels (m,))``: the cells' centres in the embedding of
+    :func:`axis_embedding` (empty cells dropped) and every candidate's cell (-1 where
+    ``axis_ok`` is False).
+    """
+    emb = axis_embedding(axes)
+    fit_idx = cand if cand.size <= n_fit else rng.choice(cand, size=n_fit, replace=False)
+    centers = _kmeans(emb[fit_idx], min(k, fit_idx.size), n_init, rng)
+    labels = np.full(len(axes), -1, dtype=np.intp)
+    labels[axis_ok] = _nearest(emb[axis_ok], centers)
+    return centers, labels
+
+
+def _kmeans(E, k, n_init, rng):
+    """k-means centres (scikit-learn) of embeddings E (p, 6); empty cells dropped."""
+    from sklearn.cluster import KMeans
+    from sklearn.exceptions import ConvergenceWarning
+
+    km = KMeans(n_clusters=k, n_init=n_init, random_state=int(rng.integers(2 ** 31 - 1)),
+                max_iter=100)
+    with warnings.catch_warnings():
+        # Fewer distinct axes than cells (e.g. exact, repeated motions) is handled below
+        # by dropping the cells that received no point.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        km.fit(E)
+    used = np.unique(km.labels_)
+    return km.cluster_centers_[used]
 
 
 def _pose_pairs(pairs, m):

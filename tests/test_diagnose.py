@@ -464,7 +464,7 @@ def test_select_strings_run_with_the_default_estimators():
     scene = random_scene(20, rotation_noise=1e-3, translation_noise=1e-3, max_angle_deg=45,
                          random_state=2)
     G, C = scene.T_gripper2base, scene.T_target2cam
-    for select in ("ransac", "vq"):
+    for select in ("ransac", "vq", "info"):
         result = axxb_cv.calibrate_hand_eye(G, C, method="park", select=select)
         assert result.extras["selection"]["method"] == select
         assert geo.rotation_distance_deg(result.R, scene.R_true) < 0.5

@@ -6,13 +6,14 @@ import pytest
 from sklearn.base import clone
 
 import axxb_cv
-from axxb_cv.selection import DualQuaternionRANSAC, VectorQuantizationSelector
+from axxb_cv.selection import DualQuaternionRANSAC, InformationSelector, VectorQuantizationSelector
 from axxb_cv.synthetic import continuous_trajectory, random_scene
 
 
 @pytest.mark.parametrize("make", [
     lambda: DualQuaternionRANSAC(max_trials=200, random_state=1),
     lambda: VectorQuantizationSelector(12, random_state=1),
+    lambda: InformationSelector(12, random_state=1),
     lambda: axxb_cv.OnlineHandEye("gradient", iterations=20),
 ])
 def test_clone_get_params_set_params(make):

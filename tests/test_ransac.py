@@ -451,3 +451,113 @@ def test_a_failed_fit_leaves_no_stale_attributes():
     with pytest.raises(DegenerateMotionError):
         est.fit(_random_rigid(rng, 100), _random_rigid(rng, 100))
     assert not hasattr(est, "X_") and not hasattr(est, "outlier_poses_")
+
+
+# ----------------------------------------------------------------------------- drift
+# Camera poses from visual odometry (axxb_cv.synthetic.drift): the error of a motion grows with
+# the index gap of its poses.  The scenario (200 stations, 19,900 motions, a step drift of
+# 8 mrad and 2 mm per component on top of 0.3 mrad / 0.3 mm white noise) was tuned on seeds
+# 0-7, where one threshold for all motions flags good poses on two of them (31 and 10 of the
+# 200) and, with 20 % of the poses corrupted, gets the outlier poses wrong on three; the tests
+# run on the held-out seeds 1000-1007 (one threshold for all flags one good pose on 1005).
+DRIFT = dict(rotation_drift=8e-3, translation_drift=2e-3)
+
+
+def _drifting_case(seed, fraction=0.0):
+    from axxb_cv.synthetic import drifting_poses
+    scene = random_scene(200, max_angle_deg=45.0, rotation_noise=3e-4, translation_noise=3e-4,
+                         random_state=seed)
+    C = drifting_poses(scene.T_target2cam, random_state=seed, **DRIFT).T_target2cam
+    if fraction == 0.0:
+        return scene, C, C, np.zeros(len(C), dtype=bool)
+    C_bad, bad = corrupt_poses(C, fraction, random_state=seed)
+    return scene, C, C_bad, bad
+
+
+@pytest.mark.slow
+def test_drift_alone_keeps_every_pose_and_gives_the_plain_estimate():
+    # No pose is an outlier: select="ransac" flags none and keeps all but the tail of the
+    # residuals (measured: at most 16 of the 19,900 motions dropped), so X is Park's on all the
+    # motions to within a small fraction of its error (Park: 0.37-1.22 deg, 3-20 mm from the
+    # truth on the held-out seeds).
+    for seed in SEEDS:
+        scene, C, _, _ = _drifting_case(seed)
+        G = scene.T_gripper2base
+        plain = axxb_cv.calibrate_hand_eye(G, C, method="park")
+        result = axxb_cv.calibrate_hand_eye(G, C, method="park", select="ransac", random_state=seed)
+        assert result.extras["selection"]["outlier_poses"] == [], seed
+        assert result.n_motions >= 0.99 * plain.n_motions, seed
+        assert_transform_close(result.X, plain.X, rot_deg=0.02, trans=5e-4, msg=f"seed {seed}")
+        est = result.extras["selection"]["estimator"]
+        assert est.gaps_ is not None and est.gaps_.max() == 199   # the pairs were recognised
+
+
+@pytest.mark.slow
+def test_drift_with_corrupted_poses_flags_exactly_them():
+    ours, plain = [], []
+    for seed in SEEDS:
+        scene, C, C_bad, bad = _drifting_case(seed, 0.2)
+        G = scene.T_gripper2base
+        result = axxb_cv.calibrate_hand_eye(G, C_bad, method="park", select="ransac", random_state=seed)
+        assert result.extras["selection"]["outlier_poses"] == sorted(np.flatnonzero(bad).tolist()), seed
+        ours.append(transform_errors(result.X, scene.X_true))
+        plain.append(transform_errors(axxb_cv.calibrate_hand_eye(G, C, method="park").X, scene.X_true))
+    # Against Park on the same drifting poses without the corruption (RMS over the 8 scenes, as
+    # for the clean case above); measured 1.12x in rotation and 0.91x in translation (1.29x and
+    # 1.18x on the tuning seeds).
+    rms_ours, rms_plain = _rms(np.array(ours)), _rms(np.array(plain))
+    assert rms_ours[0] <= 1.5 * rms_plain[0] and rms_ours[1] <= 1.5 * rms_plain[1], (rms_ours, rms_plain)
+
+
+def test_one_threshold_for_all_flags_good_poses_under_drift():
+    # What the gap thresholds fix, on tuning seed 1: with one threshold for all motions the
+    # consensus loses the motions between distant poses and good poses are flagged.
+    scene, C, _, _ = _drifting_case(1)
+    G = scene.T_gripper2base
+    single = DualQuaternionRANSAC(gap_thresholds=False, random_state=0).fit_poses(G, C)
+    assert single.gaps_ is None and len(single.outlier_poses_) >= 10
+    est = DualQuaternionRANSAC(random_state=0).fit_poses(G, C)
+    assert len(est.outlier_poses_) == 0 and est.inlier_mask_.mean() > 0.99
+    # The thresholds grow with the gap; beyond the caps the motions take their poses' verdict.
+    order = np.argsort(est.gaps_, kind="stable")
+    assert np.all(np.diff(est.motion_thresholds_[order], axis=0) >= -1e-12)
+    assert est.judged_mask_[est.gaps_ == 1].all() and not est.judged_mask_[est.gaps_ == 199].any()
+
+
+def test_pairs_are_recognised_or_given():
+    from axxb_cv.selection.ransac import recording_pairs
+    scene, C, _, _ = _drifting_case(2)
+    G = scene.T_gripper2base[:40]
+    C = C[:40]
+    A, B = _motions(G, C)
+    i, j = np.triu_indices(40, 1)
+    np.testing.assert_array_equal(recording_pairs(A, B), np.column_stack([i, j]))
+    # Any other order, or motions that are not compositions of poses, are not recognised.
+    assert recording_pairs(A[::-1], B[::-1]) is None
+    B_conj = B.copy()
+    B_conj[100] = B[100] @ B[7]
+    assert recording_pairs(A, B_conj) is None
+    assert recording_pairs(A[:-1], B[:-1]) is None
+    # fit(A, B) recognises them; fit(A, B, pairs) and fit_poses agree with it.
+    a = DualQuaternionRANSAC(random_state=0).fit(A, B)
+    b = DualQuaternionRANSAC(random_state=0).fit(A, B, np.column_stack([i, j]))
+    c = DualQuaternionRANSAC(random_state=0).fit_poses(G, C)
+    np.testing.assert_array_equal(a.gaps_, j - i)
+    for other in (b, c):
+        np.testing.assert_array_equal(other.inlier_mask_, a.inlier_mask_)
+        np.testing.assert_array_equal(other.motion_thresholds_, a.motion_thresholds_)
+    with pytest.raises(InvalidInputError, match=r"pairs has shape \(779, 2\)"):
+        DualQuaternionRANSAC().fit(A, B, np.column_stack([i, j])[:-1])
+
+
+def test_gap_thresholds_without_drift_stay_those_of_one_scale():
+    # White noise only: the fitted profile is flat up to the noise of its bins, so the
+    # thresholds of near and far motions differ by far less than drift makes them.
+    scene = random_scene(60, rotation_noise=1e-3, translation_noise=1e-3, random_state=4)
+    est = DualQuaternionRANSAC(random_state=0).fit_poses(scene.T_gripper2base, scene.T_target2cam)
+    single = DualQuaternionRANSAC(gap_thresholds=False, random_state=0).fit_poses(
+        scene.T_gripper2base, scene.T_target2cam)
+    assert est.gaps_ is not None and est.judged_mask_.all() and est.inlier_mask_.all()
+    ratio = est.motion_thresholds_ / single.threshold_
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), (ratio.min(axis=0), ratio.max(axis=0))
+    assert_transform_close(est.X_, single.X_, rot_deg=0.02, trans=5e-4)

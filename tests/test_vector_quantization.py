@@ -429,3 +429,121 @@ def test_bad_motions_raise(small):
     neg[3, 1] = -1
     with pytest.raises(InvalidInputError, match=r"pairs\[3\]"):
         VectorQuantizationSelector(10).fit(A[:100], B[:100], neg)
+
+
+# ----------------------------------------------------------------------------- information-based
+# InformationSelector: the same candidates and cells, the motions chosen greedily by the
+# determinant of M = sum (I - R_A)^T (I - R_A).  Its defaults were chosen on the recordings of
+# seeds 0-9 (benchmarks/bench_selection_information.py); the accuracy test runs on the held-out
+# recordings 100-109, which the benchmark reports separately.
+from axxb_cv.selection import InformationSelector                      # noqa: E402
+from axxb_cv.selection.information import motion_information          # noqa: E402
+
+INFO_HELD_OUT = range(100, 110)
+INFO_DRAWS = 10
+
+
+def test_motion_information_is_the_textbook_form():
+    # (I - R)^T (I - R) = 2 (1 - cos theta) (I - n n^T) for a rotation by theta about n.
+    rng = np.random.default_rng(0)
+    n = _unit(rng, 20)
+    theta = rng.uniform(0.1, 3.0, 20)
+    M = motion_information(geo.so3_exp(theta[:, None] * n))
+    expected = (2.0 * (1.0 - np.cos(theta)))[:, None, None] * (np.eye(3) - n[:, :, None] * n[:, None, :])
+    np.testing.assert_allclose(M, expected, atol=1e-12)
+    np.testing.assert_allclose(M @ n[:, :, None], 0.0, atol=1e-12)   # nothing about the own axis
+
+
+def test_information_selection_carries_more_information(experiment):
+    # Noise-free facts of the selected geometry on the issue's recording (seed 0): the
+    # trace of M^-1 (the summed variance of X's rotation and, up to the noise ratio, of its
+    # translation, for Park) is below half that of the best of 20 random draws (measured
+    # 0.37 against 0.76), and log det M above VQ's (6.9 against 5.8).
+    e = experiment
+    A, B, pairs = e["A"], e["B"], e["pairs"]
+    t0 = time.perf_counter()
+    sel = InformationSelector(N_SELECT, random_state=0).fit(A, B, pairs)
+    seconds = time.perf_counter() - t0
+    s = sel.selected_
+    Mi = motion_information(A)
+    trace_inv = lambda idx: float(np.trace(np.linalg.inv(Mi[idx].sum(axis=0))))   # noqa: E731
+    rng = np.random.default_rng(1)
+    best_random = min(trace_inv(rng.choice(len(A), N_SELECT, replace=False)) for _ in range(20))
+    assert trace_inv(s) < 0.5 * best_random
+    assert np.linalg.slogdet(sel.information_)[1] > np.linalg.slogdet(Mi[e["sel"].selected_].sum(axis=0))[1]
+    np.testing.assert_allclose(sel.information_, Mi[s].sum(axis=0), atol=1e-12)
+    # The constraints: distinct motions, disjoint poses, axes at least 2 deg apart, eligible only.
+    assert len(s) == N_SELECT and len(np.unique(s)) == len(s)
+    assert len(np.unique(pairs[s])) == 2 * len(s)
+    assert sel.separation_deg_[0] == 90.0 and np.all(sel.separation_deg_[1:] >= 2.0)
+    assert np.all(sel.eligible_mask_[s])
+    # log det is submodular: the greedy gains never increase.
+    assert np.all(np.diff(sel.gains_) <= 1e-9)
+    # Under 2 s on 124,750 candidates (about 0.35 s on a quiet 2-core machine; 4 s leaves room
+    # for a busy one).
+    assert seconds < 4.0
+
+
+def test_information_selection_recognises_the_pairs_and_serves_calibrate_hand_eye(small):
+    G, C, X, A, B, pairs = small
+    given = InformationSelector(20, random_state=0).fit(A, B, pairs)
+    found = InformationSelector(20, random_state=0).fit(A, B)
+    # All pairs of the 150 subsampled poses in cv2's order: recognised, indices of those poses.
+    np.testing.assert_array_equal(found.pairs_, pairs // 4)
+    np.testing.assert_array_equal(found.selected_, given.selected_)
+    result = axxb_cv.calibrate_hand_eye(G[::4], C[::4], method="park", select=InformationSelector(random_state=0))
+    kept = result.extras["selection"]["inlier_pairs"]
+    assert len(kept) == 50 and len(np.unique(kept)) == 100
+    assert_transform_close(result.X, X, rot_deg=0.3, trans=5e-3)   # noise 2 mrad, 2 mm
+
+
+@pytest.mark.parametrize("params, word", [
+    ({"n_select": 1}, "n_select"),
+    ({"pool_per_cluster": 0}, "pool_per_cluster"),
+    ({"n_clusters": 0}, "n_clusters"),
+    ({"min_angle_deg": 30.0, "max_angle_deg": 20.0}, "min_angle_deg"),
+    ({"max_pose_uses": 0}, "max_pose_uses"),
+])
+def test_information_selector_bad_parameters_raise_at_fit(small, params, word):
+    _, _, _, A, B, _ = small
+    with pytest.raises(InvalidInputError, match=word):
+        InformationSelector(**{"n_select": 10, **params}).fit(A[:100], B[:100])
+
+
+def test_information_selector_parallel_axes_raise():
+    scene = parallel_axis_scene(40, rotation_noise=0.0, translation_noise=0.0, random_state=0)
+    A, B, pairs = candidate_motions(scene.T_gripper2base, scene.T_target2cam)
+    with pytest.raises(DegenerateMotionError, match="no second one"):
+        InformationSelector(10, random_state=0).fit(A, B, pairs)
+
+
+@pytest.mark.slow
+def test_information_selection_beats_random_and_consecutive_on_held_out_recordings():
+    # The targets: 50 selected motions more accurate (Park) than the mean of 50 random candidates
+    # on >= 9 of 10 recordings and >= 2x more accurate than 50 consecutive motions on all, in
+    # rotation and translation.  One recording is one draw of the noise, and the benchmark's
+    # re-draws put the chance of winning one comparison at ~0.9, so the bounds here are a
+    # tolerance below the measured ones: 8 of 10 and a geometric-mean ratio of 1.4 (measured on
+    # these recordings: 10/10 and 10/10, ratios 2.61 and 2.25; >= 2x consecutive on 10/10).  A
+    # selection no better than random fails both.
+    wins, con, ratios = np.zeros(2, dtype=int), np.zeros(2, dtype=int), []
+    for seed in INFO_HELD_OUT:
+        G, C, X_true = continuous_trajectory(N_POSES, rotation_noise=0.002, translation_noise=0.002,
+                                             random_state=seed)
+        A, B, pairs = candidate_motions(G, C, step=STEP)
+        s = InformationSelector(N_SELECT, random_state=seed).fit(A, B, pairs).selected_
+        err = np.array(transform_errors(axxb_cv.solve_axxb(A[s], B[s], method="park"), X_true))
+        rng = np.random.default_rng(10_000 + seed)
+        rnd = np.mean([transform_errors(axxb_cv.solve_axxb(A[d], B[d], method="park"), X_true)
+                       for d in (rng.choice(len(A), N_SELECT, replace=False) for _ in range(INFO_DRAWS))],
+                      axis=0)
+        Ac, Bc, _ = candidate_motions(G, C, step=STEP, pairs="consecutive")
+        err_con = np.array(transform_errors(axxb_cv.solve_axxb(Ac[:N_SELECT], Bc[:N_SELECT], method="park"),
+                                            X_true))
+        wins += err < rnd
+        con += 2.0 * err <= err_con
+        ratios.append(rnd / err)
+    g = np.exp(np.mean(np.log(ratios), axis=0))
+    print(f"\nwins vs random {wins}, >= 2x consecutive {con}, geometric-mean ratio {g}")
+    assert np.all(wins >= 8) and np.all(g >= 1.4), (wins, g)
+    assert np.all(con >= 9), con

@@ -24,6 +24,12 @@ _I3 = np.eye(3)
 # root of the discriminant there, so little more is admitted; further out no combination of
 # the null vectors comes close to q . q' = 0, and the motions are reported as fitting no X.
 _CLAMP_SHORTFALL = 0.01
+# The same for the solves that only set the rows' weights: a weighting that is poor for the
+# data tilts the null plane a little off the constraint (shortfalls of a few per cent, where
+# the re-weighted solve has real roots and a sound answer), while a clearly negative
+# discriminant (tens of per cent: tiny rotations drowned in noise) means the motions do not
+# determine X, whatever a later weighting's roots say.
+_WEIGHTING_SHORTFALL = 0.1
 # _translation_two_sided: at most so many alternations of its two closed-form steps (each
 # lowers the cost, and they settle well within that), the change of w at which they stop (t
 # moves by about that fraction of the two sides' disagreement, far below the noise), and the
@@ -117,9 +123,11 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     noise shifts it, and it can fall below zero when the roots have merged.  Its double root
     ``s = -b / (2 a)`` is then taken (the discriminant clamped to 0):
 
-    - in every solve but the returned one, whatever the discriminant: such a solve only sets
-      the weights of the next, and a poor first weighting (small rotations, in the normalised
-      unit) can tilt the null plane off the constraint where the equilibrated one does not;
+    - in every solve but the returned one, while ``-disc / (a + c)^2 <= 0.1``: such a solve
+      only sets the weights of the next, and a poor first weighting (small rotations, in the
+      normalised unit) can tilt the null plane a little off the constraint where the
+      equilibrated one does not; a clearly negative discriminant there (tiny rotations in
+      noise) raises, since a later weighting's real roots then give an arbitrary X;
     - in the returned solve, while ``-disc / (a + c)^2 <= 0.01`` (a measure of the shortfall
       that does not depend on the basis of the null plane, see :func:`_null_space_solution`);
       beyond it :class:`DegenerateMotionError` is raised.  OpenCV returns NaN for every
@@ -143,6 +151,7 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     # sum_kl D[k, l] T_k^T T_l over either block of rows is one product with a constant.
     TT_rot = (D.reshape(144) @ _GRAM_ROT).reshape(8, 8)
     scale = 1.0
+    worst_weighting = 0.0
     for _ in range(3 if equilibrate else 1):
         # Lengths in units of `scale`: a', b' (and q'_X) divide by it.
         S = np.where(_DUAL, 1.0 / scale, 1.0)
@@ -150,14 +159,23 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         dq, shortfall = _null_space_solution(TT_rot + TT_dual)
         if not equilibrate:
             break
+        worst_weighting = max(worst_weighting, shortfall)
         rot_sq, dual_sq = float(dq @ TT_rot @ dq), float(dq @ TT_dual @ dq)
         ratio = equilibration_ratio(rot_sq, dual_sq, np.trace(TT_rot), np.trace(TT_dual))
         if ratio is None:
             break
         scale *= ratio
-    # Only the returned solve is judged: an earlier one merely sets the rows' weights, and a
-    # weighting that is poor for the data (small rotations in the normalised unit) can tilt
-    # its null space off the constraint where a better one does not.
+    # The returned solve is judged strictly; an earlier one merely sets the rows' weights, and
+    # a weighting that is poor for the data (small rotations in the normalised unit) can tilt
+    # its null space a little off the constraint where a better one does not: it is judged
+    # by the looser _WEIGHTING_SHORTFALL.
+    if worst_weighting > _WEIGHTING_SHORTFALL:
+        raise DegenerateMotionError(
+            f"Daniilidis' quadratic for the null-space combination has no real root (its "
+            f"discriminant is {-worst_weighting:.3g} times (a + c)^2 in the normalised unit): the "
+            "motions' rotations are too small or too noisy to determine X (OpenCV returns NaN "
+            "here); include larger rotations, or use method='park'"
+        )
     if shortfall > _CLAMP_SHORTFALL:
         raise DegenerateMotionError(
             f"Daniilidis' quadratic for the null-space combination has no real root: its "

@@ -9,6 +9,9 @@ One package for every kind of simulated data, with one set of conventions:
   the case of data selection;
 - :mod:`~axxb_cv.synthetic.corruption`: gross errors (``corrupt_poses``: swapped and flipped
   camera poses), the case of outlier rejection;
+- :mod:`~axxb_cv.synthetic.drift`: camera poses measured by chaining noisy frame-to-frame
+  motions, as visual odometry gives them (``drifting_poses``: random-walk drift), the case of
+  robust estimation under drift;
 - :mod:`~axxb_cv.synthetic.streams`: two asynchronous pose streams of one session on clocks
   that differ by an offset (``simulate_streams``), with jitter, drops and a gap, the case of
   :mod:`axxb_cv.association`;
@@ -32,6 +35,7 @@ correlated, anisotropic or from PnP; optionally heavy-tailed), each documented i
 ``numpy.random.Generator``) is normalised with ``numpy.random.default_rng``.
 """
 from .corruption import corrupt_poses
+from .drift import DriftingPoses, drifting_poses
 from .rigs import (
     CAMERA_NOISE_MODELS,
     ROBOT_NOISE_MODELS,
@@ -57,3 +61,4 @@ __all__ = [
     "perturb_dh", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
     "random_rig_scene", "ROBOT_NOISE_MODELS", "CAMERA_NOISE_MODELS",
 ]
+__all__ += ["DriftingPoses", "drifting_poses"]

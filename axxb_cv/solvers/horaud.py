@@ -29,8 +29,13 @@ def solve_horaud(motions: PoseMotions):
     def sign_product(block):
         return sign_agreement(motions.w_A(block), motions.w_B(block))
 
-    qA, qB = motions.quat_A(), motions.quat_B()
-    D = qA.moment(qB, pairs, sign_product)
+    if pairs.explicit:
+        # The motions' quaternions are at hand: the moment is one product.
+        qa, qb = motions.explicit_quaternions()
+        D = (qa * sign_agreement(qa[:, 0], qb[:, 0])[:, None]).T @ qb
+    else:
+        qA, qB = motions.quat_A(), motions.quat_B()
+        D = qA.moment(qB, pairs, sign_product)
     # (Q(r)^T W(s))[p, q] = sum_ab r_a s_b sum_k H[k, a, p] H[k, q, b]: one product with the
     # constant (16, 16) contraction of the two Hamilton tensors.
     T = (D.reshape(16) @ _HH).reshape(4, 4)

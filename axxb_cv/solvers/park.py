@@ -36,9 +36,15 @@ def solve_park(motions: PoseMotions):
     def log_weights(block):
         return half_angle_log_factor(motions.w_A(block)) * half_angle_log_factor(motions.w_B(block))
 
-    vA = motions.quat_A().map(_VECTOR_PART)
-    vB = motions.quat_B().map(_VECTOR_PART)
-    M = vB.moment(vA, pairs, log_weights)
+    if pairs.explicit:
+        # The motions' quaternions are at hand: M is one product of their vector parts.
+        qA, qB = motions.explicit_quaternions()
+        g = half_angle_log_factor(qA[:, 0]) * half_angle_log_factor(qB[:, 0])
+        M = (qB[:, 1:] * g[:, None]).T @ qA[:, 1:]
+    else:
+        vA = motions.quat_A().map(_VECTOR_PART)
+        vB = motions.quat_B().map(_VECTOR_PART)
+        M = vB.moment(vA, pairs, log_weights)
     # (M^T M)^{-1/2} M^T is the orthogonal polar factor of M^T = U S V^T, i.e. U V^T.  Through
     # the SVD it stays defined when M has rank 2 (two motions, or all axes in one plane), where
     # the unique rotation is U diag(1, 1, det(U V^T)) V^T; for rank 3 and det > 0 it is

@@ -4,7 +4,8 @@ A drop-in replacement for ``cv2.calibrateHandEye`` (same signature, inputs, cons
 answers; faster, being vectorised over the motions where OpenCV loops over pairs, see
 ``benchmarks/bench_opencv.py``; named errors instead of silent identity or NaN results), a
 pythonic entry point with residuals and diagnostics, and the solvers of the literature behind
-one API.
+one API; and the same for robot-world/hand-eye calibration ``A_i X = Z B_i``
+(``calibrateRobotWorldHandEye``, ``calibrate_robot_world_hand_eye``, :mod:`axxb_cv.robot_world`).
 
 Conventions: ``T_gripper2base`` maps gripper coordinates to base coordinates (OpenCV's
 names); motions satisfy ``A_i X = X B_i``; eye-in-hand ``A_ij = inv(G_j) G_i``,
@@ -24,6 +25,16 @@ from .constants import *  # noqa: F401,F403  (the method constants)
 from .constants import METHOD_NAMES
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .opencv import calibrateHandEye, patch_cv2, unpatch_cv2
+from .robot_world import (  # noqa: F401  (A X = Z B; its constants are listed below)
+    CALIB_ROBOT_WORLD_HAND_EYE_DORNAIKA_HORAUD,
+    CALIB_ROBOT_WORLD_HAND_EYE_LI,
+    CALIB_ROBOT_WORLD_HAND_EYE_MAXIMUM_LIKELIHOOD,
+    CALIB_ROBOT_WORLD_HAND_EYE_SHAH,
+    ROBOT_WORLD_METHOD_NAMES,
+    RobotWorldResult,
+    calibrate_robot_world_hand_eye,
+    calibrateRobotWorldHandEye,
+)
 from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
 from .online import OnlineHandEye
 from .registry import available_methods, register_method
@@ -36,4 +47,6 @@ __all__ = [
     "calibrate_hand_eye", "solve_axxb", "HandEyeResult", "OnlineHandEye", "metrics",
     "HandEyeError", "InvalidInputError", "DegenerateMotionError", "HandEyeWarning", "METHOD_NAMES",
     "available_methods", "register_method",
-] + [name for name in dir() if name.startswith("CALIB_HAND_EYE_")]
+    "calibrateRobotWorldHandEye", "calibrate_robot_world_hand_eye", "RobotWorldResult",
+    "ROBOT_WORLD_METHOD_NAMES",
+] + [name for name in dir() if name.startswith(("CALIB_HAND_EYE_", "CALIB_ROBOT_WORLD_HAND_EYE_"))]

@@ -2,8 +2,9 @@
 
 ``calibrateHandEye`` has ``cv2.calibrateHandEye``'s signature, inputs, defaults and outputs,
 gives its answers (to 1e-9) for the five methods OpenCV ships, and raises a named error
-where OpenCV returns the identity or NaN.  ``patch_cv2()`` puts it into the ``cv2`` module
-for code that cannot be edited.
+where OpenCV returns the identity or NaN.  ``patch_cv2()`` puts it, and
+:func:`axxb_cv.robot_world.calibrateRobotWorldHandEye`, into the ``cv2`` module for code that
+cannot be edited.
 """
 from __future__ import annotations
 
@@ -20,9 +21,10 @@ from .errors import DegenerateMotionError, HandEyeWarning
 from .motions import PoseMotions
 from .optional_dependencies import require_extra
 from .pairs import single_threaded_blas
+from .robot_world import ROBOT_WORLD_METHOD_NAMES, calibrateRobotWorldHandEye
 from .solvers import solve
 
-__all__ = ["calibrateHandEye", "patch_cv2", "unpatch_cv2"]
+__all__ = ["calibrateHandEye", "calibrateRobotWorldHandEye", "patch_cv2", "unpatch_cv2"]
 
 
 def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
@@ -128,19 +130,30 @@ def _fill(out, value):
 
 # ---------------------------------------------------------------- the cv2 plugin
 _SAVED: dict = {}
+# The functions patch_cv2 replaces; a cv2 without one of them gets it, and loses it again.
+_MISSING = object()
+
+
+def _functions():
+    return {"calibrateHandEye": calibrateHandEye,
+            "calibrateRobotWorldHandEye": calibrateRobotWorldHandEye}
 
 
 def _constant_names():
     for code, name in METHOD_NAMES.items():
         yield "CALIB_HAND_EYE_" + name.upper(), code
+    for code, name in ROBOT_WORLD_METHOD_NAMES.items():
+        yield "CALIB_ROBOT_WORLD_HAND_EYE_" + name.upper(), code
 
 
 def patch_cv2():
-    """Make ``cv2.calibrateHandEye`` run :func:`calibrateHandEye`.
+    """Make ``cv2.calibrateHandEye`` run :func:`calibrateHandEye`, and
+    ``cv2.calibrateRobotWorldHandEye`` :func:`axxb_cv.robot_world.calibrateRobotWorldHandEye`.
 
-    Unchanged code that calls ``cv2.calibrateHandEye`` then gets our answers and errors, and
-    the new method constants (``cv2.CALIB_HAND_EYE_KRONECKER``, ...) exist on ``cv2``.
-    Calling it twice is harmless; :func:`unpatch_cv2` restores OpenCV's own.
+    Unchanged code that calls them then gets our answers and errors, and the new method
+    constants (``cv2.CALIB_HAND_EYE_KRONECKER``, ``cv2.CALIB_ROBOT_WORLD_HAND_EYE_DORNAIKA_HORAUD``,
+    ...) exist on ``cv2``.  Calling it twice is harmless; :func:`unpatch_cv2` restores OpenCV's
+    own functions and constants.
 
     Raises
     ------
@@ -150,23 +163,30 @@ def patch_cv2():
     require_extra("opencv", "patch_cv2()")
     import cv2
 
-    if "calibrateHandEye" not in _SAVED:
-        _SAVED["calibrateHandEye"] = cv2.calibrateHandEye
+    functions = _functions()
+    if "functions" not in _SAVED:
+        _SAVED["functions"] = {k: getattr(cv2, k, _MISSING) for k in functions}
         _SAVED["constants"] = {k: getattr(cv2, k) for k, _ in _constant_names() if hasattr(cv2, k)}
-    cv2.calibrateHandEye = calibrateHandEye
+    for k, f in functions.items():
+        setattr(cv2, k, f)
     for k, v in _constant_names():
         setattr(cv2, k, v)
     return cv2
 
 
 def unpatch_cv2():
-    """Restore ``cv2.calibrateHandEye`` and remove the constants :func:`patch_cv2` added."""
+    """Restore ``cv2.calibrateHandEye``, ``cv2.calibrateRobotWorldHandEye`` and OpenCV's
+    constants, and remove the constants :func:`patch_cv2` added."""
     require_extra("opencv", "unpatch_cv2()")
     import cv2
 
-    if "calibrateHandEye" not in _SAVED:
+    if "functions" not in _SAVED:
         return cv2
-    cv2.calibrateHandEye = _SAVED.pop("calibrateHandEye")
+    for k, f in _SAVED.pop("functions").items():
+        if f is not _MISSING:
+            setattr(cv2, k, f)
+        elif hasattr(cv2, k):
+            delattr(cv2, k)
     saved = _SAVED.pop("constants")
     for k, _ in _constant_names():
         if k in saved:

@@ -674,19 +674,42 @@ def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None, scale=None) -> _Probl
     return problem
 
 
+# With the robot's noise the weights depend on X (its share reaches each residual through
+# X): the fit is repeated with the weights of its own end, at most this many times, until it
+# moves by less than _SAME_MINIMUM.
+_REWEIGHTS = 3
+
+
 def _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev, scale=None):
-    """One weighted fit from ``(X, Y)``: the problem around the start and its minimiser."""
-    problem = _problem_at(G, C, X, Y, noise, base, scale)
+    """A weighted fit from ``(X, Y)``: the problem around its start and its minimiser.
+
+    When the weights depend on the point (the robot's noise), the fit is repeated from its
+    end with that end's weights, so that different starts minimise the same cost.
+    """
+    for _ in range(_REWEIGHTS if noise.robot is not None else 1):
+        problem = _problem_at(G, C, X, Y, noise, base, scale)
+        x = _minimise(problem, loss, f_scale, max_nfev)
+        if noise.robot is None:
+            break
+        X1, Y1 = problem.transforms(x)
+        moved = max(_distance(X, X1), _distance(Y, Y1))
+        X, Y, base = X1, Y1, None
+        scale = None if scale is None else problem.scale(x)
+        if moved < _SAME_MINIMUM:
+            break
+    return problem, x
+
+
+def _minimise(problem: _Problem, loss, f_scale, max_nfev) -> np.ndarray:
     if loss == "linear":
-        return problem, _gauss_newton(problem, max_nfev)
+        return _gauss_newton(problem, max_nfev)
     # scipy.optimize costs a large share of a fresh process's first call: imported only for
     # the robust losses, which need its loss functions.
     from scipy.optimize import least_squares
 
-    x = least_squares(problem.residuals, problem.zero(), jac=problem.jacobian, loss=loss,
-                      f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
-                      xtol=1e-12, ftol=1e-12, gtol=1e-12).x
-    return problem, x
+    return least_squares(problem.residuals, problem.zero(), jac=problem.jacobian, loss=loss,
+                         f_scale=float(f_scale), method="trf", max_nfev=max_nfev,
+                         xtol=1e-12, ftol=1e-12, gtol=1e-12).x
 
 
 def _cost(problem: _Problem, loss, f_scale) -> float:

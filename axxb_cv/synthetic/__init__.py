@@ -15,6 +15,8 @@ One package for every kind of simulated data, with one set of conventions:
 - :mod:`~axxb_cv.synthetic.streams`: two asynchronous pose streams of one session on clocks
   that differ by an offset (``simulate_streams``), with jitter, drops and a gap, the case of
   :mod:`axxb_cv.association`;
+- :mod:`~axxb_cv.synthetic.robot_world`: robot-world scenes (``A_i X = Z B_i``) drawn like
+  OpenCV's accuracy test (``opencv_robot_world_scene``);
 - :mod:`~axxb_cv.synthetic.rigs`: a simulated UR5 rig with realistic noise (``rig_scene``,
   ``random_rig_scene``): flange-twist, joint-encoder and kinematic-model robot errors,
   anisotropic and PnP camera errors (``simulate_pnp``), optional Student-t tails, and the
@@ -50,6 +52,7 @@ from .rigs import (
     rig_scene,
     simulate_pnp,
 )
+from .robot_world import RobotWorldScene, opencv_robot_world_scene
 from .scenes import Scene, opencv_scene, parallel_axis_scene, pure_translation_scene, random_scene
 from .streams import SimulationTruth, simulate_streams
 from .trajectory import ContinuousTrajectory, continuous_trajectory
@@ -61,4 +64,4 @@ __all__ = [
     "perturb_dh", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
     "random_rig_scene", "ROBOT_NOISE_MODELS", "CAMERA_NOISE_MODELS",
 ]
-__all__ += ["DriftingPoses", "drifting_poses"]
+__all__ += ["DriftingPoses", "drifting_poses", "RobotWorldScene", "opencv_robot_world_scene"]

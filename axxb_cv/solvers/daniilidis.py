@@ -134,19 +134,28 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
       negative discriminant.
     """
     pairs = motions.pairs
-    alpha = motions.dualquat_A().map(_SELECT)
-    beta = motions.dualquat_B().map(_SELECT)
+    if pairs.explicit:
+        # Per-pair dual quaternions at hand: with V = [alpha, s beta] (s = +-1, the sign that
+        # makes both real parts non-negative) D = V^T V is one product.
+        qa, qb = motions.dualquat_A().pair_values, motions.dualquat_B().pair_values
+        V = np.empty((len(qa), 12))
+        V[:, :6] = qa[:, _VEC]
+        np.multiply(qb[:, _VEC], sign_agreement(qa[:, 0], qb[:, 0])[:, None], out=V[:, 6:])
+        D = V.T @ V
+    else:
+        alpha = motions.dualquat_A().map(_SELECT)
+        beta = motions.dualquat_B().map(_SELECT)
 
-    def sign_product(block):
-        return sign_agreement(motions.w_A(block), motions.w_B(block))
+        def sign_product(block):
+            return sign_agreement(motions.w_A(block), motions.w_B(block))
 
-    (D_aa, D_bb) = moments(pairs, None, [(alpha, alpha), (beta, beta)])
-    D_ab = alpha.moment(beta, pairs, sign_product)
-    D = np.empty((12, 12))
-    D[:6, :6] = D_aa
-    D[:6, 6:] = D_ab
-    D[6:, :6] = D_ab.T
-    D[6:, 6:] = D_bb
+        (D_aa, D_bb) = moments(pairs, None, [(alpha, alpha), (beta, beta)])
+        D_ab = alpha.moment(beta, pairs, sign_product)
+        D = np.empty((12, 12))
+        D[:6, :6] = D_aa
+        D[:6, 6:] = D_ab
+        D[6:, :6] = D_ab.T
+        D[6:, 6:] = D_bb
     # Rows 0-2 of each S_i (eq. 26) are unitless; rows 3-5 carry lengths through a', b'.
     # sum_kl D[k, l] T_k^T T_l over either block of rows is one product with a constant.
     TT_rot = (D.reshape(144) @ _GRAM_ROT).reshape(8, 8)
@@ -229,26 +238,10 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
         axis is free).
     """
     pairs = motions.pairs
-    rotA, rotB = motions.rot_A(), motions.rot_B()
-    transA, transB = motions.trans_A(), motions.trans_B()
-    (count, s_RA, s_RB, s_tA, s_tB, m_RA_RB, m_RA_tA, m_RA_tB, m_RB_tA,
-     m_RB_tB) = pair_sums(pairs, None, [
-        motions.ones(), rotA, rotB, transA, transB, (rotA, rotB), (rotA, transA),
-        (rotA, transB), (rotB, transA), (rotB, transB)])
-    K = float(count[0])
-    s_RA, s_RB = s_RA.reshape(3, 3), s_RB.reshape(3, 3)
-    m_RA_tA, m_RA_tB = m_RA_tA.reshape(3, 3, 3), m_RA_tB.reshape(3, 3, 3)
-    m_RB_tA, m_RB_tB = m_RB_tA.reshape(3, 3, 3), m_RB_tB.reshape(3, 3, 3)
-    # P = sum R_A^T R R_B R^T from sum R_A[k, i] R_B[l, m]
-    P = np.einsum("kilm,kl,jm->ij", m_RA_RB.reshape(3, 3, 3, 3), R, R)
-    # Normal blocks of C0 = I - R_A and E = R_A - R R_B R^T, and their right-hand sides with d.
-    N00 = 2.0 * K * _I3 - s_RA - s_RA.T
-    N0E = s_RA - R @ s_RB @ R.T - K * _I3 + P
-    NEE = 2.0 * K * _I3 - P - P.T
-    RtA = np.einsum("aba->b", m_RA_tA)            # sum R_A^T t_A
-    RtRtB = np.einsum("abc,ac->b", m_RA_tB, R)    # sum R_A^T R t_B
-    b0 = s_tA - R @ s_tB - RtA + RtRtB
-    bE = RtA - RtRtB - R @ np.einsum("abc,ca->b", m_RB_tA, R) + R @ np.einsum("aba->b", m_RB_tB)
+    if pairs.explicit:
+        N00, N0E, NEE, b0, bE = _two_sided_blocks_explicit(motions, R)
+    else:
+        N00, N0E, NEE, b0, bE = _two_sided_blocks(motions, R)
     N0E_sym = N0E + N0E.T
     scale = float(np.trace(N00))
     w = 0.5
@@ -271,6 +264,52 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
         w = w_next
         N = N00 + w * N0E_sym + (w * w) * NEE
     return t
+
+
+def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
+    """:func:`_two_sided_blocks` from a small pair set's explicit motions: one (6, 6) product.
+
+    With ``C0 = I - R_A``, ``E = R_A - R R_B R^T`` and ``d = t_A - R t_B`` stacked over the
+    ``3 m`` rows, ``[C0, E]^T [C0, E]`` holds the three normal blocks and ``[C0, E]^T d`` the two
+    right-hand sides.
+    """
+    RA, tA, RB, tB = motions.explicit_motions()
+    m = len(RA)
+    CE = np.empty((m, 3, 6))
+    CE[:, :, :3] = _I3 - RA
+    np.subtract(RA, R @ RB @ R.T, out=CE[:, :, 3:])
+    CE = CE.reshape(3 * m, 6)
+    d = (tA - tB @ R.T).reshape(3 * m)
+    N = CE.T @ CE
+    b = d @ CE
+    return N[:3, :3], N[:3, 3:], N[3:, 3:], b[:3], b[3:]
+
+
+def _two_sided_blocks(motions: PoseMotions, R: np.ndarray):
+    """The normal blocks ``sum C0^T C0``, ``sum C0^T E``, ``sum E^T E`` and right-hand sides
+    ``sum C0^T d``, ``sum E^T d`` of :func:`_translation_two_sided`, from pair sums."""
+    pairs = motions.pairs
+    rotA, rotB = motions.rot_A(), motions.rot_B()
+    transA, transB = motions.trans_A(), motions.trans_B()
+    (count, s_RA, s_RB, s_tA, s_tB, m_RA_RB, m_RA_tA, m_RA_tB, m_RB_tA,
+     m_RB_tB) = pair_sums(pairs, None, [
+        motions.ones(), rotA, rotB, transA, transB, (rotA, rotB), (rotA, transA),
+        (rotA, transB), (rotB, transA), (rotB, transB)])
+    K = float(count[0])
+    s_RA, s_RB = s_RA.reshape(3, 3), s_RB.reshape(3, 3)
+    m_RA_tA, m_RA_tB = m_RA_tA.reshape(3, 3, 3), m_RA_tB.reshape(3, 3, 3)
+    m_RB_tA, m_RB_tB = m_RB_tA.reshape(3, 3, 3), m_RB_tB.reshape(3, 3, 3)
+    # P = sum R_A^T R R_B R^T from sum R_A[k, i] R_B[l, m]
+    P = np.einsum("kilm,kl,jm->ij", m_RA_RB.reshape(3, 3, 3, 3), R, R)
+    # Normal blocks of C0 = I - R_A and E = R_A - R R_B R^T, and their right-hand sides with d.
+    N00 = 2.0 * K * _I3 - s_RA - s_RA.T
+    N0E = s_RA - R @ s_RB @ R.T - K * _I3 + P
+    NEE = 2.0 * K * _I3 - P - P.T
+    RtA = np.einsum("aba->b", m_RA_tA)            # sum R_A^T t_A
+    RtRtB = np.einsum("abc,ac->b", m_RA_tB, R)    # sum R_A^T R t_B
+    b0 = s_tA - R @ s_tB - RtA + RtRtB
+    bE = RtA - RtRtB - R @ np.einsum("abc,ca->b", m_RB_tA, R) + R @ np.einsum("aba->b", m_RB_tB)
+    return N00, N0E, NEE, b0, bE
 
 
 def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:

@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 
 from . import geometry as geo
-from .validation import as_rotation_batch, as_translation_batch, check_pose_count
+from .validation import as_pose_arguments, check_pose_count
 from .consistency import explain_misfit, failure_hint, half_turn_singularity_note
 from .constants import CALIB_HAND_EYE_TSAI
 from .registry import METHOD_NAMES, Kind, get_method, method_name
@@ -86,10 +86,9 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     """
     name = method_name(method)
     spec = get_method(name)
-    RG = as_rotation_batch(R_gripper2base, "R_gripper2base")
-    tG = as_translation_batch(t_gripper2base, "t_gripper2base")
-    RC = as_rotation_batch(R_target2cam, "R_target2cam")
-    tC = as_translation_batch(t_target2cam, "t_target2cam")
+    (RG, tG), (RC, tC) = as_pose_arguments(
+        (R_gripper2base, R_target2cam), (t_gripper2base, t_target2cam),
+        (("R_gripper2base", "t_gripper2base"), ("R_target2cam", "t_target2cam")))
     check_pose_count({"R_gripper2base": len(RG), "t_gripper2base": len(tG),
                       "R_target2cam": len(RC), "t_target2cam": len(tC)}, minimum=3)
     # A correspondence-free method forms each stream's motions from its own consecutive

@@ -79,7 +79,7 @@ from . import geometry as geo
 from .consistency import check_pairs, pose_fit
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import HAMILTON, PoseMotions, translation_rms
-from .validation import as_rotation_batch, as_transform_batch, as_translation_batch, check_pose_count
+from .validation import as_pose_arguments, as_transform_batch, check_pose_count
 
 __all__ = [
     "calibrateRobotWorldHandEye", "calibrate_robot_world_hand_eye", "RobotWorldResult",
@@ -648,10 +648,9 @@ def calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper, t_base2
     from .opencv import _fill
 
     name = robot_world_method_name(method)
-    RA = as_rotation_batch(R_world2cam, "R_world2cam")
-    tA = as_translation_batch(t_world2cam, "t_world2cam")
-    RB = as_rotation_batch(R_base2gripper, "R_base2gripper")
-    tB = as_translation_batch(t_base2gripper, "t_base2gripper")
+    (RA, tA), (RB, tB) = as_pose_arguments(
+        (R_world2cam, R_base2gripper), (t_world2cam, t_base2gripper),
+        (("R_world2cam", "t_world2cam"), ("R_base2gripper", "t_base2gripper")))
     check_pose_count({"R_world2cam": len(RA), "t_world2cam": len(tA),
                       "R_base2gripper": len(RB), "t_base2gripper": len(tB)}, minimum=0)
     A, B = geo.make_transform(RA, tA), geo.make_transform(RB, tB)

@@ -56,6 +56,7 @@ from .errors import HandEyeWarning, InvalidInputError
 __all__ = [
     "as_rotation_batch",
     "as_translation_batch",
+    "as_pose_arguments",
     "as_transform_batch",
     "check_pose_count",
     "as_pairs",
@@ -906,6 +907,87 @@ def as_transform_batch(value, name, *, tol=None):
     T[:, :3, :3] = R
     _check_translation_norms(label, np.ascontiguousarray(T[:, :3, 3]), suffix=" translation")
     return T
+
+
+def _joint_fast(values, shapes):
+    """One stack of several arguments' items when each is a non-empty list or tuple, else None.
+
+    The fast paths' checks are per item, so several arguments are checked as one batch (one
+    numpy call per check instead of one per argument); the lengths split the result.
+    """
+    if not all((type(v) is list or type(v) is tuple) and v for v in values):
+        return None, None
+    joined = [item for v in values for item in v]
+    stack = _fast_stack(joined, shapes)
+    if stack is None:
+        return None, None
+    ends, total = [], 0
+    for v in values:
+        total += len(v)
+        ends.append(total)
+    return stack, ends
+
+
+def _fast_rotation_batches(values):
+    stack, cuts = _joint_fast(values, _FAST_MATRIX_SHAPES)
+    if stack is None:
+        return None
+    R = _fresh_float64(stack, None)
+    err = _orthonormality_error(R)
+    worst = float(err.max())
+    if not (worst <= ROUNDING_TOL and _det3(R).min() > 0):
+        return None
+    if worst > PROJECTION_THRESHOLD:
+        _project_inexact(R, err)
+    return _split(R, cuts)
+
+
+def _fast_translation_batches(values):
+    stack, cuts = _joint_fast(values, _FAST_VECTOR_SHAPES)
+    if stack is None:
+        return None
+    t = _fresh_float64(stack, None).reshape(len(stack), 3)
+    if not np.einsum("ij,ij->i", t, t).max() <= MAX_TRANSLATION ** 2:
+        return None
+    return _split(t, cuts)
+
+
+def _split(a, ends):
+    """``a`` cut at the arguments' ends (views; numpy.split's generality costs more)."""
+    start, out = 0, []
+    for end in ends:
+        out.append(a[start:end])
+        start = end
+    return out
+
+
+def as_pose_arguments(rotations, translations, names):
+    """Validate cv2-style pose arguments: rotations and translations of several poses sets.
+
+    The result is what :func:`as_rotation_batch` and :func:`as_translation_batch` give for each
+    argument, in the order ``rotations[0], translations[0], rotations[1], ...`` (which decides
+    which error is raised first).  When every argument is a list (or tuple) of float matrices
+    or vectors that passes quietly, all rotations are checked as one batch and all
+    translations as another: one numpy call per check instead of one per argument, the cost
+    of a small calibration's validation.
+
+    Parameters
+    ----------
+    rotations, translations : sequence of list, tuple or ndarray
+        One per pose set (e.g. gripper2base and target2cam).
+    names : sequence of (str, str)
+        The rotation's and the translation's argument names of each pose set.
+
+    Returns
+    -------
+    list of (ndarray (n_k, 3, 3), ndarray (n_k, 3))
+    """
+    R = _fast_rotation_batches(rotations)
+    t = _fast_translation_batches(translations) if R is not None else None
+    if R is not None and t is not None:
+        return list(zip(R, t))
+    return [(as_rotation_batch(r, rn), as_translation_batch(v, tn))
+            for r, v, (rn, tn) in zip(rotations, translations, names)]
 
 
 def check_pose_count(n_by_name, minimum=3):

@@ -58,9 +58,8 @@ def solve_tsai(motions: PoseMotions):
     w2_lo, w2_hi = 1.0 - (P_MAX / 2) ** 2, 1.0 - (P_MIN / 2) ** 2
 
     def informative_mask(wa, wb):
-        w2 = np.stack([wa, wb])
-        w2 *= w2
-        return ((w2 >= w2_lo) & (w2 <= w2_hi)).all(axis=0)
+        a, b = wa * wa, wb * wb
+        return (a >= w2_lo) & (a <= w2_hi) & (b >= w2_lo) & (b <= w2_hi)
 
     # The translation pass reuses the rotation pass's masks (one byte per pair).
     masks = {}
@@ -79,14 +78,16 @@ def solve_tsai(motions: PoseMotions):
         return F.astype(float)
 
     if pairs.explicit:
-        # The motions' quaternions are at hand: the sums are products of their informative rows.
+        # The motions' quaternions are at hand: the sums are one product of their informative
+        # rows [v_A, s v_B].
         qA, qB = motions.explicit_quaternions()
         F = informative_mask(qA[:, 0], qB[:, 0])
         masks[(0, pairs.n_pairs)] = F
-        vA = qA[F, 1:]
-        vB = qB[F, 1:] * sign_agreement(qA[F, 0], qB[F, 0])[:, None]
-        count = float(len(vA))
-        Mgg, Mcc, Mgc = vA.T @ vA, vB.T @ vB, vA.T @ vB
+        V = np.concatenate([qA[F, 1:], qB[F, 1:]], axis=1)
+        V[:, 3:] *= sign_agreement(qA[F, 0], qB[F, 0])[:, None]
+        count = float(len(V))
+        M = V.T @ V
+        Mgg, Mcc, Mgc = M[:3, :3], M[3:, 3:], M[:3, 3:]
     else:
         vA = motions.quat_A().map(_VECTOR_PART)
         vB = motions.quat_B().map(_VECTOR_PART)

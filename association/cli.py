@@ -6,6 +6,7 @@ Usage::
                  [--setup eye_in_hand|eye_to_hand] [--method park] [--max-offset 20]
                  [--delta SECONDS] [--subsample N] [--max-pairs 1000]
                  [--time-scale 1] [--hand-time-scale S] [--eye-time-scale S]
+                 [--estimate-scale]
                  [-o aligned.csv] [--json result.json] [--plot figure.png|.pdf|.svg|...]
                  [--strict] [--progress | --no-progress]
 
@@ -46,6 +47,18 @@ errors of X against the simulation's truth.
 
 ``--method maximum_likelihood`` (or any method of ``calibrate_hand_eye``) is one flag away.
 
+Unknown eye scale
+-----------------
+``--estimate-scale`` is for an eye whose translations are known only up to a factor
+``lambda`` (monocular visual odometry: ``t_eye = lambda t_true``).  The time offset then
+rests on the rotation angles alone (the translations along the screw axes carry the unknown,
+possibly drifting, scale), and the calibration estimates ``lambda`` with X, which is in the
+hand's length unit; the default method becomes ``andreff`` (Andreff's scaled linear form, a
+closed form); ``--method maximum_likelihood`` is the other method that can, any other is
+refused with exit 2.  The summary prints ``lambda`` and its standard error, the JSON has
+``scale`` and ``scale_std`` (null without the flag), and the cross-check compares X with the
+eye's translations divided by ``lambda``.
+
 Outputs
 -------
 stdout
@@ -54,9 +67,10 @@ stdout
     translation + rotation vector, the residuals and the cross-check verdict.
 ``--json PATH``
     :meth:`axxb_cv.association.Realignment.to_dict` (``time_offset_s``, ``n_pairs``, ``X`` as 4x4
-    nested lists, ``method``, ``setup``, ``eye_convention``, residuals, diagnostics, the
-    time-offset block) plus ``crosscheck`` (:meth:`axxb_cv.association.CrossCheck.to_dict`:
-    ``agree``, ``rotation_deviation_deg``, ``translation_deviation``, ``verdict``, ...),
+    nested lists, ``method``, ``setup``, ``eye_convention``, residuals, ``scale`` and
+    ``scale_std``, diagnostics, the time-offset block) plus ``crosscheck``
+    (:meth:`axxb_cv.association.CrossCheck.to_dict`: ``agree``, ``rotation_deviation_deg``,
+    ``translation_deviation``, ``verdict``, ...),
     ``X_frame``, ``translation``, ``rotation_vector_rad``, ``inputs`` (per file: path,
     convention, poses, start, duration, ``rate_hz``, ``time_scale``), ``outputs`` and
     ``warnings`` (every warning of the run, in the command's spelling: flags, not
@@ -131,6 +145,7 @@ from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
 from .realign import DEFAULT_MAX_PAIRS, realign
 
 __all__ = ["main", "build_parser", "aligned_paths", "time_scales", "plot_formats", "DEFAULT_METHOD",
+           "DEFAULT_SCALE_METHOD",
            "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
 PROG = "axxb-realign"
@@ -138,6 +153,8 @@ PROG = "axxb-realign"
 # both commands.
 #: The default ``--method`` (the module notes say why).
 DEFAULT_METHOD = "park"
+#: The default ``--method`` with ``--estimate-scale``: the closed form that estimates a scale.
+DEFAULT_SCALE_METHOD = "andreff"
 # The kinds of warning association.checks gives; the command runs the checks itself.
 _CHECK_KINDS = ("time_unit", "swapped_streams")
 # Warnings of these kinds also get a line of their own, like the cross-check's: they mean
@@ -218,10 +235,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(FLAGS["setup"], choices=("eye_in_hand", "eye_to_hand"), default="eye_in_hand",
                    help="eye_in_hand: X = cam2gripper; eye_to_hand: X = cam2base (default: eye_in_hand)")
     methods = _methods()
-    p.add_argument(FLAGS["method"], choices=methods, default=DEFAULT_METHOD, metavar="METHOD",
+    p.add_argument(FLAGS["method"], choices=methods, default=None, metavar="METHOD",
                    help=f"hand-eye method of axxb_cv.calibrate_hand_eye (default: {DEFAULT_METHOD}, a closed form: "
-                        "as accurate as maximum_likelihood on realigned streams and faster, see below); one of "
-                        + ", ".join(methods))
+                        "as accurate as maximum_likelihood on realigned streams and faster, see below; "
+                        f"{DEFAULT_SCALE_METHOD} with {FLAGS['estimate_scale']}); one of " + ", ".join(methods))
     p.add_argument(FLAGS["max_offset"], type=_positive_float, default=20.0, metavar="SECONDS",
                    help="search the clock offset in [-SECONDS, SECONDS] (default: 20)")
     p.add_argument(FLAGS["delta"], type=_finite_float, default=None, metavar="SECONDS",
@@ -236,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     for stream, name in (("hand", "HAND"), ("eye", "EYE")):
         p.add_argument(STREAM_FLAGS[("time_scale", stream)], type=_positive_float, default=None, metavar="S",
                        help=f"seconds per unit of {name}'s time column, overriding {FLAGS['time_scale']} for it")
+    p.add_argument(FLAGS["estimate_scale"], action="store_true",
+                   help="the eye's translations are known only up to a factor (monocular visual odometry): "
+                        "align the clocks on rotation angles alone and estimate the factor with X "
+                        f"(method {DEFAULT_SCALE_METHOD} by default, or maximum_likelihood)")
     p.add_argument("-o", "--output", metavar="ALIGNED.csv",
                    help="write the realigned pairs to ALIGNED_gripper2base.csv and ALIGNED_target2cam.csv")
     p.add_argument("--json", metavar="RESULT.json", help="write the machine-readable result")
@@ -247,6 +268,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="show a progress bar on stderr (default: only when stderr is a terminal)")
     return p
+
+
+def method_of(args) -> str:
+    """The method to run: ``--method``, else :data:`DEFAULT_SCALE_METHOD` with
+    ``--estimate-scale`` and :data:`DEFAULT_METHOD` without."""
+    if args.method is not None:
+        return args.method
+    return DEFAULT_SCALE_METHOD if args.estimate_scale else DEFAULT_METHOD
 
 
 def time_scales(args) -> tuple[float, float]:
@@ -500,11 +529,16 @@ def _summary(args, r, check, hand, eye, result_dict, outputs, notes, loud=False)
     with np.printoptions(precision=6, suppress=True, floatmode="fixed"):
         lines.append(f"X = {frame} ({args.setup}, method {res.method}, {res.n_motions:,} motions):")
         lines.extend("    " + row for row in np.array2string(res.X).splitlines())
-        lines.append(f"translation      = {np.array2string(res.t)} (input length unit)")
+        unit = "the hand's length unit" if res.scale is not None else "input length unit"
+        lines.append(f"translation      = {np.array2string(res.t)} ({unit})")
         lines.append(f"rotation vector  = {np.array2string(rv)} rad "
                      f"({np.degrees(np.linalg.norm(rv)):.3f} deg)")
+    if res.scale is not None:
+        lines.append(f"eye scale    lambda = {res.scale:.6g} +- {res.scale_std:.2g} (the eye's length unit per the "
+                     "hand's: its translations are lambda times the hand's; X is in the hand's unit)")
     lines.append(f"residuals    RMS rotation {res.rms_rotation_deg:.4f} deg, "
-                 f"RMS translation {res.rms_translation:.6g}")
+                 f"RMS translation {res.rms_translation:.6g}"
+                 + (" (hand's unit)" if res.scale is not None else ""))
     if check["agree"]:
         lines.append(f"cross-check  {check['verdict']}"
                      + (" (but see the WARNING line at the end: it does not catch that)" if loud else ""))
@@ -588,7 +622,8 @@ def _run_steps(args, outputs, progress) -> int:
             progress.step("time offset, pairs, X")
             r = realign(hand, eye, delta=args.delta, max_offset=args.max_offset,
                         eye_convention=args.eye_convention, subsample=args.subsample,
-                        max_pairs=args.max_pairs or None, method=args.method, setup=args.setup)
+                        max_pairs=args.max_pairs or None, method=method_of(args), setup=args.setup,
+                        estimate_scale=args.estimate_scale)
             progress.step("residuals")
             r.result.rms_rotation_deg  # noqa: B018 - computes and caches the residuals
             progress.step("cross-check")

@@ -50,6 +50,11 @@ are the check for that.
 
 The check motions are the pairs' own windowed motions: each pair with the first pair at
 least ``window`` seconds later.
+
+An eye whose length scale was estimated with X (``estimate_scale=True``: its translations are
+``scale`` times the hand's unit) is checked with its translations divided by that scale, on
+both sides: X is in the hand's unit, and so are then the batch method's motions, the check
+motions and the translation tolerance.
 """
 from __future__ import annotations
 
@@ -288,13 +293,13 @@ def crosscheck(realignment: Realignment, *, window: float = DEFAULT_WINDOW,
     r = realignment
     return _crosscheck(r.hand, r.eye, r.X, r.delta, r.eye_convention, r.setup, r.timestamps,
                        r.T_gripper2base, r.T_target2cam, window, max_motions,
-                       rotation_tolerance_deg, translation_tolerance)
+                       rotation_tolerance_deg, translation_tolerance, r.scale)
 
 
 def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str = "target2cam",
                        setup: str = "eye_in_hand", window: float = DEFAULT_WINDOW,
                        max_motions: int = MAX_BATCH_MOTIONS, rotation_tolerance_deg: float | None = None,
-                       translation_tolerance: float | None = None) -> CrossCheck:
+                       translation_tolerance: float | None = None, scale: float | None = None) -> CrossCheck:
     """:func:`crosscheck` for two streams and an X that came from elsewhere.
 
     Parameters
@@ -311,6 +316,10 @@ def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str 
     setup : {"eye_in_hand", "eye_to_hand"}
     window, max_motions, rotation_tolerance_deg, translation_tolerance
         As for :func:`crosscheck`.
+    scale : float, optional
+        The eye's length scale, when X was calibrated with it (the eye's translations are
+        ``scale`` times the hand's unit; ``Realignment.scale``): the eye's translations are
+        divided by it.  None: the same unit.
 
     Returns
     -------
@@ -328,17 +337,25 @@ def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str 
     G, _ = hand.interpolate(times + delta)
     C = eye_to_target2cam(eye.T[ok], eye_convention)
     return _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window,
-                       max_motions, rotation_tolerance_deg, translation_tolerance)
+                       max_motions, rotation_tolerance_deg, translation_tolerance, scale)
 
 
 def _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window, max_motions,
-                rotation_tolerance_deg, translation_tolerance) -> CrossCheck:
-    """The check itself, on the streams and the pairs ``(times, G, C)`` X came from."""
+                rotation_tolerance_deg, translation_tolerance, scale=None) -> CrossCheck:
+    """The check itself, on the streams and the pairs ``(times, G, C)`` X came from; ``scale``:
+    the eye's estimated length scale (None: the hand's unit)."""
     if setup not in ("eye_in_hand", "eye_to_hand"):
         raise InvalidInputError(f"setup={setup!r}; expected 'eye_in_hand' or 'eye_to_hand'")
     window = float(window)
     if not (np.isfinite(window) and window > 0):
         raise InvalidInputError(f"window={window!r}; expected a positive number of seconds")
+    if scale is not None:
+        scale = float(scale)
+        if not (np.isfinite(scale) and scale > 0):
+            raise InvalidInputError(f"scale={scale!r}; expected a positive number (the eye's length "
+                                    "unit per the hand's)")
+        C = C.copy()
+        C[:, :3, 3] /= scale        # the eye's translations in the hand's unit, as X is
 
     # --- the pairs' own consistency (X-free angles against X's residuals)
     Gp = geo.se3_inverse(G) if setup == "eye_to_hand" else G
@@ -360,6 +377,8 @@ def _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window,
     # --- the batch side
     A, B = batch_motion_sets(hand, eye, delta, eye_convention=eye_convention, setup=setup, window=window,
                              max_motions=max_motions)
+    if scale is not None:
+        B[:, :3, 3] /= scale
     X_batch = rot_dev = trans_dev = batch_error = None
     try:
         if len(A) < 10 or len(B) < 10:

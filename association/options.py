@@ -26,7 +26,7 @@ import math
 import re
 from dataclasses import dataclass
 
-__all__ = ["FLAGS", "STREAM_FLAGS", "OptionHint", "HintedText", "hint", "hinted", "library_only", "cli_only",
+__all__ = ["FLAGS", "STREAM_FLAGS", "SWITCHES", "OptionHint", "HintedText", "hint", "hinted", "library_only", "cli_only",
            "flag", "render", "cli_text", "message_of", "format_value"]
 
 #: Library keyword -> ``axxb-realign`` flag.  The positional stream arguments of
@@ -41,9 +41,12 @@ FLAGS = {
     "subsample": "--subsample",
     "max_pairs": "--max-pairs",
     "time_scale": "--time-scale",
+    "estimate_scale": "--estimate-scale",
     "hand": "HAND",
     "eye": "EYE",
 }
+#: Options whose flag is a switch (no value): ``estimate_scale=True`` is ``--estimate-scale``.
+SWITCHES = frozenset({"estimate_scale"})
 #: Options the command line sets per stream: ``(keyword, stream) -> flag``.  A library
 #: caller passes the keyword to the ``read_poses`` call of that stream.
 STREAM_FLAGS = {
@@ -115,6 +118,8 @@ class OptionHint:
         if style == "library":
             return f"{self.name}={format_value(self.value)}" if has_value else self.name
         text = flag(self.name, self.stream or stream)
+        if self.name in SWITCHES and self.value is True:
+            return text
         if has_value and text.startswith("--"):
             return f"{text} {format_value(self.value, 'cli')}"
         return text
@@ -160,6 +165,8 @@ def _translate_plain(text: str, stream: str | None) -> str:
         value = m.group(2)
         if value[:1] in "'\"" and value[-1:] == value[:1]:
             value = value[1:-1]
+        if m.group(1) in SWITCHES and value == "True":
+            return flag(m.group(1), stream)
         return f"{flag(m.group(1), stream)} {value}"
     return _KEYWORD.sub(flag_of, text)
 

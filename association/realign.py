@@ -9,6 +9,11 @@ within ``gap_margin`` of one are dropped, and so are eye samples within ``gap_ma
 an eye gap (trackers often report wrong poses just before losing and just after
 regaining a target).  The pairs are then thinned to at most ``max_pairs`` spread evenly
 over the recording and calibrated with :func:`axxb_cv.calibrate_hand_eye`.
+
+An eye of unknown length scale (monocular visual odometry: translations ``lambda`` times the
+true ones) is calibrated with ``estimate_scale=True`` (method ``"andreff"`` or
+``"maximum_likelihood"``): the time offset then rests on the rotation angles alone, which no
+scale (constant or drifting) reaches, and the calibration estimates ``lambda`` with X.
 """
 from __future__ import annotations
 
@@ -97,12 +102,19 @@ class Realignment:
     def setup(self) -> str:
         return self.result.setup
 
+    @property
+    def scale(self) -> float | None:
+        """The eye's length scale estimated with X (``estimate_scale=True``), else None:
+        ``result.scale``, the eye's length unit per the hand's."""
+        return self.result.scale
+
     def to_dict(self) -> dict:
         """A JSON-ready summary: ``time_offset_s``, ``n_pairs``, ``X`` (nested lists), ``method``, ...
 
         The keys the CLI's JSON promises are there (``crosscheck`` is added by
         the caller from :meth:`CrossCheck.to_dict`); the time-offset block is None when
-        ``delta`` was given.
+        ``delta`` was given; ``scale`` and ``scale_std`` are None unless the eye's scale was
+        estimated (``estimate_scale=True``).
         """
         r = self.result
         out = {
@@ -116,6 +128,8 @@ class Realignment:
             "n_dropped": int(self.n_dropped),
             "rms_rotation_deg": float(r.rms_rotation_deg),
             "rms_translation": float(r.rms_translation),
+            "scale": r.scale,
+            "scale_std": r.scale_std,
             "diagnostics": list(r.diagnostics),
             "warnings": list(self.warnings),
             "time_offset": None,
@@ -125,7 +139,7 @@ class Realignment:
             out["time_offset"] = {
                 "delta_s": float(to.delta), "std_error_s": float(to.std_error), "score": float(to.score),
                 "second_score": to.second_score, "second_delta_s": to.second_delta,
-                "window_s": float(to.window), "warnings": list(to.warnings),
+                "window_s": float(to.window), "channels": list(to.channels), "warnings": list(to.warnings),
             }
         return out
 
@@ -154,7 +168,7 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
             eye_convention: str = "target2cam", subsample: int | None = None,
             max_pairs: int = DEFAULT_MAX_PAIRS, gap_margin: float | None = None, method: str = "park",
             setup: str = "eye_in_hand", pairs: str = "all", time_offset_options: dict | None = None,
-            **options) -> Realignment:
+            estimate_scale: bool = False, **options) -> Realignment:
     """Pair two asynchronous pose streams and calibrate X on the pairs.
 
     Parameters
@@ -201,6 +215,12 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
     time_offset_options : dict, optional
         Keyword arguments for :func:`axxb_cv.association.estimate_time_offset` (``window``,
         ``grid_step``, ...).
+    estimate_scale : bool, default False
+        The eye's translations are known only up to a factor ``lambda`` (monocular visual
+        odometry): estimate it with X (``method="andreff"`` or ``"maximum_likelihood"``;
+        another method raises :class:`~axxb_cv.errors.InvalidInputError`).  The time offset
+        then uses the rotation angle alone (``channels=("angle",)``, unless
+        ``time_offset_options`` says otherwise); ``Realignment.scale`` is the estimate.
     **options
         Passed to the solver.
 
@@ -228,6 +248,8 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
     check_eye_convention(eye_convention)
     notes = stream_warnings(hand, eye)
     try:
+        if estimate_scale:
+            options = dict(options, estimate_scale=True)
         return _realign(hand, eye, notes, delta=delta, max_offset=max_offset, eye_convention=eye_convention,
                         subsample=subsample, max_pairs=max_pairs, gap_margin=gap_margin, method=method,
                         setup=setup, pairs=pairs, time_offset_options=time_offset_options, **options)
@@ -241,7 +263,12 @@ def _realign(hand, eye, notes, *, delta, max_offset, eye_convention, subsample, 
              setup, pairs, time_offset_options, **options) -> Realignment:
     time_offset = None
     if delta is None:
-        time_offset = estimate_time_offset(hand, eye, max_offset=max_offset, **(time_offset_options or {}))
+        offset_options = dict(time_offset_options or {})
+        if options.get("estimate_scale"):
+            # The screw channel carries the eye's lengths, whose scale is unknown and, for
+            # visual odometry, drifts; the rotation angle is the same whatever the scale.
+            offset_options.setdefault("channels", ("angle",))
+        time_offset = estimate_time_offset(hand, eye, max_offset=max_offset, **offset_options)
         delta = time_offset.delta
     else:
         delta = float(delta)

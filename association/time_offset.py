@@ -26,13 +26,17 @@ best score outside the main lobe (repeated motions give several equal peaks), th
 curvature of the refined peak and an approximate standard error, and plain-language
 warnings.
 
-Signals: channel 1 is the rotation angle ``theta`` of the windowed motion; channel 2 is
-``sin(theta / 2) d`` with ``d`` the translation along the screw axis (the pitch of
-:func:`axxb_cv.association.screw_invariants`): the same invariant weighted so that it fades out
-smoothly where the window hardly rotates (``d`` itself rests on an axis that is pure noise
+Signals: channel ``"angle"`` is the rotation angle ``theta`` of the windowed motion; channel
+``"screw"`` is ``sin(theta / 2) d`` with ``d`` the translation along the screw axis (the pitch
+of :func:`axxb_cv.association.screw_invariants`): the same invariant weighted so that it fades
+out smoothly where the window hardly rotates (``d`` itself rests on an axis that is pure noise
 there and would dominate the correlation).  It is ``-2`` times the scalar dual part of the
-motion's dual quaternion (Daniilidis' screw congruence).  Pearson's r does not see scale,
-so the two streams may even use different length units.
+motion's dual quaternion (Daniilidis' screw congruence).  Pearson's r does not see one
+constant scale, so the two streams may even use different length units.  A sensor whose
+scale is unknown (monocular visual odometry) usually has a scale that drifts over the
+recording, which distorts the screw channel; ``channels=("angle",)`` uses the rotation angle
+alone, which no scale reaches (what :func:`axxb_cv.association.realign` does with
+``estimate_scale=True``).
 """
 from __future__ import annotations
 
@@ -69,6 +73,9 @@ MAX_GRID_POINTS = 1_000_000
 _WEAK_SCORE = 0.5
 # Another peak scoring above this fraction of the best is reported as a rival offset.
 _RIVAL_FRACTION = 0.85
+#: The invariant signals (module notes): the rotation angle of the windowed motions, and their
+#: translation along the screw axis weighted by ``sin(theta / 2)``.
+CHANNELS = ("angle", "screw")
 
 
 @dataclass(eq=False)
@@ -111,9 +118,11 @@ class TimeOffset:
     n_motions : int
         Eye motions used by the refinement.
     channel_scores : tuple of float
-        Refined Pearson r of the angle and of the screw-translation signal.
+        Refined Pearson r of each signal of ``channels``.
     warnings : list of str
         Plain-language reasons to doubt ``delta``; empty when nothing looks wrong.
+    channels : tuple of str
+        The signals used, from :data:`CHANNELS`.
     """
 
     delta: float
@@ -130,6 +139,7 @@ class TimeOffset:
     n_motions: int
     channel_scores: tuple
     warnings: list = field(default_factory=list)
+    channels: tuple = CHANNELS
 
     @property
     def reliable(self) -> bool:
@@ -146,14 +156,20 @@ class TimeOffset:
 # ----------------------------------------------------------------------------------
 # coarse search
 # ----------------------------------------------------------------------------------
-def _grid_signals(stream: PoseStream, h: float, window: float):
+def _pick(angle, s, channels):
+    """The signals of ``channels`` (names of :data:`CHANNELS`), in that order."""
+    by_name = {"angle": angle, "screw": s}
+    return [by_name[c] for c in channels]
+
+
+def _grid_signals(stream: PoseStream, h: float, window: float, channels=CHANNELS):
     """Windowed invariants on ``stream``'s uniform grid ``start + k h``; zero where invalid."""
     n = int(np.floor((stream.duration - window) / h)) + 1
     if n < 2:
-        return stream.start, np.zeros((2, 0)), np.zeros(0, dtype=bool)
+        return stream.start, np.zeros((len(channels), 0)), np.zeros(0, dtype=bool)
     grid = stream.start + h * np.arange(n)
     angle, _, s, valid = windowed_invariants(stream, grid, window)
-    signals = np.stack([angle, s])
+    signals = np.stack(_pick(angle, s, channels))
     signals[:, ~valid] = 0.0
     return float(grid[0]), signals, valid
 
@@ -290,7 +306,8 @@ class _RefineProblem:
     """The continuous score of ``delta`` on fixed eye motions (hand interpolated)."""
 
     def __init__(self, hand: PoseStream, eye: PoseStream, window: float, center: float, half_width: float,
-                 smooth: float = 0.0):
+                 smooth: float = 0.0, channels=CHANNELS):
+        self.channels = tuple(channels)
         if smooth > 0:
             hand = _smoothed(hand, smooth)
         i, j = _eye_motion_pairs(eye, window)
@@ -310,7 +327,7 @@ class _RefineProblem:
             )
         q, p = eye.quaternions, eye.positions
         angle, _, s = relative_invariants(q[i], p[i], q[j], p[j])
-        self.eye_signals = [angle, s]
+        self.eye_signals = _pick(angle, s, self.channels)
         self.eye_z = [_zscore(x) for x in self.eye_signals]
         self.hand, self.ti, self.tj = hand, ti, tj
 
@@ -318,7 +335,7 @@ class _RefineProblem:
         q1, p1, _ = self.hand._interpolate_qp(self.ti + delta)
         q2, p2, _ = self.hand._interpolate_qp(self.tj + delta)
         angle, _, s = relative_invariants(q1, p1, q2, p2)
-        return [angle, s]
+        return _pick(angle, s, self.channels)
 
     def channel_scores(self, delta):
         return [float(np.mean(_zscore(a) * b)) for a, b in zip(self.hand_signals(delta), self.eye_z)]
@@ -375,7 +392,8 @@ def default_window(hand: PoseStream, eye: PoseStream) -> float:
 
 def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float = 20.0,
                          window: float | None = None, grid_step: float | None = None,
-                         min_overlap: float = 0.3, xtol: float = 1e-5) -> TimeOffset:
+                         min_overlap: float = 0.3, xtol: float = 1e-5,
+                         channels=CHANNELS) -> TimeOffset:
     """Estimate the clock offset ``delta`` between a hand stream and an eye stream.
 
     Parameters
@@ -401,6 +419,9 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
         correlations).
     xtol : float
         Absolute tolerance (seconds) of the refinement.
+    channels : sequence of str, default ("angle", "screw")
+        The invariant signals to align (module notes): ``("angle",)`` for an eye whose
+        length scale is unknown or drifts, which only the screw channel sees.
 
     Returns
     -------
@@ -431,6 +452,7 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
         h = max(0.5 * max(hand.period, eye.period), max(hand.duration, eye.duration) / MAX_GRID_POINTS)
     else:
         h = _positive("grid_step", grid_step)
+    channels = _check_channels(channels)
     min_overlap = float(min_overlap)
     if not 0.0 < min_overlap <= 1.0:
         raise InvalidInputError(f"min_overlap={min_overlap!r}; expected a fraction in (0, 1]")
@@ -440,8 +462,8 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
                                     f"window {window:g} s: no windowed motions to compare")
 
     # --- coarse: every lag of the two grids at once
-    a_h, g, mg = _grid_signals(hand, h, window)
-    a_e, f, mf = _grid_signals(eye, h, window)
+    a_h, g, mg = _grid_signals(hand, h, window, channels)
+    a_e, f, mf = _grid_signals(eye, h, window, channels)
     if mg.sum() < 3 or mf.sum() < 3:
         raise InvalidInputError("fewer than 3 valid windowed motions in a stream (gaps everywhere?)")
     lags, r, count = _masked_correlation(f, mf, g, mg)
@@ -489,7 +511,8 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
 
     # --- refinement: continuous delta, eye motions between its own samples
     half = 2.0 * h
-    problem = _RefineProblem(hand, eye, window, coarse, half, smooth=SMOOTH_EYE_PERIODS * eye.period)
+    problem = _RefineProblem(hand, eye, window, coarse, half, smooth=SMOOTH_EYE_PERIODS * eye.period,
+                             channels=channels)
     probe = np.linspace(coarse - half, coarse + half, 9)
     values = np.array([problem.score(d) for d in probe])
     b = int(np.argmax(values))
@@ -530,4 +553,12 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
     return TimeOffset(delta=delta, score=score, offsets=offsets, scores=scores, coarse_delta=coarse,
                       std_error=std_error, peak_curvature=float(curvature), second_score=second_score,
                       second_delta=second_delta, window=window, grid_step=h, n_motions=problem.n,
-                      channel_scores=tuple(channel), warnings=warnings)
+                      channel_scores=tuple(channel), warnings=warnings, channels=channels)
+
+
+def _check_channels(channels) -> tuple:
+    """``channels`` as a non-empty tuple of distinct names of :data:`CHANNELS`."""
+    names = (channels,) if isinstance(channels, str) else tuple(channels)
+    if not names or any(c not in CHANNELS for c in names) or len(set(names)) != len(names):
+        raise InvalidInputError(f"channels={channels!r}; expected a non-empty selection of {CHANNELS}")
+    return names

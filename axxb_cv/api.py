@@ -1,6 +1,7 @@
 """The pythonic entry points: :func:`calibrate_hand_eye` and :func:`solve_axxb`."""
 from __future__ import annotations
 
+import inspect
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -20,9 +21,12 @@ from .residuals import motion_residuals
 from .selectors import make_selector, selector_label, selector_names
 from .solvers import Solution, solve_full, solve_sets
 
-__all__ = ["HandEyeResult", "calibrate_hand_eye", "solve_axxb"]
+__all__ = ["HandEyeResult", "calibrate_hand_eye", "solve_axxb", "SCALE_METHODS"]
 
 _SETUPS = ("eye_in_hand", "eye_to_hand")
+#: The methods that estimate the camera's length scale with X (``estimate_scale=True``):
+#: Andreff's scaled linear form, and maximum likelihood (which needs absolute poses).
+SCALE_METHODS = ("andreff", "maximum_likelihood")
 
 
 @dataclass(eq=False)
@@ -52,6 +56,14 @@ class HandEyeResult:
         suspected outliers, unit-scale hints); empty when nothing looks wrong.
     extras : dict
         What the method reported beside X (e.g. a global-optimality certificate).
+    scale, scale_std : float or None
+        With ``estimate_scale=True``: the camera's length scale and its standard error (see
+        the properties); None otherwise.
+
+    Notes
+    -----
+    With an estimated scale the residuals, diagnostics and covariance are those of the
+    camera's translations divided by ``scale``: the robot's length unit throughout.
     """
 
     X: np.ndarray
@@ -63,6 +75,7 @@ class HandEyeResult:
     _motions: PoseMotions | None = field(default=None, repr=False)
     _residuals: tuple | None = field(default=None, repr=False)
     _covariance: np.ndarray | None = field(default=None, repr=False)
+    _scale_std: float | None = field(default=None, repr=False)
 
     def _ensure_residuals(self):
         if self._residuals is None:
@@ -95,9 +108,49 @@ class HandEyeResult:
         :func:`axxb_cv.uncertainty.covariance` (see there for the model and its limits).
         """
         if self._covariance is None:
-            from .uncertainty import covariance
-            self._covariance = covariance(self._motions, self.X, self.method, self.extras)
+            if self.scale is not None and "covariance" not in self.extras:
+                self._scale_uncertainty()
+            else:
+                from .uncertainty import covariance
+                self._covariance = covariance(self._motions, self.X, self.method, self.extras)
         return self._covariance
+
+    @property
+    def scale(self) -> float | None:
+        """The camera's length scale ``lambda`` estimated with X (``estimate_scale=True``), else None.
+
+        The camera's length unit per the robot's: the camera measures ``t_eye = lambda t``
+        for a length ``t`` in the robot's unit (1000 for a camera in millimetres and a robot in
+        metres; a monocular sensor's arbitrary scale).  X is in the robot's unit.
+        """
+        value = self.extras.get("scale")
+        return None if value is None else float(value)
+
+    @property
+    def scale_std(self) -> float | None:
+        """Standard error of :attr:`scale` (same unit), or None without a scale.
+
+        Maximum likelihood: from its Fisher information (``extras["scale_std"]``).  Andreff:
+        from the covariance model of :mod:`axxb_cv.uncertainty` with the scale as a seventh
+        parameter, which counts each pose's noise once however many motions share it
+        (``extras["scale_std"]`` is the solver's own figure, which treats the motions as
+        independent and so is too small on all pairs of a recording, increasingly so with
+        more poses).
+        """
+        if self.scale is None:
+            return None
+        if "covariance" in self.extras:
+            return float(self.extras["scale_std"])
+        if self._scale_std is None:
+            self._scale_uncertainty()
+        return self._scale_std
+
+    def _scale_uncertainty(self) -> None:
+        """X's covariance marginalised over the scale, and the scale's standard error."""
+        from .uncertainty import scale_covariance
+        joint = scale_covariance(self._motions, self.X, self.method, self.scale)
+        self._covariance = joint[:6, :6].copy()
+        self._scale_std = float(np.sqrt(max(joint[6, 6], 0.0)))
 
     @property
     def Y(self) -> np.ndarray | None:
@@ -131,7 +184,8 @@ class HandEyeResult:
                 f"rotvec={np.array2string(rv, precision=6)}, "
                 f"rms_rotation_deg={self.rms_rotation_deg:.4g}, "
                 f"rms_translation={self.rms_translation:.4g}, "
-                f"diagnostics={len(self.diagnostics)})")
+                + ("" if self.scale is None else f"scale={self.scale:.6g}, ")
+                + f"diagnostics={len(self.diagnostics)})")
 
 
 def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
@@ -186,6 +240,11 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         (give a selector instance its own).  The methods themselves are deterministic.
     **options
         The method's options (e.g. ``loss="huber"`` for ``"nonlinear"``); an unknown one raises.
+        ``estimate_scale=True`` (methods :data:`SCALE_METHODS`: ``"andreff"``,
+        ``"maximum_likelihood"``) estimates the camera's length scale with X, for a sensor
+        whose translations are known only up to a factor (monocular visual odometry,
+        structure from motion: ``t_eye = lambda t_true``); X is then in the robot's unit and
+        ``result.scale``, ``result.scale_std`` give ``lambda``.
 
     Returns
     -------
@@ -196,11 +255,21 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     Raises
     ------
     InvalidInputError
-        For malformed poses, an unknown ``setup``, ``pairs`` or ``select``.
+        For malformed poses, an unknown ``setup``, ``pairs`` or ``select``, or
+        ``estimate_scale=True`` with a method that cannot estimate a scale.
     DegenerateMotionError
-        When the (selected) motions cannot determine X.
+        When the (selected) motions cannot determine X (or, with ``estimate_scale``, the
+        scale: e.g. motions that all rotate about one point).
+
+    Notes
+    -----
+    With ``select`` and ``estimate_scale``, the selector sees the camera's translations
+    divided by the scale the motions' screw invariants give
+    (:func:`axxb_cv.diagnostics.screw_scale`), so that its thresholds compare like with like;
+    the method then estimates the scale on the kept motions.
     """
     name = method_name(method)
+    options = _scale_option(name, options, poses=True)
     if setup not in _SETUPS:
         raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
     if get_method(name).takes_setup:
@@ -223,13 +292,109 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
             if hint is None:
                 raise
             raise DegenerateMotionError(f"{exc}; {hint}") from exc
+        C_fit, motions = _in_robot_unit(G, C, motions, solution.extras, None if dense else pair_index)
         result = HandEyeResult(X=solution.X, method=name, setup=setup, n_motions=motions.n_motions,
                                extras=solution.extras, _motions=motions)
-        result.diagnostics = _diagnostics(result, G, C, name, setup) + ([note] if note else [])
+        result.diagnostics = _diagnostics(result, G, C_fit, name, setup) + ([note] if note else [])
     for line in result.diagnostics:
         if not line.startswith("selection ("):
             warnings.warn(line, HandEyeWarning, stacklevel=2)
     return result
+
+
+def _scale_option(name: str, options: dict, poses: bool) -> dict:
+    """``options`` checked for ``estimate_scale``: refused, with the methods that have it, for a
+    method that cannot estimate a scale; dropped when False for such a method (the default
+    of every method)."""
+    if "estimate_scale" not in options:
+        return options
+    spec = get_method(name)
+    parameter = inspect.signature(spec.load()).parameters.get("estimate_scale")
+    supported = (spec.kind is not Kind.SETS and parameter is not None
+                 and parameter.kind is inspect.Parameter.KEYWORD_ONLY)
+    if supported:
+        return options
+    if not options["estimate_scale"]:
+        return {k: v for k, v in options.items() if k != "estimate_scale"}
+    able = [m for m in SCALE_METHODS if poses or get_method(m).kind is not Kind.POSES]
+    where = "" if poses else " from relative motions (maximum_likelihood needs absolute poses: calibrate_hand_eye)"
+    raise InvalidInputError(
+        f"estimate_scale=True: method {name!r} cannot estimate the camera's length scale; the "
+        f"methods that can{where}: {', '.join(able)}")
+
+
+# Options and extras of the scale methods that are lengths of the camera (its noise), which
+# :func:`_solve_scaled` converts between the camera's unit and the prescaled one.
+_EYE_LENGTH_OPTIONS = ("translation_noise",)
+_EYE_COVARIANCE_OPTIONS = ("camera_covariance", "pose_covariances")
+
+
+def _solve_scaled(motions: PoseMotions, G, C, pairs, name, options) -> Solution:
+    """:func:`solve_full` with ``estimate_scale=True``, on the camera's translations prescaled.
+
+    The camera's translations are first divided by the scale the motions show
+    (:func:`_screw_prescale`), so that the solver starts from (nearly) consistent units:
+    maximum likelihood starts from closed forms, which assume them, and one of its starts far
+    from the right scale can end in another minimum.  The solver then estimates the remaining
+    factor; it is multiplied back, and so are the camera's noise lengths among the options
+    (given in the camera's unit) and the extras.  Noise-free data give the same answer either
+    way.
+    """
+    lam0 = _screw_prescale(motions)
+    C0 = C.copy()
+    C0[:, :3, 3] /= lam0
+    opts = dict(options)
+    for key in _EYE_LENGTH_OPTIONS:
+        if opts.get(key) is not None:
+            opts[key] = float(opts[key]) / lam0
+    D = np.array([1.0] * 3 + [1.0 / lam0] * 3)
+    for key in _EYE_COVARIANCE_OPTIONS:
+        if opts.get(key) is not None:
+            opts[key] = np.asarray(opts[key], dtype=float) * D[:, None] * D
+    solution = solve_full(PoseMotions(G, C0, pairs), name, **opts)
+    extras = dict(solution.extras)
+    for key in ("scale", "scale_std"):
+        if key in extras:
+            extras[key] = float(extras[key]) * lam0
+    if "camera_covariance" in extras:
+        extras["camera_covariance"] = np.asarray(extras["camera_covariance"]) / D[:, None] / D
+    if "noise" in extras:
+        rot, trans = extras["noise"]
+        extras["noise"] = (rot, float(trans) * lam0)
+    return Solution(solution.X, extras)
+
+
+def _screw_prescale(motions: PoseMotions) -> float:
+    """The camera's scale seen in the motions, to bring its translations to the robot's unit
+    before a selector compares them or a scale method starts (:func:`_solve_scaled`).
+
+    From the screw invariants when they determine it (:func:`axxb_cv.diagnostics.screw_scale`:
+    robust to a minority of bad poses); else the ratio of the RMS position changes between
+    consecutive poses, ``|u_(i+1) - u_i|`` over ``|t_G,(i+1) - t_G,i|`` (the motions'
+    translation lengths); 1 when a side does not move.
+    """
+    from .diagnostics import screw_scale
+    estimate = screw_scale(motions)
+    if estimate is not None and estimate.determined:
+        return estimate.factor
+    ra = float(np.sqrt(np.mean(np.sum(np.diff(motions.tG, axis=0) ** 2, axis=1))))
+    rb = float(np.sqrt(np.mean(np.sum(np.diff(motions.u, axis=0) ** 2, axis=1))))
+    return rb / ra if ra > 0 and rb > 0 else 1.0
+
+
+def _in_robot_unit(G, C, motions: PoseMotions, extras: dict, pairs):
+    """The camera poses and motions with the camera's translations divided by an estimated
+    scale (``extras["scale"]``), so that X fits them; unchanged without one.
+
+    ``G`` are the robot poses in the solvers' form, ``pairs`` the motions' pair rows (None for
+    all pairs).
+    """
+    scale = extras.get("scale")
+    if scale is None:
+        return C, motions
+    C = C.copy()
+    C[:, :3, 3] /= float(scale)
+    return C, PoseMotions(G, C, pairs)
 
 
 def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
@@ -240,6 +405,8 @@ def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
     a camera frame turned by Park's estimate (:func:`consistency.solve_in_turned_frame`), where
     X is near the identity, and keeps that answer when it fits the motions better.
     """
+    if options.get("estimate_scale"):
+        return _solve_scaled(motions, G, C, pairs, name, options), None
     if not get_method(name).singular_at_half_turn:
         return solve_full(motions, name, **options), None
     try:
@@ -319,6 +486,11 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     A, B = motions.materialise(MAX_MATERIALISED_MOTIONS)
     A[:, :3, 3] *= motions.length_scale
     B[:, :3, 3] *= motions.length_scale
+    if options.get("estimate_scale"):
+        # The selector's translation thresholds must compare like with like: the camera's
+        # translations in the robot's unit, by the scale of the screw invariants (robust to
+        # the outliers the selector is there to find).
+        B[:, :3, 3] /= _screw_prescale(motions)
     candidates = motions.pairs.index_pairs()
     m, n = len(candidates), len(G)
     estimator.fit(A, B)
@@ -353,6 +525,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     solving_C = C[used] if solving is not report else C
     solving_pairs = solving.pairs.index_pairs()
     solution, note = _solve_regular(solving, solving_G, solving_C, solving_pairs, name, options)
+    C, report = _in_robot_unit(G, C, report, solution.extras, chosen)
     X = solution.X
     record = {"method": kind, "n_candidates": m, "inlier_pairs": chosen,
               "outlier_poses": [int(p) for p in outlier_poses], "used_poses": used,
@@ -376,7 +549,8 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     return result
 
 
-def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", **options: Any) -> np.ndarray:
+def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", return_scale: bool = False,
+               **options: Any):
     """Solve ``A_i X = X B_i`` for X from relative motions.
 
     Parameters
@@ -385,12 +559,39 @@ def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", **opti
         Corresponding motions (gripper and camera for eye-in-hand), at least 2 with
         non-parallel rotation axes.
     method : str or int
+    return_scale : bool, default False
+        With ``estimate_scale=True``: return ``(X, scale, scale_std)`` instead of X alone.
+    **options
+        The method's options.  ``estimate_scale=True`` (``method="andreff"``, Andreff's scaled
+        form; the other method that has it, maximum likelihood, needs absolute poses) treats
+        B's translations as ``lambda`` times what the unit of A gives (a monocular sensor):
+        X is then in A's unit, and ``lambda`` is what ``return_scale=True`` returns.
 
     Returns
     -------
     X : ndarray, shape (4, 4)
+    scale : float
+        Only with ``return_scale``: ``lambda``, B's length unit per A's (``t_B = lambda
+        t_true``).
+    scale_std : float
+        Only with ``return_scale``: its standard error from the residual variance of the
+        translation equations, the motions taken as independent (right for independent
+        motions; for the motions of all pairs of a recording, which share poses, use
+        ``calibrate_hand_eye(..., estimate_scale=True).scale_std``).
+
+    Raises
+    ------
+    InvalidInputError
+        For malformed motions, ``estimate_scale=True`` with a method that cannot estimate a
+        scale, or ``return_scale`` without ``estimate_scale=True``.
+    DegenerateMotionError
+        When the motions cannot determine X (or the scale).
     """
     name = method_name(method)
+    options = _scale_option(name, options, poses=False)
+    if return_scale and not options.get("estimate_scale"):
+        raise InvalidInputError("return_scale=True needs estimate_scale=True (there is no scale to "
+                                "return otherwise)")
     A = as_transform_batch(A, "A")
     B = as_transform_batch(B, "B")
     if get_method(name).kind is Kind.SETS:
@@ -400,7 +601,10 @@ def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", **opti
         return solve_sets(A, B, name, **options)
     check_pose_count({"A": len(A), "B": len(B)}, minimum=0)
     _require_motions(len(A), "A and B", 2)
-    return solve_full(PoseMotions.from_motions(A, B), name, **options).X
+    solution = solve_full(PoseMotions.from_motions(A, B), name, **options)
+    if return_scale:
+        return solution.X, float(solution.extras["scale"]), float(solution.extras["scale_std"])
+    return solution.X
 
 
 def _require_motions(m: int, name: str, minimum: int) -> None:

@@ -1,8 +1,12 @@
 """Plain-language warnings about a calibration's data, for ``HandEyeResult.diagnostics``."""
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import numpy as np
 
+from .invariants import relative_invariants
 from .motions import PoseMotions
 from .residuals import dense_row_blocks, motion_residuals
 
@@ -14,7 +18,167 @@ OUTLIER_MADS = 5.0             # robust bound: median + OUTLIER_MADS * 1.4826 * 
 FIT_RATIO = 10.0               # RMS residual over RMS angle gap beyond this: X does not fit
 FIT_MIN_DEG = 2.0
 UNIT_RATIO = 30.0              # gripper vs camera translation scales differing by more
+# The camera's length scale from the screw invariants (screw_scale) is reported when it
+# differs from 1 by more than UNIT_FACTOR either way, and significantly: |ln lambda| beyond the
+# quantile of Student's t with m - 1 degrees of freedom (m motions, whose residuals give the
+# noise level, poorly when they are few) at the two-sided tail of UNIT_Z Gaussian standard
+# deviations, in standard errors of ln lambda (5.0 for many motions, 12.4 for the 10 of 5
+# poses).  On correct units with the noise of OpenCV's test scenes, the simulated UR5 rig and
+# four real recordings the estimate stays within 5.5 % of 1; a unit mix-up is a factor of
+# 1000, a monocular scale anything.
+UNIT_FACTOR = 1.1
+UNIT_Z = 5.0
+# Above this relative standard error the screw invariants do not determine the scale (no
+# motion translates along its axis), and the RMS comparison of UNIT_RATIO is used instead.
+_SCALE_DETERMINED = 0.25
+# Motions the scale estimate uses at most (a fixed pseudo-random subsample beyond).
+_SCALE_MAX_MOTIONS = 200_000
+# Motions within this of a half turn are left out: the sign of their pitch follows the
+# arbitrary sign of the axis there, independently on the two sides.
+_SCALE_NEAR_PI = np.deg2rad(10.0)
 _MAX_RESIDUAL_MOTIONS = 2_000_000  # beyond this the per-motion outlier check is skipped
+
+
+class ScaleEstimate(NamedTuple):
+    """The camera's length scale relative to the robot's, seen in the motions' invariants.
+
+    Attributes
+    ----------
+    factor : float
+        ``lambda``: the camera's translations are ``lambda`` times what the robot's unit
+        gives (1 for consistent units; 1000 for a camera in millimetres and a robot in
+        metres).
+    std : float
+        Its approximate standard error, same unit.
+    n_motions : int
+        Motions used.
+    """
+
+    factor: float
+    std: float
+    n_motions: int
+
+    @property
+    def determined(self) -> bool:
+        """Whether the invariants fix the scale: positive, relative standard error <= 25 %."""
+        return self.factor > 0 and self.std <= _SCALE_DETERMINED * self.factor
+
+
+def screw_scale(motions: PoseMotions) -> ScaleEstimate | None:
+    """The camera's length scale from the screw invariants, without X: robust, closed form.
+
+    For ``A = X B X^-1`` the translations along the screw axes agree, ``d_A = d_B``
+    (:mod:`axxb_cv.invariants`), and a camera that measures ``lambda`` times the robot's lengths
+    has ``d_B = lambda d_A``.  With the smooth form ``s = sin(theta / 2) d`` (the scalar dual
+    part of the motion's dual quaternion, times ``-2``), which fades out where a motion hardly
+    rotates and its axis is noise, ``lambda`` is the L1 regression through the origin of
+    ``s_B`` on ``s_A``:
+
+    ``lambda = argmin_l sum_k |s_B,k - l s_A,k|``,
+
+    the median of the ratios ``s_B / s_A`` weighted by ``|s_A|``: a minority of bad poses
+    cannot move it.  Its standard error is that of L1 regression with Gaussian errors,
+    ``sqrt(pi / 2) sigma / sqrt(sum s_A^2)``, ``sigma`` from the median absolute residual, with
+    the motions counted as ``min(m, n_poses - 1)`` independent ones (all pairs of a recording
+    share their poses).  Motions within 10 deg of a half turn are left out (their pitch's
+    sign is arbitrary there).
+
+    Parameters
+    ----------
+    motions : PoseMotions
+        Any pair set; beyond 200,000 motions a fixed pseudo-random subsample is used.
+
+    Returns
+    -------
+    ScaleEstimate or None
+        None when fewer than 3 motions rotate and translate along their axes.
+    """
+    i, j = _scale_pairs(motions)
+    # A_ij = inv(G_j) G_i; B_ij = C_j inv(C_i) is conjugate to inv(C_i) C_j, so both are
+    # motions inv(T1) T2 of relative_invariants.
+    angle_A, _, s_A = relative_invariants(motions.qG[j], motions.tG[j], motions.qG[i], motions.tG[i])
+    angle_B, _, s_B = relative_invariants(motions.qC[i], motions.tC[i], motions.qC[j], motions.tC[j])
+    keep = (np.maximum(angle_A, angle_B) < np.pi - _SCALE_NEAR_PI) & (s_A != 0.0)
+    s_A, s_B = s_A[keep], s_B[keep]
+    m = len(s_A)
+    if m < 3:
+        return None
+    ratio = s_B / s_A
+    weight = np.abs(s_A)
+    order = np.argsort(ratio)
+    cumulative = np.cumsum(weight[order])
+    factor = float(ratio[order][np.searchsorted(cumulative, 0.5 * cumulative[-1])])
+    sigma = 1.4826 * float(np.median(np.abs(s_B - factor * s_A)))
+    independent = min(m, max(motions.n_poses - 1, 1))
+    std = np.sqrt(0.5 * np.pi) * sigma / np.sqrt(float(s_A @ s_A)) * np.sqrt(m / independent)
+    return ScaleEstimate(factor, float(std), m)
+
+
+def _critical_ratio(m: int) -> float:
+    """Standard errors a deviation must exceed: Student's t quantile with ``m - 1`` degrees of
+    freedom at the two-sided tail probability of :data:`UNIT_Z` Gaussian standard deviations."""
+    from scipy.special import stdtrit
+    tail = math.erfc(UNIT_Z / math.sqrt(2.0))
+    return float(stdtrit(max(m - 1, 1), 1.0 - 0.5 * tail))
+
+
+def _scale_pairs(motions: PoseMotions):
+    """Pose indices ``(i, j)`` of the motions :func:`screw_scale` uses (all, or a fixed subsample)."""
+    pairs = motions.pairs
+    if pairs.n_pairs <= _SCALE_MAX_MOTIONS:
+        ij = pairs.index_pairs()
+        return ij[:, 0], ij[:, 1]
+    rng = np.random.default_rng(0)      # fixed: the same motions give the same estimate
+    if pairs.dense:
+        n = motions.n_poses
+        i = rng.integers(0, n, size=_SCALE_MAX_MOTIONS)
+        j = (i + rng.integers(1, n, size=_SCALE_MAX_MOTIONS)) % n
+        return np.minimum(i, j), np.maximum(i, j)
+    keep = rng.choice(pairs.n_pairs, size=_SCALE_MAX_MOTIONS, replace=False)
+    return pairs.i[keep], pairs.j[keep]
+
+
+def _unit_notes(motions: PoseMotions, K: int) -> list[str]:
+    """A unit or scale mismatch between gripper and camera translations, with the factor.
+
+    From the screw invariants (:func:`screw_scale`) when they show a factor beyond
+    :data:`UNIT_FACTOR`, significantly; else from the RMS motion translations, which differ by
+    the lever arms of the rotations as well and so are only trusted beyond a factor of
+    :data:`UNIT_RATIO` (what is left to say with very few motions, or none that translates
+    along its axis).
+    """
+    estimate = screw_scale(motions)
+    if estimate is not None and estimate.determined:
+        lam, std = estimate.factor, estimate.std
+        if max(lam, 1.0 / lam) < UNIT_FACTOR:
+            return []
+        # In log scale, so that a factor and its inverse are judged alike.
+        if abs(math.log(lam)) < _critical_ratio(estimate.n_motions) * std / lam:
+            return _rms_unit_notes(motions, K)
+        return [
+            f"unit mismatch? the camera measures lengths {lam:.3g} times the gripper's (+- {std:.2g}: "
+            "the motions' translations along their screw axes, equal for consistent units, differ "
+            f"by that factor; weighted median of {estimate.n_motions} motions): express gripper and "
+            "camera translations in the same unit (metres vs millimetres is a factor of 1000), or, "
+            "for a sensor whose scale is unknown (monocular visual odometry, structure from "
+            "motion), pass estimate_scale=True (methods andreff, maximum_likelihood) to estimate it"
+        ]
+    return _rms_unit_notes(motions, K)
+
+
+def _rms_unit_notes(motions: PoseMotions, K: int) -> list[str]:
+    """The unit note from the RMS motion translations alone (beyond :data:`UNIT_RATIO`)."""
+    # RMS motion translations: |t_A,ij| = |t_Gi - t_Gj| and |t_B,ij| = |u_j - u_i| (the
+    # rotations in front keep lengths), so only per-pose positions enter.
+    ra = np.sqrt(_pair_square_sum(motions, motions.tG) / K)
+    rb = np.sqrt(_pair_square_sum(motions, motions.u) / K)
+    if ra > 0 and rb > 0 and max(ra / rb, rb / ra) > UNIT_RATIO:
+        return [
+            f"unit mismatch? the gripper motions translate {ra / rb:.3g} times as far as the "
+            "camera motions (RMS); gripper and camera translations must use the same unit "
+            "(metres vs millimetres is a factor of 1000)"
+        ]
+    return []
 
 
 def axis_spread(S: np.ndarray):
@@ -52,6 +216,9 @@ def format_axis(axis) -> str:
 def motion_diagnostics(motions: PoseMotions, X: np.ndarray, method: str, *,
                        residuals=None) -> list[str]:
     """Warnings about small rotations, near-parallel axes, outliers and units.
+
+    The unit note names the factor between the camera's and the gripper's lengths that the
+    motions' screw invariants show (:func:`screw_scale`), when it is clearly not 1.
 
     Parameters
     ----------
@@ -98,16 +265,7 @@ def motion_diagnostics(motions: PoseMotions, X: np.ndarray, method: str, *,
             f"the translation along it are poorly determined - add motions about an axis at "
             f"least 30 deg from {where}"
         )
-    # RMS motion translations: |t_A,ij| = |t_Gi - t_Gj| and |t_B,ij| = |u_j - u_i| (the
-    # rotations in front keep lengths), so only per-pose positions enter.
-    ra = np.sqrt(_pair_square_sum(motions, motions.tG) / K)
-    rb = np.sqrt(_pair_square_sum(motions, motions.u) / K)
-    if ra > 0 and rb > 0 and max(ra / rb, rb / ra) > UNIT_RATIO:
-        notes.append(
-            f"unit mismatch? the gripper motions translate {ra / rb:.3g} times as far as the "
-            "camera motions (RMS); gripper and camera translations must use the same unit "
-            "(metres vs millimetres is a factor of 1000)"
-        )
+    notes.extend(_unit_notes(motions, K))
     if check_residuals:
         notes.extend(_outlier_notes(motions, gap))
         rot, _ = residuals() if residuals is not None else motion_residuals(motions, X)

@@ -57,6 +57,15 @@ effective motions).  For the joint methods the idealisation is coarser (Horaud-D
 Robot errors are not modelled separately: they are attributed to the camera poses (the
 residuals measure their sum).  Reliable for moderate noise (first order) and well-conditioned
 motions; on near-degenerate data it is as uncertain as the data.
+
+An estimated camera scale (``estimate_scale=True``: the camera measures ``lambda`` times the
+robot's lengths) is a seventh parameter of the joint estimator: with the camera's translations
+divided by the estimate ``lambda_hat`` the translation residual is ``(R_A - I) t_X + t_A - mu
+R_X t_B``, ``mu = lambda_hat / lambda`` (1 at the solution), whose column ``-R_X t_B`` and its
+pair sums with the pose influences extend ``N`` and ``P`` (:func:`_scale_pair_sums`).  X's
+covariance is then marginalised over the scale, and the scale gets a standard error that
+sees the shared poses (:func:`scale_covariance`), where the least squares of independent
+motions is too small on all pairs, increasingly so with more poses.
 """
 from __future__ import annotations
 
@@ -67,7 +76,7 @@ from .motions import PoseMotions
 from .registry import get_method
 from .residuals import residual_blocks
 
-__all__ = ["covariance", "motion_covariance", "MAX_COVARIANCE_MOTIONS"]
+__all__ = ["covariance", "scale_covariance", "motion_covariance", "MAX_COVARIANCE_MOTIONS"]
 
 
 def _separable(method: str) -> bool:
@@ -122,6 +131,49 @@ def covariance(motions: PoseMotions, X: np.ndarray, method: str, extras: dict | 
         cov = motion_covariance(motions, Xn, separable=_separable(method),
                                 noise=levels, max_motions=max_motions)
     return _to_input_unit(cov, s)
+
+
+def scale_covariance(motions: PoseMotions, X: np.ndarray, method: str, scale: float, *,
+                     noise=None, max_motions: int | None = MAX_COVARIANCE_MOTIONS) -> np.ndarray:
+    """Joint covariance (7, 7) of X's ``xi = [omega, v]`` and an estimated camera scale.
+
+    Parameters
+    ----------
+    motions : PoseMotions
+        The motions with the camera's translations already divided by ``scale`` (so that X
+        fits them): the robot's length unit throughout.
+    X : ndarray, shape (4, 4)
+        The estimate, translation in the robot's length unit.
+    method : str
+        The lower-case method name.  The scale enters the joint estimator (module notes);
+        the methods that estimate a scale (Andreff's scaled form) are joint.
+    scale : float
+        The estimate ``lambda_hat`` (the camera's length unit per the robot's,
+        ``t_eye = lambda t_true``).
+    noise : tuple of float, optional
+        ``(s_w (rad), s_n (robot's length unit))``; default estimated from the residuals.
+    max_motions : int, optional
+        As for :func:`covariance`.
+
+    Returns
+    -------
+    ndarray, shape (7, 7)
+        Rows/columns ``[omega (rad), v (length), lambda (camera unit per robot unit)]``:
+        ``[:6, :6]`` is X's covariance marginalised over the scale, ``[6, 6]`` the variance of
+        ``lambda``.
+    """
+    s = motions.length_scale
+    Xn = np.array(X, dtype=float, copy=True)
+    Xn[:3, 3] /= s
+    levels = None if noise is None else (float(noise[0]), float(noise[1]) / s)
+    cov = motion_covariance(motions, Xn, separable=_separable(method), noise=levels,
+                            max_motions=max_motions, scale=True)
+    # The seventh parameter is mu = lambda_hat / lambda, so d lambda = -lambda_hat d mu.
+    D = np.ones(7)
+    D[3:6] = s
+    D[6] = -float(scale)
+    out = cov * D[:, None] * D[None, :]
+    return 0.5 * (out + out.T)
 
 
 def _to_input_unit(cov: np.ndarray, s: float) -> np.ndarray:
@@ -298,6 +350,73 @@ def _pair_sums(G, C, X, partners: _Partners):
     return N, P
 
 
+def _scale_pair_sums(G, C, X, partners: _Partners):
+    """The scale's rows of the estimator's pair sums: ``n (7,)`` and ``p (n, 6)``.
+
+    The translation residual's column of ``mu`` is ``j_k = -R_X t_B`` (no rotation rows), so
+    ``n[:6] = sum_k J_k^T j_k`` (only ``v``: ``hat(t_B)^T t_B = 0``), ``n[6] = sum_k |t_B|^2``,
+    and ``p[p] = sum_{k ni p} j_k^T L_kp`` over the translation rows of the influences of
+    :func:`_pair_sums` (whose notation this follows).
+
+    Returns
+    -------
+    n : ndarray, shape (7,)
+        The new column of ``N[trans]``.
+    p : ndarray, shape (n, 6)
+        The new row of ``P[:, trans]``.
+    """
+    R = X[:3, :3]
+    n = len(G)
+    RG, RC, tC = G[:, :3, :3], C[:, :3, :3], C[:, :3, 3]
+    RCt = np.swapaxes(RC, 1, 2)
+    u = np.einsum("nab,nb->na", RCt, tC)
+    M = RG @ R @ RC
+    a = partners.first_count[:, None]
+    b = partners.second_count[:, None]
+    U1f = partners.first(u)                               # sum over partners j of a first pose
+    second = partners.second(np.concatenate(
+        [u, np.einsum("na,nb->nab", u, u).reshape(n, 9), RG.reshape(n, 9),
+         np.einsum("nba,ne->nbae", RG, u).reshape(n, 27)], axis=1))
+    U1 = second[:, 0:3]                                   # sum u_i
+    UU = second[:, 3:12].reshape(n, 3, 3)                 # sum u_i u_i^T
+    F5 = second[:, 12:21].reshape(n, 3, 3)                # sum R_Gi
+    F4 = second[:, 21:48].reshape(n, 3, 3, 3)             # sum R_Gi[b, a] u_i[e]
+    L1 = np.einsum("nab,nb->na", RC, U1)                  # sum l_i = R_Cp sum u_i
+
+    out_n = np.zeros(7)
+    # Over p second (partners i): t_B = t_Cp - l_i, R_A^T = R_Gi^T R_Gp.
+    #   sum t_B = b t_Cp - L1;  sum R_A^T R_X t_B = F5^T R_Gp R_X t_Cp - sum_i R_Gi^T M_p u_i.
+    sum_tB = (b * tC - L1).sum(axis=0)
+    RXtC = np.einsum("nab,nb->na", RG @ R, tC)
+    sum_RAt = (np.einsum("nba,nb->na", F5, RXtC) - np.einsum("nbae,nbe->na", F4, M)).sum(axis=0)
+    # n[3:6] = -R_X^T sum (R_A^T - I) R_X t_B
+    out_n[3:6] = -R.T @ (sum_RAt - R @ sum_tB)
+    trace_UU = np.trace(UU, axis1=1, axis2=2)
+    out_n[6] = float(np.sum(b[:, 0] * np.einsum("na,na->n", tC, tC)) - 2.0 * np.sum(tC * L1)
+                     + np.sum(trace_UU))
+
+    # p first (partners j): j^T L_i = -t_B^T R_Cj K_p = -(u_j - u_p)^T K_p.
+    K = np.concatenate([RCt @ geo.hat(tC), RCt], axis=2)                        # (n, 3, 6)
+    out_p = -np.einsum("na,nab->nb", U1f - a * u, K)
+    # p second (partners i): j^T L_j = t_B^T [hat(l_i), I] = [(t_Cp x l_i)^T, (t_Cp - l_i)^T].
+    out_p[:, :3] += np.cross(tC, L1)
+    out_p[:, 3:] += b * tC - L1
+    return out_n, out_p
+
+
+def _with_scale(N, P, G, C, X, partners):
+    """``N (2, 7, 7)`` and ``P (n, 2, 7, 6)``: the sums of :func:`_pair_sums` with the scale's
+    row and column (:func:`_scale_pair_sums`; the rotation rows do not depend on it)."""
+    n_col, p_row = _scale_pair_sums(G, C, X, partners)
+    N7 = np.zeros((2, 7, 7))
+    N7[:, :6, :6] = N
+    N7[1, :, 6] = N7[1, 6, :] = n_col
+    P7 = np.zeros((P.shape[0], 2, 7, 6))
+    P7[:, :, :6, :] = P
+    P7[:, 1, 6, :] = p_row
+    return N7, P7
+
+
 def _influences(N, P, ms, separable):
     """``B (n, 6, 6)``: the estimate's first-order change with the noise ``nu_p`` of each pose.
 
@@ -326,7 +445,7 @@ def _influences(N, P, ms, separable):
 
 
 def motion_covariance(motions: PoseMotions, X: np.ndarray, *, separable: bool, noise=None,
-                      max_motions: int | None = MAX_COVARIANCE_MOTIONS) -> np.ndarray:
+                      max_motions: int | None = MAX_COVARIANCE_MOTIONS, scale: bool = False) -> np.ndarray:
     """Covariance (6, 6) of ``xi`` in normalised units, from the motions (module docstring).
 
     ``cov = s_w^2 sum_p B_p D_w B_p^T + s_n^2 sum_p B_p D_n B_p^T`` (``D_w``, ``D_n`` the
@@ -343,10 +462,14 @@ def motion_covariance(motions: PoseMotions, X: np.ndarray, *, separable: bool, n
         ``(s_w (rad), s_n (normalised length))``; default estimated from the residuals.
     max_motions : int, optional
         None: all motions; else at most this many (a fixed subsample, :func:`covariance`).
+    scale : bool, default False
+        Add the camera's scale ``mu`` as a seventh parameter of the joint estimator (module
+        notes; ``motions`` then hold the camera's translations divided by its estimate).
 
     Returns
     -------
-    ndarray, shape (6, 6)
+    ndarray, shape (6, 6), or (7, 7) with ``scale``
+        The last row and column then those of ``mu`` (unitless, 1 at the estimate).
     """
     # The input's own frames (only scaled), not the centred ones: the noise model is that of
     # the measured camera poses, whose translation error is that of the target origin.
@@ -366,6 +489,10 @@ def motion_covariance(motions: PoseMotions, X: np.ndarray, *, separable: bool, n
         observed += (np.einsum("k,k->", angle, angle), np.einsum("k,k->", trans, trans))
     ms = np.maximum(observed / (3.0 * max(m, 1)), _TINY)
     N, P = _pair_sums(G, C, X, partners)
+    if scale:
+        if separable:
+            raise ValueError("a scale is estimated by the joint estimator only")
+        N, P = _with_scale(N, P, G, C, X, partners)
     B = _influences(N, P, ms, separable)
     covs = [np.einsum("pai,pbi->ab", B[:, :, sl], B[:, :, sl])
             for sl in (slice(0, 3), slice(3, 6))]

@@ -415,3 +415,67 @@ def test_eth_recording_gives_no_swap_warning_but_swapped_does():
     assert stream_warnings(hand, eye) == []
     (w,) = stream_warnings(eye, hand)
     assert w.kind == "swapped_streams"
+
+
+# ----------------------------------------------------------------------------------
+# an eye of unknown scale
+# ----------------------------------------------------------------------------------
+# The sample's eye stream with its translations multiplied by this (a monocular odometry's scale).
+VO_SCALE = 0.37
+
+
+@pytest.fixture(scope="module")
+def vo_eye(tmp_path_factory):
+    """EYE with every translation times VO_SCALE, in the same CSV layout."""
+    from axxb_cv.association import PoseStream, write_poses
+    eye = read_poses(EYE)
+    T = eye.T.copy()
+    T[:, :3, 3] *= VO_SCALE
+    path = tmp_path_factory.mktemp("vo") / "eye_vo.csv"
+    write_poses(path, PoseStream(eye.t, T, name="eye"))
+    return path
+
+
+def test_estimate_scale_is_a_switch_of_the_table():
+    assert FLAGS["estimate_scale"] == "--estimate-scale"
+    assert cli_text("pass estimate_scale=True to estimate it") == "pass --estimate-scale to estimate it"
+    assert hint("estimate_scale", True).render("cli") == "--estimate-scale"
+    assert str(hinted(hint("estimate_scale", True))) == "estimate_scale=True"
+
+
+def test_estimate_scale_recovers_the_offset_X_and_the_scale(tmp_path, vo_eye, sample_json):
+    out = tmp_path / "r.json"
+    proc = run(HAND, vo_eye, "--estimate-scale", "--json", out)
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(out.read_text(encoding="utf-8"))
+    # The offset on rotation angles alone, as good as on both signals (2 ms; measured 0.2 ms);
+    # X in the hand's unit as close to the run on the unscaled eye as both are to the truth
+    # (0.1 deg, 1 mm); 1,000 pairs give the scale to ~0.1 % (measured 0.04 %).
+    assert abs(d["time_offset_s"] - SAMPLE_DELTA) < 2e-3
+    assert d["time_offset"]["channels"] == ["angle"]
+    assert d["method"] == cli.DEFAULT_SCALE_METHOD == "andreff"
+    X, X_ref = np.array(d["X"]), np.array(sample_json["X"])
+    assert geo.rotation_distance_deg(X[:3, :3], X_ref[:3, :3]) < 0.1
+    assert np.linalg.norm(X[:3, 3] - X_ref[:3, 3]) < 1e-3
+    assert d["scale"] == pytest.approx(VO_SCALE, rel=5e-3) and 0 < d["scale_std"] < 1e-3
+    assert d["crosscheck"]["agree"] is True and d["warnings"] == []
+    assert "eye scale    lambda = 0.3" in proc.stdout and "(the hand's length unit)" in proc.stdout
+    # Without the flag: no scale in the JSON, and both signals for the offset.
+    assert sample_json["scale"] is None and sample_json["scale_std"] is None
+    assert sample_json["time_offset"]["channels"] == ["angle", "screw"]
+
+
+def test_without_the_flag_the_warning_names_the_scale_and_the_flag(tmp_path, vo_eye):
+    proc = run(HAND, vo_eye, "--delta", SAMPLE_DELTA, "--json", tmp_path / "r.json")
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    (note,) = [w for w in d["warnings"] if "unit mismatch" in w]
+    assert "0.37 times" in note and "--estimate-scale" in note
+    assert _library_spellings(proc.stdout, proc.stderr, *d["warnings"]) == []
+
+
+def test_estimate_scale_with_a_method_that_cannot_exits_2_naming_the_flag(tmp_path, vo_eye):
+    proc = run(HAND, vo_eye, "--estimate-scale", "--method", "park", "--json", tmp_path / "r.json")
+    assert proc.returncode == 2
+    assert "--estimate-scale" in proc.stderr and "andreff, maximum_likelihood" in proc.stderr
+    assert _library_spellings(proc.stderr) == [] and not (tmp_path / "r.json").exists()

@@ -12,7 +12,7 @@ import pytest
 
 from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.association import PoseStream, crosscheck, crosscheck_streams, realign
+from axxb_cv.association import PoseStream, crosscheck, crosscheck_streams, estimate_time_offset, realign
 from axxb_cv.association.crosscheck import batch_motion_sets
 from axxb_cv.synthetic import simulate_streams
 
@@ -198,6 +198,92 @@ class TestCrossCheck:
             crosscheck(realigned, eye)
         with pytest.raises(InvalidInputError, match="window"):
             crosscheck(realigned, window=0.0)
+
+
+# ----------------------------------------------------------------------------------
+# an eye of unknown scale (monocular visual odometry)
+# ----------------------------------------------------------------------------------
+VO_SCALE = 0.37
+
+
+def _scaled_stream(stream, factor):
+    """``stream`` with its translations multiplied by ``factor`` (a number or one per pose)."""
+    T = stream.T.copy()
+    T[:, :3, 3] *= np.reshape(factor, (-1, 1))
+    return PoseStream(stream.t, T, max_gap=stream.max_gap, name=stream.name)
+
+
+@pytest.fixture(scope="module")
+def vo_session(session):
+    hand, eye, truth = session
+    return hand, _scaled_stream(eye, VO_SCALE), truth
+
+
+@pytest.fixture(scope="module")
+def vo_realigned(vo_session):
+    hand, eye, _ = vo_session
+    return realign(hand, eye, method="andreff", estimate_scale=True)
+
+
+class TestUnknownEyeScale:
+    def test_recovers_offset_X_and_scale(self, vo_session, vo_realigned):
+        _, _, truth = vo_session
+        r = vo_realigned
+        # As for the session in metres (TestRealign): the offset to 2 ms, X in the hand's unit
+        # to 0.1 deg and 1 mm; 1,000 pairs give the scale to ~0.1 % (measured 0.06 %, with a
+        # standard error of 0.04 %).
+        assert abs(r.delta - truth.delta) < 2e-3
+        assert_transform_close(r.X, truth.X, rot_deg=0.1, trans=1e-3)
+        assert r.scale == pytest.approx(VO_SCALE, rel=5e-3)
+        assert 0 < r.result.scale_std < 1e-3 * VO_SCALE
+        assert abs(r.scale - VO_SCALE) < 5 * r.result.scale_std
+        assert not any(d.startswith("unit mismatch") for d in r.result.diagnostics)
+        d = r.to_dict()
+        assert d["scale"] == r.scale and d["scale_std"] == r.result.scale_std
+        assert d["time_offset"]["channels"] == ["angle"]
+
+    def test_the_offset_uses_the_rotation_angle_alone(self, vo_realigned):
+        to = vo_realigned.time_offset
+        assert to.channels == ("angle",) and len(to.channel_scores) == 1 and to.score > 0.99
+
+    def test_maximum_likelihood_estimates_it_too(self, vo_session, vo_realigned):
+        hand, eye, truth = vo_session
+        r = realign(hand, eye, method="maximum_likelihood", estimate_scale=True, delta=vo_realigned.delta)
+        assert_transform_close(r.X, truth.X, rot_deg=0.1, trans=1e-3)
+        assert r.scale == pytest.approx(VO_SCALE, rel=5e-3)
+
+    def test_crosscheck_agrees_in_the_hand_unit(self, vo_session, vo_realigned):
+        hand, eye, _ = vo_session
+        c = crosscheck(vo_realigned)
+        # The same bounds as for the session in metres (TestCrossCheck).
+        assert c.agree and c.rotation_deviation_deg < 0.5 and c.translation_deviation < 2e-3
+        s = crosscheck_streams(hand, eye, vo_realigned.X, delta=vo_realigned.delta, scale=vo_realigned.scale)
+        assert s.agree and s.X_batch == pytest.approx(c.X_batch, abs=1e-9)
+        with pytest.raises(InvalidInputError, match="scale"):
+            crosscheck_streams(hand, eye, vo_realigned.X, delta=vo_realigned.delta, scale=-1.0)
+
+    def test_without_the_option_the_diagnostic_names_the_scale(self, vo_session, vo_realigned):
+        hand, eye, _ = vo_session
+        r = realign(hand, eye, delta=vo_realigned.delta)
+        (note,) = [d for d in r.result.diagnostics if d.startswith("unit mismatch")]
+        assert "0.37 times" in note and "estimate_scale=True" in note
+
+    def test_a_method_without_a_scale_is_refused(self, vo_session):
+        hand, eye, _ = vo_session
+        with pytest.raises(InvalidInputError, match="andreff, maximum_likelihood"):
+            realign(hand, eye, method="park", estimate_scale=True, delta=5.3)
+
+    def test_a_drifting_scale_leaves_the_angle_offset_alone(self, session):
+        # Visual odometry's scale drifts: here from 0.3 to 0.45 over the minute.  The rotation
+        # angle does not see it, so the angle-only offset is the one of the unscaled streams.
+        hand, eye, truth = session
+        drift = np.linspace(0.3, 0.45, len(eye))
+        angle_only = estimate_time_offset(hand, _scaled_stream(eye, drift), channels=("angle",))
+        reference = estimate_time_offset(hand, eye, channels=("angle",))
+        assert angle_only.delta == pytest.approx(reference.delta, abs=1e-9)
+        assert abs(angle_only.delta - truth.delta) < 2e-3
+        with pytest.raises(InvalidInputError, match="channels"):
+            estimate_time_offset(hand, eye, channels=("pitch",))
 
 
 # ----------------------------------------------------------------------------------

@@ -3,6 +3,17 @@
 N. Andreff, R. Horaud and B. Espiau, "On-line hand-eye calibration", 3DIM 1999.  This is
 OpenCV's joint linear form (their eq. 10, the review's eq. 29 in section 3.5); the review's
 separable Kronecker method (eqs. 30-33) is a different solver.
+
+With ``estimate_scale=True`` it is the scaled form of N. Andreff, R. Horaud and B. Espiau,
+"Robot hand-eye calibration using structure-from-motion", IJRR 20(3), 2001, for a camera
+whose translations are known only up to one factor (structure from motion, monocular visual
+odometry): their linear formulation with the scale as one more unknown.  Written in this
+module's notation, for ``t_B = lambda t_B,true``, ``A X = X B`` becomes
+
+``(I9 - R_A (x) R_B) vec(R_X) = 0``,   ``(I3 (x) t_B^T) vec(R_X) + (I3 - R_A) t'_X - lambda t_A = 0``
+
+with ``t'_X = lambda t_X`` (X's translation in the camera's unit): homogeneous and linear in
+``[vec(R_X), t'_X, lambda]``.
 """
 from __future__ import annotations
 
@@ -30,7 +41,7 @@ _MIN_BLOCK_SCALE = 0.5
 _ONE_POINT_SHARE = 0.1
 
 
-def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
+def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True, estimate_scale: bool = False):
     """Least squares of ``[[I9 - R_A (x) R_B, 0], [I3 (x) t_B^T, I3 - R_A]] x = [0; t_A]``.
 
     ``x = [vec(R_X) (row-major), t_X]``.  Solved through the 12x12 normal equations, whose
@@ -50,19 +61,33 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     equilibrate : bool
         Re-weight the translation rows by the residual ratio of a first solve (up to three
         passes); ``False`` solves once in the normalised unit.
+    estimate_scale : bool, default False
+        The camera's translations are ``lambda`` times what the robot's unit gives
+        (``t_B = lambda t_B,true``; a monocular sensor, or another unit): estimate
+        ``lambda`` with X (the scaled form of Andreff et al. 2001, module notes).  X is then
+        in the robot's unit.  See the Notes for how.
 
     Returns
     -------
     R : ndarray (3, 3)
     t : ndarray (3,)
-        Normalised length unit.
+        Normalised length unit (of the robot, with ``estimate_scale``).
+    extras : dict
+        Only with ``estimate_scale``: ``"scale"``, ``lambda`` (the camera's length unit per
+        the robot's: ``t_eye = lambda t_true``), and ``"scale_std"``, its standard error from
+        the residual variance of the translation rows, ``s^2 = RSS / (3 m - 4)`` over ``m``
+        motions taken as independent (right for independent motions; the motions of all
+        pairs of a recording share poses, which makes it too small, increasingly so with more
+        poses: :func:`axxb_cv.uncertainty.scale_covariance` accounts for the sharing).
 
     Raises
     ------
     DegenerateMotionError
         When the rotation rows do not determine ``R_X`` up to scale (parallel rotation axes,
         no rotation), or the joint system is singular, or its rotation block is, on motions
-        that do not all rotate about one point.
+        that do not all rotate about one point.  With ``estimate_scale``, also when
+        ``lambda`` is undetermined: no translation on one side, or every motion rotating
+        about one common point (then ``t'_X - lambda p`` is all the translation rows fix).
 
     Notes
     -----
@@ -81,6 +106,22 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     ``R_X`` is taken from the rotation rows (made a rotation by eqs. 32-33) and ``t_X`` from
     eq. 31 with it.  A block that shrinks on other motions signals inconsistent data: it is
     made a rotation as usual, or reported singular.
+
+    The scale.  The unconstrained rotation block of the joint system already absorbs a
+    common factor of the camera's translations (it solves for ``R_X / lambda``), so with
+    ``estimate_scale`` the same joint solve gives ``R_X``, after the camera's translations
+    are brought to the RMS size of the gripper's (``t_B -> r t_B``, ``r = rms|t_A| / rms|t_B|``,
+    which keeps that block near a rotation whatever the camera's unit).  ``t'_X`` and
+    ``lambda`` then come from the translation rows of the scaled system with ``R_X`` fixed,
+
+    ``(I3 - R_A) t'_X - lambda t_A = -R_X t_B``,
+
+    four unknowns by least squares.  Their regressors are the robot's (``R_A``, ``t_A``) and
+    the camera's noise is on the right-hand side, so the camera's noise does not bias
+    ``lambda`` towards zero as it would with ``R_X t_B`` as regressor (``(I3 - R_A) t_X +
+    mu R_X t_B = t_A``, ``mu = 1 / lambda``).  Then ``t_X = t'_X / lambda``.  Exact on
+    noise-free data, and invariant to both length units: a camera unit ``k`` times smaller
+    multiplies ``lambda`` by ``k`` and changes nothing else.
     """
     pairs = motions.pairs
     rotA, rotB, transA, transB = motions.rot_A(), motions.rot_B(), motions.trans_A(), motions.trans_B()
@@ -108,6 +149,16 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
     b_R = m_tAtB.reshape(9)  # kron(I3, t_B) t_A = vec(t_A t_B^T)
     b_t = s_tA - np.trace(m_RA_tA.reshape(3, 3, 3), axis1=0, axis2=2)
     tA2 = float(np.trace(m_tAtA))
+    r_B = 1.0
+    if estimate_scale:
+        r_B = _camera_rescaling(tA2, float(np.trace(m_tBtB)))
+        # t_B -> r_B t_B in every moment that holds it (they are linear in each t_B).
+        s_tB, m_RA_tB, m_tAtB, m_tBtB = r_B * s_tB, r_B * m_RA_tB, r_B * m_tAtB, r_B ** 2 * m_tBtB
+        T_RR *= r_B ** 2
+        T_Rt = -m_RA_tB.reshape(3, 3, 3).transpose(0, 2, 1)
+        T_Rt[_R3, :, _R3] += s_tB
+        T_Rt = T_Rt.reshape(9, 3)
+        b_R = m_tAtB.reshape(9)
 
     def assemble(c):
         N = np.empty((12, 12))
@@ -152,6 +203,11 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
         # determine R_X, and the translation equations then t_X.
         R = _rotation_of_rows(N_rot)
         if _share_not_about_one_point(R, T_tt, s_tB, m_RA_tB, m_tBtB) <= _ONE_POINT_SHARE:
+            if estimate_scale:
+                raise DegenerateMotionError(
+                    "the camera's scale is undetermined: the motions (nearly) all rotate about one "
+                    "common point, so the translations fix only t_X - lambda p (add motions that "
+                    "translate the gripper, not only turn its wrist)")
             return R, translation_least_squares(motions, R)
     if x is None:
         raise DegenerateMotionError(
@@ -162,12 +218,90 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True):
             f"Andreff's rotation block is singular (det = {det:.3g}); OpenCV raises 'determinant(R) is null'"
         )
     Rp = _nearest_rotation(x[:9].reshape(3, 3), det)
+    if estimate_scale:
+        return _scaled_translation(Rp, K, T_tt, b_t, tA2, s_tB, m_RA_tB, m_tAtB, m_tBtB, r_B)
     if not equilibrate:
         return Rp, c * x[9:]
     # The joint t absorbs the scale error of the unconstrained rotation block; once the rows
     # are re-weighted that leak grows, so t is re-solved from the translation rows with the
     # final rotation (for exact data this is the same t).
     return Rp, translation_least_squares(motions, Rp)
+
+
+def _camera_rescaling(tA2: float, tB2: float) -> float:
+    """``r = rms|t_A| / rms|t_B|``, the factor that brings the camera's translations to the
+    gripper's size (``tA2``, ``tB2``: their sums of squares over the motions).
+
+    Raises
+    ------
+    DegenerateMotionError
+        When either side does not translate: then nothing relates the two units.
+    """
+    if not (tA2 > 0 and tB2 > 0 and np.isfinite(tA2) and np.isfinite(tB2)):
+        side = "gripper (A)" if not tA2 > 0 else "camera (B)"
+        raise DegenerateMotionError(
+            f"the camera's scale is undetermined: the {side} motions do not translate")
+    return float(np.sqrt(tA2 / tB2))
+
+
+def _scaled_translation(R, K, T_tt, b_t, tA2, s_tB, m_RA_tB, m_tAtB, m_tBtB, r_B):
+    """``t_X`` and ``lambda`` from the scaled translation rows with ``R_X`` fixed (Notes of
+    :func:`solve_andreff`): least squares of ``(I3 - R_A) t'_X - lambda' t_A = -R_X t_B'``.
+
+    Parameters
+    ----------
+    R : ndarray (3, 3)
+        ``R_X``.
+    K : float
+        Number of motions ``m``.
+    T_tt : ndarray (3, 3)
+        ``sum (I - R_A)^T (I - R_A)``.
+    b_t : ndarray (3,)
+        ``sum (I - R_A)^T t_A``.
+    tA2 : float
+        ``sum |t_A|^2``.
+    s_tB : ndarray (3,)
+    m_RA_tB : ndarray (9, 3)
+    m_tAtB, m_tBtB : ndarray (3, 3)
+        ``sum t_B'``, ``sum vec(R_A) t_B'^T``, ``sum t_A t_B'^T``, ``sum t_B' t_B'^T`` of the
+        rescaled camera translations ``t_B' = r_B t_B``.
+    r_B : float
+        That rescaling: ``lambda = lambda' / r_B``.
+
+    Returns
+    -------
+    R : ndarray (3, 3)
+    t : ndarray (3,)
+        ``t'_X / lambda'``, the robot's normalised unit.
+    extras : dict
+        ``"scale"`` and ``"scale_std"`` (Returns of :func:`solve_andreff`).
+    """
+    # Normal equations of the rows D_k = [(I - R_A), -t_A], right-hand side e_k = -R t_B'.
+    N = np.empty((4, 4))
+    N[:3, :3] = T_tt
+    N[:3, 3] = N[3, :3] = -b_t
+    N[3, 3] = tA2
+    # sum (I - R_A)^T R t_B' = R sum t_B' - sum R_A^T R t_B'
+    RtB = R @ s_tB - np.einsum("abc,ac->b", m_RA_tB.reshape(3, 3, 3), R)
+    rhs = np.concatenate([-RtB, [float(np.sum(R * m_tAtB))]])
+    lam = np.linalg.eigvalsh(N)
+    if rank_deficient(lam):
+        raise DegenerateMotionError(
+            "the camera's scale is undetermined: the translation rows do not separate t_X from "
+            "the scale (every motion rotates about one common point, or the rotation axes do not "
+            "span two directions)")
+    y = np.linalg.solve(N, rhs)
+    scale = float(y[3])
+    if not scale > 0:
+        raise DegenerateMotionError(
+            f"the estimated camera scale is not positive ({scale / r_B:.3g}): the camera's "
+            "translations do not follow the gripper's (wrong frames or corrupted poses?)")
+    # RSS = |e|^2 - y . rhs at the solution (clipped: rounding on exact data).
+    rss = max(float(np.trace(m_tBtB)) - float(y @ rhs), 0.0)
+    dof = max(3.0 * K - 4.0, 1.0)
+    var = rss / dof * float(np.linalg.inv(N)[3, 3])
+    extras = {"scale": scale / r_B, "scale_std": float(np.sqrt(var)) / r_B}
+    return R, y[:3] / scale, extras
 
 
 def _nearest_rotation(M: np.ndarray, det: float) -> np.ndarray:

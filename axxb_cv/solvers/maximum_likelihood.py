@@ -734,8 +734,8 @@ def _other_starts(G, C, X, Y, base, others, noise, loss, f_scale, max_nfev, note
     for name, (X0, Y0) in others:
         if _distance(X0, X) < _SAME_MINIMUM and _distance(Y0, Y) < _SAME_MINIMUM:
             continue
-        start_scale = None if scale is None else 1.0
-        problem, x = _fit(G, C, X0, Y0, noise, None, loss, f_scale, max_nfev, start_scale)
+        # (from the first fit's scale: the closed forms' X has the camera's length unit)
+        problem, x = _fit(G, C, X0, Y0, noise, None, loss, f_scale, max_nfev, scale)
         X1, Y1 = problem.transforms(x)
         scale1 = None if scale is None else problem.scale(x)
         at = _problem_at(G, C, X1, Y1, noise, None, scale1)

@@ -828,6 +828,16 @@ class RobotWorldResult:
         return float(np.sqrt(np.mean(r * r)))
 
     @property
+    def scale(self) -> float | None:
+        """The camera's length unit per the robot's, ``lambda`` (``estimate_scale=True``), else None."""
+        return self.extras.get("scale")
+
+    @property
+    def scale_std(self) -> float | None:
+        """The standard error of :attr:`scale`, else None."""
+        return self.extras.get("scale_std")
+
+    @property
     def cam2gripper(self) -> np.ndarray:
         """``inv(Z)`` (4, 4): what :func:`axxb_cv.calibrate_hand_eye` estimates from these poses."""
         return geo.se3_inverse(self.Z)
@@ -866,6 +876,9 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
     **options
         The method's options (:func:`solve_robot_world`); e.g. ``pose_covariances=`` (n, 6, 6)
         or ``robot_rotation_noise=`` for maximum likelihood.  An unknown one raises.
+        ``estimate_scale=True`` (maximum likelihood): the camera measures ``lambda`` times the
+        robot's lengths (a monocular sensor); X and Z are then in the robot's unit, and
+        :attr:`RobotWorldResult.scale` is ``lambda``.
 
     Returns
     -------
@@ -885,6 +898,11 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
     B = as_transform_batch(T_base2gripper, "T_base2gripper")
     n = check_pose_count({"T_world2cam": len(A), "T_base2gripper": len(B)}, minimum=0)
     X, Z, extras = solve_robot_world(A, B, name, **options)
+    if "scale" in extras:
+        # The camera's lengths in the robot's unit, where X and Z are: residuals and checks
+        # then see what the model fits.
+        A = A.copy()
+        A[:, :3, 3] /= extras["scale"]
     r, t_hat = pose_residuals(A, B, X, Z)
     if name == "maximum_likelihood":
         cov = extras["covariance_XZ"]

@@ -666,3 +666,18 @@ def test_patch_cv2_routes_robot_world_and_unpatch_restores():
     assert not hasattr(cv2, "CALIB_ROBOT_WORLD_HAND_EYE_DORNAIKA_HORAUD")
     assert not hasattr(cv2, "CALIB_ROBOT_WORLD_HAND_EYE_MAXIMUM_LIKELIHOOD")
     assert cv2.CALIB_ROBOT_WORLD_HAND_EYE_SHAH == 0 and cv2.CALIB_ROBOT_WORLD_HAND_EYE_LI == 1
+
+
+@pytest.mark.parametrize("scale", [0.01, 0.37, 100.0])
+def test_estimate_scale_gives_X_and_Z_in_the_robots_unit(scale):
+    # A monocular camera: its translations are `scale` times the robot's.  Noise-free: X, Z and
+    # the scale exact, residuals at rounding level (measured in the robot's unit).
+    scene = opencv_robot_world_scene(12, random_state=4)
+    A = scene.T_world2cam.copy()
+    A[:, :3, 3] *= scale
+    r = axxb_cv.calibrate_robot_world_hand_eye(A, scene.T_base2gripper, estimate_scale=True)
+    assert r.scale == pytest.approx(scale, rel=1e-9) and r.scale_std >= 0
+    np.testing.assert_allclose(r.X, scene.X_true, atol=1e-9)
+    np.testing.assert_allclose(r.Z, scene.Z_true, atol=1e-9)
+    assert r.rms_translation < 1e-9
+    assert axxb_cv.calibrate_robot_world_hand_eye(scene.T_world2cam, scene.T_base2gripper).scale is None

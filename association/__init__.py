@@ -45,6 +45,7 @@ Conventions are the README's: ``T_a2b`` maps points from ``a`` to ``b``; motions
 target2cam; quaternions scalar-first inside, ``(qx, qy, qz, qw)`` in files; seconds.  This
 package uses :mod:`axxb_cv`; :mod:`axxb_cv` never imports it.
 """
+from .bags import BagError, BagSummary, BagWarning, list_bag, read_bag_stream
 from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
 from .invariants import screw_invariants
 from .io import PoseFileError, PoseFileWarning, read_poses, write_poses
@@ -56,4 +57,5 @@ __all__ = [
     "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning",
     "screw_invariants", "estimate_time_offset", "TimeOffset",
     "realign", "Realignment", "crosscheck", "crosscheck_streams", "CrossCheck",
+    "read_bag_stream", "list_bag", "BagSummary", "BagError", "BagWarning",
 ]

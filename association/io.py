@@ -5,10 +5,13 @@ Formats
 ``"csv"``
     One pose per line, ``t,x,y,z,qx,qy,qz,qw``, separated by commas with optional spaces
     (the ETH hand_eye_calibration layout is comma + space, no header).  An optional
-    header line of 8 names may come first; when its names are recognised (``t``/``time``/
+    header line of names may come first; when its names are recognised (``t``/``time``/
     ``timestamp``, ``x``/``tx``/``px``/``p_x``/``position_x``, ..., ``qx``/``q_x``/
     ``quat_x``/``orientation_x``, ...) the columns may be in any order, otherwise the
-    standard order is assumed.
+    standard order is assumed.  A header of more than 8 names (exports of other tools
+    that also carry joint angles, ground truth or flags) is read when each of the 8
+    columns is found by name in it, and the other columns are ignored;
+    ``columns=`` names (or numbers) the 8 columns when the names are not recognised.
 ``"tum"``
     The TUM RGB-D trajectory format: ``timestamp tx ty tz qx qy qz qw`` separated by
     whitespace, no header.
@@ -19,7 +22,18 @@ In both, blank lines and lines starting with ``#`` are skipped; quaternions are 
 scalar last ``(qx, qy, qz, qw)`` in the file (converted to the library's
 scalar-first order at this boundary), normalised on reading with a
 :class:`PoseFileWarning` when one is far from unit norm.  Timestamps are seconds
-(``time_scale`` converts other units) and must strictly increase.
+(``time_scale`` converts other units).
+
+Timestamp order
+---------------
+Camera drivers with jitter stamp frames slightly out of order, so the rows are sorted
+(stably) when every timestamp lies less than :data:`MAX_DISORDER_PERIODS` (3) median
+sampling periods before the latest timestamp above it in the file, with a
+:class:`PoseFileWarning` that counts them; a timestamp further back means a
+concatenated or corrupted file and raises :class:`PoseFileError` at its line.  Rows
+repeating a timestamp are dropped (the first in the file is kept) with a warning that
+counts them and says how many carried a different pose.  :func:`order_stamps` is the
+rule, shared by the bag reader (:mod:`axxb_cv.association.bags`).
 
 Errors
 ------
@@ -31,22 +45,25 @@ comma-separated numbers (t, x, y, z, qx, qy, qz, qw), got 7"``.
 from __future__ import annotations
 
 import contextlib
+import difflib
 import functools
 import io as _io
 import os
 import re
 import tempfile
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
 
-from .options import hint, hinted
+from .options import FLAGS, hint, hinted
 from axxb_cv.streams import PoseStream
 
-__all__ = ["PoseFileError", "PoseFileWarning", "read_poses", "write_poses", "FORMATS"]
+__all__ = ["PoseFileError", "PoseFileWarning", "read_poses", "write_poses", "FORMATS", "COLUMNS",
+           "MAX_DISORDER_PERIODS", "StampOrder", "order_stamps"]
 
 #: File formats read and written.
 FORMATS = ("csv", "tum")
@@ -100,6 +117,134 @@ class PoseFileWarning(UserWarning):
 
 
 # ----------------------------------------------------------------------------------
+# timestamp order (shared with the bag reader)
+# ----------------------------------------------------------------------------------
+#: Out-of-order timestamps are sorted when each lies less than this many median sampling
+#: periods before the latest timestamp above it (a driver's jitter); further back, the file
+#: is refused (two recordings concatenated, a corrupted row).
+MAX_DISORDER_PERIODS = 3.0
+
+
+@dataclass(frozen=True, eq=False)
+class StampOrder:
+    """How to put a sequence of timestamps into strictly increasing order (see :func:`order_stamps`).
+
+    Attributes
+    ----------
+    keep : ndarray of int, shape (m,)
+        Indices into the input, by increasing timestamp, one per distinct timestamp (the
+        first in input order among equal ones): ``t[keep]`` strictly increases.
+    period : float
+        Median difference of consecutive distinct timestamps (the input's unit; NaN when
+        fewer than 2 are distinct).
+    late : ndarray of int
+        Indices of the timestamps that lie before an earlier one of the input (they are
+        moved by the sort).
+    max_lag : float
+        The largest such lag behind the latest earlier timestamp (0 when in order).
+    too_late : int or None
+        The first index whose lag is :data:`MAX_DISORDER_PERIODS` periods or more (the
+        input should then be refused), else None.
+    lead : int or None
+        For ``too_late``: the index of the latest timestamp before it.
+    duplicates : ndarray of int
+        Indices dropped because their timestamp equals that of a kept one.
+    duplicate_of : ndarray of int
+        For each of ``duplicates``, the index kept in its place.
+    """
+
+    keep: np.ndarray
+    period: float
+    late: np.ndarray
+    max_lag: float
+    too_late: int | None
+    lead: int | None
+    duplicates: np.ndarray
+    duplicate_of: np.ndarray
+
+    @property
+    def in_order(self) -> bool:
+        """Whether the input already strictly increases."""
+        return not self.late.size and not self.duplicates.size
+
+
+def order_stamps(t, max_periods: float = MAX_DISORDER_PERIODS) -> StampOrder:
+    """The stable order of timestamps ``t`` and what it had to repair.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Timestamps in any unit (float seconds, integer nanoseconds), finite.
+    max_periods : float
+        A timestamp that lies this many median periods or more before the latest one
+        above it makes ``too_late``.
+
+    Returns
+    -------
+    StampOrder
+
+    Notes
+    -----
+    The lag of a timestamp is measured against the running maximum of those above it, not
+    against its neighbour: a file written backwards steps back by one period at a time
+    but falls ever further behind.
+    """
+    t = np.asarray(t)
+    n = len(t)
+    empty = np.zeros(0, dtype=np.intp)
+    d = np.diff(t)
+    if n < 2 or bool(np.all(d > 0)):
+        period = float(np.median(d)) if n >= 2 else float("nan")
+        return StampOrder(np.arange(n), period, empty, 0.0, None, None, empty, empty)
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    dup = np.zeros(n, dtype=bool)
+    dup[1:] = ts[1:] == ts[:-1]
+    # The kept member of each run of equal stamps is its first (sorted) position, which the
+    # stable sort makes the first in input order.
+    run_start = np.maximum.accumulate(np.where(dup, 0, np.arange(n)))
+    distinct = ts[~dup]
+    period = float(np.median(np.diff(distinct))) if len(distinct) >= 2 else float("nan")
+    lag = np.zeros(n)
+    lag[1:] = (np.maximum.accumulate(t)[:-1] - t[1:]).astype(np.float64)
+    late = np.flatnonzero(lag > 0)
+    too = late[lag[late] >= max_periods * period] if np.isfinite(period) else empty
+    too_late = int(too[0]) if too.size else None
+    lead = int(np.argmax(t[:too_late])) if too_late is not None else None
+    return StampOrder(order[~dup], period, late, float(lag.max()), too_late, lead, order[dup],
+                      order[run_start[dup]])
+
+
+def _same_poses(p1, q1, p2, q2) -> np.ndarray:
+    """Whether rows of positions ``(k, 3)`` and unit quaternions ``(k, 4)`` are the same poses."""
+    dq = np.minimum(np.abs(q1 - q2).max(axis=1), np.abs(q1 + q2).max(axis=1))  # q and -q: one rotation
+    dp = np.abs(p1 - p2).max(axis=1)
+    return (dq <= 1e-9) & (dp <= 1e-9 * (1.0 + np.abs(p1).max(axis=1)))
+
+
+def disorder_message(so: StampOrder, unit: str = "s") -> str:
+    """The words for what :func:`order_stamps` sorted: ``"5 timestamps out of order (...), sorted"``."""
+    n = so.late.size
+    return (f"{n} timestamp{'s' * (n != 1)} out of order, behind an earlier one by at most {so.max_lag:.3g} {unit} "
+            f"({so.max_lag / so.period:.2g} median sample periods), sorted")
+
+
+def duplicate_message(n: int, n_different: int) -> str:
+    """The words for dropped repeated timestamps."""
+    what = (f"{n_different} of them with a pose different from that of the first, which is kept" if n_different
+            else "each with the same pose as the first")
+    return f"{n} repeated timestamp{'s' * (n != 1)} dropped ({what})"
+
+
+def too_late_rule(stamp, lead_stamp, lead_where: str, lag: float, period: float, unit: str = "s") -> str:
+    """The rule broken by a timestamp far before an earlier one (``lead_where``: "line 12")."""
+    return (f"timestamp {stamp!r} is {lag:.6g} {unit} ({lag / period:.3g} median sample periods of {period:.3g} "
+            f"{unit}) before the timestamp {lead_stamp!r} of {lead_where}; out-of-order timestamps are sorted "
+            f"when less than {MAX_DISORDER_PERIODS:g} periods back (jitter), more means a concatenated or "
+            "corrupted recording")
+
+
+# ----------------------------------------------------------------------------------
 # reading
 # ----------------------------------------------------------------------------------
 def _split(line: str, fmt: str):
@@ -125,11 +270,54 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _key(name: str) -> str:
+    """A header name as compared: no ``#``, no unit suffix (``x [m]``, ``t (s)``), lower case."""
+    return re.sub(r"\s*[\[(].*?[\])]\s*$", "", name.strip().lstrip("#").strip()).strip().lower()
+
+
+def _columns_hint():
+    """The ``columns`` option in a message: a flag hint when the command line has one."""
+    return hint("columns") if "columns" in FLAGS else "columns"
+
+
+_COLUMNS_HELP = "8 header names or 0-based column numbers, in the order t, x, y, z, qx, qy, qz, qw"
+
+
+def _parse_columns(columns):
+    """``columns`` as a tuple of 8 ints (0-based) and str (header names), or None."""
+    if columns is None:
+        return None
+    if isinstance(columns, str):
+        # "t,x,y,z,qx,qy,qz,qw" or "0,1,2,3,7,8,9,10": the command line's spelling.  A
+        # header never holds a number (that is how it is told from data), so a digit
+        # token can only be a column number.
+        items = [c.strip() for c in columns.split(",")]
+        items = [int(c) if c.isdigit() else c for c in items]
+    else:
+        try:
+            items = list(columns)
+        except TypeError:
+            raise InvalidInputError(f"columns={columns!r}; expected {_COLUMNS_HELP}") from None
+    out = []
+    for k, c in enumerate(items):
+        if isinstance(c, (bool, np.bool_)):
+            raise InvalidInputError(f"columns[{k}] is {c!r}; expected a header name or a column number")
+        if isinstance(c, (int, np.integer)):
+            if c < 0:
+                raise InvalidInputError(f"columns[{k}] is {c}; column numbers start at 0")
+            out.append(int(c))
+        elif isinstance(c, str) and c.strip():
+            out.append(c.strip())
+        else:
+            raise InvalidInputError(f"columns[{k}] is {c!r}; expected a header name or a column number")
+    if len(out) != 8:
+        raise InvalidInputError(f"columns has {len(out)} entries; expected {_COLUMNS_HELP}")
+    return tuple(out)
+
+
 def _header_order(path, lineno, fields):
-    """Column permutation from a header's names: ``order[k]`` = file column of ``COLUMNS[k]``."""
-    if len(fields) != 8:
-        raise PoseFileError(path, lineno, f"the header has {len(fields)} names; expected 8 {_COLUMN_TEXT}")
-    keys = [re.sub(r"\s*[\[(].*?[\])]\s*$", "", f.strip().lstrip("#").strip()).strip().lower() for f in fields]
+    """Column permutation from a header of 8 names: ``order[k]`` = file column of ``COLUMNS[k]``."""
+    keys = [_key(f) for f in fields]
     mapped = [_NAME_TO_COLUMN.get(k) for k in keys]
     if all(m is not None for m in mapped) and len(set(mapped)) == 8:
         return [mapped.index(c) for c in COLUMNS]
@@ -138,34 +326,146 @@ def _header_order(path, lineno, fields):
         if m is not None and m != COLUMNS[pos]:
             raise PoseFileError(
                 path, lineno,
-                f"header column {pos + 1} is {fields[pos].strip()!r} ({m}) but not every column could be named; "
-                f"expected the names of {_COLUMN_TEXT} in any order, or no header and the standard order"
+                hinted(f"header column {pos + 1} is {fields[pos].strip()!r} ({m}) but not every column could be "
+                       f"named; expected the names of {_COLUMN_TEXT} in any order, or no header and the standard "
+                       "order, or pass ", _columns_hint(), f" ({_COLUMNS_HELP})")
             )
     return list(range(8))
 
 
-def _diagnose(path, fmt, lines):
+def _nearest(word: str, names, n: int = 3) -> list:
+    """Up to ``n`` of ``names`` closest to ``word`` (difflib), best first."""
+    return difflib.get_close_matches(word, list(names), n=n, cutoff=0.6)
+
+
+def _quoted(names) -> str:
+    return ", ".join(repr(n) for n in names)
+
+
+def _wide_header_order(path, lineno, fields):
+    """Column choice from a header of more than 8 names: each of the 8 must be found by name once."""
+    keys = [_key(f) for f in fields]
+    mapped = [_NAME_TO_COLUMN.get(k) for k in keys]
+    found = {c: [i for i, m in enumerate(mapped) if m == c] for c in COLUMNS}
+    if all(len(found[c]) == 1 for c in COLUMNS):
+        return [found[c][0] for c in COLUMNS]
+    problems = []
+    for c in COLUMNS:
+        if not found[c]:
+            # The header names that come closest to any spelling of this column.
+            scores = {}
+            for i, k in enumerate(keys):
+                if mapped[i] is not None:
+                    continue  # a name that already is another column is no candidate
+                best = max(difflib.SequenceMatcher(None, k, alias).ratio() for alias in _ALIASES[c])
+                if best >= 0.6:
+                    scores[fields[i].strip()] = max(best, scores.get(fields[i].strip(), 0.0))
+            near = sorted(scores, key=scores.get, reverse=True)[:2]
+            problems.append(f"no column for {c}" + (f" (nearest: {_quoted(near)})" if near else ""))
+        elif len(found[c]) > 1:
+            problems.append(f"{c} in columns {_quoted(fields[i].strip() for i in found[c])}")
+    return PoseFileError(
+        path, lineno,
+        hinted(f"the header has {len(fields)} names; expected 8 {_COLUMN_TEXT}, or more among which each of them "
+               f"is found by name once: {'; '.join(problems)}; pass ", _columns_hint(), f" ({_COLUMNS_HELP})")
+    )
+
+
+def _find_column(path, lineno, header, name, what):
+    """The index of the header column called ``name`` (exact, else compared as :func:`_key`)."""
+    raw = [f.strip() for f in header]
+    hits = [i for i, f in enumerate(raw) if f == name]
+    if not hits:
+        hits = [i for i, f in enumerate(raw) if _key(f) == _key(name)]
+    if len(hits) == 1:
+        return hits[0]
+    if hits:
+        raise PoseFileError(path, lineno, f"columns names {name!r} ({what}), which is the name of header columns "
+                                          f"{', '.join(str(i) for i in hits)} (0-based); pass a column number "
+                                          "instead")
+    near = _nearest(name, raw) or _nearest(_key(name), [_key(f) for f in raw])
+    near = [raw[[_key(f) for f in raw].index(k)] if k not in raw else k for k in near]
+    listing = raw if len(raw) <= 12 else raw[:12] + ["..."]
+    raise PoseFileError(
+        path, lineno,
+        f"columns names {name!r} ({what}), but the header has no such column"
+        + (f"; nearest: {_quoted(near)}" if near else f"; its names are {', '.join(listing)}")
+    )
+
+
+def _resolve_columns(path, lineno, header, first, wanted):
+    """``(order, n_fields)``: the file column of each of ``COLUMNS``, and the fields per line.
+
+    ``header`` is the header's fields (None without a header), ``first`` the fields of
+    the first line, ``wanted`` the parsed ``columns`` argument (None: automatic).
+    """
+    if wanted is None:
+        if header is None:
+            return list(range(8)), 8
+        if len(header) == 8:
+            return _header_order(path, lineno, header), 8
+        if len(header) < 8:
+            raise PoseFileError(path, lineno, f"the header has {len(header)} names; expected 8 {_COLUMN_TEXT}")
+        order = _wide_header_order(path, lineno, header)
+        if isinstance(order, PoseFileError):
+            raise order
+        return order, len(header)
+    n_fields = len(first)
+    order = []
+    for k, w in enumerate(wanted):
+        if isinstance(w, int):
+            if w >= n_fields:
+                where = "the header has" if header is not None else "the first line has"
+                raise PoseFileError(path, lineno, f"columns[{k}] ({COLUMNS[k]}) is column {w}, but {where} "
+                                                  f"{n_fields} columns (0 to {n_fields - 1})")
+            order.append(w)
+        elif header is None:
+            raise PoseFileError(path, lineno, f"columns names {w!r} ({COLUMNS[k]}), but the file has no header "
+                                              "line (its first line holds numbers); pass 8 column numbers "
+                                              "(0-based) instead")
+        else:
+            order.append(_find_column(path, lineno, header, w, COLUMNS[k]))
+    for a in range(8):
+        for b in range(a):
+            if order[a] == order[b]:
+                name = f" ({header[order[a]].strip()!r})" if header is not None else ""
+                raise PoseFileError(path, lineno, f"columns selects column {order[a]}{name} for both "
+                                                  f"{COLUMNS[b]} and {COLUMNS[a]}")
+    return order, n_fields
+
+
+def _diagnose(path, fmt, lines, n_fields=8, order=tuple(range(8)), header=False):
     """Find the first malformed data line and raise for it (the fast parser only said 'bad')."""
     sep = "comma-separated" if fmt == "csv" else "whitespace-separated"
+    standard = n_fields == 8
+    holds = {f: k for k, f in enumerate(order)}  # file field -> index into COLUMNS
     for lineno, line in lines:  # (line number, text without comment)
         fields = _split(line, fmt)
-        if len(fields) != 8:
+        if len(fields) != n_fields:
             why = ""
-            if fmt == "csv" and "," not in line and len(line.split()) == 8:
+            if fmt == "csv" and "," not in line and len(line.split()) == n_fields:
                 why = hinted(" (the line is whitespace-separated: a TUM file? pass ", hint("format", "tum"), ")")
             elif fmt == "tum" and "," in line:
                 why = hinted(" (the line has commas: a CSV file? pass ", hint("format", "csv"), ")")
-            raise PoseFileError(path, lineno, hinted(f"expected 8 {sep} numbers {_COLUMN_TEXT}, got {len(fields)}",
-                                                     why))
+            elif standard and not header and len(fields) > 8:
+                why = hinted(" (to read 8 of its columns, pass ", _columns_hint(), f": {_COLUMNS_HELP})")
+            if standard:
+                what = f"expected 8 {sep} numbers {_COLUMN_TEXT}, got {len(fields)}"
+            else:
+                what = (f"expected {n_fields} {sep} fields, as many as the "
+                        f"{'header has names' if header else 'first line has'}, got {len(fields)}")
+            raise PoseFileError(path, lineno, hinted(what, why))
         for k, f in enumerate(fields):
+            if k not in holds:
+                continue  # a column the stream does not use: anything goes
             if f == "":
-                raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[k]}) is empty; expected a number")
+                raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[holds[k]]}) is empty; expected a number")
             if not _is_number(f):
-                raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[k]}) is {f!r}, not a number")
+                raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[holds[k]]}) is {f!r}, not a number")
     raise PoseFileError(path, None, "the file could not be parsed, but no line breaks a rule (please report)")
 
 
-def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float | None = None,
+def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, max_gap: float | None = None,
                time_scale: float = 1.0, name: str | None = None) -> PoseStream:
     """Read a pose stream from a CSV or TUM file.
 
@@ -174,6 +474,13 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
     path : str or os.PathLike
     format : {"auto", "csv", "tum"}
         See the module notes; ``"auto"`` decides from the first data line.
+    columns : sequence of 8 str or int, or str, optional
+        Which columns hold ``t, x, y, z, qx, qy, qz, qw``, in that order: header names
+        (compared as written, else without case and unit suffix such as ``[m]``) or
+        0-based column numbers, or one string of them joined by commas
+        (``"stamp,px,py,pz,qx,qy,qz,qw"``, ``"0,4,5,6,7,8,9,10"``).  Names need a
+        header line.  Other columns may hold anything (joint angles, flags, text).
+        Default: the standard layout, or the names of the header (see the module notes).
     max_gap : float, optional
         Passed to :class:`PoseStream` (seconds; default 5 median periods).
     time_scale : float
@@ -184,22 +491,31 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
     Returns
     -------
     PoseStream
-        ``t`` in seconds, ``T`` the poses ``[[R(q), (x, y, z)], [0, 1]]`` in the file's
-        length unit (what the transform maps from and to is whatever the file holds).
+        ``t`` in seconds, strictly increasing (sorted; see the module notes), ``T`` the
+        poses ``[[R(q), (x, y, z)], [0, 1]]`` in the file's length unit (what the
+        transform maps from and to is whatever the file holds).
 
     Raises
     ------
     PoseFileError
-        With the file, the line and the rule: unreadable or non-UTF-8 file, no data,
-        a header that is not 8 names, a line without exactly 8 numbers, an empty or
-        non-numeric field, a NaN or infinite value, a timestamp not after the previous
-        one, a zero quaternion, fewer than 2 poses.
+        With the file, the line and the rule: unreadable or non-UTF-8 file, no data, a
+        header that is fewer than 8 names or more names without the 8 columns among
+        them, a ``columns`` entry not in the header (naming the nearest names) or
+        beyond the last column, or naming a column of a file without header, a line
+        without as many fields as the header (8 numbers without header), an empty or
+        non-numeric field in a column read, a NaN or infinite value, a timestamp 3
+        sample periods or more before an earlier one, a zero quaternion, fewer than 2
+        distinct timestamps.
+    InvalidInputError
+        For arguments: an unknown ``format``, a non-positive ``time_scale``, a
+        ``columns`` that is not 8 names or non-negative numbers.
 
     Warns
     -----
     PoseFileWarning
         When quaternions are normalised from a norm differing from 1 by more than 1e-3,
-        and when the timestamps look like they are not seconds.
+        when timestamps out of order are sorted or repeated ones dropped (with their
+        counts), and when the timestamps look like they are not seconds.
     """
     p = os.fspath(path)
     if format not in ("auto",) + FORMATS:
@@ -208,6 +524,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
     if not (np.isfinite(time_scale) and time_scale > 0):
         raise InvalidInputError(hinted(hint("time_scale", time_scale), "; expected a positive number of seconds "
                                        "per unit"))
+    wanted = _parse_columns(columns)
     try:
         with open(p, "rb") as fh:
             raw = fh.read()
@@ -222,15 +539,15 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
     # rest is parsed by numpy in one pass.  Line numbers are only worked out for messages.
     first_lineno, first_text = None, None
     for k, line in enumerate(_iter_lines(text)):
-        stripped = line.strip()
-        if stripped and not stripped.startswith("#"):
+        stripped = line.split("#", 1)[0].strip()
+        if stripped:
             first_lineno, first_text = k + 1, stripped
             break
     if first_text is None:
         raise PoseFileError(p, None, f"no pose lines: expected lines of 8 numbers {_COLUMN_TEXT}")
     fmt = format if format != "auto" else ("csv" if "," in first_text else "tum")
-    order = list(range(8))
     first = _split(first_text, fmt)
+    header = None
     skip = 0
     # A header has no number at all; a line mixing numbers and words is a bad data line,
     # reported as such below rather than skipped.
@@ -238,8 +555,9 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
         if fmt == "tum":
             raise PoseFileError(p, first_lineno, "the TUM format has no header; expected 8 whitespace-separated "
                                                  f"numbers {_COLUMN_TEXT} (comment lines start with '#')")
-        order = _header_order(p, first_lineno, first)
+        header = first
         skip = first_lineno
+    order, n_fields = _resolve_columns(p, first_lineno, header, first, wanted)
 
     @functools.cache
     def data_lines():
@@ -248,6 +566,17 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
                 if k + 1 > skip and t]
 
     delimiter = "," if fmt == "csv" else None
+    wide = n_fields != 8
+    if wide:
+        # numpy reads only the chosen columns and would not notice a line that lost or
+        # gained a field (shifting the columns after it), so the counts are checked first.
+        if fmt == "csv":
+            counts = np.fromiter((t.count(",") + 1 for _, t in data_lines()), dtype=np.int64)
+        else:
+            counts = np.fromiter((len(t.split()) for _, t in data_lines()), dtype=np.int64)
+        bad = np.flatnonzero(counts != n_fields)
+        if bad.size:
+            _diagnose(p, fmt, data_lines()[int(bad[0]):], n_fields, order, header is not None)
     data = None
     for attempt in (0, 1):
         # First on the text as it is (fast); then, if numpy stumbled on something the format
@@ -257,17 +586,19 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # numpy's messages are replaced by ours
                 data = np.loadtxt(_io.StringIO(source), delimiter=delimiter, comments="#",
-                                  skiprows=skip if attempt == 0 else 0, ndmin=2, dtype=np.float64)
-            if data.shape[1] != 8 and len(data):
+                                  skiprows=skip if attempt == 0 else 0, ndmin=2, dtype=np.float64,
+                                  usecols=order if wide else None)
+            if not wide and data.shape[1] != 8 and len(data):
                 raise ValueError("columns")
             break
         except ValueError:
             data = None
     if data is None:
-        _diagnose(p, fmt, data_lines())
+        _diagnose(p, fmt, data_lines(), n_fields, order, header is not None)
     if len(data) < 2:
         raise PoseFileError(p, None, f"{len(data)} pose line(s); a stream needs at least 2")
-    data = data[:, order]
+    if not wide:
+        data = data[:, order]
 
     def lineno(row):
         return data_lines()[row][0]
@@ -279,14 +610,6 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
         raise PoseFileError(p, lineno(row), f"field {order[col] + 1} ({COLUMNS[col]}) is {data[row, col]}; "
                                             "values must be finite")
     t = data[:, 0] * time_scale
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0)
-    if bad.size:
-        row = int(bad[0]) + 1
-        what = "equals" if dt[row - 1] == 0 else "is before"
-        raise PoseFileError(p, lineno(row), f"timestamp {float(data[row, 0])!r} {what} the previous one "
-                                            f"{float(data[row - 1, 0])!r} (line {lineno(row - 1)}); timestamps "
-                                            "must strictly increase")
     q_xyzw = data[:, 4:8]
     norm = np.linalg.norm(q_xyzw, axis=1)
     bad = np.flatnonzero(norm < _QUATERNION_NORM_MIN)
@@ -299,14 +622,36 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, max_gap: float 
         worst = float(np.max(np.abs(norm[far] - 1.0)))
         warnings.warn(f"{p}:{lineno(int(far[0]))}: {far.size} quaternion(s) far from unit norm (| |q| - 1 | up to "
                       f"{worst:.3g}), normalised", PoseFileWarning, stacklevel=2)
+    q_wxyz = np.concatenate([q_xyzw[:, 3:], q_xyzw[:, :3]], axis=1) / norm[:, None]
+    positions = data[:, 1:4]
+
+    so = order_stamps(t)
+    if not so.in_order:
+        if so.too_late is not None:
+            row, lead = so.too_late, so.lead
+            raise PoseFileError(p, lineno(row), too_late_rule(float(data[row, 0]), float(data[lead, 0]),
+                                                              f"line {lineno(lead)}", float(t[lead] - t[row]),
+                                                              so.period))
+        if len(so.keep) < 2:
+            row, kept = int(so.duplicates[0]), int(so.duplicate_of[0])
+            raise PoseFileError(p, lineno(row), f"timestamp {float(data[row, 0])!r} equals the previous one "
+                                                f"{float(data[kept, 0])!r} (line {lineno(kept)}); without repeated "
+                                                "timestamps 1 pose is left, and a stream needs at least 2")
+        if so.late.size:
+            warnings.warn(f"{p}:{lineno(int(so.late[0]))}: {disorder_message(so)}", PoseFileWarning, stacklevel=2)
+        if so.duplicates.size:
+            d, k = so.duplicates, so.duplicate_of
+            n_diff = int(np.count_nonzero(~_same_poses(positions[d], q_wxyz[d], positions[k], q_wxyz[k])))
+            warnings.warn(f"{p}:{lineno(int(d.min()))}: {duplicate_message(d.size, n_diff)}", PoseFileWarning,
+                          stacklevel=2)
+        t, positions, q_wxyz = t[so.keep], positions[so.keep], q_wxyz[so.keep]
     if time_scale == 1.0 and np.max(np.abs(t)) > _IMPLAUSIBLE_SECONDS:
         # kind "time_unit": the command line replaces this by its comparison of both files
         # (association.checks), which can also say which file is the odd one.
         warnings.warn(hinted(f"{p}: timestamps reach {np.max(np.abs(t)):.3g}, which as seconds is beyond 30,000 "
                              "years; if they are nanoseconds, pass ", hint("time_scale", 1e-9), kind="time_unit"),
                       PoseFileWarning, stacklevel=2)
-    q_wxyz = np.concatenate([q_xyzw[:, 3:], q_xyzw[:, :3]], axis=1) / norm[:, None]
-    return PoseStream.from_arrays(t, data[:, 1:4], q_wxyz, max_gap=max_gap,
+    return PoseStream.from_arrays(t, positions, q_wxyz, max_gap=max_gap,
                                   name=name if name is not None else os.path.basename(p))
 
 

@@ -17,6 +17,7 @@ EXTRAS = {
     "convex": ("cvxpy", "clarabel"),
     "plot": ("matplotlib",),
     "kalman": ("filterpy",),
+    "ros": ("rosbags",),
 }
 
 

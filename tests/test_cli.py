@@ -200,8 +200,9 @@ def _lines(path):
 
 
 def _nonmonotonic(lines):
-    lines[100], lines[101] = lines[101], lines[100]
-    return lines, 102, "strictly increase"
+    # A stamp far out of order (a neighbour's swap would be sorted with a warning).
+    lines.insert(100, lines[20])
+    return lines, 101, "more means a concatenated or corrupted recording"
 
 
 def _columns(lines):

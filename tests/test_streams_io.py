@@ -216,8 +216,10 @@ MALFORMED = [
     ("empty_field.csv", f"{ROW1}\n2.0,0.2,,0.4,0,0,0,1\n", 2, "field 3 (y) is empty"),
     ("nan.csv", f"{ROW1}\n2.0,nan,0.3,0.4,0,0,0,1\n", 2, "field 2 (x) is nan; values must be finite"),
     ("inf.csv", f"{ROW1}\n2.0,0.2,0.3,inf,0,0,0,1\n", 2, "field 4 (z) is inf"),
-    ("decreasing.csv", f"{ROW1}\n{ROW2}\n1.5,0,0,0,0,0,0,1\n", 3,
-     "timestamp 1.5 is before the previous one 2.0 (line 2); timestamps must strictly increase"),
+    # A stamp far behind (3 or more sample periods): a concatenated or corrupted file.  (A
+    # small disorder is sorted with a warning, tests/test_stream_files.py.)
+    ("decreasing.csv", f"{ROW1}\n{ROW2}\n3.0,0,0,0,0,0,0,1\n4.0,0,0,0,0,0,0,1\n0.5,0,0,0,0,0,0,1\n", 5,
+     "timestamp 0.5 is 3.5 s (3.5 median sample periods of 1 s) before the timestamp 4.0 of line 4"),
     ("repeated.csv", f"{ROW1}\n{ROW1}\n", 2, "timestamp 1.0 equals the previous one 1.0"),
     ("zero_quaternion.csv", f"{ROW1}\n2.0,0.2,0.3,0.4,0,0,0,0\n", 2, "has norm 0; it is not a rotation"),
     ("tum_line_in_csv.csv", f"{ROW1}\n2.0 0.2 0.3 0.4 0 0 0 1\n", 2, "whitespace-separated: a TUM file?"),

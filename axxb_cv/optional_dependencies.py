@@ -18,6 +18,7 @@ EXTRAS = {
     "plot": ("matplotlib",),
     "kalman": ("filterpy",),
     "ros": ("rosbags",),
+    "dask": ("dask", "distributed"),
 }
 
 

@@ -1,0 +1,1009 @@
+"""A fleet of recordings: realign and calibrate each one, in parallel, with one summary.
+
+:func:`run_batch` takes a manifest of recordings (a robot "hand" stream and a sensor "eye"
+stream each), runs every recording through the ``axxb-realign`` code path on its own, and
+writes one JSON per recording and one summary CSV.  It runs on the local machine by default
+and on an existing Dask cluster when given its address (``scheduler="tcp://host:8786"``).
+
+Manifests
+---------
+A CSV file
+    A header line, then one recording per line.  Required columns: ``name`` (the recording's
+    name, also the stem of its JSON: no path separators, not starting with a dot, unique
+    ignoring case), ``hand`` and ``eye`` (the two pose files, as ``axxb-realign HAND EYE``
+    takes them; a relative path is relative to the manifest's folder).  Optional columns set
+    an option of ``axxb-realign`` for that recording, named by its keyword
+    (:data:`RECORDING_OPTIONS`: ``method``, ``max_offset``, ``eye_convention``,
+    ``hand_time_scale``, ``estimate_scale``, ``strict``, ...) and holding what the flag would
+    take (``cam2target``, ``20``, ``1e-9``; ``true`` / ``false`` for the switches).  An empty
+    cell leaves the option at the batch's default.  Blank lines and lines whose first cell
+    starts with ``#`` are skipped.
+A folder
+    Every subfolder not starting with a dot is a recording named after it, holding
+    ``hand.csv`` (or ``hand.tum``, ``hand.txt``) and ``eye.csv`` (or ``eye.tum``,
+    ``eye.txt``): :data:`FOLDER_FILES`.  A subfolder without one of them, or with two
+    candidates for one, is a recording that fails with that message.  The output folder
+    is skipped when it lies inside.  Options come from the batch's defaults only.
+
+Every option value is checked by the command's own parser before anything runs: a bad
+manifest (a missing column, an unknown option, a duplicate name, a value the flag refuses)
+raises a :class:`ManifestError` naming the manifest line, and no recording runs.
+
+What runs
+---------
+Each recording is one call of :func:`axxb_cv.association.cli.main` with
+``HAND EYE [options] --json OUTPUT_DIR/NAME.json --no-progress``: its JSON is therefore the
+one ``axxb-realign`` writes for that recording alone, byte for byte apart from the paths
+(the inputs are given as absolute paths), and complete or absent (the command writes it to
+a temporary file and renames it into place).  The summary fields are read back from that
+JSON.  A recording that fails leaves no JSON: a file of that name from an earlier batch is
+removed, so that the output folder always matches the summary.
+
+A task carries only the recording's paths and option strings (:class:`Recording`) and the
+path of its JSON; it reads its own files.  The inputs and the output folder must therefore
+be visible to the workers under the same paths (the local machine, or a shared file system
+for a cluster), and the workers need ``axxb-cv`` installed.
+
+A recording runs with numpy's BLAS on one thread: the parallelism is across recordings, and
+a recording then computes the same numbers wherever it runs.  One recording at a time runs
+in a process (the command swaps ``sys.stdout`` and the warning filters, which are
+process-wide), so on an existing cluster, workers with one thread each
+(``dask worker --nthreads 1 --nworkers N``) use every core; more threads wait.
+
+dask starts the workers of a nanny with ``MALLOC_TRIM_THRESHOLD_`` set low, which makes
+the C library hand freed memory back to the system at once; a recording allocates and
+frees large arrays throughout and becomes several times slower.  The batch's own
+``LocalCluster`` starts its workers without that setting; for an existing cluster, give its
+workers ``distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: null`` in their dask
+configuration.
+
+Where it runs (``scheduler`` and ``workers``)
+---------------------------------------------
+``scheduler=None, workers=N`` (default)
+    On this machine, in ``N`` worker processes (default: the CPUs this process may use, at
+    most one per recording): a ``distributed.LocalCluster`` listening on the loopback
+    interface only, with one thread per worker, when the ``[dask]`` extra is installed;
+    otherwise a :class:`concurrent.futures.ProcessPoolExecutor`.  Both start their workers
+    with the ``spawn`` method, so a script that calls :func:`run_batch` needs the usual
+    ``if __name__ == "__main__":`` guard.
+``workers=0``
+    In this process, one recording after the other (no extra needed; for debugging and
+    small batches).
+``scheduler="tcp://host:8786"`` (or a ``distributed.Client``)
+    On that Dask cluster, whose workers are its own (``workers`` must then be None).
+
+Exit codes
+----------
+:attr:`BatchReport.exit_code` is 0 when every recording succeeded and 1 when some failed;
+one failing recording never stops the others.  A bad manifest raises
+:class:`ManifestError` before any work, which the command reports with exit 2 (the rule of
+``axxb-realign``: :mod:`axxb_cv.association.cli`).
+
+Example::
+
+    from axxb_cv.association.fleet import run_batch
+    report = run_batch("fleet.csv", output_dir="results", workers=4, method="park")
+    report.exit_code, [r.name for r in report.failed]
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import logging
+import math
+import numbers
+import os
+import sys
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+
+from axxb_cv.errors import InvalidInputError
+from axxb_cv.optional_dependencies import has_extra, require_extra
+
+from .io import _current_umask, _publish, _temp_file_beside
+from .options import FLAGS, STREAM_FLAGS, SWITCHES, hinted
+
+__all__ = [
+    "run_batch", "read_manifest", "run_recording", "write_summary", "default_output_dir", "option_flag",
+    "Recording", "RecordingResult", "BatchReport",
+    "ManifestError", "MissingColumnError", "UnknownOptionError", "DuplicateNameError",
+    "RECORDING_OPTIONS", "SWITCH_OPTIONS", "REQUIRED_COLUMNS", "SUMMARY_COLUMNS", "SUMMARY_NAME", "FOLDER_FILES",
+]
+
+#: The manifest's required columns.
+REQUIRED_COLUMNS = ("name", "hand", "eye")
+#: The options of ``axxb-realign`` a manifest column (or a default of :func:`run_batch`) may
+#: set, by keyword, in the order they are passed to the command.  The outputs (``--json``,
+#: ``-o``, ``--plot``) and ``--progress`` are the batch's own.
+RECORDING_OPTIONS = ("format", "eye_convention", "setup", "method", "max_offset", "delta", "subsample",
+                     "max_pairs", "time_scale", "hand_time_scale", "eye_time_scale", "estimate_scale",
+                     "strict")
+#: The options of :data:`RECORDING_OPTIONS` that are switches (``true`` / ``false`` cells).
+#: ``strict`` is a switch of the command without a library keyword, so FLAGS does not list it.
+SWITCH_OPTIONS = frozenset(SWITCHES) | {"strict"}
+_EXTRA_FLAGS = {"strict": "--strict"}
+#: The summary CSV written to the output folder.
+SUMMARY_NAME = "summary.csv"
+#: Columns of the summary CSV.  ``tx, ty, tz`` is X's translation (the input length unit),
+#: ``rx_rad, ry_rad, rz_rad`` its rotation vector; ``exit_code`` is the recording's own
+#: (0 ok, 1 calibration failure, 2 bad input); ``json`` the file name of its JSON in the
+#: output folder; ``warnings`` every warning of the run joined by `` | ``.
+SUMMARY_COLUMNS = ("name", "status", "exit_code", "delta_s", "n_pairs", "method",
+                   "tx", "ty", "tz", "rx_rad", "ry_rad", "rz_rad", "rms_rotation_deg", "rms_translation",
+                   "scale", "crosscheck_agree", "crosscheck_verdict", "json", "warnings", "error")
+#: The file names a recording's subfolder is searched for, by role (folder manifests).
+FOLDER_FILES = {"hand": ("hand.csv", "hand.tum", "hand.txt"), "eye": ("eye.csv", "eye.tum", "eye.txt")}
+_TRUE = frozenset({"1", "true", "yes", "on"})
+_FALSE = frozenset({"0", "false", "no", "off"})
+# The modules of the [dask] extra: scheduler= needs them; the default local run uses them
+# when present.
+# The command's code for an interrupted run (cli.main catches KeyboardInterrupt itself).
+_INTERRUPTED = 130
+
+
+# ----------------------------------------------------------------------------------
+# errors
+# ----------------------------------------------------------------------------------
+class ManifestError(InvalidInputError):
+    """A manifest that cannot be used: which file, which line, which rule.
+
+    Raised before any recording runs.  Also raised, with ``path`` None, for a default
+    option of :func:`run_batch` that is unknown or has a value the command refuses.
+
+    Attributes
+    ----------
+    path : str or None
+        The manifest as given.
+    line : int or None
+        1-based line number; None when the problem is the whole manifest.
+    rule : str
+        What was expected and what came.
+    """
+
+    def __init__(self, path, line, rule):
+        self.path = None if path is None else os.fspath(path)
+        self.line = line
+        self.rule = rule
+        where = self.path if line is None or self.path is None else f"{self.path}:{line}"
+        super().__init__(hinted(f"{where}: ", rule) if where else hinted(rule))
+
+
+class MissingColumnError(ManifestError):
+    """The manifest's header lacks one of :data:`REQUIRED_COLUMNS`, or a required cell is empty."""
+
+
+class UnknownOptionError(ManifestError):
+    """A column (or a default of :func:`run_batch`) that is not one of :data:`RECORDING_OPTIONS`."""
+
+
+class DuplicateNameError(ManifestError):
+    """Two recordings with the same name (ignoring case: their JSON files would collide)."""
+
+
+# ----------------------------------------------------------------------------------
+# recordings and results
+# ----------------------------------------------------------------------------------
+def option_flag(keyword: str) -> str:
+    """The ``axxb-realign`` flag of the option ``keyword`` of :data:`RECORDING_OPTIONS`."""
+    for stream in ("hand", "eye"):
+        if keyword == f"{stream}_time_scale":
+            return STREAM_FLAGS[("time_scale", stream)]
+    return FLAGS.get(keyword) or _EXTRA_FLAGS[keyword]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """One recording of a manifest, ready to run: only paths and option strings.
+
+    Attributes
+    ----------
+    name : str
+        The recording's name (the stem of its JSON).
+    hand, eye : str
+        Absolute paths of the pose files.
+    options : tuple of (str, str)
+        ``(keyword, value)`` in :data:`RECORDING_OPTIONS` order, each value as the flag
+        takes it; a switch is listed (value ``"true"``) only when on.
+    source : str or None
+        Where the recording was defined (``"fleet.csv:4"``, a subfolder), for messages.
+    problem : str or None
+        Why the recording cannot run (a folder without its eye file): it then fails with
+        this message.
+    """
+
+    name: str
+    hand: str
+    eye: str
+    options: tuple = ()
+    source: str | None = None
+    problem: str | None = None
+
+    def argv(self, json_path: str) -> list:
+        """The ``axxb-realign`` arguments of this recording, writing its JSON to ``json_path``."""
+        out = [self.hand, self.eye]
+        for keyword, value in self.options:
+            flag = option_flag(keyword)
+            # ``--flag=value``: a value starting with "-" (a negative delta) stays a value.
+            out.append(flag if keyword in SWITCH_OPTIONS else f"{flag}={value}")
+        return out + ["--json", json_path, "--no-progress"]
+
+
+@dataclass(frozen=True)
+class RecordingResult:
+    """What one recording gave: the status, the error, or the fields of its JSON.
+
+    Attributes
+    ----------
+    name : str
+    status : {"ok", "failed"}
+        ``"ok"`` when ``axxb-realign`` exited 0 (a cross-check that disagrees is a result,
+        reported in ``crosscheck_agree``; ``strict`` makes it a failure).
+    exit_code : int or None
+        The recording's exit code (0, 1, 2); None when the run itself broke.
+    error : str or None
+        The command's error message for a failed recording (without the
+        ``axxb-realign: error:`` prefix), else None.
+    json : str or None
+        Path of the recording's JSON; None when it failed.
+    delta_s, n_pairs, method, X, translation, rotation_vector_rad, rms_rotation_deg, rms_translation, scale
+        From the JSON (``time_offset_s``, ...); None when the recording failed.  ``X`` is
+        4 rows of 4 numbers.
+    crosscheck_agree : bool or None
+    crosscheck_verdict : str or None
+    warnings : tuple of str
+        Every warning of the run, in the command's spelling (flags).
+    seconds : float
+        Wall-clock time of the recording's run, where it ran.
+    source : str or None
+        Where the recording was defined (:attr:`Recording.source`).
+    """
+
+    name: str
+    status: str
+    exit_code: int | None = None
+    error: str | None = None
+    json: str | None = None
+    delta_s: float | None = None
+    n_pairs: int | None = None
+    method: str | None = None
+    X: tuple | None = None
+    translation: tuple | None = None
+    rotation_vector_rad: tuple | None = None
+    rms_rotation_deg: float | None = None
+    rms_translation: float | None = None
+    scale: float | None = None
+    crosscheck_agree: bool | None = None
+    crosscheck_verdict: str | None = None
+    warnings: tuple = ()
+    seconds: float = 0.0
+    source: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def summary_row(self) -> dict:
+        """The row of this recording in the summary CSV, by :data:`SUMMARY_COLUMNS` (text cells)."""
+        t = self.translation or (None, None, None)
+        r = self.rotation_vector_rad or (None, None, None)
+        values = {
+            "name": self.name, "status": self.status, "exit_code": self.exit_code, "delta_s": self.delta_s,
+            "n_pairs": self.n_pairs, "method": self.method, "tx": t[0], "ty": t[1], "tz": t[2],
+            "rx_rad": r[0], "ry_rad": r[1], "rz_rad": r[2], "rms_rotation_deg": self.rms_rotation_deg,
+            "rms_translation": self.rms_translation, "scale": self.scale,
+            "crosscheck_agree": self.crosscheck_agree, "crosscheck_verdict": self.crosscheck_verdict,
+            "json": os.path.basename(self.json) if self.json else None,
+            "warnings": " | ".join(self.warnings), "error": self.error,
+        }
+        return {k: _cell(values[k]) for k in SUMMARY_COLUMNS}
+
+
+@dataclass(frozen=True)
+class BatchReport:
+    """The outcome of :func:`run_batch`.
+
+    Attributes
+    ----------
+    results : tuple of RecordingResult
+        In manifest order.
+    output_dir : str
+    summary : str
+        Path of the summary CSV.
+    where : str
+        Where the recordings ran (``"this process"``, ``"2 local worker processes (dask)"``,
+        a scheduler address).
+    seconds : float
+        Wall-clock time of the batch, worker start-up included.
+    """
+
+    results: tuple
+    output_dir: str
+    summary: str
+    where: str
+    seconds: float = field(default=0.0, compare=False)
+
+    @property
+    def ok(self) -> list:
+        """The recordings that succeeded."""
+        return [r for r in self.results if r.ok]
+
+    @property
+    def failed(self) -> list:
+        """The recordings that failed."""
+        return [r for r in self.results if not r.ok]
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every recording succeeded, 1 when some failed."""
+        return 0 if not self.failed else 1
+
+    def __getitem__(self, name: str) -> RecordingResult:
+        for r in self.results:
+            if r.name == name:
+                return r
+        raise KeyError(name)
+
+    def __repr__(self) -> str:
+        return (f"BatchReport({len(self.results)} recordings: {len(self.ok)} ok, {len(self.failed)} failed, "
+                f"exit_code={self.exit_code}, where={self.where!r}, summary={self.summary!r})")
+
+
+def _cell(value) -> str:
+    """A summary cell: numbers exactly (shortest round-trip text), booleans as true/false, None empty."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ""
+    return str(value)
+
+
+# ----------------------------------------------------------------------------------
+# the manifest
+# ----------------------------------------------------------------------------------
+def default_output_dir(manifest) -> str:
+    """The output folder the command uses when none is given: ``<manifest>-results`` beside it.
+
+    ``runs/fleet.csv`` -> ``runs/fleet-results``; the folder ``runs/recordings`` ->
+    ``runs/recordings-results`` (a sibling, not a subfolder, which would look like a recording).
+    """
+    p = os.path.normpath(os.fspath(manifest))
+    stem = os.path.splitext(p)[0] if os.path.isfile(p) else p
+    return stem + "-results"
+
+
+class _OptionChecker:
+    """Option values checked, one at a time, by ``axxb-realign``'s own parser.
+
+    The parser is the single place that knows what a flag accepts (choices, positive
+    numbers, the methods installed), so a manifest is refused for exactly the values the
+    command would refuse, before an hour of computing stops at the one recording that has it.
+    """
+
+    def __init__(self):
+        from .cli import build_parser
+
+        self._parser = build_parser()
+
+    def error(self, argv) -> str | None:
+        """argparse's message for ``argv`` (without the ``prog: error:`` prefix), or None if it parses."""
+        sink = io.StringIO()
+        try:
+            with contextlib.redirect_stderr(sink):
+                self._parser.parse_args(argv)
+        except SystemExit as exc:
+            if exc.code in (0, None):
+                return None
+            lines = [ln for ln in sink.getvalue().splitlines() if ln.strip()]
+            text = lines[-1] if lines else f"refused (exit {exc.code})"
+            prefix = f"{self._parser.prog}: error: "
+            return text[len(prefix):] if text.startswith(prefix) else text
+        return None
+
+    def value(self, keyword, raw):
+        """The text of option ``keyword`` for ``raw`` (a cell or a Python value), or None when unset.
+
+        Raises ValueError with the reason when the value is not one the flag accepts.
+        """
+        if raw is None:
+            return None
+        if keyword in SWITCH_OPTIONS:
+            if isinstance(raw, bool):
+                on = raw
+            else:
+                text = str(raw).strip().lower()
+                if text == "":
+                    return None
+                if text not in _TRUE | _FALSE:
+                    raise ValueError(f"{raw!r} is not a switch value; expected true or false (or 1 / 0, yes / no)")
+                on = text in _TRUE
+            return "true" if on else None
+        if isinstance(raw, bool):
+            raise ValueError(f"{raw!r} is a boolean; {keyword} takes a value")
+        if isinstance(raw, numbers.Integral):
+            text = str(int(raw))
+        elif isinstance(raw, numbers.Real):
+            text = repr(float(raw))  # every digit: the command reads the number the caller gave
+        else:
+            text = str(raw).strip()
+            if text == "":
+                return None
+        flag = option_flag(keyword)
+        message = self.error(["HAND", "EYE", f"{flag}={text}"])
+        if message is not None:
+            head = f"argument {flag}: "
+            raise ValueError(message[len(head):] if message.startswith(head) else message)
+        return text
+
+
+def _check_defaults(defaults: dict, checker: _OptionChecker) -> dict:
+    """The batch-wide defaults as option texts; unknown keywords and bad values raise."""
+    out = {}
+    for keyword, raw in defaults.items():
+        if keyword not in RECORDING_OPTIONS:
+            raise UnknownOptionError(None, None, f"{keyword!r} is not an option of a recording; expected one of "
+                                                 + ", ".join(RECORDING_OPTIONS))
+        try:
+            out[keyword] = checker.value(keyword, raw)
+        except ValueError as exc:
+            raise ManifestError(None, None, hinted(f"{keyword}={raw!r}: {exc}")) from None
+    return out
+
+
+def _check_name(name: str) -> str | None:
+    """Why ``name`` cannot name a recording's JSON file, or None."""
+    if not name:
+        return "the name is empty"
+    if name in (".", "..") or name.startswith("."):
+        return f"name {name!r} starts with a dot; a recording's name is the stem of a visible file"
+    if any(sep and sep in name for sep in ("/", "\\", os.sep, os.altsep)):
+        return f"name {name!r} contains a path separator; a recording's name is a file name"
+    if any(ord(c) < 32 for c in name):
+        return f"name {name!r} contains a control character"
+    return None
+
+
+def _options_of(cells: dict, defaults: dict, checker, path, line) -> tuple:
+    """``(keyword, text)`` pairs of one recording: its own cells over the defaults, checked."""
+    chosen = dict(defaults)
+    for keyword, raw in cells.items():
+        try:
+            text = checker.value(keyword, raw)
+        except ValueError as exc:
+            raise ManifestError(path, line, f"column {keyword}: {exc}") from None
+        if str(raw).strip() != "":
+            chosen[keyword] = text  # a cell set to false turns off a switch the defaults turned on
+    return tuple((k, chosen[k]) for k in RECORDING_OPTIONS if chosen.get(k) is not None)
+
+
+def _read_csv_manifest(path: str, defaults: dict, checker) -> list:
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise ManifestError(path, None, f"cannot read the manifest ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8-sig")  # a byte-order mark, as spreadsheet programs write
+    except UnicodeDecodeError as exc:
+        raise ManifestError(path, None, f"not a UTF-8 text file (byte {exc.start})") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header, header_line, rows = None, None, []
+    for cells in reader:
+        cells = [c.strip() for c in cells]
+        if not any(cells) or cells[0].startswith("#"):
+            continue
+        if header is None:
+            header, header_line = cells, reader.line_num
+        else:
+            rows.append((reader.line_num, cells))
+    if header is None:
+        raise ManifestError(path, None, "empty manifest: expected a header line "
+                                        f"({', '.join(REQUIRED_COLUMNS)}, options...) and a line per recording")
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        hint = ("; the manifest must be comma-separated" if len(header) == 1 and ";" in header[0] else "")
+        raise MissingColumnError(path, header_line, f"the header lacks the column{'s' * (len(missing) > 1)} "
+                                                    f"{', '.join(missing)} (it has: {', '.join(header)}){hint}")
+    seen = set()
+    for column in header:
+        if column in seen:
+            raise ManifestError(path, header_line, f"column {column!r} appears twice")
+        seen.add(column)
+        if column not in REQUIRED_COLUMNS and column not in RECORDING_OPTIONS:
+            raise UnknownOptionError(path, header_line, f"column {column!r} is not an option of a recording; "
+                                                        f"expected {', '.join(REQUIRED_COLUMNS)} and any of "
+                                                        + ", ".join(RECORDING_OPTIONS))
+    if not rows:
+        raise ManifestError(path, None, "no recordings: the manifest has a header and no line after it")
+    recordings, names = [], {}
+    for line, cells in rows:
+        if len(cells) != len(header):
+            raise ManifestError(path, line, f"{len(cells)} cells; the header has {len(header)} "
+                                            f"({', '.join(header)})")
+        row = dict(zip(header, cells))
+        for column in REQUIRED_COLUMNS:
+            if not row[column]:
+                raise MissingColumnError(path, line, f"the {column} cell is empty")
+        name = row["name"]
+        why = _check_name(name)
+        if why:
+            raise ManifestError(path, line, why)
+        key = name.casefold()
+        if key in names:
+            raise DuplicateNameError(path, line, f"duplicate name {name!r} (also on line {names[key]}; names "
+                                                 "must differ even ignoring case: they name the JSON files)")
+        names[key] = line
+        cells_of_options = {k: v for k, v in row.items() if k not in REQUIRED_COLUMNS}
+        options = _options_of(cells_of_options, defaults, checker, path, line)
+        hand, eye = (os.path.normpath(os.path.join(folder, os.path.expanduser(row[c]))) for c in ("hand", "eye"))
+        rec = Recording(name, hand, eye, options, source=f"{path}:{line}")
+        _check_whole(rec, checker, path, line)
+        recordings.append(rec)
+    return recordings
+
+
+def _check_whole(rec: Recording, checker, path, line):
+    # Each option was checked alone; this catches what only a combination breaks.
+    message = checker.error(rec.argv("RESULT.json"))
+    if message is not None:
+        raise ManifestError(path, line, message)
+
+
+def _read_folder_manifest(path: str, defaults: dict, checker, output_dir) -> list:
+    root = os.path.abspath(path)
+    skip = os.path.abspath(output_dir) if output_dir is not None else None
+    try:
+        entries = sorted(os.listdir(root))
+    except OSError as exc:
+        raise ManifestError(path, None, f"cannot list the folder ({exc.strerror or exc})") from None
+    options = tuple((k, defaults[k]) for k in RECORDING_OPTIONS if defaults.get(k) is not None)
+    recordings, names = [], {}
+    for entry in entries:
+        sub = os.path.join(root, entry)
+        if entry.startswith(".") or not os.path.isdir(sub) or sub == skip:
+            continue
+        why = _check_name(entry)
+        if why:
+            raise ManifestError(sub, None, why)
+        key = entry.casefold()
+        if key in names:
+            raise DuplicateNameError(path, None, f"subfolders {names[key]!r} and {entry!r} differ only in case; "
+                                                 "their JSON files would collide")
+        names[key] = entry
+        files, problems = {}, []
+        try:
+            present = set(os.listdir(sub))
+        except OSError as exc:  # that recording fails with the reason; the others run
+            present = set()
+            problems.append(f"cannot list {sub} ({exc.strerror or exc})")
+        for role, candidates in FOLDER_FILES.items():
+            found = [c for c in candidates if c in present]
+            files[role] = os.path.join(sub, found[0] if found else candidates[0])
+            if not found:
+                problems.append(f"no {role} file in {sub} (expected {' or '.join(candidates)})")
+            elif len(found) > 1:
+                problems.append(f"{len(found)} {role} files in {sub} ({', '.join(found)}); keep one")
+        rec = Recording(entry, files["hand"], files["eye"], options, source=sub,
+                        problem="; ".join(problems) or None)
+        _check_whole(rec, checker, path, None)
+        recordings.append(rec)
+    if not recordings:
+        raise ManifestError(path, None, "no recordings: the folder has no subfolder (each recording is a subfolder "
+                                        f"with {FOLDER_FILES['hand'][0]} and {FOLDER_FILES['eye'][0]})")
+    return recordings
+
+
+def read_manifest(manifest, *, output_dir=None, **defaults) -> list:
+    """The recordings of a manifest, every option checked (see the module notes).
+
+    Parameters
+    ----------
+    manifest : str or os.PathLike
+        A CSV manifest or a folder of recordings.
+    output_dir : str or os.PathLike, optional
+        The batch's output folder: skipped when it is a subfolder of a folder manifest.
+    **defaults
+        Options of :data:`RECORDING_OPTIONS` for every recording whose manifest cell is
+        empty (``method="tsai"``, ``max_offset=5.0``, ``estimate_scale=True``).
+
+    Returns
+    -------
+    list of Recording
+        In manifest order (folders: sorted by name).
+
+    Raises
+    ------
+    ManifestError
+        Naming the manifest and the line: unreadable, no header or no recordings, a cell
+        count that differs from the header's, an empty required cell, a bad name, a value
+        the command refuses; :class:`MissingColumnError`, :class:`UnknownOptionError` and
+        :class:`DuplicateNameError` for those cases.
+    """
+    path = os.fspath(manifest)
+    checker = _OptionChecker()
+    checked = _check_defaults(defaults, checker)
+    if os.path.isdir(path):
+        return _read_folder_manifest(path, checked, checker, output_dir)
+    if not os.path.exists(path):
+        raise ManifestError(path, None, "no such file or folder; expected a CSV manifest or a folder of recordings")
+    return _read_csv_manifest(path, checked, checker)
+
+
+# ----------------------------------------------------------------------------------
+# one recording (the task)
+# ----------------------------------------------------------------------------------
+# The command swaps sys.stdout / sys.stderr and the warning filters, which are process-wide:
+# recordings in one process take turns.
+_ONE_AT_A_TIME = threading.Lock()
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # a core dependency; without it the numbers are the same, only slower to share cores
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+def _messages(stderr: str, prog: str):
+    """``(errors, warnings)``: the command's ``prog: error:`` and ``prog: warning:`` lines."""
+    errors, notes = [], []
+    for line in stderr.splitlines():
+        for prefix, sink in ((f"{prog}: error: ", errors), (f"{prog}: warning: ", notes)):
+            if line.startswith(prefix):
+                sink.append(line[len(prefix):])
+    return errors, notes
+
+
+def _failed(rec, code, error, warnings_=(), seconds=0.0) -> RecordingResult:
+    return RecordingResult(rec.name, "failed", exit_code=code, error=error, warnings=tuple(warnings_),
+                           seconds=seconds, source=rec.source)
+
+
+def _floats(values):
+    return None if values is None else tuple(None if v is None else float(v) for v in values)
+
+
+def run_recording(recording: Recording, json_path: str) -> RecordingResult:
+    """Run one recording through ``axxb-realign`` and return its result (the batch's task).
+
+    Parameters
+    ----------
+    recording : Recording
+    json_path : str
+        Where the recording's JSON goes (an absolute path: the task may run elsewhere).
+
+    Returns
+    -------
+    RecordingResult
+        Never raises for the recording's own problems: a missing or malformed file, a
+        calibration that fails or an error inside the library is a failed result with its
+        message.  A JSON left at ``json_path`` by an earlier run is removed when this run fails.
+    """
+    from . import cli
+
+    t0 = time.perf_counter()
+    if recording.problem is not None:
+        _remove_stale(json_path)
+        return _failed(recording, 2, recording.problem)
+    out, err = io.StringIO(), io.StringIO()
+    code, crash = None, None
+    with _ONE_AT_A_TIME, _one_blas_thread(), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli.main(recording.argv(json_path))
+        except Exception as exc:  # noqa: BLE001 - one recording's crash must not stop the batch
+            crash = f"internal error: {type(exc).__name__}: {exc}"
+    seconds = time.perf_counter() - t0
+    errors, notes = _messages(err.getvalue(), cli.PROG)
+    if crash is not None or code != 0:
+        _remove_stale(json_path)
+        if code == _INTERRUPTED:
+            error = "interrupted"
+        else:
+            error = crash or " | ".join(errors) or _last_line(err.getvalue()) or f"exit code {code}"
+        return _failed(recording, code, error, notes, seconds)
+    try:
+        with open(json_path, encoding="utf-8") as fh:
+            result = json.load(fh)
+    except (OSError, ValueError) as exc:
+        return _failed(recording, None, f"cannot read back the JSON {json_path}: {exc}", notes, seconds)
+    check = result.get("crosscheck") or {}
+    return RecordingResult(
+        recording.name, "ok", exit_code=0, json=json_path,
+        delta_s=result.get("time_offset_s"), n_pairs=result.get("n_pairs"), method=result.get("method"),
+        X=tuple(_floats(row) for row in result["X"]) if result.get("X") is not None else None,
+        translation=_floats(result.get("translation")),
+        rotation_vector_rad=_floats(result.get("rotation_vector_rad")),
+        rms_rotation_deg=result.get("rms_rotation_deg"), rms_translation=result.get("rms_translation"),
+        scale=result.get("scale"), crosscheck_agree=check.get("agree"), crosscheck_verdict=check.get("verdict"),
+        warnings=tuple(result.get("warnings") or ()), seconds=seconds, source=recording.source)
+
+
+def _last_line(text: str) -> str:
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+def _remove_stale(json_path: str):
+    # The output folder must match the summary: no JSON of an earlier run beside a failure.
+    with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
+        os.unlink(json_path)
+
+
+# ----------------------------------------------------------------------------------
+# the summary
+# ----------------------------------------------------------------------------------
+def write_summary(results, path) -> None:
+    """Write the summary CSV of ``results`` (:data:`SUMMARY_COLUMNS`) to ``path``, atomically.
+
+    Parameters
+    ----------
+    results : iterable of RecordingResult
+    path : str or os.PathLike
+        Written to a temporary file beside it and renamed into place: complete or absent.
+    """
+    path = os.fspath(path)
+    sink = io.StringIO()
+    writer = csv.DictWriter(sink, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for r in results:
+        writer.writerow(r.summary_row())
+    fd, tmp = _temp_file_beside(path, ".part")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(sink.getvalue())
+        _publish(tmp, path, _current_umask())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+# ----------------------------------------------------------------------------------
+# where the recordings run
+# ----------------------------------------------------------------------------------
+def _has_dask() -> bool:
+    return has_extra("dask")
+
+
+def _require_dask(feature: str):
+    require_extra("dask", feature)
+
+
+def _local_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not on every platform
+        return os.cpu_count() or 1
+
+
+def _check_where(scheduler, workers):
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, numbers.Integral)
+                                or workers < 0):
+        raise InvalidInputError(f"workers={workers!r}; expected None (one per CPU), 0 (this process) or a "
+                                "positive number of local worker processes")
+    if scheduler is None:
+        return
+    if workers is not None:
+        raise InvalidInputError(f"workers={workers!r} with scheduler={scheduler!r}: a cluster has its own workers "
+                                "(workers applies to the local machine)")
+    if isinstance(scheduler, str):
+        if "://" not in scheduler and ":" not in scheduler:
+            raise InvalidInputError(f"scheduler={scheduler!r}; expected the address of a Dask scheduler such as "
+                                    "'tcp://host:8786' (workers=0 runs the recordings in this process)")
+        _require_dask(f"scheduler={scheduler!r}")
+        return
+    try:
+        from distributed import Client
+    except ImportError:
+        Client = None
+    if Client is None or not isinstance(scheduler, Client):
+        raise InvalidInputError(f"scheduler is a {type(scheduler).__name__}; expected an address such as "
+                                "'tcp://host:8786' or a distributed.Client")
+
+
+# The workers of the batch's own cluster keep the C library's adaptive trimming (module
+# notes: dask's low MALLOC_TRIM_THRESHOLD_ slows recordings down); a value the user exported is kept.
+_TRIM = "MALLOC_TRIM_THRESHOLD_"
+_PRE_SPAWN = "distributed.nanny.pre-spawn-environ"
+
+
+@contextlib.contextmanager
+def _worker_environment():
+    """The environment in which the batch's LocalCluster spawns its workers; the caller's is restored.
+
+    A nanny writes its pre-spawn variables into this process's ``os.environ`` (where the
+    spawned worker inherits them): they are put back as they were when the cluster closes.
+    """
+    import dask
+
+    dask_value = dask.config.get(f"{_PRE_SPAWN}.{_TRIM}", default=None)
+    keys = set(dask.config.get(_PRE_SPAWN, default={}) or {}) | {_TRIM}
+    saved = {k: os.environ.get(k) for k in keys}
+    try:
+        if dask_value is not None and os.environ.get(_TRIM) == str(dask_value):
+            del os.environ[_TRIM]  # left by an earlier cluster of this process, not by the user
+        with dask.config.set({f"{_PRE_SPAWN}.{_TRIM}": None}):
+            yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _in_process(tasks, done):
+    for rec, json_path in tasks:
+        result = run_recording(rec, json_path)
+        if result.exit_code == _INTERRUPTED:
+            raise KeyboardInterrupt
+        done(result)
+
+
+def _on_dask(client, tasks, done):
+    from distributed import as_completed
+
+    batch = uuid.uuid4().hex[:12]
+    recs = [rec for rec, _ in tasks]
+    futures = client.map(run_recording, recs, [p for _, p in tasks],
+                         key=[f"axxb-recording-{rec.name}-{batch}" for rec in recs])
+    by_key = {f.key: rec for f, rec in zip(futures, recs)}
+    try:
+        # The loop of this client: it is not made the default one (set_as_default=False), so
+        # that a batch leaves the caller's dask configuration as it was.
+        for future in as_completed(futures, loop=client.loop):
+            rec = by_key[future.key]
+            try:
+                result = future.result()
+            except Exception as exc:  # noqa: BLE001 - a worker lost or the package missing there
+                result = _failed(rec, None, f"the task failed on the cluster: {type(exc).__name__}: {exc}")
+            done(result)
+    finally:
+        # Releases what the cluster still holds of this batch (all of it after an interruption).
+        client.cancel(futures)
+
+
+def _on_pool(n_workers, tasks, done):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn, as dask's LocalCluster: forking a process that runs threads (a progress bar's,
+    # the caller's) can leave its locks held in the child.
+    with ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(run_recording, rec, json_path): rec for rec, json_path in tasks}
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except Exception as exc:  # noqa: BLE001 - a worker process that died
+                    result = _failed(futures[future], None, f"the worker process failed: {type(exc).__name__}: {exc}")
+                done(result)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _run_tasks(tasks, scheduler, workers, done) -> str:
+    """Run ``tasks`` where ``scheduler`` / ``workers`` say; ``done(result)`` as each finishes.
+
+    Returns where they ran, for the report.
+    """
+    if scheduler is None and workers == 0:
+        _in_process(tasks, done)
+        return "this process"
+    if scheduler is None:
+        n = max(1, min(workers if workers is not None else _local_cpus(), len(tasks)))
+        if not _has_dask():
+            _on_pool(n, tasks, done)
+            return f"{n} local worker process{'es' * (n > 1)} (concurrent.futures)"
+        from distributed import Client, LocalCluster
+
+        # Loopback only: the workers are this machine's, and nothing else should reach them.
+        with _worker_environment(), \
+                LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                             dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                Client(cluster, set_as_default=False) as client:
+            _on_dask(client, tasks, done)
+        return f"{n} local worker process{'es' * (n > 1)} (dask)"
+    if isinstance(scheduler, str):
+        from distributed import Client
+
+        try:
+            client = Client(scheduler, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise OSError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
+        with client:
+            _on_dask(client, tasks, done)
+        return scheduler
+    _on_dask(scheduler, tasks, done)  # the caller's Client: used, not closed
+    try:
+        return str(scheduler.scheduler.address)
+    except AttributeError:
+        return "a dask client"
+
+
+
+# ----------------------------------------------------------------------------------
+# the batch
+# ----------------------------------------------------------------------------------
+def run_batch(manifest, *, output_dir, scheduler=None, workers=None, progress=True, **defaults) -> BatchReport:
+    """Realign and calibrate every recording of a manifest; one JSON each and a summary CSV.
+
+    Parameters
+    ----------
+    manifest : str or os.PathLike
+        A CSV manifest or a folder of recordings (module notes).
+    output_dir : str or os.PathLike
+        Where ``<name>.json`` of every successful recording and :data:`SUMMARY_NAME` go;
+        created if missing.
+    scheduler : str or distributed.Client, optional
+        The address of a Dask scheduler (``"tcp://host:8786"``) or a client of one: the
+        recordings run on that cluster.  None (default): on this machine.
+    workers : int, optional
+        Without ``scheduler``: the number of local worker processes (default: the CPUs this
+        process may use, at most one per recording); 0 runs every recording in this process.
+    progress : bool, default True
+        A progress bar over the recordings on stderr (tqdm).
+    **defaults
+        Options of :data:`RECORDING_OPTIONS` for every recording whose manifest cell is
+        empty, as Python values or the flag's text (``method="tsai"``, ``max_offset=5.0``,
+        ``eye_convention="cam2target"``, ``strict=True``).
+
+    Returns
+    -------
+    BatchReport
+        Results in manifest order; ``exit_code`` 0 when all succeeded, 1 when some failed.
+
+    Raises
+    ------
+    ManifestError
+        A bad manifest or default (:func:`read_manifest`), before any recording runs.
+    InvalidInputError
+        Bad ``scheduler`` / ``workers``, ``scheduler`` without the ``[dask]`` extra, or an
+        ``output_dir`` that is a file.
+    OSError
+        The scheduler cannot be reached, or the summary cannot be written.
+    """
+    t0 = time.perf_counter()
+    _check_where(scheduler, workers)
+    out_dir = os.path.abspath(os.fspath(output_dir))
+    recordings = read_manifest(manifest, output_dir=out_dir, **defaults)
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise InvalidInputError(f"output_dir={os.fspath(output_dir)!r} is a file; expected a folder")
+    os.makedirs(out_dir, exist_ok=True)
+    tasks = [(rec, os.path.join(out_dir, rec.name + ".json")) for rec in recordings]
+
+    results = {}
+    bar = None
+    if progress:
+        # tqdm is a core dependency (pyproject); imported here since only the bar needs it.
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), file=sys.stderr, unit="recording", dynamic_ncols=True)
+
+    def done(result):
+        results[result.name] = result
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{sum(not r.ok for r in results.values())} failed")
+
+    try:
+        where = _run_tasks(tasks, scheduler, workers, done)
+    finally:
+        if bar is not None:
+            bar.close()
+    ordered = tuple(results[rec.name] for rec in recordings)
+    summary = os.path.join(out_dir, SUMMARY_NAME)
+    write_summary(ordered, summary)
+    return BatchReport(ordered, out_dir, summary, where, time.perf_counter() - t0)

@@ -18,7 +18,11 @@ says whether the result can be trusted:
   admissible range, then a sub-millisecond refinement, with trust indicators.
 - :func:`realign` -> :class:`Realignment`: pairs at the eye timestamps with hand poses
   interpolated at ``t + delta``, pairs near gaps dropped, thinned to at most 1,000, and
-  :func:`axxb_cv.calibrate_hand_eye` on them.
+  :func:`axxb_cv.calibrate_hand_eye` on them; a far peak with a close rival is confirmed by
+  calibrating at both offsets.
+- :mod:`axxb_cv.association.clock`: clocks that drift, ``delta(t) = delta_0 + rate (t - t_0)``
+  (``realign(..., clock_model="offset+drift")``, :class:`ClockModel`), and
+  :func:`check_drift` (:class:`DriftCheck`), the cross-check's test for drift a model ignores.
 - :func:`crosscheck` -> :class:`CrossCheck`: X from the pairs against X from the
   correspondence-free batch method on the unpaired streams, with a verdict that names the
   likely cause when they disagree (wrong offset, wrong eye convention, bad data).
@@ -46,6 +50,7 @@ target2cam; quaternions scalar-first inside, ``(qx, qy, qz, qw)`` in files; seco
 package uses :mod:`axxb_cv`; :mod:`axxb_cv` never imports it.
 """
 from .bags import BagError, BagSummary, BagWarning, list_bag, read_bag_stream
+from .clock import ClockModel, DriftCheck, check_drift, fit_clock_drift
 from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
 from .invariants import screw_invariants
 from .io import PoseFileError, PoseFileWarning, read_poses, write_poses
@@ -57,5 +62,6 @@ __all__ = [
     "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning",
     "screw_invariants", "estimate_time_offset", "TimeOffset",
     "realign", "Realignment", "crosscheck", "crosscheck_streams", "CrossCheck",
+    "ClockModel", "fit_clock_drift", "check_drift", "DriftCheck",
     "read_bag_stream", "list_bag", "BagSummary", "BagError", "BagWarning",
 ]

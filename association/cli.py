@@ -6,7 +6,7 @@ Usage::
                  [--setup eye_in_hand|eye_to_hand] [--method park] [--max-offset 20]
                  [--delta SECONDS] [--subsample N] [--max-pairs 1000]
                  [--time-scale 1] [--hand-time-scale S] [--eye-time-scale S]
-                 [--estimate-scale]
+                 [--estimate-scale] [--clock-drift]
                  [-o aligned.csv] [--json result.json] [--plot figure.png|.pdf|.svg|...]
                  [--strict] [--progress | --no-progress]
 
@@ -59,6 +59,18 @@ refused with exit 2.  The summary prints ``lambda`` and its standard error, the 
 ``scale`` and ``scale_std`` (null without the flag), and the cross-check compares X with the
 eye's translations divided by ``lambda``.
 
+Clocks that drift
+-----------------
+Two free-running clocks differ by an offset and a rate (50 ppm is 180 ms an hour).
+``--clock-drift`` pairs with the line ``delta(t) = delta_0 + rate (t - t_0)`` instead of one
+offset (``t`` on the eye clock, ``t_0`` the middle of the eye stream;
+:mod:`axxb_cv.association.clock`): the summary gives ``delta_0``, the rate in ppm and
+their standard errors, the JSON's ``clock_model`` has ``delta_0_s``, ``delta_0_std_s``,
+``rate_ppm``, ``rate_std_ppm``, ``t_0_s`` and the segment offsets the line rests on.
+Without the flag the cross-check still compares the offsets at the start and the end of
+the recording: when they differ by more than 5 sigma and 2 ms, a warning says "the clocks
+drift by about N ppm" and to use ``--clock-drift``.
+
 Outputs
 -------
 stdout
@@ -71,6 +83,7 @@ stdout
     ``scale_std``, diagnostics, the time-offset block) plus ``crosscheck``
     (:meth:`axxb_cv.association.CrossCheck.to_dict`: ``agree``, ``rotation_deviation_deg``,
     ``translation_deviation``, ``verdict``, ...),
+    ``clock_model`` (``model``, ``delta_0_s``, ``rate_ppm``, their standard errors, ``t_0_s``),
     ``X_frame``, ``translation``, ``rotation_vector_rad``, ``inputs`` (per file: path,
     convention, poses, start, duration, ``rate_hz``, ``time_scale``), ``outputs`` and
     ``warnings`` (every warning of the run, in the command's spelling: flags, not
@@ -82,7 +95,7 @@ stdout
     (``-o out/aligned.csv`` writes ``out/aligned_gripper2base.csv`` and
     ``out/aligned_target2cam.csv``).  Row ``k`` of one is paired with row ``k`` of the
     other; both carry the same timestamps, on the **hand clock** (the eye stamp plus
-    ``delta``).  The eye poses are converted to target2cam whatever ``--eye-convention``
+    ``delta``, or plus ``delta(t)`` with ``--clock-drift``).  The eye poses are converted to target2cam whatever ``--eye-convention``
     says.  ``--max-pairs 0`` writes (and calibrates on) every pair that could be formed.
 ``--plot PATH``
     A figure (matplotlib, imported only for this option) in the format of ``PATH``'s
@@ -143,6 +156,7 @@ from .options import FLAGS, STREAM_FLAGS, cli_text, hinted, message_of
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
 
 from .realign import DEFAULT_MAX_PAIRS, realign
+from .time_offset import WARNING_KINDS
 
 __all__ = ["main", "build_parser", "aligned_paths", "time_scales", "plot_formats", "DEFAULT_METHOD",
            "DEFAULT_SCALE_METHOD",
@@ -257,6 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the eye's translations are known only up to a factor (monocular visual odometry): "
                         "align the clocks on rotation angles alone and estimate the factor with X "
                         f"(method {DEFAULT_SCALE_METHOD} by default, or maximum_likelihood)")
+    p.add_argument(FLAGS["clock_model"], action="store_true",
+                   help="the clocks drift (free-running clocks differ by tens of ppm, 50 ppm is 180 ms an hour): "
+                        "estimate the offset as delta_0 + rate (t - t_0) and pair with it")
     p.add_argument("-o", "--output", metavar="ALIGNED.csv",
                    help="write the realigned pairs to ALIGNED_gripper2base.csv and ALIGNED_target2cam.csv")
     p.add_argument("--json", metavar="RESULT.json", help="write the machine-readable result")
@@ -458,9 +475,14 @@ def _write_plot(path, fmt, r, hand, eye, hand_name, eye_name):
     fig = Figure(figsize=(11, 7.5), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2)
+    # The eye time s of hand time t solves s + delta(s) = t; one step from s = t - delta is
+    # exact to rate^2.
+    shifted = t - r.delta_at(t - delta)
+    after = (f"after: eye shifted by delta = {delta:+.4f} s" if r.clock is None else
+             f"after: eye shifted by delta(t), delta_0 = {delta:+.4f} s, {r.clock.rate_ppm:+.4g} ppm")
     for ax, eye_times, title in (
         (axes[1, 0], t, "before: eye at its own timestamps (delta = 0)"),
-        (axes[1, 1], t - delta, f"after: eye shifted by delta = {delta:+.4f} s"),
+        (axes[1, 1], shifted, after),
     ):
         ax.plot(t_rel, hand_angle, lw=1.0, label=f"hand ({hand_name})")
         ax.plot(t_rel, angle_deg(eye, eye_times), lw=1.0, ls="--", label=f"eye ({eye_name})")
@@ -520,9 +542,19 @@ def _summary(args, r, check, hand, eye, result_dict, outputs, notes, loud=False)
     to = r.time_offset
     if to is None:
         lines.append(f"time offset  delta = {r.delta:+.6f} s (given)")
-    else:
+    elif r.clock is None:
         lines.append(f"time offset  delta = {r.delta:+.6f} s +- {to.std_error * 1e3:.2g} ms "
                      f"(score {to.score:.3f}; the eye sample stamped t was taken at hand time t + delta)")
+    else:
+        k = r.clock
+        ends = k.delta_at(np.array([eye.start, eye.end]))
+        lines.append(f"time offset  delta(t) = delta_0 + rate (t - t_0): delta_0 = {k.delta_0:+.6f} s +- "
+                     f"{k.delta_0_std * 1e3:.2g} ms, rate = {k.rate_ppm:+.3f} +- {k.rate_std_ppm:.2g} ppm, "
+                     f"t_0 = {k.t_0:.3f} s (eye clock, the middle of the stream; score {to.score:.3f}; the eye "
+                     "sample stamped t was taken at hand time t + delta(t))")
+        lines.append(f"clock drift  delta from {ends[0]:+.6f} s at the start to {ends[1]:+.6f} s at the end "
+                     f"({(ends[1] - ends[0]) * 1e3:+.4g} ms), from {int(k.segment_used.sum())} of "
+                     f"{len(k.segment_used)} segments")
     lines.append(f"pairs        {r.n_pairs:,} used of {r.n_candidates:,} candidates; {r.n_dropped:,} eye samples "
                  "without a trustworthy hand pose (outside the hand stream or near a gap)")
     rv = geo.so3_log(res.R)
@@ -623,7 +655,8 @@ def _run_steps(args, outputs, progress) -> int:
             r = realign(hand, eye, delta=args.delta, max_offset=args.max_offset,
                         eye_convention=args.eye_convention, subsample=args.subsample,
                         max_pairs=args.max_pairs or None, method=method_of(args), setup=args.setup,
-                        estimate_scale=args.estimate_scale)
+                        estimate_scale=args.estimate_scale,
+                        clock_model="offset+drift" if args.clock_drift else "offset")
             progress.step("residuals")
             r.result.rms_rotation_deg  # noqa: B018 - computes and caches the residuals
             progress.step("cross-check")
@@ -631,11 +664,16 @@ def _run_steps(args, outputs, progress) -> int:
                 c = crosscheck(r)
                 check = c.to_dict()
                 check["verdict"] = cli_text(c.verdict)
+                check["warnings"] = [cli_text(w) for w in c.warnings]
+                if check["drift"] is not None and c.drift.warning is not None:
+                    check["drift"]["warning"] = cli_text(c.drift.warning)
+                crosscheck_notes = [(getattr(w, "kind", None), f"cross-check: {cli_text(w)}") for w in c.warnings]
             except HandEyeError as exc:
                 # The calibration stands; only the check could not be made: a loud result, not a crash.
                 check = {"agree": False, "rotation_deviation_deg": None, "translation_deviation": None,
                          "verdict": cli_text(hinted("CANNOT CROSS-CHECK: ", message_of(exc))),
-                         "likely_causes": ["data"], "batch_error": cli_text(exc)}
+                         "likely_causes": ["data"], "batch_error": cli_text(exc), "drift": None, "warnings": []}
+                crosscheck_notes = []
 
             frame = "cam2gripper" if args.setup == "eye_in_hand" else "cam2base"
             result = r.to_dict()
@@ -657,12 +695,15 @@ def _run_steps(args, outputs, progress) -> int:
                 },
                 "outputs": dict(outputs),
             })
-            # realign's own checks of the streams repeat ours (with time_scale=1 assumed).
+            # realign's own checks of the streams repeat ours (with time_scale=1 assumed); its
+            # time-offset warnings, also in the diagnostics, are listed once, as such.
             later += [(getattr(w, "kind", None), cli_text(w)) for w in r.warnings
-                      if getattr(w, "kind", None) not in _CHECK_KINDS]
+                      if getattr(w, "kind", None) not in _CHECK_KINDS + WARNING_KINDS]
             if r.time_offset is not None:
-                later += [(None, f"time offset: {cli_text(w)}") for w in r.time_offset.warnings]
-            later += [(None, f"calibration: {cli_text(d)}") for d in r.result.diagnostics]
+                later += [(getattr(w, "kind", None), f"time offset: {cli_text(w)}") for w in r.time_offset.warnings]
+            later += [(None, f"calibration: {cli_text(d)}") for d in r.result.diagnostics
+                      if getattr(d, "kind", None) not in WARNING_KINDS]
+            later += crosscheck_notes
             ok = True
         finally:
             notes = _notes(file_warnings, checks, caught, later)
@@ -689,7 +730,7 @@ def _run_steps(args, outputs, progress) -> int:
         if outputs:
             progress.step("write outputs")
         if args.output:
-            t_hand = r.timestamps + r.delta  # the pairs on the hand clock
+            t_hand = r.hand_timestamps  # the pairs on the hand clock
             write_poses(staging.path(outputs["aligned_gripper2base"]),
                         PoseStream(t_hand, r.T_gripper2base, name="aligned gripper2base"))
             write_poses(staging.path(outputs["aligned_target2cam"]),

@@ -55,6 +55,16 @@ An eye whose length scale was estimated with X (``estimate_scale=True``: its tra
 ``scale`` times the hand's unit) is checked with its translations divided by that scale, on
 both sides: X is in the hand's unit, and so are then the batch method's motions, the check
 motions and the translation tolerance.
+
+Clock drift
+-----------
+The check also asks whether the clocks drift more than the pairs' clock model says
+(:func:`axxb_cv.association.clock.check_drift`: the offsets of the first and the last
+segment of the recording, against the model's): a drift that a single offset ignores
+leaves the middle of the recording well paired and its ends off by up to half the drift,
+which the criteria above, dominated by the well-paired majority, can miss.  It does not
+change ``agree``; it adds a warning to ``warnings`` ("the clocks drift by about N ppm",
+and the option of the drift model) and its figures to ``drift``.
 """
 from __future__ import annotations
 
@@ -70,8 +80,9 @@ from .invariants import screw_invariants
 from .options import hint, hinted, library_only
 from axxb_cv.streams import PoseStream, check_eye_convention, eye_to_target2cam
 
+from .clock import DriftCheck, check_drift
 from .realign import Realignment
-from .time_offset import _check_stream
+from .time_offset import CHANNELS, _check_stream
 
 __all__ = ["CrossCheck", "crosscheck", "crosscheck_streams", "DEFAULT_WINDOW", "MAX_BATCH_MOTIONS", "FIT_RATIO"]
 
@@ -131,6 +142,11 @@ class CrossCheck:
         Sizes of the batch method's two sets.
     window : float
         Window of the batch side's motions (seconds).
+    drift : DriftCheck or None
+        The offsets at the start and the end of the recording against the pairs' clock
+        model (module notes); None when not checked, or the recording is too short.
+    warnings : list of str
+        What the check found beside the verdict: drift that the clock model ignores.
     """
 
     X_pairs: np.ndarray
@@ -151,6 +167,8 @@ class CrossCheck:
     n_hand_motions: int = 0
     n_eye_motions: int = 0
     window: float = DEFAULT_WINDOW
+    drift: DriftCheck | None = None
+    warnings: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """The JSON-ready summary (``X`` as nested lists; None for what is missing)."""
@@ -174,6 +192,8 @@ class CrossCheck:
             "n_hand_motions": int(self.n_hand_motions),
             "n_eye_motions": int(self.n_eye_motions),
             "window_s": float(self.window),
+            "drift": None if self.drift is None else self.drift.to_dict(),
+            "warnings": [str(w) for w in self.warnings],
         }
 
     def __repr__(self) -> str:
@@ -263,7 +283,7 @@ def _fmt_len(x):
 
 def crosscheck(realignment: Realignment, *, window: float = DEFAULT_WINDOW,
                max_motions: int = MAX_BATCH_MOTIONS, rotation_tolerance_deg: float | None = None,
-               translation_tolerance: float | None = None) -> CrossCheck:
+               translation_tolerance: float | None = None, drift: bool = True) -> CrossCheck:
     """Compare X from realigned pairs with X from the batch method on the unpaired streams.
 
     Parameters
@@ -277,6 +297,9 @@ def crosscheck(realignment: Realignment, *, window: float = DEFAULT_WINDOW,
         At most this many motions per batch set.
     rotation_tolerance_deg, translation_tolerance : float, optional
         Override the tolerances of ``agree`` (module notes for the defaults).
+    drift : bool, default True
+        Check the clock model against the offsets at the start and the end of the
+        recording (module notes); ``CrossCheck.drift`` and ``warnings``.
 
     Returns
     -------
@@ -291,15 +314,28 @@ def crosscheck(realignment: Realignment, *, window: float = DEFAULT_WINDOW,
             f"crosscheck takes a Realignment (from realign), got {type(realignment).__name__}; "
             "for two streams and an X use crosscheck_streams(hand, eye, X, delta=...)")
     r = realignment
-    return _crosscheck(r.hand, r.eye, r.X, r.delta, r.eye_convention, r.setup, r.timestamps,
-                       r.T_gripper2base, r.T_target2cam, window, max_motions,
-                       rotation_tolerance_deg, translation_tolerance, r.scale)
+    out = _crosscheck(r.hand, r.eye, r.X, r.delta, r.eye_convention, r.setup, r.timestamps,
+                      r.T_gripper2base, r.T_target2cam, window, max_motions,
+                      rotation_tolerance_deg, translation_tolerance, r.scale)
+    if drift:
+        to = r.time_offset
+        channels = to.channels if to is not None else (("angle",) if r.scale is not None else CHANNELS)
+        _add_drift(out, r.hand, r.eye, r.delta_at, r.clock_model, None if to is None else to.window, channels)
+    return out
+
+
+def _add_drift(out: CrossCheck, hand, eye, delta_at, model, window, channels):
+    """``out`` with :func:`check_drift`'s result and its warning, if any."""
+    out.drift = check_drift(hand, eye, delta_at, model=model, window=window, channels=channels)
+    if out.drift is not None and out.drift.warning is not None:
+        out.warnings.append(out.drift.warning)
 
 
 def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str = "target2cam",
                        setup: str = "eye_in_hand", window: float = DEFAULT_WINDOW,
                        max_motions: int = MAX_BATCH_MOTIONS, rotation_tolerance_deg: float | None = None,
-                       translation_tolerance: float | None = None, scale: float | None = None) -> CrossCheck:
+                       translation_tolerance: float | None = None, scale: float | None = None,
+                       drift: bool = True) -> CrossCheck:
     """:func:`crosscheck` for two streams and an X that came from elsewhere.
 
     Parameters
@@ -320,6 +356,9 @@ def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str 
         The eye's length scale, when X was calibrated with it (the eye's translations are
         ``scale`` times the hand's unit; ``Realignment.scale``): the eye's translations are
         divided by it.  None: the same unit.
+    drift : bool, default True
+        Check the single offset ``delta`` against the offsets at the start and the end of
+        the recording (module notes).
 
     Returns
     -------
@@ -336,8 +375,12 @@ def crosscheck_streams(hand, eye, X, *, delta: float = 0.0, eye_convention: str 
     times = eye.t[ok]
     G, _ = hand.interpolate(times + delta)
     C = eye_to_target2cam(eye.T[ok], eye_convention)
-    return _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window,
-                       max_motions, rotation_tolerance_deg, translation_tolerance, scale)
+    out = _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window,
+                      max_motions, rotation_tolerance_deg, translation_tolerance, scale)
+    if drift:
+        _add_drift(out, hand, eye, lambda t: np.full(np.shape(t), delta), "offset", None,
+                   ("angle",) if scale is not None else CHANNELS)
+    return out
 
 
 def _crosscheck(hand, eye, X, delta, eye_convention, setup, times, G, C, window, max_motions,

@@ -26,7 +26,7 @@ import math
 import re
 from dataclasses import dataclass
 
-__all__ = ["FLAGS", "STREAM_FLAGS", "SWITCHES", "OptionHint", "HintedText", "hint", "hinted", "library_only", "cli_only",
+__all__ = ["FLAGS", "STREAM_FLAGS", "SWITCHES", "SWITCH_VALUES", "OptionHint", "HintedText", "hint", "hinted", "library_only", "cli_only",
            "flag", "render", "cli_text", "message_of", "format_value"]
 
 #: Library keyword -> ``axxb-realign`` flag.  The positional stream arguments of
@@ -42,11 +42,16 @@ FLAGS = {
     "max_pairs": "--max-pairs",
     "time_scale": "--time-scale",
     "estimate_scale": "--estimate-scale",
+    "clock_model": "--clock-drift",
     "hand": "HAND",
     "eye": "EYE",
 }
-#: Options whose flag is a switch (no value): ``estimate_scale=True`` is ``--estimate-scale``.
-SWITCHES = frozenset({"estimate_scale"})
+#: Options whose flag is a switch (no value): ``estimate_scale=True`` is ``--estimate-scale``,
+#: ``clock_model='offset+drift'`` is ``--clock-drift``.
+SWITCHES = frozenset({"estimate_scale", "clock_model"})
+#: The value of each switch's keyword that its flag stands for (any other value is the
+#: command without the flag).
+SWITCH_VALUES = {"estimate_scale": True, "clock_model": "offset+drift"}
 #: Options the command line sets per stream: ``(keyword, stream) -> flag``.  A library
 #: caller passes the keyword to the ``read_poses`` call of that stream.
 STREAM_FLAGS = {
@@ -118,8 +123,8 @@ class OptionHint:
         if style == "library":
             return f"{self.name}={format_value(self.value)}" if has_value else self.name
         text = flag(self.name, self.stream or stream)
-        if self.name in SWITCHES and self.value is True:
-            return text
+        if self.name in SWITCHES and has_value:
+            return text if _is_on(self.name, self.value) else f"no {text}"
         if has_value and text.startswith("--"):
             return f"{text} {format_value(self.value, 'cli')}"
         return text
@@ -139,6 +144,12 @@ def library_only(text: str) -> _StyleOnly:
 def cli_only(text: str) -> _StyleOnly:
     """Text shown on the command line only (what a Python caller has no use for)."""
     return _StyleOnly(text, "cli")
+
+
+def _is_on(name: str, value) -> bool:
+    """Whether ``name=value`` is what the switch ``name``'s flag stands for."""
+    on = SWITCH_VALUES[name]
+    return value is on if isinstance(on, bool) else value == on
 
 
 def _flatten(parts):
@@ -165,8 +176,11 @@ def _translate_plain(text: str, stream: str | None) -> str:
         value = m.group(2)
         if value[:1] in "'\"" and value[-1:] == value[:1]:
             value = value[1:-1]
-        if m.group(1) in SWITCHES and value == "True":
-            return flag(m.group(1), stream)
+        name = m.group(1)
+        if name in SWITCHES:
+            on = SWITCH_VALUES[name]
+            text = flag(name, stream)
+            return text if value == (str(on) if isinstance(on, bool) else on) else f"no {text}"
         return f"{flag(m.group(1), stream)} {value}"
     return _KEYWORD.sub(flag_of, text)
 

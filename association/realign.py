@@ -14,10 +14,22 @@ An eye of unknown length scale (monocular visual odometry: translations ``lambda
 true ones) is calibrated with ``estimate_scale=True`` (method ``"andreff"`` or
 ``"maximum_likelihood"``): the time offset then rests on the rotation angles alone, which no
 scale (constant or drifting) reaches, and the calibration estimates ``lambda`` with X.
+
+Clocks that drift (``clock_model="offset+drift"``): the offset is the line
+``delta(t) = delta_0 + rate (t - t_0)`` of :mod:`axxb_cv.association.clock`, and each eye
+sample stamped ``t`` is paired with the hand pose at ``t + delta(t)``.
+
+A far peak is confirmed before it is taken: when another offset scores almost as well as
+the best one (:attr:`TimeOffset.second_delta`), X is calibrated on the pairs of each and
+the offset whose X fits its pairs better (the smaller RMS rotation residual) is kept, with
+a warning that says so.  At large offsets the streams overlap little, and the correlation
+of a short overlap can come out high by chance; the X of a wrong offset does not fit its
+pairs, since they pair unrelated motions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import warnings as _warnings
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -25,8 +37,11 @@ from axxb_cv.api import HandEyeResult, calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 from .checks import stream_warnings
+from .clock import fit_clock_drift
+from .options import hint, hinted
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream, check_eye_convention, eye_to_target2cam
-from .time_offset import TimeOffset, _check_stream, estimate_time_offset
+from .time_offset import (_RIVAL_FRACTION, TimeOffset, _check_stream, check_clock_model,
+                          estimate_time_offset, refine_near)
 
 __all__ = ["Realignment", "realign", "EYE_CONVENTIONS", "DEFAULT_MAX_PAIRS"]
 
@@ -46,10 +61,13 @@ class Realignment:
     ----------
     delta : float
         Seconds; the eye sample stamped ``t`` was paired with the hand pose at ``t + delta``.
+        With a drifting clock (``clock`` not None), ``delta_0``: the offset at eye time
+        ``clock.t_0``; the pairs use :meth:`delta_at`.
     timestamps : ndarray, shape (m,)
         Eye timestamps of the kept pairs (eye clock, seconds).
     T_gripper2base : ndarray, shape (m, 4, 4)
-        Hand poses interpolated at ``timestamps + delta``.
+        Hand poses interpolated at :attr:`hand_timestamps` (``timestamps + delta``, or
+        ``timestamps + delta_at(timestamps)`` with a drifting clock).
     T_target2cam : ndarray, shape (m, 4, 4)
         Eye poses at ``timestamps``, converted to target2cam (``eye_convention``).
     result : HandEyeResult
@@ -71,8 +89,15 @@ class Realignment:
     warnings : list of str
         What looks wrong with the streams themselves (:func:`axxb_cv.association.checks.stream_warnings`):
         timestamps that look like another unit than seconds, a hand stream much slower than
-        the eye stream (probably swapped: X is then consistent but wrong).  Empty when
-        nothing does.  The time offset's own warnings are in ``time_offset.warnings``.
+        the eye stream (probably swapped: X is then consistent but wrong), then every
+        warning of the time offset (``time_offset.warnings``, each prefixed
+        ``"time offset: "``, whose ``kind`` is one of
+        :data:`axxb_cv.association.time_offset.WARNING_KINDS`).  The latter also end
+        ``result.diagnostics``.  Empty when nothing looks wrong.
+    clock : ClockModel or None
+        The drift model (``clock_model="offset+drift"``): ``delta_0``, ``rate``, ``t_0``
+        and their standard errors (:class:`axxb_cv.association.clock.ClockModel`); None
+        for a single offset.
     """
 
     delta: float
@@ -88,6 +113,24 @@ class Realignment:
     hand: PoseStream = field(repr=False)
     eye: PoseStream = field(repr=False)
     warnings: list = field(default_factory=list)
+    clock: object = None
+
+    @property
+    def clock_model(self) -> str:
+        """``"offset"`` or ``"offset+drift"``."""
+        return "offset" if self.clock is None else "offset+drift"
+
+    def delta_at(self, t) -> np.ndarray:
+        """The offset (seconds) the pairs use at eye-clock times ``t`` (seconds)."""
+        t = np.asarray(t, dtype=float)
+        if self.clock is None:
+            return np.full(t.shape, float(self.delta))
+        return self.clock.delta_at(t)
+
+    @property
+    def hand_timestamps(self) -> np.ndarray:
+        """The pairs' times on the hand clock (seconds): ``timestamps + delta_at(timestamps)``."""
+        return self.timestamps + self.delta_at(self.timestamps)
 
     @property
     def X(self) -> np.ndarray:
@@ -114,7 +157,10 @@ class Realignment:
         The keys the CLI's JSON promises are there (``crosscheck`` is added by
         the caller from :meth:`CrossCheck.to_dict`); the time-offset block is None when
         ``delta`` was given; ``scale`` and ``scale_std`` are None unless the eye's scale was
-        estimated (``estimate_scale=True``).
+        estimated (``estimate_scale=True``).  ``clock_model`` is the clock model:
+        ``model``, ``delta_0_s`` (``time_offset_s``), ``delta_0_std_s``, ``rate_ppm``,
+        ``rate_std_ppm`` and ``t_0_s`` (eye clock; the drift model's segments too), with
+        ``rate_ppm`` 0 and no standard error or ``t_0_s`` for a single offset.
         """
         r = self.result
         out = {
@@ -140,11 +186,19 @@ class Realignment:
                 "delta_s": float(to.delta), "std_error_s": float(to.std_error), "score": float(to.score),
                 "second_score": to.second_score, "second_delta_s": to.second_delta,
                 "window_s": float(to.window), "channels": list(to.channels), "warnings": list(to.warnings),
+                "model": to.model, "effective_windows": float(to.effective_windows),
             }
+        if self.clock is not None:
+            out["clock_model"] = self.clock.to_dict()
+        else:
+            out["clock_model"] = {"model": "offset", "delta_0_s": float(self.delta),
+                                  "delta_0_std_s": None if to is None else float(to.std_error),
+                                  "rate_ppm": 0.0, "rate_std_ppm": None, "t_0_s": None}
         return out
 
     def __repr__(self) -> str:
-        return (f"Realignment(delta={self.delta:+.6f} s, n_pairs={self.n_pairs}, n_candidates={self.n_candidates}, "
+        drift = "" if self.clock is None else f", rate={self.clock.rate_ppm:+.3f} ppm"
+        return (f"Realignment(delta={self.delta:+.6f} s{drift}, n_pairs={self.n_pairs}, n_candidates={self.n_candidates}, "
                 f"n_dropped={self.n_dropped}, eye_convention={self.eye_convention!r}, result={self.result!r})")
 
 
@@ -168,7 +222,7 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
             eye_convention: str = "target2cam", subsample: int | None = None,
             max_pairs: int = DEFAULT_MAX_PAIRS, gap_margin: float | None = None, method: str = "park",
             setup: str = "eye_in_hand", pairs: str = "all", time_offset_options: dict | None = None,
-            estimate_scale: bool = False, **options) -> Realignment:
+            estimate_scale: bool = False, clock_model: str = "offset", **options) -> Realignment:
     """Pair two asynchronous pose streams and calibrate X on the pairs.
 
     Parameters
@@ -221,6 +275,12 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
         another method raises :class:`~axxb_cv.errors.InvalidInputError`).  The time offset
         then uses the rotation angle alone (``channels=("angle",)``, unless
         ``time_offset_options`` says otherwise); ``Realignment.scale`` is the estimate.
+    clock_model : {"offset", "offset+drift"}
+        ``"offset"``: one offset for the recording.  ``"offset+drift"``: clocks that also
+        run at different rates (:mod:`axxb_cv.association.clock`): the eye sample stamped
+        ``t`` is paired with the hand pose at ``t + delta_0 + rate (t - t_0)``, ``t_0`` the
+        middle of the eye stream; ``Realignment.clock`` holds the fit and ``delta`` is
+        ``delta_0``.  Needs the offset estimated (``delta`` None).
     **options
         Passed to the solver.
 
@@ -242,44 +302,42 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
     ``Realignment.warnings``, and into the notes of the exception (``add_note``) when the
     estimate of the offset or the pairing fails, since a wrong time unit is the usual
     reason streams do not overlap.
+
+    When the estimate has a rival peak that scores almost as well (more than 0.85 of the
+    best coarse score), the rival is refined and X calibrated at both offsets; the one whose
+    X fits its pairs with the smaller RMS rotation residual is kept, and a warning of kind
+    ``"confirmed_offset"`` (in ``time_offset.warnings`` and so in ``Realignment.warnings``)
+    gives both residuals.
     """
     hand = _check_stream(hand, "hand")
     eye = _check_stream(eye, "eye")
     check_eye_convention(eye_convention)
+    check_clock_model(clock_model)
+    if clock_model != "offset" and delta is not None:
+        raise InvalidInputError(hinted(
+            f"delta={delta!r} is given, but the drift model estimates its delta_0 and rate itself: give "
+            "no delta, or use a single offset (", hint("clock_model", "offset"), ")"))
+    if time_offset_options and "model" in time_offset_options:
+        raise InvalidInputError("time_offset_options has 'model'; pass clock_model= to realign instead")
     notes = stream_warnings(hand, eye)
     try:
         if estimate_scale:
             options = dict(options, estimate_scale=True)
         return _realign(hand, eye, notes, delta=delta, max_offset=max_offset, eye_convention=eye_convention,
                         subsample=subsample, max_pairs=max_pairs, gap_margin=gap_margin, method=method,
-                        setup=setup, pairs=pairs, time_offset_options=time_offset_options, **options)
+                        setup=setup, pairs=pairs, time_offset_options=time_offset_options,
+                        clock_model=clock_model, **options)
     except (InvalidInputError, DegenerateMotionError) as exc:
         for note in notes:
             exc.add_note(f"warning: {note}")
         raise
 
 
-def _realign(hand, eye, notes, *, delta, max_offset, eye_convention, subsample, max_pairs, gap_margin, method,
-             setup, pairs, time_offset_options, **options) -> Realignment:
-    time_offset = None
-    if delta is None:
-        offset_options = dict(time_offset_options or {})
-        if options.get("estimate_scale"):
-            # The screw channel carries the eye's lengths, whose scale is unknown and, for
-            # visual odometry, drifts; the rotation angle is the same whatever the scale.
-            offset_options.setdefault("channels", ("angle",))
-        time_offset = estimate_time_offset(hand, eye, max_offset=max_offset, **offset_options)
-        delta = time_offset.delta
-    else:
-        delta = float(delta)
-        if not np.isfinite(delta):
-            raise InvalidInputError(f"delta={delta!r}; expected a finite number of seconds")
-    margin = 2.0 * hand.period if gap_margin is None else float(gap_margin)
-    if not (np.isfinite(margin) and margin >= 0):
-        raise InvalidInputError(f"gap_margin={gap_margin!r}; expected a non-negative number of seconds")
-
+def _pairs(hand, eye, offsets_at, margin, subsample, max_pairs):
+    """``(index, n_candidates, G)``: the chosen eye samples and their hand poses at ``t + offsets_at(t)``."""
     t_eye = eye.t
-    ok = hand.valid_at(t_eye + delta, margin=margin)
+    t_hand = t_eye + offsets_at(t_eye)
+    ok = hand.valid_at(t_hand, margin=margin)
     if len(eye.gaps):
         # Only the gaps matter here: an eye sample is itself a measurement, its stream's ends
         # need no clearance.
@@ -289,18 +347,106 @@ def _realign(hand, eye, notes, *, delta, max_offset, eye_convention, subsample, 
     candidates = np.flatnonzero(ok)
     n_candidates = len(candidates)
     if n_candidates < 3:
+        shown = float(np.median(offsets_at(t_eye)))
         raise DegenerateMotionError(
-            f"only {n_candidates} eye samples have a hand pose at t + delta (delta = {delta:+.4f} s, "
+            f"only {n_candidates} eye samples have a hand pose at t + delta (delta = {shown:+.4f} s, "
             f"hand [{hand.start:.3f}, {hand.end:.3f}] s, eye [{eye.start:.3f}, {eye.end:.3f}] s, "
             f"gap_margin {margin:g} s); at least 3 pairs are needed"
         )
     index = candidates[_choose(n_candidates, subsample, max_pairs)]
-    G, valid = hand.interpolate(t_eye[index] + delta, margin=margin)
+    G, valid = hand.interpolate(t_hand[index], margin=margin)
     if not valid.all():  # cannot happen: the candidates were chosen valid with the same margin
         raise RuntimeError("internal error: a chosen pair has no valid hand pose")
-    C = eye_to_target2cam(eye.T[index], eye_convention)
-    result = calibrate_hand_eye(G, C, method=method, setup=setup, pairs=pairs, **options)
+    return index, n_candidates, G
+
+
+def _constant(delta):
+    return lambda t: np.full(np.shape(t), delta)
+
+
+def _confirm(hand, eye, offset: TimeOffset, fit) -> TimeOffset:
+    """``offset`` or its refined rival, whichever X fits its own pairs better (module notes).
+
+    ``fit(delta)`` is the RMS rotation residual (degrees) of X calibrated on the pairs at
+    ``delta``, or None when there are none.
+    """
+    try:
+        rival = refine_near(hand, eye, offset, offset.second_delta)
+    except (InvalidInputError, DegenerateMotionError):
+        return offset  # the rival cannot even be refined: nothing to weigh against
+    rms_best, rms_rival = fit(offset.delta), fit(rival.delta)
+    if rms_rival is None or rms_best is None:
+        return offset
+    if rms_rival < rms_best:
+        kept, other = rival, offset
+        text = (f"the best-scoring offset {offset.delta:+.4f} s was not confirmed: X calibrated on its pairs fits "
+                f"them with an RMS rotation residual of {rms_best:.3g} deg, against {rms_rival:.3g} deg at the rival "
+                f"offset {rival.delta:+.4f} s (score {rival.score:.3f} against {offset.score:.3f}), which is kept; "
+                "a far peak with little overlap can score high by chance. Give the offset (")
+    else:
+        kept, other = offset, rival
+        text = (f"the best offset {offset.delta:+.4f} s has a rival at {rival.delta:+.4f} s that scores almost as "
+                f"well ({rival.score:.3f} against {offset.score:.3f}); X calibrated at each fits its pairs with an "
+                f"RMS rotation residual of {rms_best:.3g} deg at the best against {rms_rival:.3g} deg at the rival, "
+                "so the best is kept. Give the offset (")
+    note = hinted(text, hint("delta"), ") if it is known", kind="confirmed_offset")
+    # The rival keeps the coarse search's warnings; its refinement's are its own.
+    coarse = [w for w in offset.warnings if getattr(w, "kind", None) in ("rival_offset", "range_edge")]
+    others = coarse if kept is rival else []
+    return replace(kept, second_delta=other.delta, second_score=other.score,
+                   warnings=others + list(kept.warnings) + [note])
+
+
+def _realign(hand, eye, notes, *, delta, max_offset, eye_convention, subsample, max_pairs, gap_margin, method,
+             setup, pairs, time_offset_options, clock_model="offset", **options) -> Realignment:
+    margin = 2.0 * hand.period if gap_margin is None else float(gap_margin)
+    if not (np.isfinite(margin) and margin >= 0):
+        raise InvalidInputError(f"gap_margin={gap_margin!r}; expected a non-negative number of seconds")
+
+    def calibrate(offsets_at):
+        index, n_candidates, G = _pairs(hand, eye, offsets_at, margin, subsample, max_pairs)
+        C = eye_to_target2cam(eye.T[index], eye_convention)
+        return index, n_candidates, G, C, calibrate_hand_eye(G, C, method=method, setup=setup, pairs=pairs,
+                                                             **options)
+
+    def fit(candidate):
+        # The candidate that loses would warn of a bad fit: the comparison is silent.
+        with _warnings.catch_warnings():
+            _warnings.simplefilter("ignore")
+            try:
+                return float(calibrate(_constant(candidate))[4].rms_rotation_deg)
+            except (InvalidInputError, DegenerateMotionError):
+                return None
+
+    time_offset = clock = None
+    if delta is None:
+        offset_options = dict(time_offset_options or {})
+        if options.get("estimate_scale"):
+            # The screw channel carries the eye's lengths, whose scale is unknown and, for
+            # visual odometry, drifts; the rotation angle is the same whatever the scale.
+            offset_options.setdefault("channels", ("angle",))
+        time_offset = estimate_time_offset(hand, eye, max_offset=max_offset, **offset_options)
+        best = np.nanmax(time_offset.scores)
+        if time_offset.second_score is not None and time_offset.second_score > _RIVAL_FRACTION * best:
+            time_offset = _confirm(hand, eye, time_offset, fit)
+        if clock_model == "offset+drift":
+            confirmed = [w for w in time_offset.warnings if getattr(w, "kind", None) == "confirmed_offset"]
+            time_offset = fit_clock_drift(hand, eye, time_offset, xtol=offset_options.get("xtol", 1e-5))
+            time_offset.warnings[:0] = confirmed
+            clock = time_offset.clock
+        delta = time_offset.delta
+    else:
+        delta = float(delta)
+        if not np.isfinite(delta):
+            raise InvalidInputError(f"delta={delta!r}; expected a finite number of seconds")
+
+    offsets_at = _constant(delta) if clock is None else clock.delta_at
+    index, n_candidates, G, C, result = calibrate(offsets_at)
+    t_eye = eye.t
+    offset_notes = [] if time_offset is None else [hinted("time offset: ", w, kind=getattr(w, "kind", None))
+                                                   for w in time_offset.warnings]
+    result.diagnostics = list(result.diagnostics) + offset_notes
     return Realignment(delta=delta, timestamps=t_eye[index].copy(), T_gripper2base=G, T_target2cam=C,
                        result=result, time_offset=time_offset, eye_convention=eye_convention,
                        eye_index=index, n_candidates=n_candidates, n_dropped=len(t_eye) - n_candidates,
-                       hand=hand, eye=eye, warnings=list(notes))
+                       hand=hand, eye=eye, warnings=list(notes) + offset_notes, clock=clock)

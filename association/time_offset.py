@@ -26,6 +26,18 @@ best score outside the main lobe (repeated motions give several equal peaks), th
 curvature of the refined peak and an approximate standard error, and plain-language
 warnings.
 
+Precision: the standard error is the sandwich of the score's least-squares form, with the
+correlation of windows that share samples counted (a window's motion and the next one's
+share an eye sample, and the smoothed hand correlates neighbouring ones) and with the
+curvature of the peak taken over the refinement's bracket, about an eye period each way:
+pose noise makes the score ripple on the time scale of the hand smoothing, and the
+curvature at the top of a ripple is sharper than the peak's.  When the two curvatures
+differ by more than a factor 2, or the refinement holds fewer than 20 independent
+windows, a warning says that the data cannot back the precision.
+
+Clocks that also run at different rates (``model="offset+drift"``) are the subject of
+:mod:`axxb_cv.association.clock`.
+
 Signals: channel ``"angle"`` is the rotation angle ``theta`` of the windowed motion; channel
 ``"screw"`` is ``sin(theta / 2) d`` with ``d`` the translation along the screw axis (the pitch
 of :func:`axxb_cv.association.screw_invariants`): the same invariant weighted so that it fades
@@ -40,7 +52,7 @@ alone, which no scale reaches (what :func:`axxb_cv.association.realign` does wit
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -52,10 +64,10 @@ from .invariants import relative_invariants, windowed_invariants
 from .options import FLAGS, hint, hinted, library_only
 from axxb_cv.streams import PoseStream
 
-__all__ = ["TimeOffset", "estimate_time_offset"]
+__all__ = ["TimeOffset", "estimate_time_offset", "refine_near", "CLOCK_MODELS", "WARNING_KINDS"]
 
-#: The refinement uses at most this many eye motions (evenly spread over the recording):
-#: more only sharpen the standard error, which falls as one over the square root of their
+#: The refinement uses at most about this many eye motions (every few eye samples over the
+#: recording): more only sharpen the standard error, which falls as one over the square root of their
 #: number, while every evaluation of the score costs in proportion to it.
 MAX_REFINE_MOTIONS = 20_000
 
@@ -73,6 +85,21 @@ MAX_GRID_POINTS = 1_000_000
 _WEAK_SCORE = 0.5
 # Another peak scoring above this fraction of the best is reported as a rival offset.
 _RIVAL_FRACTION = 0.85
+# The score "ripples" when the curvature of its parabola over the bracket is below this
+# fraction of the curvature at the peak (the peak then sits on a ripple of the noise).
+_ROUGH_RATIO = 0.5
+# Fewer independent windows than this: the spread of the gradient, hence std_error, is
+# estimated from too few of them to be more than a rough guide (its relative error is
+# about one over the square root of twice their number).
+_MIN_EFFECTIVE_WINDOWS = 20
+#: The clock models of :func:`estimate_time_offset` and :func:`axxb_cv.association.realign`.
+CLOCK_MODELS = ("offset", "offset+drift")
+#: The ``kind`` of every warning of a :class:`TimeOffset`: a weak correlation, a rival
+#: offset, a peak at the edge of the search range or of the refinement's bracket, a
+#: precision the data cannot back, a far peak confirmed (or replaced) by calibrating at
+#: both candidates, and the drift model's own (its fit, or drift the chosen model ignores).
+WARNING_KINDS = ("weak_correlation", "rival_offset", "range_edge", "bracket_edge", "imprecise",
+                 "confirmed_offset", "clock_fit", "clock_drift")
 #: The invariant signals (module notes): the rotation angle of the windowed motions, and their
 #: translation along the screw axis weighted by ``sin(theta / 2)``.
 CHANNELS = ("angle", "screw")
@@ -87,9 +114,13 @@ class TimeOffset:
     delta : float
         Seconds; the eye sample stamped ``t`` was taken at hand time ``t + delta``
         (the README's convention), so the hand pose of an eye sample is ``hand.interpolate(t + delta)``.
+        With ``model="offset+drift"`` it is ``delta_0``, the offset at the eye time
+        ``clock.t_0`` (the middle of the eye stream), and the offset at eye time ``t`` is
+        :meth:`delta_at`.
     score : float
-        Mean over the two invariant signals of Pearson's r between hand and eye at
-        ``delta`` (refined score, in [-1, 1]; 1 is a perfect match).
+        Mean over the invariant signals of Pearson's r between hand and eye at ``delta``
+        (with the drift model, on the eye stamps corrected for the drift; refined score,
+        in [-1, 1]; 1 is a perfect match).
     offsets : ndarray, shape (k,)
         The coarse candidate offsets (seconds), ``grid_step`` apart, covering
         ``[-max_offset, max_offset]``.
@@ -99,10 +130,10 @@ class TimeOffset:
     coarse_delta : float
         The coarse peak with a parabolic sub-step interpolation (seconds).
     std_error : float
-        Approximate one-sigma uncertainty of ``delta`` (seconds) from the residuals and
-        the slope of the hand signal with respect to ``delta`` (a sandwich estimate that
-        treats the motions as independent; windows that share samples make it
-        optimistic by a small factor).
+        Approximate one-sigma uncertainty of ``delta`` (seconds): a sandwich estimate of
+        the least-squares form of the score that counts the correlation of windows sharing
+        samples and takes the curvature of the peak over about an eye period each way
+        (module notes).
     peak_curvature : float
         ``-d^2 score / d delta^2`` at ``delta`` (1/s^2): how sharp the refined peak is.
     second_score : float or None
@@ -120,9 +151,29 @@ class TimeOffset:
     channel_scores : tuple of float
         Refined Pearson r of each signal of ``channels``.
     warnings : list of str
-        Plain-language reasons to doubt ``delta``; empty when nothing looks wrong.
+        Plain-language reasons to doubt ``delta``; empty when nothing looks wrong.  Each is a
+        :class:`~axxb_cv.association.options.HintedText` whose ``kind`` is one of
+        :data:`WARNING_KINDS`.
     channels : tuple of str
         The signals used, from :data:`CHANNELS`.
+    broad_curvature : float
+        ``-d^2 score / d delta^2`` of the parabola fitted to the score over the refinement's
+        bracket (1/s^2).  Much below ``peak_curvature`` means the score ripples with the
+        noise near its peak.
+    t_center : float
+        Eye-clock time (seconds) at which ``delta`` applies best when the offset varies
+        along the recording: the mean time of the refinement's motions, each weighted by
+        how much it constrains ``delta``.
+    effective_windows : float
+        About how many statistically independent windows the refinement's motions make
+        (their span over the correlation reach).
+    max_offset : float
+        The half-width of the coarse search (seconds).
+    model : {"offset", "offset+drift"}
+        The clock model of the estimate.
+    clock : ClockModel or None
+        With ``model="offset+drift"``, the drift fit (:class:`axxb_cv.association.clock.ClockModel`:
+        ``delta_0``, ``rate``, ``t_0``, their standard errors, the segment offsets); else None.
     """
 
     delta: float
@@ -140,16 +191,35 @@ class TimeOffset:
     channel_scores: tuple
     warnings: list = field(default_factory=list)
     channels: tuple = CHANNELS
+    broad_curvature: float = float("nan")
+    t_center: float = float("nan")
+    effective_windows: float = float("nan")
+    max_offset: float = float("nan")
+    model: str = "offset"
+    clock: object = None
 
     @property
     def reliable(self) -> bool:
         """True when no warning was raised."""
         return not self.warnings
 
+    @property
+    def rate(self) -> float:
+        """The clock rate (a fraction: 1e-4 is 100 ppm); 0 for ``model="offset"``."""
+        return 0.0 if self.clock is None else float(self.clock.rate)
+
+    def delta_at(self, t) -> np.ndarray:
+        """The offset (seconds) at eye-clock times ``t``: ``delta``, or the drift model's line."""
+        t = np.asarray(t, dtype=float)
+        if self.clock is None:
+            return np.full(t.shape, float(self.delta))
+        return self.clock.delta_at(t)
+
     def __repr__(self) -> str:
         second = "None" if self.second_score is None else f"{self.second_score:.3f} at {self.second_delta:+.3f} s"
-        return (f"TimeOffset(delta={self.delta:+.6f} s, std_error={self.std_error:.2g} s, score={self.score:.4f}, "
-                f"second={second}, window={self.window:g} s, n_motions={self.n_motions}, "
+        drift = "" if self.clock is None else f", rate={self.clock.rate * 1e6:+.3f} ppm"
+        return (f"TimeOffset(delta={self.delta:+.6f} s{drift}, std_error={self.std_error:.2g} s, "
+                f"score={self.score:.4f}, second={second}, window={self.window:g} s, n_motions={self.n_motions}, "
                 f"warnings={len(self.warnings)})")
 
 
@@ -252,9 +322,23 @@ def _main_lobe(scores: np.ndarray, k: int) -> tuple[int, int]:
 # refinement
 # ----------------------------------------------------------------------------------
 def _eye_motion_pairs(eye: PoseStream, window: float):
-    """Index pairs ``(i, j)``: sample ``j`` the first at or after ``t_i + window``, no gap between."""
+    """Index pairs ``(i, j)`` of the refinement's eye motions, no gap between them.
+
+    ``j`` is the first sample at or after ``t_i + (k - 1/2) P``, with ``P`` the eye's median
+    period and ``k`` the window in whole periods: ``window / P`` rounded up, unless it
+    exceeds a whole number by less than a quarter.  Why: a threshold of exactly
+    ``t_i + window`` falls on a sample whenever the window is a whole number of periods
+    (0.5 s at 30 Hz is 15), and the timestamps' last digits, their jitter or their rounding
+    then decide motion by motion between ``k`` and ``k + 1`` periods; the threshold half a
+    period from every nominal sample time leaves no such choice.  Likewise the count
+    itself: rounding ``window / P = 15`` up would flip to 16 when a rounding of the stamps
+    lengthens the median period by a microsecond, and rounding to the nearest would flip
+    at 12.5 (0.5 s at 25 Hz); a quarter past a whole number is a ratio no usual rate and
+    window give.  Each choice moves the estimate by a fraction of its standard error.
+    """
     t = eye.t
-    j = np.searchsorted(t, t + window, side="left")
+    k = max(1, int(np.ceil(window / eye.period - 0.25)))
+    j = np.searchsorted(t, t + (k - 0.5) * eye.period, side="left")
     i = np.flatnonzero(j < len(t))
     j = j[i]
     # Gaps crossed between i and j: the count of long intervals before j minus before i.
@@ -268,6 +352,10 @@ def _zscore(x):
     return (x - x.mean()) / (sd if sd > 0 else 1.0)
 
 
+# The smoothing kernel ends at this many standard deviations (see _smoothed).
+_KERNEL_CUT = 3.0
+
+
 def _smoothed(stream: PoseStream, sigma: float) -> PoseStream:
     """The stream's poses low-passed by a Gaussian of ``sigma`` seconds, at the same timestamps.
 
@@ -277,22 +365,30 @@ def _smoothed(stream: PoseStream, sigma: float) -> PoseStream:
     maximum by up to a period.  Smoothing over a fixed time scale makes that rate
     ``noise / sigma`` whatever the sampling rate.  The kernel is symmetric, so it does not
     shift the signal in time; it weighs neighbours by their actual time distance and never
-    reaches across a gap.  Positions are averaged linearly and sign-continuous quaternions
-    by their normalised weighted sum (the chordal mean, exact to O(angle^3) over a kernel
-    spanning a few hundredths of a radian).
+    reaches across a gap.  It is the Gaussian minus its value at ``3 sigma``, zero beyond:
+    a weight that falls continuously to zero, so that which neighbours take part never
+    depends on a count of samples (``3 sigma`` is exactly 5 periods of a 100 Hz hand
+    against a 30 Hz eye, where a hard cut would include or drop the fifth neighbour on the
+    last digit of the median period).  Positions are averaged linearly and
+    sign-continuous quaternions by their normalised weighted sum (the chordal mean, exact
+    to O(angle^3) over a kernel spanning a few hundredths of a radian).
     """
-    K = int(min(np.ceil(3.0 * sigma / stream.period), 50))
-    if K < 1:
+    cut = _KERNEL_CUT * sigma
+    # +1: jitter (up to a period between two samples) can bring the neighbour one index
+    # further than cut / period inside the cut.
+    K = int(min(np.ceil(cut / stream.period) + 1, 50))
+    if sigma <= 0 or cut < 0.5 * stream.period:
         return stream
     t, n = stream.t, len(stream.t)
     qp = np.concatenate([stream.quaternions, stream.positions], axis=1)  # (n, 7): q | p
     seg = np.concatenate([[0], np.cumsum(np.diff(t) > stream.max_gap)])  # gap-free segment id
+    floor = np.exp(-0.5 * _KERNEL_CUT ** 2)
     wsum = np.zeros(n)
     acc = np.zeros((n, 7))
     base = np.arange(n)
     for k in range(-K, K + 1):  # 2K + 1 vectorised passes over the whole stream
         idx = np.clip(base + k, 0, n - 1)
-        w = np.exp(-0.5 * ((t[idx] - t) / sigma) ** 2)
+        w = np.maximum(np.exp(-0.5 * ((t[idx] - t) / sigma) ** 2) - floor, 0.0)
         w[(seg[idx] != seg) | (idx != base + k)] = 0.0  # across a gap, or beyond an end
         wsum += w
         acc += w[:, None] * qp[idx]
@@ -306,18 +402,23 @@ class _RefineProblem:
     """The continuous score of ``delta`` on fixed eye motions (hand interpolated)."""
 
     def __init__(self, hand: PoseStream, eye: PoseStream, window: float, center: float, half_width: float,
-                 smooth: float = 0.0, channels=CHANNELS):
+                 smooth: float = 0.0, channels=CHANNELS, max_motions: int = MAX_REFINE_MOTIONS):
         self.channels = tuple(channels)
         if smooth > 0:
             hand = _smoothed(hand, smooth)
+        self.smooth = float(smooth)
         i, j = _eye_motion_pairs(eye, window)
         ti, tj = eye.t[i], eye.t[j]
         # Keep only motions whose hand ends are interpolable for every delta of the bracket,
         # so the score is a smooth function of delta (no motions appearing or vanishing).
         ok = hand.valid_at(ti + center, margin=half_width) & hand.valid_at(tj + center, margin=half_width)
         i, j, ti, tj = i[ok], j[ok], ti[ok], tj[ok]
-        if len(i) > MAX_REFINE_MOTIONS:
-            keep = np.linspace(0, len(i) - 1, MAX_REFINE_MOTIONS).round().astype(int)
+        stride = -(-len(eye.t) // max_motions)  # ceil: from the stream's length alone
+        if stride > 1:
+            # Every stride-th eye sample by index, not evenly spread over the motions kept:
+            # a motion gained or lost at an edge (a stamp rounded) then leaves the others as
+            # they are, instead of shifting the whole selection.
+            keep = (i % stride) == 0
             i, j, ti, tj = i[keep], j[keep], ti[keep], tj[keep]
         self.n = len(i)
         if self.n < 10:
@@ -330,6 +431,7 @@ class _RefineProblem:
         self.eye_signals = _pick(angle, s, self.channels)
         self.eye_z = [_zscore(x) for x in self.eye_signals]
         self.hand, self.ti, self.tj = hand, ti, tj
+        self.span = float(np.median(tj - ti))
 
     def hand_signals(self, delta):
         q1, p1, _ = self.hand._interpolate_qp(self.ti + delta)
@@ -343,23 +445,111 @@ class _RefineProblem:
     def score(self, delta):
         return float(np.mean(self.channel_scores(delta)))
 
-    def std_error(self, delta, eps):
-        """Sandwich standard error of delta for the least squares form of the score.
+    def gradient_terms(self, delta, eps):
+        """Per motion, ``g_k = sum_c J_ck e_ck`` and ``sum_c J_ck^2`` at ``delta``.
 
         ``1 - r = mean((z_hand - z_eye)^2) / 2``, so maximising the score is least squares
-        in the z-scored residuals ``e``; with ``J = de/d delta`` (central differences),
-        ``var(delta) = sum J^2 e^2 / (sum J^2)^2``.
+        in the z-scored residuals ``e = z_hand - z_eye``, whose derivative in delta ``J`` is
+        taken by central differences of step ``eps`` seconds; ``sum_k g_k`` is the
+        derivative of the least-squares objective.
         """
         zc = [_zscore(a) for a in self.hand_signals(delta)]
         zp = [_zscore(a) for a in self.hand_signals(delta + eps)]
         zm = [_zscore(a) for a in self.hand_signals(delta - eps)]
-        num = den = 0.0
+        g = np.zeros(self.n)
+        jj = np.zeros(self.n)
         for c, p, m, e in zip(zc, zp, zm, self.eye_z):
             J = (p - m) / (2 * eps)
-            res = c - e
-            num += float(np.sum(J * J * res * res))
-            den += float(np.sum(J * J))
-        return float(np.sqrt(num) / den) if den > 0 else float("inf")
+            g += J * (c - e)
+            jj += J * J
+        return g, jj
+
+
+def _pair_sum(g, tm, span):
+    """``sum_k sum_l g_k g_l`` over the pairs with ``|tm_k - tm_l| <= span`` (``tm`` sorted)."""
+    v = float(np.sum(g * g))
+    for m in range(1, len(g)):  # one vectorised pass per lag in motion index
+        close = (tm[m:] - tm[:-m]) <= span
+        if not close.any():
+            break
+        v += 2.0 * float(np.sum(g[m:] * g[:-m] * close))
+    return v
+
+
+@dataclass
+class _Refined:
+    """What :func:`_refine` found (private: :class:`TimeOffset` carries it to the caller)."""
+
+    delta: float
+    score: float
+    channel_scores: tuple
+    curvature: float
+    broad_curvature: float
+    std_error: float
+    n: int
+    t_center: float
+    at_edge: bool
+    bracket: tuple
+    effective_windows: float
+
+
+def _refine(problem: _RefineProblem, center: float, h: float, xtol: float, hand_period: float,
+            eye_period: float) -> _Refined:
+    """The maximum of ``problem``'s score within ``center +- 2 h`` (seconds), and its precision.
+
+    Nine probes spaced ``h / 2`` locate the peak, a bounded Brent search refines it.
+
+    The standard error is a sandwich ``sqrt(V) / H`` of the least-squares form of the score
+    (:meth:`_RefineProblem.gradient_terms`), with two corrections to treating the motions as
+    independent measurements:
+
+    - ``V``, the variance of the objective's derivative ``sum_k g_k``, counts the products
+      ``g_k g_l`` of every two motions whose poses are correlated: motions less than one
+      window plus the hand smoothing's reach (and an eye period for jitter) apart share an
+      eye sample or hand samples (a truncated, flat-kernel HAC estimate).
+    - ``H``, the curvature of the objective, is that of the least-squares parabola through
+      the nine probes (``+-2 h``, about an eye period each way) rather than the second
+      derivative at the peak or the Gauss-Newton ``sum J^2``.  Noise in the hand stream
+      makes the score ripple on the time scale of the smoothing; an estimate at the top of
+      a ripple sees the ripple's curvature, which is sharper than the peak's and would
+      make the standard error too small by the ratio of the two.
+
+    ``effective_windows`` is the span of the motions over the correlation reach: roughly
+    the number of independent windows behind ``V``.
+    """
+    half = 2.0 * h
+    probe = np.linspace(center - half, center + half, 9)
+    values = np.array([problem.score(d) for d in probe])
+    b = int(np.argmax(values))
+    step = probe[1] - probe[0]
+    lo_b, hi_b = probe[max(b - 1, 0)], probe[min(b + 1, len(probe) - 1)]
+    res = minimize_scalar(lambda d: -problem.score(d), bounds=(lo_b, hi_b), method="bounded",
+                          options={"xatol": float(xtol)})
+    delta = float(res.x) if -res.fun >= values[b] else float(probe[b])
+    channel = problem.channel_scores(delta)
+    score = float(np.mean(channel))
+    eps = min(1e-3, 0.25 * step)
+    curvature = -(problem.score(delta + eps) - 2 * score + problem.score(delta - eps)) / eps ** 2
+    # Least-squares parabola through the probes, in units of the bracket (conditioning).
+    u = (probe - center) / half
+    a2 = np.polyfit(u, values, 2)[0]
+    broad = float(-2.0 * a2 / half ** 2)
+
+    g, jj = problem.gradient_terms(delta, eps)
+    tm = 0.5 * (problem.ti + problem.tj)
+    t_center = float(np.sum(jj * tm) / np.sum(jj)) if np.sum(jj) > 0 else float(np.mean(tm))
+    reach = problem.span + 2.0 * (_KERNEL_CUT * problem.smooth + hand_period) + eye_period
+    v_independent = float(np.sum(g * g))
+    # A flat kernel can come out below the independent sum (neighbouring windows that share
+    # a sample are anti-correlated); it cannot be below zero.
+    v = max(_pair_sum(g, tm, reach), 0.1 * v_independent)
+    # Objective = n * (number of channels) * (1 - score): its curvature from the score's.
+    H = problem.n * len(problem.channels) * broad
+    std_error = float(np.sqrt(v) / H) if H > 0 else float("inf")
+    return _Refined(delta=delta, score=score, channel_scores=tuple(channel), curvature=float(curvature),
+                    broad_curvature=broad, std_error=std_error, n=problem.n, t_center=t_center,
+                    at_edge=b in (0, len(probe) - 1), bracket=(float(probe[0]), float(probe[-1])),
+                    effective_windows=float((tm[-1] - tm[0]) / reach))
 
 
 # ----------------------------------------------------------------------------------
@@ -393,7 +583,7 @@ def default_window(hand: PoseStream, eye: PoseStream) -> float:
 def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float = 20.0,
                          window: float | None = None, grid_step: float | None = None,
                          min_overlap: float = 0.3, xtol: float = 1e-5,
-                         channels=CHANNELS) -> TimeOffset:
+                         channels=CHANNELS, model: str = "offset") -> TimeOffset:
     """Estimate the clock offset ``delta`` between a hand stream and an eye stream.
 
     Parameters
@@ -422,6 +612,12 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
     channels : sequence of str, default ("angle", "screw")
         The invariant signals to align (module notes): ``("angle",)`` for an eye whose
         length scale is unknown or drifts, which only the screw channel sees.
+    model : {"offset", "offset+drift"}
+        ``"offset"``: one offset for the whole recording.  ``"offset+drift"``: clocks that
+        also run at different rates, ``delta(t) = delta_0 + rate (t - t_0)`` with ``t`` on
+        the eye clock and ``t_0`` the middle of the eye stream
+        (:func:`axxb_cv.association.clock.fit_clock_drift`); the result's ``delta`` is
+        ``delta_0`` and ``clock`` holds the fit.
 
     Returns
     -------
@@ -430,22 +626,44 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
     Raises
     ------
     InvalidInputError
-        Not PoseStreams, non-positive parameters, or no offset within ``max_offset``
-        at which the streams overlap enough.
+        Not PoseStreams, non-positive parameters, an unknown model, or no offset within
+        ``max_offset`` at which the streams overlap enough; with the drift model, a
+        recording too short to split into segments.
     DegenerateMotionError
-        The invariant signals do not vary (no motion) so no offset can be told apart.
+        The invariant signals do not vary (no motion) so no offset can be told apart;
+        with the drift model, fewer than 3 segments give an offset.
 
     Notes
     -----
     The coarse score is computed for every lag of the grids at once (FFT), which costs
     ``O(n log n)`` in the recording length; the refinement evaluates the continuous score
-    at nine probes around the coarse peak, then in a bounded Brent search, on at most
+    at nine probes around the coarse peak, then in a bounded Brent search, on at most about
     :data:`MAX_REFINE_MOTIONS` motions.  ``tests/test_time_offset.py`` checks the accuracy
     of ``delta`` on simulated streams with jitter, dropped samples, a gap and pose noise,
     and ``benchmarks/bench_realign.py`` measures it on an hour of streams.
     """
     hand = _check_stream(hand, "hand")
     eye = _check_stream(eye, "eye")
+    check_clock_model(model)
+    offset = _estimate_offset(hand, eye, max_offset=max_offset, window=window, grid_step=grid_step,
+                              min_overlap=min_overlap, xtol=xtol, channels=channels)
+    if model == "offset":
+        return offset
+    # Imported here: the clock module builds on this one (segment offsets are estimates).
+    from .clock import fit_clock_drift
+    return fit_clock_drift(hand, eye, offset, xtol=xtol)
+
+
+def check_clock_model(model) -> str:
+    """``model`` if it is one of :data:`CLOCK_MODELS`, else :class:`InvalidInputError`."""
+    if not isinstance(model, str) or model not in CLOCK_MODELS:
+        raise InvalidInputError(f"clock model {model!r}; expected one of {CLOCK_MODELS}")
+    return model
+
+
+def _estimate_offset(hand, eye, *, max_offset, window, grid_step, min_overlap, xtol, channels,
+                     max_motions=MAX_REFINE_MOTIONS) -> TimeOffset:
+    """:func:`estimate_time_offset` with ``model="offset"`` on checked streams."""
     max_offset = _positive("max_offset", max_offset)
     window = default_window(hand, eye) if window is None else _positive("window", window)
     if grid_step is None:
@@ -510,50 +728,81 @@ def estimate_time_offset(hand: PoseStream, eye: PoseStream, *, max_offset: float
         second_score, second_delta = float(scores[k2]), float(offsets[k2])
 
     # --- refinement: continuous delta, eye motions between its own samples
-    half = 2.0 * h
-    problem = _RefineProblem(hand, eye, window, coarse, half, smooth=SMOOTH_EYE_PERIODS * eye.period,
-                             channels=channels)
-    probe = np.linspace(coarse - half, coarse + half, 9)
-    values = np.array([problem.score(d) for d in probe])
-    b = int(np.argmax(values))
-    step = probe[1] - probe[0]
-    lo_b, hi_b = probe[max(b - 1, 0)], probe[min(b + 1, len(probe) - 1)]
-    res = minimize_scalar(lambda d: -problem.score(d), bounds=(lo_b, hi_b), method="bounded",
-                          options={"xatol": float(xtol)})
-    delta = float(res.x) if -res.fun >= values[b] else float(probe[b])
-    channel = problem.channel_scores(delta)
-    score = float(np.mean(channel))
-    eps = min(1e-3, 0.25 * step)
-    curvature = -(problem.score(delta + eps) - 2 * score + problem.score(delta - eps)) / eps ** 2
-    std_error = problem.std_error(delta, eps)
+    ref = _refine_at(hand, eye, coarse, window, h, xtol, channels, max_motions)
 
     warnings = []
-    if score < _WEAK_SCORE:
-        warnings.append(hinted(
-            f"the hand and eye motion invariants correlate weakly at the best offset (r = {score:.2f}): "
-            "the streams may not record the same motion, the eye may be very noisy, or the offset "
-            f"is outside +-{max_offset:g} s (", hint("max_offset"), "); do not trust delta"
-        ))
     if second_score is not None and second_score > _RIVAL_FRACTION * scores[k]:
         warnings.append(hinted(
             f"another offset, {second_delta:+.3f} s, fits almost as well (score {second_score:.3f} against "
             f"{scores[k]:.3f} at {coarse:+.3f} s): the motion may repeat; lower ", hint("max_offset"),
-            " to exclude the wrong one, or give the offset (", hint("delta"), ") if it is known"
-        ))
+            " to exclude the wrong one, or give the offset (", hint("delta"), ") if it is known",
+            kind="rival_offset"))
     if k <= 1 or k >= len(scores) - 2:  # the peak within a grid step of +-max_offset
         warnings.append(hinted(
             f"the best offset {coarse:+.3f} s lies at the edge of the search range +-{max_offset:g} s: "
-            "the true offset may be beyond it; raise ", hint("max_offset")
-        ))
-    if b in (0, len(probe) - 1):
-        warnings.append(
-            f"the refinement ended at the edge of its bracket [{probe[0]:+.4f}, {probe[-1]:+.4f}] s: the "
-            "coarse peak and the refined score disagree"
-        )
-    return TimeOffset(delta=delta, score=score, offsets=offsets, scores=scores, coarse_delta=coarse,
-                      std_error=std_error, peak_curvature=float(curvature), second_score=second_score,
-                      second_delta=second_delta, window=window, grid_step=h, n_motions=problem.n,
-                      channel_scores=tuple(channel), warnings=warnings, channels=channels)
+            "the true offset may be beyond it; raise ", hint("max_offset"), kind="range_edge"))
+    warnings += _refinement_warnings(ref, max_offset)
+    return TimeOffset(delta=ref.delta, score=ref.score, offsets=offsets, scores=scores, coarse_delta=coarse,
+                      std_error=ref.std_error, peak_curvature=ref.curvature, second_score=second_score,
+                      second_delta=second_delta, window=window, grid_step=h, n_motions=ref.n,
+                      channel_scores=ref.channel_scores, warnings=warnings, channels=channels,
+                      broad_curvature=ref.broad_curvature, t_center=ref.t_center,
+                      effective_windows=ref.effective_windows, max_offset=max_offset)
+
+
+def _refine_at(hand, eye, center, window, h, xtol, channels, max_motions=MAX_REFINE_MOTIONS) -> _Refined:
+    """The refinement around ``center`` (seconds), the hand low-passed over half an eye period."""
+    # The motions must stay interpolable over the bracket (+-2 h) and the finite differences
+    # taken at its ends (at most 1 ms beyond it).
+    problem = _RefineProblem(hand, eye, window, center, 2.0 * h + 2e-3, smooth=SMOOTH_EYE_PERIODS * eye.period,
+                             channels=channels, max_motions=max_motions)
+    return _refine(problem, center, h, xtol, hand.period, eye.period)
+
+
+def _refinement_warnings(ref: _Refined, max_offset) -> list:
+    """What the refined peak itself gives away: a weak match, an edge, a precision it cannot back."""
+    out = []
+    if ref.score < _WEAK_SCORE:
+        out.append(hinted(
+            f"the hand and eye motion invariants correlate weakly at the best offset (r = {ref.score:.2f}): "
+            "the streams may not record the same motion, the eye may be very noisy, or the offset "
+            f"is outside +-{max_offset:g} s (", hint("max_offset"), "); do not trust delta", kind="weak_correlation"))
+    if ref.at_edge:
+        out.append(hinted(
+            f"the refinement ended at the edge of its bracket [{ref.bracket[0]:+.4f}, {ref.bracket[1]:+.4f}] s: the "
+            "coarse peak and the refined score disagree", kind="bracket_edge"))
+    if ref.curvature > 0 and ref.broad_curvature < _ROUGH_RATIO * ref.curvature:
+        out.append(hinted(
+            f"the offset score ripples near its peak (curvature over the bracket "
+            f"{ref.broad_curvature / ref.curvature:.2f} times the one at delta): pose noise dominates the "
+            f"motion of a window, so delta may sit on a ripple of the noise rather than at the peak; "
+            f"std_error ({ref.std_error * 1e3:.2g} ms) allows for that, but is itself rough: a recording with "
+            "more motion, or a longer window", library_only(" (window)"), ", gives a sharper offset",
+            kind="imprecise"))
+    if ref.effective_windows < _MIN_EFFECTIVE_WINDOWS:
+        out.append(hinted(
+            f"the refinement rests on about {ref.effective_windows:.0f} independent windows: too few to "
+            f"tell the precision of delta; std_error ({ref.std_error * 1e3:.2g} ms) may be off by half or more",
+            kind="imprecise"))
+    return out
+
+
+def refine_near(hand: PoseStream, eye: PoseStream, offset: TimeOffset, center: float) -> TimeOffset:
+    """``offset`` refined at another candidate ``center`` (seconds), e.g. its rival peak.
+
+    The coarse search of ``offset`` is kept (offsets, scores, window, grid step, channels);
+    the refinement, its score and its precision are those around ``center``, and the
+    rival is then ``offset``'s own refined peak.  Used by :func:`axxb_cv.association.realign`
+    to confirm a far peak against a close rival.
+    """
+    hand = _check_stream(hand, "hand")
+    eye = _check_stream(eye, "eye")
+    ref = _refine_at(hand, eye, float(center), offset.window, offset.grid_step, 1e-5, offset.channels)
+    return replace(offset, delta=ref.delta, score=ref.score, coarse_delta=float(center), std_error=ref.std_error,
+                   peak_curvature=ref.curvature, second_score=offset.score, second_delta=offset.delta,
+                   n_motions=ref.n, channel_scores=ref.channel_scores, broad_curvature=ref.broad_curvature,
+                   t_center=ref.t_center, effective_windows=ref.effective_windows,
+                   warnings=_refinement_warnings(ref, offset.max_offset), model="offset", clock=None)
 
 
 def _check_channels(channels) -> tuple:

@@ -10,7 +10,9 @@ Mostly run as subprocesses, as a user runs ``axxb-realign`` and ``python -m axxb
 - ``--plot`` writes the format its extension names, refuses others with exit 2;
 - both commands: 2 for bad input, 1 for a failed calibration;
 - the default method and why (``--help``);
-- files given in the wrong order: a WARNING line, in the JSON too.
+- files given in the wrong order: a WARNING line, in the JSON too;
+- ``--clock-drift``: the clock model in the summary and the JSON, and without it the warning
+  that names it when the clocks drift.
 """
 from __future__ import annotations
 
@@ -448,7 +450,7 @@ def test_estimate_scale_recovers_the_offset_X_and_the_scale(tmp_path, vo_eye, sa
     proc = run(HAND, vo_eye, "--estimate-scale", "--json", out)
     assert proc.returncode == 0, proc.stderr
     d = json.loads(out.read_text(encoding="utf-8"))
-    # The offset on rotation angles alone, as good as on both signals (2 ms; measured 0.2 ms);
+    # The offset on rotation angles alone, as good as on both signals (2 ms; measured 0.5 ms);
     # X in the hand's unit as close to the run on the unscaled eye as both are to the truth
     # (0.1 deg, 1 mm); 1,000 pairs give the scale to ~0.1 % (measured 0.04 %).
     assert abs(d["time_offset_s"] - SAMPLE_DELTA) < 2e-3
@@ -479,3 +481,76 @@ def test_estimate_scale_with_a_method_that_cannot_exits_2_naming_the_flag(tmp_pa
     assert proc.returncode == 2
     assert "--estimate-scale" in proc.stderr and "andreff, maximum_likelihood" in proc.stderr
     assert _library_spellings(proc.stderr) == [] and not (tmp_path / "r.json").exists()
+
+
+# ----------------------------------------------------------------------------------
+# clocks that drift
+# ----------------------------------------------------------------------------------
+# A 4-minute session whose eye clock drifts by 500 ppm (120 ms over the recording), seed
+# held out from the drift model's development (tests/test_clock_drift.py says which).
+DRIFT_PPM = 500.0
+
+
+@pytest.fixture(scope="module")
+def drifting_files(tmp_path_factory):
+    from axxb_cv.association import write_poses
+    hand, eye, truth = simulate_streams(240.0, delta=0.8, clock_drift=DRIFT_PPM * 1e-6, hand_time_origin=1.7e9,
+                                        random_state=9)
+    folder = tmp_path_factory.mktemp("drift")
+    write_poses(folder / "hand.csv", hand)
+    write_poses(folder / "eye.csv", eye)
+    return folder / "hand.csv", folder / "eye.csv", truth
+
+
+def _run_in_process(capsys, *argv):
+    code = cli.main([str(a) for a in argv] + ["--no-progress"])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_clock_drift_is_a_switch_of_the_table():
+    assert FLAGS["clock_model"] == "--clock-drift"
+    assert cli_text(hinted("use ", hint("clock_model", "offset+drift"))) == "use --clock-drift"
+    assert cli_text("pass clock_model='offset+drift'") == "pass --clock-drift"
+    assert str(hinted(hint("clock_model", "offset+drift"))) == "clock_model='offset+drift'"
+
+
+def test_without_the_flag_a_drift_is_reported_with_the_flag_to_add(drifting_files, tmp_path, capsys):
+    hand, eye, _ = drifting_files
+    code, out, err = _run_in_process(capsys, hand, eye, "--json", tmp_path / "r.json")
+    assert code == 0, err
+    d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    (line,) = [ln for ln in out.splitlines() if "the clocks drift" in ln]
+    assert line.startswith("warning: cross-check: the clocks drift by about +5") and line.endswith("use --clock-drift")
+    assert any("the clocks drift" in w and w.endswith("use --clock-drift") for w in d["warnings"])
+    assert d["crosscheck"]["drift"]["significant"] is True
+    assert d["crosscheck"]["warnings"] == [w[len("cross-check: "):] for w in d["warnings"] if "clocks drift" in w]
+    assert d["clock_model"] == {"model": "offset", "delta_0_s": d["time_offset_s"],
+                                "delta_0_std_s": d["time_offset"]["std_error_s"], "rate_ppm": 0.0,
+                                "rate_std_ppm": None, "t_0_s": None}
+    assert _library_spellings(out, err, *d["warnings"]) == []
+
+
+def test_clock_drift_pairs_with_the_line(drifting_files, tmp_path, capsys):
+    hand, eye, truth = drifting_files
+    code, out, err = _run_in_process(capsys, hand, eye, "--clock-drift", "--json", tmp_path / "r.json",
+                                     "-o", tmp_path / "aligned.csv")
+    assert code == 0, err
+    d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    k = d["clock_model"]
+    assert k["model"] == "offset+drift" and d["time_offset"]["model"] == "offset+drift"
+    # 3 segments of 80 s: the rate to a few ppm (measured 1.2 ppm off, standard error 1.3 ppm).
+    assert abs(k["rate_ppm"] - DRIFT_PPM) < 5.0 and 0 < k["rate_std_ppm"] < 5.0
+    assert k["delta_0_s"] == d["time_offset_s"]
+    assert abs(k["delta_0_s"] - truth.delta_at(k["t_0_s"])) < 2e-3 and 0 < k["delta_0_std_s"] < 1e-3
+    assert len(k["segments"]) == 3 and all(s["used"] for s in k["segments"])
+    assert f"rate = {k['rate_ppm']:+.3f} +- " in out and "clock drift  delta from" in out
+    assert not any("clocks drift" in w for w in d["warnings"]) and d["crosscheck"]["agree"] is True
+    # The aligned pairs on the hand clock: each is an eye stamp plus delta(t), which the true
+    # offset puts within a millisecond (a single offset would be 60 ms off at the ends).
+    t_hand = read_poses(tmp_path / "aligned_gripper2base.csv").t
+    eye_t = read_poses(eye).t
+    mapped = eye_t + truth.delta_at(eye_t)                      # true hand times, increasing
+    j = np.clip(np.searchsorted(mapped, t_hand), 1, len(mapped) - 1)
+    nearest = np.minimum(np.abs(mapped[j] - t_hand), np.abs(mapped[j - 1] - t_hand))
+    assert np.max(nearest) < 1e-3

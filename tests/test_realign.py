@@ -38,7 +38,7 @@ class TestRealign:
         _, _, truth = session
         r = realigned
         assert abs(r.delta - truth.delta) < 2e-3
-        # 1,000 pairs at 0.1 deg / 0.5 mm noise on both streams: measured 0.02 deg, 0.1 mm.
+        # 1,000 pairs at 0.1 deg / 0.5 mm noise on both streams: measured 0.02 deg, 0.2 mm.
         assert_transform_close(r.X, truth.X, rot_deg=0.1, trans=1e-3)
         assert r.result.method == "park" and r.time_offset is not None
         assert r.time_offset.delta == r.delta
@@ -133,6 +133,37 @@ class TestRealign:
         assert f"{eye.rate:.4g} Hz" in w and f"{hand.rate:.4g} Hz" in w
         assert "as hand and the sensor's poses as eye" in w  # the library's words for the fix
         assert r.to_dict()["warnings"] == [w]
+
+    def test_a_far_peak_is_confirmed_by_calibrating_at_both_candidates(self):
+        # A short, noisy recording with little rotation (1 deg of noise per axis, 0.1 rad of
+        # excursion, a 15 Hz eye, the rotation angle alone): the coarse peak at -16.06 s,
+        # where the streams overlap by half, scores 0.394 by chance against 0.389 near the
+        # true +0.374 s.  X on the far peak's pairs is 169 deg off and fits them with an RMS
+        # residual of 5.2 deg; near the truth 3.2 deg, X 3.1 deg off (measured).  Seed 461
+        # of a search over random sessions for a false peak (the simulator's defaults give
+        # none in 600 sessions).
+        hand, eye, truth = simulate_streams(35.555806547557154, delta=0.3737898729464737, eye_rate=15.0,
+                                            gap_duration=1.2513508188558211, rotation_noise_deg=1.0,
+                                            translation_noise=5e-3, angular_amplitude=0.1, random_state=461)
+        alone = estimate_time_offset(hand, eye, channels=("angle",))
+        assert abs(alone.delta - truth.delta) > 10.0 and abs(alone.second_delta - truth.delta) < 0.2
+        r = realign(hand, eye, time_offset_options=dict(channels=("angle",)))
+        # The rival, refined: 87 ms off at a std_error of 28 ms, with the warnings that say why.
+        assert abs(r.delta - truth.delta) < 0.15
+        assert geo.rotation_distance_deg(r.X[:3, :3], truth.X[:3, :3]) < 10.0
+        (note,) = [w for w in r.time_offset.warnings if w.kind == "confirmed_offset"]
+        assert "was not confirmed" in note and "-16.05" in note and "(delta)" in note
+        assert r.time_offset.second_delta == pytest.approx(alone.delta)
+        # Every warning of the time offset reaches the realignment, the result and the JSON.
+        kinds = [w.kind for w in r.time_offset.warnings]
+        assert {"rival_offset", "weak_correlation", "confirmed_offset"} <= set(kinds)
+        for place in (r.warnings, r.result.diagnostics):
+            assert [getattr(w, "kind", None) for w in place if getattr(w, "kind", None) in kinds] == kinds
+            assert all(w.startswith("time offset: ") for w in place if getattr(w, "kind", None) in kinds)
+        d = r.to_dict()
+        assert [w for w in d["warnings"] if "was not confirmed" in w] == [f"time offset: {note}"]
+        assert any("was not confirmed" in w for w in d["diagnostics"])
+        assert d["time_offset"]["warnings"] == r.time_offset.warnings
 
     def test_a_time_unit_mismatch_is_noted_on_the_error(self, session):
         hand, eye, _ = session
@@ -322,13 +353,13 @@ class TestETH:
         r = eth_realigned
         assert abs(r.delta - (-0.02)) <= 0.010
         # On a 5 ms grid the consistency minimum is at -0.016 s; the invariants give
-        # -0.0169 s: one millisecond apart, within the estimate's std_error (1.8 ms).
+        # -0.0168 s: one millisecond apart, within the estimate's std_error (1.9 ms).
         best = _consistency_minimum(hand, eye)
         assert abs(best - (-0.016)) < 3e-3
         assert abs(r.delta - best) < 3e-3
 
     def test_X_close_to_the_reference(self, eth_realigned):
-        # Measured 0.12 deg and 2.7 mm (1,000 pairs, Park, delta = -0.0169 s).
+        # Measured 0.12 deg and 2.7 mm (1,000 pairs, Park, delta = -0.0168 s).
         assert_transform_close(eth_realigned.X, ETH_REFERENCE, rot_deg=0.5, trans=5e-3)
 
     def test_crosscheck_agrees(self, eth_realigned):

@@ -5,8 +5,11 @@ smooth, non-repeating trajectory (sums of sinusoids of incommensurate frequencie
 rotation vector and the position), the robot logs gripper2base at ``hand_rate`` Hz on
 the hand clock, and a camera on the gripper logs the pose of a static target at
 ``eye_rate`` Hz on the eye clock.  The clocks differ by the offset ``delta`` of the README:
-the eye sample stamped ``t`` was taken at hand time ``t + delta``.  On top come
-timestamp jitter, dropped samples, a gap (the tracker losing the target) and pose noise.
+the eye sample stamped ``t`` was taken at hand time ``t + delta``; with ``clock_drift`` the
+clocks also run at different rates, and the offset grows along the recording:
+``delta(t) = delta + clock_drift (t - t_start)`` with ``t_start`` the eye stamp of the
+session's start.  On top come timestamp jitter, dropped samples, a gap (the tracker
+losing the target) and pose noise.
 
 Geometry (eye-in-hand, the README's conventions): ``G(tau)`` gripper2base, ``X``
 cam2gripper, ``Y`` target2base fixed, and the camera's target2cam
@@ -35,7 +38,9 @@ class SimulationTruth:
     Attributes
     ----------
     delta : float
-        Seconds: the eye sample stamped ``t`` was taken at hand time ``t + delta``.
+        Seconds: the eye sample stamped ``t`` was taken at hand time ``t + delta``; with a
+        clock drift, the offset at the session's start (:meth:`delta_at` at
+        ``eye_time_origin``).
     X : ndarray, shape (4, 4)
         cam2gripper.
     Y : ndarray, shape (4, 4)
@@ -47,6 +52,9 @@ class SimulationTruth:
     hand_time_origin : float
         Hand timestamp of physical time 0 (physical time ``tau`` is stamped
         ``hand_time_origin + tau`` by the hand clock, before jitter).
+    clock_drift : float
+        The eye clock's rate error, a fraction (1e-4 is 100 ppm): the offset grows by
+        ``clock_drift`` seconds per second of the eye clock.
     """
 
     delta: float
@@ -56,6 +64,18 @@ class SimulationTruth:
     gap: tuple | None
     hand_time_origin: float
     _trajectory: tuple
+    clock_drift: float = 0.0
+
+    @property
+    def eye_time_origin(self) -> float:
+        """Eye timestamp of physical time 0 (before jitter): ``hand_time_origin - delta``."""
+        return self.hand_time_origin - self.delta
+
+    def delta_at(self, t) -> np.ndarray:
+        """The true offset (seconds) at eye-clock times ``t``: the eye sample stamped ``t``
+        (without its jitter) was taken at hand time ``t + delta_at(t)``."""
+        t = np.asarray(t, dtype=float)
+        return self.delta + self.clock_drift * (t - self.eye_time_origin)
 
     def gripper2base(self, tau) -> np.ndarray:
         """The exact, noise-free gripper2base ``(m, 4, 4)`` at physical times ``tau`` (seconds from the start)."""
@@ -111,7 +131,7 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
                      drop_fraction=0.05, gap_duration=2.0, gap_in="eye", rotation_noise_deg=0.1,
                      translation_noise=0.5e-3, hand_rotation_noise_deg=None, hand_translation_noise=None,
                      eye_convention="target2cam", hand_time_origin=0.0, angular_amplitude=0.6,
-                     position_amplitude=0.15, random_state=None):
+                     position_amplitude=0.15, clock_drift=0.0, random_state=None):
     """Two asynchronous pose streams of one eye-in-hand session, with their truth.
 
     Parameters
@@ -122,7 +142,7 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
         Nominal sampling rates in Hz.
     delta : float
         The eye clock's offset (seconds, the README's sign): the eye sample of physical time
-        ``tau`` is stamped ``hand_time_origin + tau - delta``.
+        ``tau`` is stamped ``hand_time_origin + tau - delta`` (without a clock drift).
     jitter : float
         Standard deviation (seconds) of the timestamp error of every sample, both streams
         (truncated at 0.4 periods).  The poses are those of the true sampling instants.
@@ -148,6 +168,13 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
         Peak amplitude (radians) of each rotation-vector component's excursion.
     position_amplitude : float
         Peak amplitude (metres) of each position component's excursion.
+    clock_drift : float
+        The rate of the eye clock against the hand clock, a fraction (1e-4 is 100 ppm, 0.36 s
+        an hour; 0: none): the eye sample of physical time ``tau`` is stamped
+        ``hand_time_origin - delta + tau / (1 + clock_drift)``, so the offset at eye time
+        ``t`` is ``delta + clock_drift (t - (hand_time_origin - delta))``
+        (:meth:`SimulationTruth.delta_at`).  Positive: the hand clock runs faster.  It
+        draws no random numbers, so a seed gives the same session whatever the drift.
     random_state : None, int or numpy.random.Generator
 
     Returns
@@ -176,6 +203,10 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
     gap_duration = _check("gap_duration", gap_duration)
     if not np.isfinite(float(delta)):
         raise InvalidInputError(f"delta={delta!r}; expected a finite number of seconds")
+    clock_drift = float(clock_drift)
+    if not (np.isfinite(clock_drift) and abs(clock_drift) < 0.1):
+        raise InvalidInputError(f"clock_drift={clock_drift!r}; expected a rate fraction, |rate| < 0.1 "
+                                "(1e-4 is 100 ppm)")
     check_eye_convention(eye_convention)
     if gap_in not in _GAP_IN:
         raise InvalidInputError(f"gap_in={gap_in!r}; expected one of {_GAP_IN}")
@@ -224,6 +255,9 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
     ke = keep(tau_e, gap_in in ("eye", "both"))
     tau_h, stamp_h = tau_h[kh], stamp_h[kh]
     tau_e, stamp_e = tau_e[ke], stamp_e[ke]
+    # The eye clock counts tau / (1 + rate) for tau of physical (hand) time; the jitter is
+    # its own.  A subtraction of exactly 0 without a drift keeps the stamps bit for bit.
+    stamp_e = stamp_e - tau_e * (clock_drift / (1.0 + clock_drift))
 
     # --- poses and noise
     G = _trajectory_poses(tau_h, traj)
@@ -235,5 +269,5 @@ def simulate_streams(duration=60.0, *, hand_rate=100.0, eye_rate=30.0, delta=0.0
     hand = PoseStream(origin + stamp_h, G, name="hand")
     eye = PoseStream(origin + stamp_e - float(delta), eye_T, name="eye")
     truth = SimulationTruth(delta=float(delta), X=X, Y=Y, eye_convention=eye_convention, gap=gap,
-                            hand_time_origin=origin, _trajectory=traj)
+                            hand_time_origin=origin, _trajectory=traj, clock_drift=clock_drift)
     return hand, eye, truth

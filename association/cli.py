@@ -7,8 +7,19 @@ Usage::
                  [--delta SECONDS] [--subsample N] [--max-pairs 1000]
                  [--time-scale 1] [--hand-time-scale S] [--eye-time-scale S]
                  [--estimate-scale] [--clock-drift]
+                 [--columns C] [--hand-columns C] [--eye-columns C]
+                 [--hand-topic T] [--eye-topic T] [--hand-frames P,C] [--eye-frames P,C]
+                 [--receive-time]
                  [-o aligned.csv] [--json result.json] [--plot figure.png|.pdf|.svg|...]
                  [--strict] [--progress | --no-progress]
+    axxb-realign --list BAG
+    axxb-realign --batch MANIFEST [--output-dir DIR] [--scheduler tcp://host:8786] [--workers N]
+
+``HAND`` and ``EYE`` are pose files (CSV or TUM) or ROS bags (ROS 1 ``.bag``, ROS 2 sqlite3 or
+mcap; the ``[ros]`` extra): a bag's pose topic (``--hand-topic``) or the transform between two
+tf frames (``--hand-frames base_link,tool0``), header stamps unless ``--receive-time``; one
+bag may serve both.  ``--list BAG`` prints a bag's topics and tf frames.  ``--batch`` runs a
+fleet of recordings (:mod:`axxb_cv.association.fleet`; ``axxb-realign --batch --help``).
 
 ``HAND`` holds gripper2base on the robot's clock, ``EYE`` the sensor's poses on its own
 clock (target2cam by default, as ``cv2.solvePnP`` gives; ``--eye-convention cam2target``
@@ -151,6 +162,7 @@ from axxb_cv.optional_dependencies import require_extra
 
 from .checks import stream_warnings
 from .crosscheck import crosscheck
+from .bags import is_bag, list_bag, read_bag_stream
 from .io import FORMATS, PoseFileError, _current_umask, _publish, _temp_file_beside, read_poses, write_poses
 from .options import FLAGS, STREAM_FLAGS, cli_text, hinted, message_of
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
@@ -237,10 +249,12 @@ def build_parser() -> argparse.ArgumentParser:
                "realigned streams and as fast or faster, while maximum_likelihood iterates much longer "
                "on the inconsistent pairs the cross-check exists to catch (e.g. a wrong --eye-convention).",
     )
-    p.add_argument("hand", metavar=FLAGS["hand"],
-                   help="gripper2base pose file, robot clock (CSV t,x,y,z,qx,qy,qz,qw or TUM)")
-    p.add_argument("eye", metavar=FLAGS["eye"],
-                   help="sensor pose file, sensor clock (target2cam unless --eye-convention)")
+    p.add_argument("hand", metavar=FLAGS["hand"], nargs="?",
+                   help="gripper2base pose file, robot clock (CSV t,x,y,z,qx,qy,qz,qw or TUM), or a ROS bag")
+    p.add_argument("eye", metavar=FLAGS["eye"], nargs="?",
+                   help="sensor pose file, sensor clock (target2cam unless --eye-convention), or a ROS bag")
+    p.add_argument("--list", metavar="BAG", default=None,
+                   help="print the bag's topics (types, counts, rates) and tf frames (with their parents) and exit")
     p.add_argument(FLAGS["format"], choices=("auto",) + FORMATS, default="auto",
                    help="file format of both inputs (default: auto, TUM when the first data line has no comma)")
     p.add_argument(FLAGS["eye_convention"], choices=EYE_CONVENTIONS, default="target2cam",
@@ -274,6 +288,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(FLAGS["clock_model"], action="store_true",
                    help="the clocks drift (free-running clocks differ by tens of ppm, 50 ppm is 180 ms an hour): "
                         "estimate the offset as delta_0 + rate (t - t_0) and pair with it")
+    p.add_argument(FLAGS["columns"], default=None, metavar="COLUMNS",
+                   help="the 8 columns t,x,y,z,qx,qy,qz,qw of both files, by header name or 0-based number "
+                        "(e.g. stamp,px,py,pz,qx,qy,qz,qw); default: the standard names, found in any order")
+    for stream, name in (("hand", "HAND"), ("eye", "EYE")):
+        p.add_argument(STREAM_FLAGS[("columns", stream)], default=None, metavar="COLUMNS",
+                       help=f"the columns of {name}, overriding {FLAGS['columns']} for it")
+        p.add_argument(f"--{stream}-topic", default=None, metavar="TOPIC",
+                       help=f"the pose topic of {name} when it is a ROS bag (PoseStamped, TransformStamped, "
+                            "PoseWithCovarianceStamped, Odometry)")
+        p.add_argument(f"--{stream}-frames", default=None, metavar="PARENT,CHILD",
+                       help=f"{name} from a bag's tf tree: the transform child2parent (tf2's lookup_transform("
+                            "PARENT, CHILD)), composed through the tree and interpolated")
+    p.add_argument("--receive-time", action="store_true",
+                   help="stamp a bag's messages by when they were recorded, not by their header stamps")
     p.add_argument("-o", "--output", metavar="ALIGNED.csv",
                    help="write the realigned pairs to ALIGNED_gripper2base.csv and ALIGNED_target2cam.csv")
     p.add_argument("--json", metavar="RESULT.json", help="write the machine-readable result")
@@ -603,13 +631,23 @@ def _run(args) -> int:
 
 
 def _read(path, role, args, scale, sink):
-    """``read_poses`` of one file; its warnings go to ``sink`` as ``(role, message)``."""
+    """``read_poses`` (or ``read_bag_stream``) of one input; its warnings go to ``sink`` as
+    ``(role, message)``."""
     # A warning of its own per file: read_poses does not know whether it reads HAND or
     # EYE, and its time-scale hint must name the flag of that file.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            return read_poses(path, format=args.format, time_scale=scale)
+            if is_bag(path):
+                if scale != 1.0:
+                    raise InvalidInputError(f"{path}: a bag's stamps are seconds already; "
+                                            f"{FLAGS['time_scale']} applies to pose files only")
+                frames = getattr(args, f"{role}_frames")
+                return read_bag_stream(path, topic=getattr(args, f"{role}_topic"),
+                                       frames=None if frames is None else tuple(frames.split(",")),
+                                       use_receive_time=args.receive_time)
+            columns = getattr(args, f"{role}_columns") or args.columns
+            return read_poses(path, format=args.format, time_scale=scale, columns=columns)
         finally:
             sink.extend((role, w.message) for w in caught)
 
@@ -774,12 +812,22 @@ def main(argv=None) -> int:
     1 calibration failure, 2 bad input).  Never raises for bad input or a failed
     calibration: it prints ``axxb-realign: error: ...`` on stderr and returns the code.
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(a == "--batch" or a.startswith("--batch=") for a in argv):
+        # A fleet of recordings has its own options and outputs: association/fleet_cli.py.
+        from .fleet_cli import main as batch_main
+        return batch_main(argv)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if args.list is None and (args.hand is None or args.eye is None):
+            parser.error(f"{FLAGS['hand']} and {FLAGS['eye']} are required (or --list BAG, or --batch MANIFEST)")
     except SystemExit as exc:  # argparse has printed the usage and the error
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     try:
+        if args.list is not None:
+            print(list_bag(args.list))
+            return EXIT_OK
         return _run(args)
     except PoseFileError as exc:  # "path:line: rule"
         _error(cli_text(exc))

@@ -43,6 +43,7 @@ FLAGS = {
     "time_scale": "--time-scale",
     "estimate_scale": "--estimate-scale",
     "clock_model": "--clock-drift",
+    "columns": "--columns",
     "hand": "HAND",
     "eye": "EYE",
 }
@@ -57,6 +58,8 @@ SWITCH_VALUES = {"estimate_scale": True, "clock_model": "offset+drift"}
 STREAM_FLAGS = {
     ("time_scale", "hand"): "--hand-time-scale",
     ("time_scale", "eye"): "--eye-time-scale",
+    ("columns", "hand"): "--hand-columns",
+    ("columns", "eye"): "--eye-columns",
 }
 STYLES = ("library", "cli")
 

@@ -527,3 +527,61 @@ class TestErrors:
     def test_is_bag(self, bag, tmp_path):
         assert bags.is_bag(bag[1])
         assert not bags.is_bag(tmp_path / "hand.csv")
+
+
+# ----------------------------------------------------------------------------------
+# axxb-realign on a bag: the same answer as on the CSV files it was written from
+# ----------------------------------------------------------------------------------
+SAMPLE = Path(__file__).resolve().parent.parent / "sample_data"
+
+
+def _sample_bag(tmp_path, fmt):
+    """The bundled sample streams as PoseStamped topics /hand and /eye of one bag."""
+    from axxb_cv.association import read_poses
+
+    msgs = _Msgs(fmt == "ros1")
+    out = []
+    for topic, name in (("/hand", "hand_stream.csv"), ("/eye", "eye_stream.csv")):
+        stream = read_poses(SAMPLE / name)
+        for ns, T in zip(_ns(stream.t), stream.T):
+            out.append((topic, "geometry_msgs/msg/PoseStamped", int(ns),
+                        msgs.make("geometry_msgs/msg/PoseStamped", int(ns), "base", T)))
+    return write_bag(tmp_path / f"sample_{fmt}", fmt, out)
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_realign_on_a_bag_equals_the_csv_path(tmp_path, fmt):
+    import json
+
+    from axxb_cv.association import cli
+
+    bag = _sample_bag(tmp_path, fmt)
+    assert cli.main([str(SAMPLE / "hand_stream.csv"), str(SAMPLE / "eye_stream.csv"),
+                     "--json", str(tmp_path / "csv.json"), "--no-progress"]) == 0
+    assert cli.main([str(bag), str(bag), "--hand-topic", "/hand", "--eye-topic", "/eye",
+                     "--json", str(tmp_path / "bag.json"), "--no-progress"]) == 0
+    a = json.loads((tmp_path / "csv.json").read_text())
+    b = json.loads((tmp_path / "bag.json").read_text())
+    # The sample's stamps have microsecond resolution, exact in nanoseconds: the same streams.
+    assert b["time_offset_s"] == pytest.approx(a["time_offset_s"], abs=1e-9)
+    np.testing.assert_allclose(b["X"], a["X"], atol=1e-9)
+    assert {k for k in a if k not in ("inputs", "outputs")} == {k for k in b if k not in ("inputs", "outputs")}
+
+
+def test_list_prints_the_topics_and_exits_0(tmp_path, capsys):
+    from axxb_cv.association import cli
+
+    bag = _sample_bag(tmp_path, "mcap")
+    assert cli.main(["--list", str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "/hand" in out and "/eye" in out and "PoseStamped" in out
+
+
+def test_a_missing_topic_exits_2_naming_the_nearest(tmp_path, capsys):
+    from axxb_cv.association import cli
+
+    bag = _sample_bag(tmp_path, "sqlite3")
+    assert cli.main([str(bag), str(bag), "--hand-topic", "/hands", "--eye-topic", "/eye",
+                     "--json", str(tmp_path / "r.json"), "--no-progress"]) == 2
+    assert "/hand" in capsys.readouterr().err
+    assert not (tmp_path / "r.json").exists()

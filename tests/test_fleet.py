@@ -22,7 +22,7 @@ from axxb_cv.association import PoseStream, cli, write_poses
 from axxb_cv.association import fleet
 from axxb_cv.association.fleet import (SUMMARY_COLUMNS, DuplicateNameError, ManifestError, MissingColumnError,
                                        UnknownOptionError, read_manifest, run_batch)
-from axxb_cv.association import fleet_cli
+from axxb_cv.association import cli, fleet_cli
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.synthetic import simulate_streams
 
@@ -213,8 +213,9 @@ def test_a_folder_manifest_through_the_command(recordings, tmp_path, capsys):
     shutil.copy(folder / "plain" / "hand.csv", root / "b" / "hand.csv")  # no eye file
     (root / ".hidden").mkdir()
     out = root / "results"  # inside the folder: not a recording
-    code = fleet_cli.main(["--batch", str(root), "--output-dir", str(out), "--workers", "0", "--no-progress",
-                           "--max-offset", "5"])
+    # axxb-realign --batch: the command hands a batch to the fleet's own parser.
+    code = cli.main(["--batch", str(root), "--output-dir", str(out), "--workers", "0", "--no-progress",
+                     "--max-offset", "5"])
     captured = capsys.readouterr()
     assert code == 1
     assert sorted(p.name for p in out.iterdir()) == ["a.json", "summary.csv"]

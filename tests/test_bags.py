@@ -585,3 +585,20 @@ def test_a_missing_topic_exits_2_naming_the_nearest(tmp_path, capsys):
                      "--json", str(tmp_path / "r.json"), "--no-progress"]) == 2
     assert "/hand" in capsys.readouterr().err
     assert not (tmp_path / "r.json").exists()
+
+
+def test_the_sample_bag_holds_the_sample_streams():
+    # sample_data/streams.bag is written by sample_data/make_bag.py from the first 30 s of the
+    # sample CSV streams: the same stamps (microseconds, exact in nanoseconds) and poses.
+    from axxb_cv.association import read_poses, realign
+
+    path = SAMPLE / "streams.bag"
+    hand = read_bag_stream(path, frames=("base_link", "tool0"))
+    eye = read_bag_stream(path, frames=("camera_optical_frame", "target"))
+    for stream, name in ((hand, "hand_stream.csv"), (eye, "eye_stream.csv")):
+        csv = read_poses(SAMPLE / name)
+        k = len(stream.t)
+        np.testing.assert_allclose(stream.t, csv.t[:k], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(stream.T, csv.T[:k], atol=1e-9)
+    # The sample's offset (sample_data/STREAMS.md: 1.234 s) from 30 s of it, within 2 ms.
+    assert abs(realign(hand, eye).delta - 1.234) < 2e-3

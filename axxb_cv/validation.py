@@ -647,7 +647,12 @@ def _fast_rotation_batch(value, tol):
         if not (isinstance(tol, float) and tol > 0 and np.isfinite(tol)):
             return None  # the general path validates it
         quiet = min(quiet, tol)
-    R = _fresh_float64(stack, value)
+    return _quiet_rotations(_fresh_float64(stack, value), quiet)
+
+
+def _quiet_rotations(R, quiet):
+    """Fresh float64 matrices ``R (k, 3, 3)``, those above the projection threshold projected,
+    when every one is a rotation to ``quiet`` (passes without a word), else None."""
     # NaN or inf make the error non-finite, so this one comparison also checks finiteness.
     err = _orthonormality_error(R)
     worst = float(err.max())
@@ -663,10 +668,13 @@ def _fast_translation_batch(value):
     stack = _fast_stack(value, _FAST_VECTOR_SHAPES)
     if stack is None:
         return None
-    t = _fresh_float64(stack, value).reshape(len(stack), 3)
-    sq = np.einsum("ij,ij->i", t, t)
+    return _quiet_translations(_fresh_float64(stack, value).reshape(len(stack), 3))
+
+
+def _quiet_translations(t):
+    """Fresh float64 translations ``t (k, 3)`` when every one is finite and in range, else None."""
     # (NaN and inf fail the comparison too)
-    if not sq.max() <= MAX_TRANSLATION ** 2:
+    if not np.einsum("ij,ij->i", t, t).max() <= MAX_TRANSLATION ** 2:
         return None
     return t
 
@@ -932,24 +940,16 @@ def _fast_rotation_batches(values):
     stack, cuts = _joint_fast(values, _FAST_MATRIX_SHAPES)
     if stack is None:
         return None
-    R = _fresh_float64(stack, None)
-    err = _orthonormality_error(R)
-    worst = float(err.max())
-    if not (worst <= ROUNDING_TOL and _det3(R).min() > 0):
-        return None
-    if worst > PROJECTION_THRESHOLD:
-        _project_inexact(R, err)
-    return _split(R, cuts)
+    R = _quiet_rotations(_fresh_float64(stack, None), ROUNDING_TOL)
+    return None if R is None else _split(R, cuts)
 
 
 def _fast_translation_batches(values):
     stack, cuts = _joint_fast(values, _FAST_VECTOR_SHAPES)
     if stack is None:
         return None
-    t = _fresh_float64(stack, None).reshape(len(stack), 3)
-    if not np.einsum("ij,ij->i", t, t).max() <= MAX_TRANSLATION ** 2:
-        return None
-    return _split(t, cuts)
+    t = _quiet_translations(_fresh_float64(stack, None).reshape(len(stack), 3))
+    return None if t is None else _split(t, cuts)
 
 
 def _split(a, ends):

@@ -60,7 +60,7 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import InvalidInputError
 from ..optional_dependencies import require_extra
-from .scenes import Scene, _check_n, _check_setup, _scaled
+from .scenes import _check_n, _check_setup, _scaled, scene_of
 
 __all__ = [
     "DHParameters",
@@ -1041,18 +1041,8 @@ def rig_scene(n_poses, *, setup="eye_in_hand", camera_noise="anisotropic", robot
     H_s = G_s if setup == "eye_in_hand" else geo.se3_inverse(G_s)
     info = _describe(cam_model, cam_param, rob_model, rob_param, cam_dof, rob_dof, scale)
     info.update(spread=spread, joint_angles=q.copy(), dh_true=real_dh)
-    return Scene(
-        R_gripper2base=np.ascontiguousarray(H_s[:, :3, :3]),
-        t_gripper2base=np.ascontiguousarray(H_s[:, :3, 3]),
-        R_target2cam=np.ascontiguousarray(C_s[:, :3, :3]),
-        t_target2cam=np.ascontiguousarray(C_s[:, :3, 3]),
-        R_true=X_s[:3, :3].copy(),
-        t_true=X_s[:3, 3].copy(),
-        T_gripper2base=G_s,
-        T_target2cam=C_s,
-        X_true=X_s,
-        setup=setup,
-        Y_true=Y_s,
+    return scene_of(
+        setup, H_s, G_s, C_s, X_s, Y_s,
         T_gripper2base_true=G_true_s,
         T_target2cam_true=C_true_s,
         cov_target2cam=_rescale_cov(cov_C, scale),

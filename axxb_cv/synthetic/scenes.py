@@ -259,18 +259,29 @@ def _assemble(setup, X, Y, G, *, rng, cam_rot_sigma, cam_trans_sigma, robot_rot_
     else:
         G_m = geo.se3_inverse(H_m) if robot_noisy else G_s
 
+    return scene_of(setup, H_m, G_m, C_m, X_s, Y_s)
+
+
+def scene_of(setup, H, G, C, X, Y, **optional) -> Scene:
+    """The :class:`Scene` of measured poses: cv2's fields split from ``H`` and ``C``.
+
+    ``H (n, 4, 4)`` is the robot input as cv2 takes it (gripper2base eye-in-hand,
+    base2gripper eye-to-hand), ``G`` the gripper2base poses, ``C`` target2cam, ``X`` and ``Y``
+    the true fixed transforms; ``optional`` the Scene's optional fields.
+    """
     return Scene(
-        R_gripper2base=np.ascontiguousarray(H_m[:, :3, :3]),
-        t_gripper2base=np.ascontiguousarray(H_m[:, :3, 3]),
-        R_target2cam=np.ascontiguousarray(C_m[:, :3, :3]),
-        t_target2cam=np.ascontiguousarray(C_m[:, :3, 3]),
-        R_true=X_s[:3, :3].copy(),
-        t_true=X_s[:3, 3].copy(),
-        T_gripper2base=G_m,
-        T_target2cam=C_m,
-        X_true=X_s,
+        R_gripper2base=np.ascontiguousarray(H[:, :3, :3]),
+        t_gripper2base=np.ascontiguousarray(H[:, :3, 3]),
+        R_target2cam=np.ascontiguousarray(C[:, :3, :3]),
+        t_target2cam=np.ascontiguousarray(C[:, :3, 3]),
+        R_true=X[:3, :3].copy(),
+        t_true=X[:3, 3].copy(),
+        T_gripper2base=G,
+        T_target2cam=C,
+        X_true=X,
         setup=setup,
-        Y_true=Y_s,
+        Y_true=Y,
+        **optional,
     )
 
 

@@ -47,7 +47,8 @@ from axxb_cv.estimator import SelectorMixin
 
 from .ransac import recording_pairs
 from .vector_quantization import (
-    _check_float, _check_int, _codebook, _eligibility, _embedding_to_axes, _largest_per_cell, _pose_pairs,
+    _check_int, _codebook, _eligibility, _embedding_to_axes, _largest_per_cell, _pose_pairs, _selected_mask,
+    _shared_params,
 )
 
 __all__ = ["InformationSelector", "motion_information"]
@@ -230,27 +231,14 @@ class InformationSelector(SelectorMixin):
         self.n_init = n_init
 
     def _get_support_mask(self):
-        """The selected motions as a mask over the candidates given to ``fit``."""
-        mask = np.zeros(len(self.eligible_mask_), dtype=bool)
-        mask[self.selected_] = True
-        return mask
+        return _selected_mask(self)
 
     def _validated_params(self):
         n_select = _check_int("n_select", self.n_select, 2)
         k = _check_int("n_clusters", self.n_clusters, 1)
         per_cell = _check_int("pool_per_cluster", self.pool_per_cluster, 1)
-        lo = _check_float("min_angle_deg", self.min_angle_deg, 0.0, 180.0)
-        hi = _check_float("max_angle_deg", self.max_angle_deg, 0.0, 180.0)
-        if not lo < hi:
-            raise InvalidInputError(f"min_angle_deg ({lo:g}) must be below max_angle_deg ({hi:g})")
-        sig = _check_float("consistency_sigmas", self.consistency_sigmas, 0.0, np.inf)
-        if sig <= 0:
-            raise InvalidInputError(f"consistency_sigmas must be > 0, got {self.consistency_sigmas!r}")
-        sep = _check_float("min_separation_deg", self.min_separation_deg, 0.0, 90.0)
-        uses = _check_int("max_pose_uses", self.max_pose_uses, 1)
-        n_fit = _check_int("max_fit_samples", self.max_fit_samples, k)
-        n_init = _check_int("n_init", self.n_init, 1)
-        return n_select, k, per_cell, np.deg2rad(lo), np.deg2rad(hi), sig, np.deg2rad(sep), uses, n_fit, n_init
+        lo, hi, sig, sep, uses, n_fit, n_init = _shared_params(self, k)
+        return n_select, k, per_cell, lo, hi, sig, sep, uses, n_fit, n_init
 
     def fit(self, A: ArrayLike, B: ArrayLike, pairs: ArrayLike | None = None) -> "InformationSelector":
         """Choose the motions of the candidates that carry the most information about X.

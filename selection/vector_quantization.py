@@ -153,6 +153,34 @@ def _check_float(name, value, low, high):
     return v
 
 
+def _selected_mask(selector) -> np.ndarray:
+    """A fitted selector's ``selected_`` motions as a mask over the candidates given to ``fit``."""
+    mask = np.zeros(len(selector.eligible_mask_), dtype=bool)
+    mask[selector.selected_] = True
+    return mask
+
+
+def _shared_params(selector, k: int):
+    """The checked parameters the axis-cluster selectors share, angles in radians.
+
+    Returns ``(min_angle, max_angle, consistency_sigmas, min_separation, max_pose_uses,
+    max_fit_samples, n_init)``; ``k`` clusters bound ``max_fit_samples`` from below.
+    """
+    lo = _check_float("min_angle_deg", selector.min_angle_deg, 0.0, 180.0)
+    hi = _check_float("max_angle_deg", selector.max_angle_deg, 0.0, 180.0)
+    if not lo < hi:
+        raise InvalidInputError(
+            f"min_angle_deg ({lo:g}) must be below max_angle_deg ({hi:g})")
+    sig = _check_float("consistency_sigmas", selector.consistency_sigmas, 0.0, np.inf)
+    if sig <= 0:
+        raise InvalidInputError(f"consistency_sigmas must be > 0, got {selector.consistency_sigmas!r}")
+    sep = _check_float("min_separation_deg", selector.min_separation_deg, 0.0, 90.0)
+    uses = _check_int("max_pose_uses", selector.max_pose_uses, 1)
+    n_fit = _check_int("max_fit_samples", selector.max_fit_samples, k)
+    n_init = _check_int("n_init", selector.n_init, 1)
+    return np.deg2rad(lo), np.deg2rad(hi), sig, np.deg2rad(sep), uses, n_fit, n_init
+
+
 def _robust_inliers(residual, tolerance_sigmas, floor):
     """``|r - median(r)| <= k * sigma_MAD + floor``: residuals consistent with Gaussian noise.
 
@@ -297,28 +325,14 @@ class VectorQuantizationSelector(SelectorMixin):
         self.n_init = n_init
 
     def _get_support_mask(self):
-        """The selected motions as a mask over the candidates given to ``fit``."""
-        mask = np.zeros(len(self.eligible_mask_), dtype=bool)
-        mask[self.selected_] = True
-        return mask
+        return _selected_mask(self)
 
     # ------------------------------------------------------------------ parameters
     def _validated_params(self):
         k = _check_int("n_clusters", self.n_clusters, 2)
-        lo = _check_float("min_angle_deg", self.min_angle_deg, 0.0, 180.0)
-        hi = _check_float("max_angle_deg", self.max_angle_deg, 0.0, 180.0)
-        if not lo < hi:
-            raise InvalidInputError(
-                f"min_angle_deg ({lo:g}) must be below max_angle_deg ({hi:g})")
-        sig = _check_float("consistency_sigmas", self.consistency_sigmas, 0.0, np.inf)
-        if sig <= 0:
-            raise InvalidInputError(f"consistency_sigmas must be > 0, got {self.consistency_sigmas!r}")
-        sep = _check_float("min_separation_deg", self.min_separation_deg, 0.0, 90.0)
+        lo, hi, sig, sep, uses, n_fit, n_init = _shared_params(self, k)
         per_cell = _check_int("max_per_cluster", self.max_per_cluster, 1)
-        uses = _check_int("max_pose_uses", self.max_pose_uses, 1)
-        n_fit = _check_int("max_fit_samples", self.max_fit_samples, k)
-        n_init = _check_int("n_init", self.n_init, 1)
-        return k, np.deg2rad(lo), np.deg2rad(hi), sig, np.deg2rad(sep), per_cell, uses, n_fit, n_init
+        return k, lo, hi, sig, sep, per_cell, uses, n_fit, n_init
 
     # ------------------------------------------------------------------ fitting
     def fit(self, A: ArrayLike, B: ArrayLike, pairs: ArrayLike | None = None) -> "VectorQuantizationSelector":

@@ -20,6 +20,7 @@ solver already accepted; they never change an answer of the OpenCV façade.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,17 +115,40 @@ def pose_fit(G: np.ndarray, C: np.ndarray, X: np.ndarray, pairs) -> Fit:
     i, j = (pairs[:, 0], pairs[:, 1]) if isinstance(pairs, np.ndarray) else pairs
     n, m = len(G), len(i)
     RX = np.asarray(X, dtype=float)[:3, :3]
-    P = np.empty((3, n, 3, 3))
-    P[0] = G[:, :3, :3]
-    P[1] = C[:, :3, :3]
-    np.matmul(P[0] @ RX, P[1], out=P[2])
-    P = P.reshape(3, n, 9)
-    D = P[:, i] - P[:, j]                                      # (3, m, 9)
-    half_chord = np.sqrt(np.einsum("kmd,kmd->km", D, D)) * (0.5 / np.sqrt(2.0))
+    RG, RC = G[:, :3, :3], C[:, :3, :3]
+    # Per pose the rows of R_G, R_C and Y side by side (n, 27): only norms of differences are
+    # needed, so any fixed flattening serves; the differences are one product.
+    P = np.concatenate([RG, RC, RG @ RX @ RC], axis=1).reshape(n, 27)
+    D = (_difference_matrix(n, i, j) @ P).reshape(m, 3, 9)
+    half_chord = np.sqrt(np.einsum("mkd,mkd->km", D, D)) * (0.5 / math.sqrt(2.0))
     theta = 2.0 * np.arcsin(np.minimum(half_chord, 1.0))       # [angle A, angle B, residual]
     gap = theta[0] - theta[1]
     res = theta[2]
-    return Fit(float(np.degrees(np.sqrt(res @ res / m))), float(np.degrees(np.sqrt(gap @ gap / m))))
+    return Fit(math.degrees(math.sqrt(float(res @ res) / m)),
+               math.degrees(math.sqrt(float(gap @ gap) / m)))
+
+
+def _difference_matrix(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """``D (m, n)`` with ``D @ P = P[i] - P[j]``; cached for the fixed check pairs."""
+    ci, cj = _check_pair_indices(n)
+    if i is ci and j is cj:
+        return _check_difference_matrix(n)
+    return _pair_difference_matrix(n, i, j)
+
+
+def _pair_difference_matrix(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    D = np.zeros((len(i), n))
+    rows = np.arange(len(i))
+    D[rows, i] += 1.0
+    D[rows, j] -= 1.0
+    return D
+
+
+@functools.lru_cache(maxsize=32)
+def _check_difference_matrix(n: int) -> np.ndarray:
+    D = _pair_difference_matrix(n, *_check_pair_indices(n))
+    D.flags.writeable = False
+    return D
 
 
 def _park_fit(G, C, pairs) -> Fit | None:

@@ -416,6 +416,13 @@ class PoseMotions:
         q = self._explicit_quaternions()
         return q[:, :4], q[:, 4:]
 
+    def explicit_quaternion_pairs(self) -> np.ndarray:
+        """``[q_A, q_B]`` per pair ``(m, 8)`` of a small (explicit) pair set, computed once.
+
+        What :meth:`explicit_quaternions` gives side by side (a read-only view: copy to modify).
+        """
+        return self._explicit_quaternions()
+
     def _explicit_quaternions(self) -> np.ndarray:
         """``[q_A, q_B]`` per pair ``(m, 8)``: both sides' quaternion products in one evaluation.
 
@@ -424,7 +431,9 @@ class PoseMotions:
         cache = self.__dict__.setdefault("_pair_cache", {})
         if "quaternions" not in cache:
             q = np.concatenate([self.qG, self.qC], axis=1)
-            cache["quaternions"] = self.pairs.evaluate(_E_QUAT_AB, q, q, _E_QUAT_AB_LEFT)
+            values = self.pairs.evaluate(_E_QUAT_AB, q, q, _E_QUAT_AB_LEFT)
+            values.flags.writeable = False
+            cache["quaternions"] = values
         return cache["quaternions"]
 
     def _features_ones(self):

@@ -7,10 +7,13 @@ they are imported here for the solvers that use them with the rest.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
+from ..linalg3 import solve_spd3
 from ..motions import PoseMotions
 from ..pairs import explicit_weights, pair_sums
 
@@ -180,7 +183,7 @@ def equilibration_ratio(rot_sq: float, other_sq: float, rot_size: float, other_s
     """
     if rot_sq <= _EXACT * rot_size or other_sq <= _EXACT * other_size:
         return None
-    ratio = float(np.clip(np.sqrt(other_sq / rot_sq), 1e-3, 1e3))
+    ratio = min(max(math.sqrt(other_sq / rot_sq), 1e-3), 1e3)
     if abs(ratio - 1.0) < 1e-3:
         return None
     return ratio
@@ -271,7 +274,7 @@ def _solve_translation(N, rhs, equation) -> np.ndarray:
             "the translation of X is undetermined: the rotation axes of the motions do not "
             f"span two directions{equation}"
         )
-    return np.linalg.solve(N, rhs)
+    return solve_spd3(N, rhs)
 
 
 def stacked_translation_least_squares(A, B, R):

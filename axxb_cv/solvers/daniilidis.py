@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
+from ..linalg3 import solve_spd3
 from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import moments, pair_sums
 from ._common import equilibration_ratio, rank_deficient, sign_agreement
@@ -63,6 +64,13 @@ _GRAM_ROT = np.einsum("kpr,lps->klrs", _BASIS[:, :3], _BASIS[:, :3]).reshape(144
 _GRAM_DUAL = np.einsum("kpr,lps->klrs", _BASIS[:, 3:], _BASIS[:, 3:]).reshape(144, 64)
 _SELECT = np.eye(8)[_VEC]
 _DUAL = np.r_[np.zeros(3), np.ones(3), np.zeros(3), np.ones(3)].astype(bool)
+# Row 0 selects all of D (for the rotation rows' Gram), rows 1-3 the entries D[k, l] with 0,
+# 1 and 2 of k, l among the length-carrying indices (a', b').
+_DEGREE = (_DUAL[:, None].astype(int) + _DUAL[None, :].astype(int)).reshape(144)
+_DUAL_DEGREE_MASKS = np.stack([np.ones(144)] + [(_DEGREE == d).astype(float) for d in range(3)])
+# [_GRAM_ROT, _GRAM_DUAL] side by side; row 0 of the product only needs the first half.
+_GRAM_ROT_DUAL = np.concatenate([_GRAM_ROT, _GRAM_DUAL], axis=1)
+_TRACE_ENTRIES = np.arange(0, 64, 9)  # the diagonal of an 8x8 matrix, flattened
 
 
 def _translation_of(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -158,19 +166,26 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         D[6:, 6:] = D_bb
     # Rows 0-2 of each S_i (eq. 26) are unitless; rows 3-5 carry lengths through a', b'.
     # sum_kl D[k, l] T_k^T T_l over either block of rows is one product with a constant.
-    TT_rot = (D.reshape(144) @ _GRAM_ROT).reshape(8, 8)
+    # TT_dual in a length unit `scale` (a', b' and q'_X divide by it) is
+    # G0 + G1 / scale + G2 / scale^2, G_k from the entries of D with k dual indices: all four
+    # Gram products are one product, and each pass of the loop a combination of them.
+    grams = (D.reshape(1, 144) * _DUAL_DEGREE_MASKS) @ _GRAM_ROT_DUAL
+    TT_rot = grams[0, :64].reshape(8, 8)
+    G0, G1, G2 = (grams[k, 64:].reshape(8, 8) for k in (1, 2, 3))
+    rot_size = float(grams[0, _TRACE_ENTRIES].sum())
+    dual_sizes = grams[1:, 64 + _TRACE_ENTRIES].sum(axis=1).tolist()
     scale = 1.0
     worst_weighting = 0.0
     for _ in range(3 if equilibrate else 1):
-        # Lengths in units of `scale`: a', b' (and q'_X) divide by it.
-        S = np.where(_DUAL, 1.0 / scale, 1.0)
-        TT_dual = ((D * np.outer(S, S)).reshape(144) @ _GRAM_DUAL).reshape(8, 8)
+        k = 1.0 / scale
+        TT_dual = G0 + k * G1 + (k * k) * G2
         dq, shortfall = _null_space_solution(TT_rot + TT_dual)
         if not equilibrate:
             break
         worst_weighting = max(worst_weighting, shortfall)
-        rot_sq, dual_sq = float(dq @ TT_rot @ dq), float(dq @ TT_dual @ dq)
-        ratio = equilibration_ratio(rot_sq, dual_sq, np.trace(TT_rot), np.trace(TT_dual))
+        rot_sq, dual_sq = (np.stack([TT_rot, TT_dual]) @ dq @ dq).tolist()
+        dual_size = dual_sizes[0] + k * dual_sizes[1] + (k * k) * dual_sizes[2]
+        ratio = equilibration_ratio(rot_sq, dual_sq, rot_size, dual_size)
         if ratio is None:
             break
         scale *= ratio
@@ -242,28 +257,41 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
         N00, N0E, NEE, b0, bE = _two_sided_blocks_explicit(motions, R)
     else:
         N00, N0E, NEE, b0, bE = _two_sided_blocks(motions, R)
-    N0E_sym = N0E + N0E.T
-    scale = float(np.trace(N00))
+    # The alternation runs on 3x3 blocks: in Python floats, where numpy's fixed cost per call
+    # would be most of the time.
+    n00, n0e, nee = N00.tolist(), N0E.tolist(), NEE.tolist()
+    b0_, bE_ = b0.tolist(), bE.tolist()
+    n0e_sym = [[n0e[a][b] + n0e[b][a] for b in range(3)] for a in range(3)]
+    scale = n00[0][0] + n00[1][1] + n00[2][2]
+
+    def normal(w):
+        ww = w * w
+        return [[n00[a][b] + w * n0e_sym[a][b] + ww * nee[a][b] for b in range(3)] for a in range(3)]
+
+    def form(M, x, y):
+        return sum(x[a] * (M[a][0] * y[0] + M[a][1] * y[1] + M[a][2] * y[2]) for a in range(3))
+
     w = 0.5
-    N = N00 + w * N0E_sym + (w * w) * NEE
+    N = normal(w)
     # A common rotation axis n makes every N singular alike (C0 n = 0, and E n = 0 up to
     # noise), so one test covers every w.
-    if rank_deficient(np.linalg.eigvalsh(N)):
+    if rank_deficient(np.linalg.eigvalsh(np.asarray(N))):
         raise DegenerateMotionError(
             "the translation of X is undetermined: the rotation axes of the motions do not "
             "span two directions"
         )
     for _ in range(_TWO_SIDED_ITERATIONS):
-        t = np.linalg.solve(N, b0 + w * bE)
-        disagreement = float(t @ NEE @ t)  # sum |E t|^2
-        if not disagreement > _EXACT_DISAGREEMENT * scale * float(t @ t):
+        t = solve_spd3(N, [b0_[a] + w * bE_[a] for a in range(3)]).tolist()
+        disagreement = form(nee, t, t)  # sum |E t|^2
+        if not disagreement > _EXACT_DISAGREEMENT * scale * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]):
             break  # exact rotations: every w gives this t
-        w_next = min(max(-float(t @ N0E @ t - bE @ t) / disagreement, 0.0), 1.0)
+        w_next = min(max(-(form(n0e, t, t) - (bE_[0] * t[0] + bE_[1] * t[1] + bE_[2] * t[2]))
+                         / disagreement, 0.0), 1.0)
         if abs(w_next - w) <= _TWO_SIDED_TOL:
             break
         w = w_next
-        N = N00 + w * N0E_sym + (w * w) * NEE
-    return t
+        N = normal(w)
+    return np.array(t)
 
 
 def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):

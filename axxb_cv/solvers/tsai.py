@@ -6,13 +6,15 @@ in the review's section 3).
 """
 from __future__ import annotations
 
+import math
 
 import numpy as np
 
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import pair_sums
-from ._common import sign_agreement, translation_least_squares
+from ..linalg3 import solve_spd3
+from ._common import _stacked_translation, sign_agreement, translation_least_squares
 
 # OpenCV drops motions with |P| = 2 sin(theta/2) outside [0.3, 1.7], i.e. rotations below
 # 17.25 deg or above 116.4 deg, whose modified Rodrigues vectors are ill-conditioned.
@@ -78,28 +80,12 @@ def solve_tsai(motions: PoseMotions):
         return F.astype(float)
 
     if pairs.explicit:
-        # The motions' quaternions are at hand: the sums are one product of their informative
-        # rows [v_A, s v_B].
-        qA, qB = motions.explicit_quaternions()
-        F = informative_mask(qA[:, 0], qB[:, 0])
-        masks[(0, pairs.n_pairs)] = F
-        V = np.concatenate([qA[F, 1:], qB[F, 1:]], axis=1)
-        V[:, 3:] *= sign_agreement(qA[F, 0], qB[F, 0])[:, None]
-        count = float(len(V))
-        M = V.T @ V
-        Mgg, Mcc, Mgc = M[:3, :3], M[3:, 3:], M[:3, 3:]
-    else:
-        vA = motions.quat_A().map(_VECTOR_PART)
-        vB = motions.quat_B().map(_VECTOR_PART)
-        count, Mgg, Mcc, Mgc = pair_sums(
-            pairs, informative, [(motions.ones(), 0), (vA, vA, 0), (vB, vB, 0), (vA, vB, 1)])
-        count = float(count[0])
-    if count < 2:
-        raise DegenerateMotionError(
-            f"Tsai's method needs at least 2 informative motions (rotation between "
-            f"{np.degrees(2 * np.arcsin(P_MIN / 2)):.2f} and {np.degrees(2 * np.arcsin(P_MAX / 2)):.1f} deg "
-            f"for both gripper and camera); {int(count)} of {pairs.n_pairs} qualify: include larger rotations"
-        )
+        return _solve_explicit(motions, w2_lo, w2_hi)
+    vA = motions.quat_A().map(_VECTOR_PART)
+    vB = motions.quat_B().map(_VECTOR_PART)
+    count, Mgg, Mcc, Mgc = pair_sums(
+        pairs, informative, [(motions.ones(), 0), (vA, vA, 0), (vB, vB, 0), (vA, vB, 1)])
+    _require_informative_count(float(count[0]), pairs.n_pairs)
     # With P_A = 2 v_A, P_B = 2 s v_B and p = P_A + P_B:
     #   sum skew(p)^T skew(p) = sum |p|^2 I - p p^T,   sum skew(p)^T (P_B - P_A) = -2 sum P_A x P_B.
     S = Mgg + Mcc + Mgc + Mgc.T
@@ -107,7 +93,53 @@ def solve_tsai(motions: PoseMotions):
     # -8 sum_ab eps_kab Mgc_ab: the vee of the antisymmetric part of Mgc
     g = Mgc.ravel()
     rhs = -8.0 * (g[[5, 6, 1]] - g[[7, 2, 3]])
-    lam = np.linalg.eigvalsh(N)
+    R = _rotation_of(N, rhs, Mgg)
+    t = translation_least_squares(motions, R, weight=informative_only)
+    return R, t
+
+
+def _solve_explicit(motions: PoseMotions, w2_lo: float, w2_hi: float):
+    """:func:`solve_tsai` on a small pair set, from the motions' quaternions at hand.
+
+    The same sums as the pair-sum path, as one product of the informative motions' rows
+    ``[v_A, s v_B]`` (both quaternions turned to non-negative real parts, which gives the
+    sign ``s`` of their product), and the 3x3 algebra in Python floats.
+    """
+    q = motions.explicit_quaternion_pairs()
+    w2 = q[:, ::4] ** 2                          # (m, 2): w_A^2, w_B^2
+    F = ((w2 >= w2_lo) & (w2 <= w2_hi)).all(axis=1)
+    qF = q[F].reshape(-1, 2, 4)
+    _require_informative_count(float(len(qF)), motions.pairs.n_pairs)
+    qF *= 1.0 - 2.0 * (qF[:, :, :1] < 0.0)
+    V = qF[:, :, 1:].reshape(-1, 6)
+    M = V.T @ V
+    m = M.tolist()
+    # S = Mgg + Mcc + Mgc + Mgc^T and N = 4 (trace(S) I - S), as in solve_tsai
+    S = [[m[a][b] + m[a + 3][b + 3] + m[a][b + 3] + m[b][a + 3] for b in range(3)]
+         for a in range(3)]
+    trace = S[0][0] + S[1][1] + S[2][2]
+    N = [[4.0 * ((trace if a == b else 0.0) - S[a][b]) for b in range(3)] for a in range(3)]
+    g = m[0][3:], m[1][3:], m[2][3:]             # Mgc
+    rhs = [-8.0 * (g[1][2] - g[2][1]), -8.0 * (g[2][0] - g[0][2]), -8.0 * (g[0][1] - g[1][0])]
+    R = _rotation_of(N, rhs, M[:3, :3])
+    RA, tA, _, tB = motions.explicit_motions()
+    t = _stacked_translation(RA[F], tA[F], tB[F], R)
+    return R, t
+
+
+def _require_informative_count(count: float, n_pairs: int) -> None:
+    if count < 2:
+        raise DegenerateMotionError(
+            f"Tsai's method needs at least 2 informative motions (rotation between "
+            f"{np.degrees(2 * np.arcsin(P_MIN / 2)):.2f} and {np.degrees(2 * np.arcsin(P_MAX / 2)):.1f} deg "
+            f"for both gripper and camera); {int(count)} of {n_pairs} qualify: include larger rotations"
+        )
+
+
+def _rotation_of(N, rhs, Mgg) -> np.ndarray:
+    """``R_X`` from Tsai's normal equations ``N P' = rhs`` (eqs. 12-14); ``Mgg`` the scatter
+    of the gripper's ``v_A``, to tell the two rank-deficient cases apart."""
+    lam = np.linalg.eigvalsh(np.asarray(N, dtype=float))
     if lam[0] <= 1e-12 * lam[-1]:
         # Parallel gripper axes make the scatter of the P_A rank one.  If they are not
         # parallel, the sums P_A + P_B are: that happens when X rotates by exactly 180 deg
@@ -124,11 +156,9 @@ def solve_tsai(motions: PoseMotions):
             "Tsai's rotation equations are rank deficient: the informative motions' rotation "
             "axes are parallel"
         )
-    P_prime = np.linalg.solve(N, rhs)
-    P = 2.0 * P_prime / np.sqrt(1.0 + P_prime @ P_prime)  # eq. 14
-    # |P| = 2 sin(theta/2) < 2: P / 2 is the vector part of a unit quaternion with w > 0.
-    q = P / 2.0
-    R = matrix_of_quaternion([np.sqrt(max(1.0 - q @ q, 0.0)), *q])
-
-    t = translation_least_squares(motions, R, weight=informative_only)
-    return R, t
+    x, y, z = solve_spd3(N, rhs).tolist()                       # P'
+    # P = 2 P' / sqrt(1 + |P'|^2) (eq. 14), |P| = 2 sin(theta/2) < 2: P / 2 is the vector part
+    # of a unit quaternion with w > 0.
+    k = 1.0 / math.sqrt(1.0 + x * x + y * y + z * z)
+    x, y, z = x * k, y * k, z * k
+    return matrix_of_quaternion([math.sqrt(max(1.0 - (x * x + y * y + z * z), 0.0)), x, y, z])

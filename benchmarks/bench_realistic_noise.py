@@ -126,19 +126,30 @@ def views(model, setup, scenes, seed0, sizes=(10, 20, 40, 80)):
 
 
 def coverage(model, setup, n, scenes, seed0):
-    """Predicted / empirical std of the six components of X's right-perturbation error."""
-    xi, sd = [], []
+    """Predicted / empirical std of the six components of X's right-perturbation error.
+
+    Against the simulated truth, and, where the robot's kinematic model is wrong, also against
+    ``scene.X_identifiable`` (the truth with the model error's constant end parts folded in,
+    which no data of the nominal model can separate from X).
+    """
+    xi, xi_id, sd = [], [], []
     for k in range(scenes):
         scene = scene_of(model, n, setup, seed0 + k)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup=setup)
         xi.append(geo.se3_log(geo.se3_inverse(scene.X_true) @ r.X))
+        xi_id.append(geo.se3_log(geo.se3_inverse(scene.X_identifiable) @ r.X))
         sd.append(np.sqrt(np.diag(r.covariance)))
-    xi, sd = np.array(xi), np.array(sd)
-    ratio = np.sqrt(np.mean(sd ** 2, axis=0)) / np.sqrt(np.mean(xi ** 2, axis=0))
-    print(f"| {model}, {setup} | " + " | ".join(f"{v:.2f}" for v in ratio) + " |")
-    return ratio
+    xi, xi_id, sd = np.array(xi), np.array(xi_id), np.array(sd)
+    predicted = np.sqrt(np.mean(sd ** 2, axis=0))
+    ratio = predicted / np.sqrt(np.mean(xi ** 2, axis=0))
+    ratio_id = predicted / np.sqrt(np.mean(xi_id ** 2, axis=0))
+    cells = " | ".join(f"{v:.2f}" for v in ratio)
+    if not np.allclose(xi, xi_id):
+        cells = " | ".join(f"{v:.2f} ({w:.2f})" for v, w in zip(ratio, ratio_id))
+    print(f"| {model}, {setup} | {cells} |")
+    return ratio, ratio_id
 
 
 def main():

@@ -30,6 +30,7 @@ from axxb_cv.synthetic import (
     body_jacobian,
     camera_covariance,
     forward_kinematics,
+    kinematic_absorption,
     perturb_dh,
     random_rig_scene,
     rig_scene,
@@ -363,6 +364,64 @@ def test_kinematic_scene_reports_the_nominal_model_of_a_perturbed_arm():
     np.testing.assert_allclose(s.T_gripper2base_true, forward_kinematics(q, real), atol=1e-15)
     err = np.linalg.norm(s.T_gripper2base[:, :3, 3] - s.T_gripper2base_true[:, :3, 3], axis=1)
     assert np.all(err > 1e-4) and np.all(err < 1e-2)
+
+
+def test_kinematic_absorption_splits_the_model_error_at_both_ends():
+    real = perturb_dh(random_state=18)
+    E, K, hybrid = kinematic_absorption(real)
+    q = np.random.default_rng(18).uniform(-np.pi, np.pi, (50, 6))
+    np.testing.assert_allclose(forward_kinematics(q, real), E @ forward_kinematics(q, hybrid) @ K,
+                               atol=1e-14)
+    # the hybrid arm keeps the real middle of the chain and the nominal ends
+    assert hybrid.d[0] == UR5_DH.d[0] and hybrid.d[-1] == UR5_DH.d[-1] and hybrid.d[2] == real.d[2]
+    assert hybrid.alpha[0] == real.alpha[0] and hybrid.alpha[-1] == UR5_DH.alpha[-1]
+
+
+def _end_errors_only(seed):
+    """A real arm whose model errors are all in the six parameters the ends absorb."""
+    rng = np.random.default_rng(seed)
+    ends, last = np.zeros(6), np.zeros(6)
+    ends[[0, -1]], last[-1] = 1.0, 1.0
+    return DHParameters(d=UR5_DH.d + 1e-3 * rng.standard_normal(6) * ends,
+                        a=UR5_DH.a + 1e-3 * rng.standard_normal(6) * last,
+                        alpha=UR5_DH.alpha + 0.01 * rng.standard_normal(6) * last,
+                        theta_offset=UR5_DH.theta_offset + 0.01 * rng.standard_normal(6) * ends)
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+def test_noise_free_poses_of_a_wrong_model_determine_the_identifiable_transforms(setup):
+    # With only end errors the nominal model's poses fit X', Y' exactly: a calibration must
+    # return X' = X_identifiable, not X_true, which no data of this robot can reveal.
+    real = _end_errors_only(19)
+    E, K, hybrid = kinematic_absorption(real)
+    np.testing.assert_allclose(forward_kinematics(np.zeros(6), hybrid), forward_kinematics(np.zeros(6)),
+                               atol=1e-15)
+    s = rig_scene(12, setup=setup, camera_noise="none", robot_noise="none", random_state=19)
+    q = s.noise_model["joint_angles"]
+    G_real, G_nominal = forward_kinematics(q, real), forward_kinematics(q)
+    if setup == "eye_in_hand":       # G X C = Y
+        C = geo.se3_inverse(s.X_true) @ geo.se3_inverse(G_real) @ s.Y_true
+        X_id = K @ s.X_true
+    else:                            # G Y = X C
+        C = geo.se3_inverse(s.X_true) @ G_real @ s.Y_true
+        X_id = geo.se3_inverse(E) @ s.X_true
+    X = axxb_cv.calibrate_hand_eye(G_nominal, C, setup=setup, method="park").X
+    np.testing.assert_allclose(X, X_id, atol=1e-9)
+    assert np.linalg.norm(X[:3, 3] - s.X_true[:3, 3]) > 1e-4   # the end errors did move it
+
+
+def test_rig_scenes_record_the_identifiable_transforms():
+    plain = rig_scene(8, robot_noise="twist", random_state=20)
+    np.testing.assert_array_equal(plain.X_identifiable, plain.X_true)
+    for setup in SETUPS:
+        s = rig_scene(8, setup=setup, robot_noise="kinematic", camera_noise="none", random_state=20)
+        E, K, _ = kinematic_absorption(s.noise_model["dh_true"])
+        if setup == "eye_in_hand":
+            expected = K @ s.X_true, geo.se3_inverse(E) @ s.Y_true
+        else:
+            expected = geo.se3_inverse(E) @ s.X_true, K @ s.Y_true
+        np.testing.assert_allclose(s.X_identifiable, expected[0], atol=1e-15)
+        np.testing.assert_allclose(s.Y_identifiable, expected[1], atol=1e-15)
 
 
 # ----------------------------------------------------------------------------- heavy tails

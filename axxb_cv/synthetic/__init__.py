@@ -47,6 +47,7 @@ from .rigs import (
     body_jacobian,
     camera_covariance,
     forward_kinematics,
+    kinematic_absorption,
     perturb_dh,
     random_rig_scene,
     rig_scene,
@@ -61,7 +62,7 @@ __all__ = [
     "Scene", "opencv_scene", "random_scene", "parallel_axis_scene", "pure_translation_scene",
     "ContinuousTrajectory", "continuous_trajectory", "corrupt_poses", "simulate_streams",
     "SimulationTruth", "DHParameters", "UR5_DH", "forward_kinematics", "body_jacobian",
-    "perturb_dh", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
+    "perturb_dh", "kinematic_absorption", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
     "random_rig_scene", "ROBOT_NOISE_MODELS", "CAMERA_NOISE_MODELS",
 ]
 __all__ += ["DriftingPoses", "drifting_poses", "RobotWorldScene", "opencv_robot_world_scene"]

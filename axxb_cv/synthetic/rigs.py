@@ -68,6 +68,7 @@ __all__ = [
     "forward_kinematics",
     "body_jacobian",
     "perturb_dh",
+    "kinematic_absorption",
     "PnPCamera",
     "camera_covariance",
     "simulate_pnp",
@@ -272,6 +273,74 @@ def perturb_dh(dh=UR5_DH, *, length_sigma=5e-4, angle_sigma=np.deg2rad(0.05),
         alpha=dh.alpha + sig[1] * z[2],
         theta_offset=dh.theta_offset + sig[2] * z[3],
     )
+
+
+def kinematic_absorption(real, nominal=UR5_DH):
+    """The parts of a kinematic model's error that are constant transforms at its two ends.
+
+    With ``A_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``, the first joint's
+    ``Rz`` and ``Tz`` commute, so errors of ``theta_offset_1`` and ``d_1`` are a constant
+    transform ``E`` before the whole chain; after the last joint's rotation everything is
+    constant, so the errors of ``theta_offset_k``, ``d_k``, ``a_k`` and ``alpha_k`` are a
+    constant transform ``K`` after it:
+
+        ``FK_real(q) = E FK_hybrid(q) K``   for every ``q``,
+
+    where ``FK_hybrid`` is the real arm with the nominal values of those six parameters.
+    A calibration from the nominal model's poses sees ``E`` and ``K`` as parts of the fixed
+    transforms: eye-in-hand (``G X C = Y``) it determines ``X' = K X`` and ``Y' = E^-1 Y``;
+    eye-to-hand (``G Y = X C``) ``X' = E^-1 X`` and ``Y' = K Y``.  Only the rest of the model
+    error (``FK_hybrid`` against the nominal model) varies with the configuration.
+
+    Parameters
+    ----------
+    real, nominal : DHParameters
+        The same number of joints and length unit.
+
+    Returns
+    -------
+    E, K : ndarray, shape (4, 4)
+    hybrid : DHParameters
+    """
+    if real.n_joints != nominal.n_joints:
+        raise InvalidInputError(
+            f"real and nominal arms have {real.n_joints} and {nominal.n_joints} joints")
+    k = real.n_joints
+    E = np.eye(4)
+    turn = real.theta_offset[0] - nominal.theta_offset[0]
+    E[:2, :2] = [[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]]
+    E[2, 3] = real.d[0] - nominal.d[0]
+
+    def last_link(dh, angle):
+        # the last link's transform at joint angle `angle` (k joints, all others unused)
+        q = np.zeros((1, k))
+        q[0, -1] = angle
+        return _link_transforms(q, dh)[0, -1]
+
+    # K = [Tz Tx Rx]_nominal^-1 Rz(offset_real - offset_nominal) [Tz Tx Rx]_real
+    K = geo.se3_inverse(last_link(nominal, -nominal.theta_offset[-1])) @ \
+        last_link(real, -nominal.theta_offset[-1])
+    ends = np.zeros(k, dtype=bool)
+    ends[[0, -1]] = True
+    last = np.zeros(k, dtype=bool)
+    last[-1] = True
+    hybrid = DHParameters(
+        d=np.where(ends, nominal.d, real.d),
+        a=np.where(last, nominal.a, real.a),
+        alpha=np.where(last, nominal.alpha, real.alpha),
+        theta_offset=np.where(ends, nominal.theta_offset, real.theta_offset),
+    )
+    return E, K, hybrid
+
+
+def _identifiable(setup, X, Y, real):
+    """The X and Y the nominal model's poses determine (:func:`kinematic_absorption`)."""
+    if real is UR5_DH:
+        return X, Y
+    E, K, _ = kinematic_absorption(real, UR5_DH)
+    if setup == "eye_in_hand":
+        return K @ X, geo.se3_inverse(E) @ Y
+    return geo.se3_inverse(E) @ X, K @ Y
 
 
 # --------------------------------------------------------------------------- noise draws
@@ -997,7 +1066,11 @@ def rig_scene(n_poses, *, setup="eye_in_hand", camera_noise="anisotropic", robot
         ``encoder_sigma``, ``dh_length_sigma``, ``dh_angle_sigma``, all in the scene's
         unit), the ``spread``, the stations' true ``joint_angles`` (n, 6) in radians, and
         ``dh_true``, the real arm's :class:`DHParameters` in metres (the nominal
-        :data:`UR5_DH` unless the robot model is ``"kinematic"``).
+        :data:`UR5_DH` unless the robot model is ``"kinematic"``); and
+        ``X_identifiable``, ``Y_identifiable``: under ``"kinematic"`` the fixed transforms
+        with the model error's constant end parts folded in (:func:`kinematic_absorption`),
+        which the reported poses determine and ``X_true`` does not; otherwise equal to
+        ``X_true`` and ``Y_true``.
 
     Notes
     -----
@@ -1035,8 +1108,9 @@ def rig_scene(n_poses, *, setup="eye_in_hand", camera_noise="anisotropic", robot
     C_meas, cov_C = _camera_measurements(
         np.random.default_rng(camera_seed), cam_model, cam_param, C_true, camera, cam_dof)
 
-    X_s, Y_s, G_true_s, G_s, C_true_s, C_s = (
-        _scaled(T, scale) for T in (X, Y, G_true, G_meas, C_true, C_meas))
+    X_id, Y_id = _identifiable(setup, X, Y, real_dh)
+    X_s, Y_s, G_true_s, G_s, C_true_s, C_s, X_id_s, Y_id_s = (
+        _scaled(T, scale) for T in (X, Y, G_true, G_meas, C_true, C_meas, X_id, Y_id))
     # cv2's robot input: gripper2base eye-in-hand, base2gripper eye-to-hand.
     H_s = G_s if setup == "eye_in_hand" else geo.se3_inverse(G_s)
     info = _describe(cam_model, cam_param, rob_model, rob_param, cam_dof, rob_dof, scale)
@@ -1048,6 +1122,8 @@ def rig_scene(n_poses, *, setup="eye_in_hand", camera_noise="anisotropic", robot
         cov_target2cam=_rescale_cov(cov_C, scale),
         cov_gripper2base=_rescale_cov(cov_G, scale),
         noise_model=info,
+        X_identifiable=X_id_s,
+        Y_identifiable=Y_id_s,
     )
 
 

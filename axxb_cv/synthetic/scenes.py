@@ -104,6 +104,13 @@ class Scene:
         eye-to-hand.
     noise_model : dict, optional
         A description of the noise models and levels that made the scene.
+    X_identifiable, Y_identifiable : ndarray, shape (4, 4), optional
+        The fixed transforms that the measured poses determine, when they differ from the
+        true ones: a robot whose kinematic model is wrong reports poses in which part of
+        the model's error is a constant transform at the base or at the flange, which no
+        data can tell from X or Y (see :func:`~axxb_cv.synthetic.rigs.kinematic_absorption`).
+        Equal to `X_true` and `Y_true` where the generator records them and the robot's
+        model is right; None when the generator does not record them.
     """
 
     R_gripper2base: np.ndarray
@@ -122,6 +129,8 @@ class Scene:
     cov_target2cam: np.ndarray | None = None
     cov_gripper2base: np.ndarray | None = None
     noise_model: dict | None = None
+    X_identifiable: np.ndarray | None = None
+    Y_identifiable: np.ndarray | None = None
 
     @property
     def n_poses(self) -> int:

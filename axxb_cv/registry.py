@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from enum import Enum
 
 from .errors import InvalidInputError
@@ -144,7 +144,8 @@ def register_method(name: str, code: int, function, kind, **properties) -> Metho
         The solver (see :class:`Method` and the module notes for its signature).
     kind : Kind or str
     **properties
-        ``separable``, ``requires``, ``takes_length_scale``, ``singular_at_half_turn``.
+        ``separable``, ``requires``, ``takes_length_scale``, ``takes_setup``,
+        ``singular_at_half_turn``.
 
     Returns
     -------
@@ -186,9 +187,10 @@ def unregister_method(name: str) -> None:
 
 
 for _m in _BUILT_IN:
-    register_method(_m.name, _m.code, _m.function, _m.kind, separable=_m.separable,
-                    requires=_m.requires, takes_length_scale=_m.takes_length_scale,
-                    singular_at_half_turn=_m.singular_at_half_turn)
+    # every property of the row (a property left out here would silently take its default)
+    register_method(_m.name, _m.code, _m.function, _m.kind,
+                    **{f.name: getattr(_m, f.name) for f in fields(_m)
+                       if f.name not in ("name", "code", "function", "kind")})
 _BUILT_IN_NAMES = frozenset(m.name for m in _BUILT_IN)
 
 

@@ -17,7 +17,7 @@ import pytest
 import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
-from axxb_cv.synthetic import random_scene, rig_scene
+from axxb_cv.synthetic import UR5_DH, DHParameters, dh_error_modes, forward_kinematics, random_scene, rig_scene
 
 from axxb_testing import transform_errors
 
@@ -128,6 +128,64 @@ def test_pose_covariances_are_used_and_checked():
         axxb_cv.calibrate_hand_eye(G, C, pose_covariances=bad)
     with pytest.raises(InvalidInputError, match="one camera noise description"):
         axxb_cv.calibrate_hand_eye(G, C, pose_covariances=covs, camera_covariance=covs[0])
+
+
+def _modes_of(scene):
+    nm = scene.noise_model
+    return dh_error_modes(nm["joint_angles"], length_sigma=nm["dh_length_sigma"],
+                          angle_sigma=nm["dh_angle_sigma"], joint_offset_sigma=nm["dh_angle_sigma"])
+
+
+def test_dh_error_modes_are_the_flange_twists_of_one_standard_deviation():
+    q = np.random.default_rng(6).uniform(-np.pi, np.pi, (7, 6))
+    modes = dh_error_modes(q, length_sigma=1e-3, angle_sigma=2e-3, joint_offset_sigma=3e-3)
+    assert modes.shape == (7, 6, 24)
+    for j, (field, sigma) in enumerate([("d", 1e-3)] * 6 + [("a", 1e-3)] * 6
+                                       + [("alpha", 2e-3)] * 6 + [("theta_offset", 3e-3)] * 6):
+        values = {k: np.array(getattr(UR5_DH, k)) for k in ("d", "a", "alpha", "theta_offset")}
+        values[field][j % 6] += 1e-3 * sigma          # a thousandth of a standard deviation
+        moved = forward_kinematics(q, DHParameters(**values))
+        twist = geo.se3_log(geo.se3_inverse(forward_kinematics(q)) @ moved)
+        np.testing.assert_allclose(twist, 1e-3 * modes[:, :, j], atol=1e-9 * sigma)
+
+
+def test_robot_error_modes_are_checked_and_zero_modes_change_nothing():
+    scene = rig_scene(12, robot_noise="kinematic", camera_noise="anisotropic", random_state=7)
+    G, C = scene.T_gripper2base, scene.T_target2cam
+    plain = axxb_cv.calibrate_hand_eye(G, C)
+    zero = axxb_cv.calibrate_hand_eye(G, C, robot_error_modes=np.zeros((12, 6, 3)))
+    np.testing.assert_allclose(zero.X, plain.X, atol=1e-10)
+    np.testing.assert_allclose(zero.covariance, plain.covariance, rtol=1e-6)
+    with pytest.raises(InvalidInputError, match="shape"):
+        axxb_cv.calibrate_hand_eye(G, C, robot_error_modes=np.zeros((12, 6)))
+    with pytest.raises(InvalidInputError, match="NaN"):
+        axxb_cv.calibrate_hand_eye(G, C, robot_error_modes=np.full((12, 6, 2), np.nan))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
+def test_kinematic_model_errors_given_as_modes_make_the_covariance_honest(setup):
+    # A wrong DH model moves every pose by a smooth function of its joints, which biases X
+    # and which no per-pose noise describes: without the modes the covariance is two to four
+    # times too small.  With them (the simulated model uncertainty, as a robot's accuracy
+    # specification would give it) it is within the band, and X is no worse.  Held-out seeds.
+    xi, sd, err, err_plain = [], [], [], []
+    for seed in range(5000, 5040):
+        scene = rig_scene(15, setup=setup, robot_noise="kinematic", camera_noise="anisotropic",
+                          random_state=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup=setup,
+                                           robot_error_modes=_modes_of(scene))
+            plain = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
+                                               setup=setup)
+        xi.append(geo.se3_log(geo.se3_inverse(scene.X_true) @ r.X))
+        sd.append(np.sqrt(np.diag(r.covariance)))
+        err.append(transform_errors(r.X, scene.X_true))
+        err_plain.append(transform_errors(plain.X, scene.X_true))
+    ratio = np.sqrt(np.mean(np.square(sd), axis=0) / np.mean(np.square(xi), axis=0))
+    assert np.all((ratio > 0.5) & (ratio < 1.5)), ratio
+    assert np.median(np.array(err)[:, 1]) <= 1.1 * np.median(np.array(err_plain)[:, 1])
 
 
 def test_starts_are_checked_and_any_one_works():

@@ -73,6 +73,31 @@ def test_constants_derive_from_the_rows():
     assert axxb_cv.CALIB_HAND_EYE_DANIILIDIS == cv2.CALIB_HAND_EYE_DANIILIDIS
 
 
+def test_every_built_in_row_is_registered_with_all_its_properties():
+    # A property dropped on registration silently takes its default (it once did: the
+    # maximum-likelihood solver then never learnt the setup for the robot's noise).
+    for row in registry._BUILT_IN:
+        assert registry.get_method(row.name) == row
+    assert registry.get_method("maximum_likelihood").takes_setup
+
+
+def test_the_pythonic_entry_passes_its_setup_to_a_method_that_takes_it(monkeypatch):
+    seen = []
+    import axxb_cv.solvers.maximum_likelihood as ml
+
+    real = ml.solve_maximum_likelihood
+
+    def spy(motions, **options):
+        seen.append(options.get("setup"))
+        return real(motions, **options)
+
+    monkeypatch.setattr(ml, "solve_maximum_likelihood", spy)
+    scene = random_scene(8, setup="eye_to_hand", rotation_noise=1e-3, translation_noise=1e-3,
+                         random_state=2)
+    axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup="eye_to_hand")
+    assert seen == ["eye_to_hand"]
+
+
 def test_kinds_are_a_closed_set():
     assert {k.value for k in registry.Kind} == {"pairs", "motions", "sets", "poses"}
     assert all(isinstance(m.kind, registry.Kind) for m in registry.methods())

@@ -108,7 +108,10 @@ def ml_residuals(G, C, X, Y, scale=1.0):
 
 
 def _whiten(W: np.ndarray, V: np.ndarray) -> np.ndarray:
-    """``W_i V_i`` for a whitening ``W`` shared (6, 6) or per pose (n, 6, 6), ``V (n, 6, ...)``."""
+    """``W_i V_i`` for a whitening ``W`` shared (6, 6) or per pose (n, 6, 6), ``V (n, 6, ...)``;
+    or ``W V`` for a whitening of all residuals at once (6 n, 6 n), when they are correlated."""
+    if W.ndim == 2 and W.shape[0] != 6:
+        return (W @ V.reshape(W.shape[0], -1)).reshape(V.shape)
     if W.ndim == 2:
         return np.einsum("ab,nb...->na...", W, V)
     return np.einsum("nab,nb...->na...", W, V)
@@ -282,26 +285,61 @@ class _NoiseModel:
 
     ``Sigma_i = Sigma_C,i + B_i Sigma_G B_i^T``: ``Sigma_C`` constant (6, 6) or per pose
     (n, 6, 6), camera frame; ``Sigma_G`` the robot's (6, 6) in the flange frame, mapped by
-    :func:`_robot_map` (``None``: the robot is trusted).  Normalised length units.
+    :func:`_robot_map` (``None``: the robot is trusted).  ``modes`` (n, 6, k): flange twists
+    of the robot poses per unit of ``k`` shared, unit-variance model errors (None: none);
+    they correlate the residuals of different poses, ``Cov(r_i, r_j) = B_i M_i M_j^T B_j^T``,
+    so the covariance is then one (6 n, 6 n) matrix.  Normalised length units.
     """
 
-    def __init__(self, camera, robot, setup):
+    def __init__(self, camera, robot, setup, modes=None):
         self.camera = camera
         self.robot = robot
         self.setup = setup
+        self.modes = modes
 
-    def covariances(self, G, X, t_hat):
-        """``Sigma_i`` (6, 6) when shared by every pose, else (n, 6, 6)."""
-        if self.robot is None:
-            return self.camera
+    @property
+    def depends_on_pose(self) -> bool:
+        """Whether the covariances depend on X (the robot's errors reach the residuals
+        through it)."""
+        return self.robot is not None or self.modes is not None
+
+    def whitening(self, G, X, t_hat):
+        """``W`` with ``W^T W = Sigma^-1``: (6, 6) when shared by every pose, (n, 6, 6) per
+        pose, or (6 n, 6 n) for all residuals at once when shared model errors correlate
+        the poses."""
+        if not self.depends_on_pose:
+            return _whitening(self.camera)
+        W = _whitening(self.blocks(G, X, t_hat))
+        if self.modes is None:
+            return W
         B = _robot_map(G, X, t_hat, self.setup)
-        return self.camera + B @ self.robot @ np.swapaxes(B, 1, 2)
+        # Sigma = D + U U^T with D = blockdiag(L_i L_i^T): Sigma = L (I + V V^T) L^T with
+        # V = L^-1 U, and with the thin SVD V = Q s R^T,
+        # (I + V V^T)^-1/2 = I - Q diag(1 - 1 / sqrt(1 + s^2)) Q^T: stable however small D is
+        # (a camera covariance at its floor leaves Sigma nearly singular).
+        n = len(G)
+        V = (W @ (B @ self.modes)).reshape(6 * n, -1)
+        Q, sv, _ = np.linalg.svd(V, full_matrices=False)
+        shrink = 1.0 - 1.0 / np.sqrt(1.0 + sv * sv)
+        full = np.zeros((6 * n, 6 * n))
+        for i in range(n):      # blockdiag(L_i^-1) (a (6 n)^2 matrix, built once per fit)
+            full[6 * i:6 * i + 6, 6 * i:6 * i + 6] = W[i]
+        return full - (Q * shrink) @ (Q.T @ full)
 
     def robot_share(self, G, X, t_hat):
+        """The mean share of the robot's white noise in ``E[r_i r_i^T]`` (6, 6), or 0.0."""
         if self.robot is None:
             return 0.0
         B = _robot_map(G, X, t_hat, self.setup)
-        return B @ self.robot @ np.swapaxes(B, 1, 2)
+        return (B @ self.robot @ np.swapaxes(B, 1, 2)).mean(axis=0)
+
+    def blocks(self, G, X, t_hat):
+        """The per-pose covariances without the shared model errors, (n, 6, 6)."""
+        n = len(G)
+        if self.robot is None:
+            return np.broadcast_to(self.camera, (n, 6, 6))
+        B = _robot_map(G, X, t_hat, self.setup)
+        return self.camera + B @ self.robot @ np.swapaxes(B, 1, 2)
 
 
 def _robot_map(G, X, t_hat, setup):
@@ -371,6 +409,35 @@ def _structured(S: np.ndarray, r: np.ndarray) -> np.ndarray:
     return min(candidates, key=bic)[0]
 
 
+def _correlated_moment(problem: _Problem, noise: _NoiseModel, r, J, t_hat) -> np.ndarray:
+    """``mean_i E[c_i c_i^T | r]`` (6, 6) of the per-pose errors ``c`` when shared model
+    errors correlate the residuals: the expectation-maximisation step for the per-pose
+    covariance ``D`` (restricted likelihood).
+
+    With ``Sigma = D + U U^T``, ``A = Sigma^-1`` and the fit's parameter covariance ``P``,
+    ``E[c | r] = D A r`` and its uncertainty ``D - D A D + D A J P J^T A D``; without model
+    errors (``A = D^-1``) this is ``r_i r_i^T + J_i P J_i^T``, the moment of the uncorrelated
+    case.
+    """
+    n = len(r)
+    W = problem.W                                         # (6 n, 6 n), W^T W = A
+    A = W.T @ W
+    D = np.zeros((6 * n, 6 * n))
+    blocks = noise.blocks(problem.G, problem.X0, t_hat)
+    for i in range(n):
+        D[6 * i:6 * i + 6, 6 * i:6 * i + 6] = blocks[i]
+    Jf = J.reshape(6 * n, problem.n_params)
+    Jw = W @ Jf
+    P = np.linalg.pinv(gram_rows(Jw, Jw))
+    DA = D @ A
+    c = DA @ r.ravel()
+    DAJ = DA @ Jf
+    V = D - DA @ D + DAJ @ P @ DAJ.T
+    diag = V.reshape(n, 6, n, 6)[np.arange(n), :, np.arange(n), :]      # (n, 6, 6)
+    cc = c.reshape(n, 6)
+    return (np.einsum("na,nb->ab", cc, cc) + diag.sum(axis=0)) / n
+
+
 def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str, first: bool):
     """A new camera covariance (6, 6) from the residuals of the fit at the problem's base point.
 
@@ -387,18 +454,19 @@ def _camera_update(problem: _Problem, noise: _NoiseModel, model: str, loss: str,
     n = len(r)
     if first:
         S = np.einsum("na,nb->ab", r, r) / max(n - 2, 1)
+    elif noise.modes is not None:
+        S = _correlated_moment(problem, noise, r, J, t_hat)
     else:
         Jw = _whiten(problem.W, J).reshape(6 * n, problem.n_params)
         P = np.linalg.pinv(gram_rows(Jw, Jw))
         S = (np.einsum("na,nb->ab", r, r) + np.einsum("nai,ij,nbj->ab", J, P, J)) / n
     share = noise.robot_share(problem.G, X, t_hat)
     if not np.isscalar(share):
-        S = S - share.mean(axis=0)
+        S = S - share
     if loss != "linear":
         levels = np.array([robust_scale(r[:, :3]), robust_scale(r[:, 3:])]) ** 2
         if not np.isscalar(share):
-            levels = levels - np.array([np.trace(share.mean(axis=0)[:3, :3]),
-                                        np.trace(share.mean(axis=0)[3:, 3:])]) / 3.0
+            levels = levels - np.array([np.trace(share[:3, :3]), np.trace(share[3:, 3:])]) / 3.0
         return np.diag(np.repeat(np.maximum(levels, _NOISE_FLOOR ** 2), 3))
     if model == "isotropic":
         levels = np.array([np.trace(S[:3, :3]), np.trace(S[3:, 3:])]) / 3.0
@@ -446,6 +514,28 @@ def _check_covariances(name, value, shape, length_scale):
     return S * D[:, None] * D[None, :]
 
 
+# The covariance of correlated residuals is one (6 n, 6 n) matrix: at most this many poses.
+MAX_POSES_WITH_MODES = 1000
+
+
+def _check_modes(value, n, length_scale):
+    """The user's robot error modes (n, 6, k) in normalised length units, or None."""
+    if value is None:
+        return None
+    M = np.asarray(value, dtype=float)
+    if M.ndim != 3 or M.shape[:2] != (n, 6) or M.shape[2] < 1:
+        raise InvalidInputError(
+            f"robot_error_modes must have shape (n, 6, k) = ({n}, 6, k), k >= 1 (flange twists "
+            f"[omega (rad), v (length)] per unit of k shared model errors), got {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise InvalidInputError("robot_error_modes holds NaN or inf")
+    if n > MAX_POSES_WITH_MODES:
+        raise InvalidInputError(
+            f"robot_error_modes with {n} poses: at most {MAX_POSES_WITH_MODES} (their covariance "
+            "is one (6 n, 6 n) matrix); select poses first")
+    return M * _length_weights(length_scale)[None, :, None]
+
+
 def _robot_covariance(rob_r, rob_t):
     if not (rob_r > 0 or rob_t > 0):
         return None
@@ -457,7 +547,8 @@ def _robot_covariance(rob_r, rob_t):
 def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera",
                              rotation_noise=None, translation_noise=None, camera_covariance=None,
                              pose_covariances=None, robot_rotation_noise=0.0,
-                             robot_translation_noise=0.0, setup: str = "eye_in_hand",
+                             robot_translation_noise=0.0, robot_error_modes=None,
+                             setup: str = "eye_in_hand",
                              starts=("park", "horaud", "daniilidis"), estimate_scale: bool = False,
                              loss: str = "linear",
                              f_scale: float = 3.0, max_nfev: int = 100,
@@ -491,6 +582,18 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         length); 0 trusts the robot.  Mapped into each residual by the pose (eye-in-hand:
         ``-Ad(X^-1)``; eye-to-hand: ``Ad(X^-1 G_i^-1)``), so ``Sigma_i = Sigma_C + B_i
         Sigma_G B_i^T`` (the robot poses marginalised out, exact for the linearised model).
+    robot_error_modes : array_like, shape (n, 6, k), optional
+        Errors of the robot poses that are shared by all of them: an imperfect kinematic
+        model (link lengths, twists, joint zero offsets) moves every pose by a smooth function
+        of its configuration.  Column ``j`` of pose ``i`` is the flange-frame twist
+        ``[omega (rad), v (length)]`` of gripper2base that one standard deviation of model
+        parameter ``j`` causes (the parameters independent, of unit variance); e.g. the
+        derivative of the forward kinematics with respect to the DH parameters times their
+        uncertainty (:func:`axxb_cv.synthetic.rigs.dh_error_modes`).  The residuals of
+        different poses are then correlated, ``Cov(r_i, r_j) = B_i M_i M_j^T B_j^T``: the fit
+        weighs the poses by the whole (6 n, 6 n) covariance (the model errors marginalised
+        out) and ``covariance`` includes what they leave unresolved, which no per-pose noise
+        can describe (a model error that moves every pose alike biases X).
     setup : {"eye_in_hand", "eye_to_hand"}
         Where the robot's flange frame is (for the robot's noise): supplied by
         :func:`axxb_cv.calibrate_hand_eye`.
@@ -578,7 +681,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         camera = np.diag([1.0 if sig_r is None else max(sig_r, _NOISE_FLOOR) ** 2] * 3
                          + [1.0 if sig_t is None else max(sig_t, _NOISE_FLOOR) ** 2] * 3)
         estimate = (sig_r is None, sig_t is None)
-    noise = _NoiseModel(camera, _robot_covariance(rob_r, rob_t), setup)
+    modes = _check_modes(robot_error_modes, n, s)
+    noise = _NoiseModel(camera, _robot_covariance(rob_r, rob_t), setup, modes)
 
     fits = 0
     scale = 1.0 if estimate_scale else None     # the camera's length unit, robot's = 1
@@ -666,11 +770,8 @@ def _problem_at(G, C, X, Y, noise: _NoiseModel, base=None, scale=None) -> _Probl
     """The problem around ``(X, Y)`` (and the camera's ``scale``, None: fixed at 1) whitened by
     ``noise`` (at the predicted poses there)."""
     problem = _Problem(G, C, X, Y, np.eye(6), base, scale)
-    if noise.robot is None:
-        problem.W = _whitening(noise.camera)
-    else:
-        t_hat = problem.base()[0][4]
-        problem.W = _whitening(noise.covariances(G, X, t_hat))
+    t_hat = problem.base()[0][4] if noise.depends_on_pose else None
+    problem.W = noise.whitening(G, X, t_hat)
     return problem
 
 
@@ -686,10 +787,10 @@ def _fit(G, C, X, Y, noise, base, loss, f_scale, max_nfev, scale=None):
     When the weights depend on the point (the robot's noise), the fit is repeated from its
     end with that end's weights, so that different starts minimise the same cost.
     """
-    for _ in range(_REWEIGHTS if noise.robot is not None else 1):
+    for _ in range(_REWEIGHTS if noise.depends_on_pose else 1):
         problem = _problem_at(G, C, X, Y, noise, base, scale)
         x = _minimise(problem, loss, f_scale, max_nfev)
-        if noise.robot is None:
+        if not noise.depends_on_pose:
             break
         X1, Y1 = problem.transforms(x)
         moved = max(_distance(X, X1), _distance(Y, Y1))

@@ -48,6 +48,7 @@ from .rigs import (
     camera_covariance,
     forward_kinematics,
     kinematic_absorption,
+    dh_error_modes,
     perturb_dh,
     random_rig_scene,
     rig_scene,
@@ -62,7 +63,7 @@ __all__ = [
     "Scene", "opencv_scene", "random_scene", "parallel_axis_scene", "pure_translation_scene",
     "ContinuousTrajectory", "continuous_trajectory", "corrupt_poses", "simulate_streams",
     "SimulationTruth", "DHParameters", "UR5_DH", "forward_kinematics", "body_jacobian",
-    "perturb_dh", "kinematic_absorption", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
+    "perturb_dh", "kinematic_absorption", "dh_error_modes", "PnPCamera", "camera_covariance", "simulate_pnp", "rig_scene",
     "random_rig_scene", "ROBOT_NOISE_MODELS", "CAMERA_NOISE_MODELS",
 ]
 __all__ += ["DriftingPoses", "drifting_poses", "RobotWorldScene", "opencv_robot_world_scene"]

@@ -69,6 +69,7 @@ __all__ = [
     "body_jacobian",
     "perturb_dh",
     "kinematic_absorption",
+    "dh_error_modes",
     "PnPCamera",
     "camera_covariance",
     "simulate_pnp",
@@ -331,6 +332,52 @@ def kinematic_absorption(real, nominal=UR5_DH):
         theta_offset=np.where(ends, nominal.theta_offset, real.theta_offset),
     )
     return E, K, hybrid
+
+
+def dh_error_modes(q, dh=UR5_DH, *, length_sigma=5e-4, angle_sigma=np.deg2rad(0.05),
+                   joint_offset_sigma=np.deg2rad(0.05)):
+    """How an uncertain DH model moves the flange poses: ``robot_error_modes`` for maximum
+    likelihood.
+
+    Parameters
+    ----------
+    q : array_like, shape (n, k)
+        The stations' joint angles (radians).
+    dh : DHParameters, default UR5_DH
+        The model the robot reports its poses with.
+    length_sigma, angle_sigma, joint_offset_sigma : float
+        Standard deviations of the model's errors on every ``d`` and ``a`` (its length
+        unit), every ``alpha`` and every joint zero offset (radians): what
+        :func:`perturb_dh` draws.
+
+    Returns
+    -------
+    ndarray, shape (n, 6, 4 k)
+        Column ``j`` of pose ``i``: the flange-frame twist ``[omega, v]`` of ``FK(q_i)`` that
+        one standard deviation of parameter ``j`` (``d``, then ``a``, ``alpha``,
+        ``theta_offset``, joint by joint) causes, ``log(FK(q_i)^-1 FK'(q_i))`` to first order
+        (central differences).
+    """
+    q, _ = _joint_angles(q, dh)
+    k = dh.n_joints
+    sig = [_nonneg(name, v) for name, v in (("length_sigma", length_sigma),
+                                            ("angle_sigma", angle_sigma),
+                                            ("joint_offset_sigma", joint_offset_sigma))]
+    sigmas = np.repeat([sig[0], sig[0], sig[1], sig[2]], k)
+    base = np.stack([dh.d, dh.a, dh.alpha, dh.theta_offset])          # (4, k)
+    F_inv = geo.se3_inverse(forward_kinematics(q, dh))
+    modes = np.zeros((q.shape[0], 6, 4 * k))
+    for j in np.flatnonzero(sigmas > 0):     # one batched FK per parameter, over every pose
+        # steps of about 1e-6 of the parameter's size: central differences exact to ~1e-12
+        h = 1e-6 * max(1.0, float(np.abs(base).max()) if j < 2 * k else 1.0)
+        twists = []
+        for step in (h, -h):
+            p = base.copy()
+            p.flat[j] += step
+            moved = DHParameters(d=p[0], a=p[1], alpha=p[2], theta_offset=p[3])
+            twists.append(geo.se3_log(F_inv @ forward_kinematics(q, moved)))
+        modes[:, :, j] = (twists[0] - twists[1]) / (2.0 * h) * sigmas[j]
+    return modes
 
 
 def _identifiable(setup, X, Y, real):

@@ -8,7 +8,8 @@ default ``calibrate_hand_eye`` (maximum likelihood), with our other methods and 
 method's error to the default's (above 1: the default is better).  ``--views`` adds, for one
 model, how the median error falls as stations are added (10 to 80); ``--coverage`` the
 calibration of ``result.covariance`` (predicted over empirical standard deviation of each
-component of X's error, per model).
+component of X's error, per model), and with ``--modes`` the same for scenes with a wrong
+kinematic model calibrated with their ``robot_error_modes``.
 
 Seeds: scene ``k`` of a model uses ``random_state = seed0 + k``; the code was tuned on
 ``--seed0 0`` (seeds 0-99) and the tables of benchmarks/README.md are from the held-out seeds
@@ -27,7 +28,7 @@ import numpy as np
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.synthetic import random_rig_scene, rig_scene
+from axxb_cv.synthetic import dh_error_modes, random_rig_scene, rig_scene
 
 #: name -> keyword arguments of rig_scene (None: random_rig_scene, the mixture).
 MODELS = {
@@ -125,19 +126,37 @@ def views(model, setup, scenes, seed0, sizes=(10, 20, 40, 80)):
               f"{np.median(d[:, 1]):.3f} | {np.median(p[:, 1]):.3f} |")
 
 
-def coverage(model, setup, n, scenes, seed0):
+def model_modes(scene):
+    """``robot_error_modes`` of a scene whose robot model is wrong (its DH uncertainty, as a
+    robot's accuracy specification gives it), else None."""
+    info = scene.noise_model
+    if info["robot_noise"] != "kinematic":
+        return None
+    return dh_error_modes(info["joint_angles"], length_sigma=info["dh_length_sigma"],
+                          angle_sigma=info["dh_angle_sigma"],
+                          joint_offset_sigma=info["dh_angle_sigma"])
+
+
+def coverage(model, setup, n, scenes, seed0, modes=False):
     """Predicted / empirical std of the six components of X's right-perturbation error.
 
     Against the simulated truth, and, where the robot's kinematic model is wrong, also against
     ``scene.X_identifiable`` (the truth with the model error's constant end parts folded in,
-    which no data of the nominal model can separate from X).
+    which no data of the nominal model can separate from X).  With ``modes``, scenes with a
+    wrong kinematic model are calibrated with their ``robot_error_modes``; the row then also
+    gives the median and 90th-percentile rotation and translation errors.
     """
-    xi, xi_id, sd = [], [], []
+    xi, xi_id, sd, err = [], [], [], []
     for k in range(scenes):
         scene = scene_of(model, n, setup, seed0 + k)
+        options = {}
+        if modes and model_modes(scene) is not None:
+            options["robot_error_modes"] = model_modes(scene)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup=setup)
+            r = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, setup=setup,
+                                           **options)
+        err.append(errors(r.X, scene.X_true))
         xi.append(geo.se3_log(geo.se3_inverse(scene.X_true) @ r.X))
         xi_id.append(geo.se3_log(geo.se3_inverse(scene.X_identifiable) @ r.X))
         sd.append(np.sqrt(np.diag(r.covariance)))
@@ -148,7 +167,11 @@ def coverage(model, setup, n, scenes, seed0):
     cells = " | ".join(f"{v:.2f}" for v in ratio)
     if not np.allclose(xi, xi_id):
         cells = " | ".join(f"{v:.2f} ({w:.2f})" for v, w in zip(ratio, ratio_id))
-    print(f"| {model}, {setup} | {cells} |")
+    if modes:
+        e = np.array(err)
+        cells += (f" | {np.median(e[:, 0]):.4f} / {np.percentile(e[:, 0], 90):.4f} | "
+                  f"{np.median(e[:, 1]):.3f} / {np.percentile(e[:, 1], 90):.3f}")
+    print(f"| {model}, {setup}{' + modes' if modes else ''} | {cells} |")
     return ratio, ratio_id
 
 
@@ -161,10 +184,14 @@ def main():
     parser.add_argument("--models", nargs="*", default=list(MODELS), choices=list(MODELS))
     parser.add_argument("--views", action="store_true", help="the error against the number of views")
     parser.add_argument("--coverage", action="store_true", help="the covariance's calibration")
+    parser.add_argument("--modes", action="store_true",
+                        help="with --coverage: also calibrate scenes with a wrong kinematic model "
+                             "with their robot_error_modes (dh_error_modes)")
+    parser.add_argument("--no-tables", action="store_true", help="skip the accuracy tables")
     args = parser.parse_args()
     setups = ["eye_in_hand", "eye_to_hand"] if args.setup == "both" else [args.setup]
     for setup in setups:
-        for model in args.models:
+        for model in [] if args.no_tables else args.models:
             table(model, setup, args.poses, args.scenes, args.seed0)
     if args.views:
         for setup in setups:
@@ -176,6 +203,8 @@ def main():
         for setup in setups:
             for model in args.models:
                 coverage(model, setup, args.poses, args.scenes, args.seed0)
+                if args.modes and model in ("kinematic + pnp", "mixture"):
+                    coverage(model, setup, args.poses, args.scenes, args.seed0, modes=True)
 
 
 if __name__ == "__main__":

@@ -317,13 +317,10 @@ class _NoiseModel:
         # V = L^-1 U, and with the thin SVD V = Q s R^T,
         # (I + V V^T)^-1/2 = I - Q diag(1 - 1 / sqrt(1 + s^2)) Q^T: stable however small D is
         # (a camera covariance at its floor leaves Sigma nearly singular).
-        n = len(G)
-        V = (W @ (B @ self.modes)).reshape(6 * n, -1)
+        V = (W @ (B @ self.modes)).reshape(6 * len(G), -1)
         Q, sv, _ = np.linalg.svd(V, full_matrices=False)
         shrink = 1.0 - 1.0 / np.sqrt(1.0 + sv * sv)
-        full = np.zeros((6 * n, 6 * n))
-        for i in range(n):      # blockdiag(L_i^-1) (a (6 n)^2 matrix, built once per fit)
-            full[6 * i:6 * i + 6, 6 * i:6 * i + 6] = W[i]
+        full = _block_diagonal(W)
         return full - (Q * shrink) @ (Q.T @ full)
 
     def robot_share(self, G, X, t_hat):
@@ -340,6 +337,14 @@ class _NoiseModel:
             return np.broadcast_to(self.camera, (n, 6, 6))
         B = _robot_map(G, X, t_hat, self.setup)
         return self.camera + B @ self.robot @ np.swapaxes(B, 1, 2)
+
+
+def _block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """The (6 n, 6 n) block-diagonal matrix of ``blocks (n, 6, 6)``."""
+    n = len(blocks)
+    full = np.zeros((n, 6, n, 6))
+    full[np.arange(n), :, np.arange(n), :] = blocks
+    return full.reshape(6 * n, 6 * n)
 
 
 def _robot_map(G, X, t_hat, setup):
@@ -422,10 +427,7 @@ def _correlated_moment(problem: _Problem, noise: _NoiseModel, r, J, t_hat) -> np
     n = len(r)
     W = problem.W                                         # (6 n, 6 n), W^T W = A
     A = W.T @ W
-    D = np.zeros((6 * n, 6 * n))
-    blocks = noise.blocks(problem.G, problem.X0, t_hat)
-    for i in range(n):
-        D[6 * i:6 * i + 6, 6 * i:6 * i + 6] = blocks[i]
+    D = _block_diagonal(noise.blocks(problem.G, problem.X0, t_hat))
     Jf = J.reshape(6 * n, problem.n_params)
     Jw = W @ Jf
     P = np.linalg.pinv(gram_rows(Jw, Jw))
@@ -514,8 +516,9 @@ def _check_covariances(name, value, shape, length_scale):
     return S * D[:, None] * D[None, :]
 
 
-# The covariance of correlated residuals is one (6 n, 6 n) matrix: at most this many poses.
-MAX_POSES_WITH_MODES = 1000
+# The covariance of correlated residuals is one (6 n, 6 n) matrix (and the camera noise's
+# update takes products of them): at most this many poses, 26 MB per matrix.
+MAX_POSES_WITH_MODES = 300
 
 
 def _check_modes(value, n, length_scale):
@@ -593,7 +596,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         different poses are then correlated, ``Cov(r_i, r_j) = B_i M_i M_j^T B_j^T``: the fit
         weighs the poses by the whole (6 n, 6 n) covariance (the model errors marginalised
         out) and ``covariance`` includes what they leave unresolved, which no per-pose noise
-        can describe (a model error that moves every pose alike biases X).
+        can describe (a model error that moves every pose alike biases X).  At most
+        ``MAX_POSES_WITH_MODES`` (300) poses.
     setup : {"eye_in_hand", "eye_to_hand"}
         Where the robot's flange frame is (for the robot's noise): supplied by
         :func:`axxb_cv.calibrate_hand_eye`.

@@ -14,8 +14,10 @@ A CSV file
     takes them; a relative path is relative to the manifest's folder).  Optional columns set
     an option of ``axxb-realign`` for that recording, named by its keyword
     (:data:`RECORDING_OPTIONS`: ``method``, ``max_offset``, ``eye_convention``,
-    ``hand_time_scale``, ``estimate_scale``, ``strict``, ...) and holding what the flag would
-    take (``cam2target``, ``20``, ``1e-9``; ``true`` / ``false`` for the switches).  An empty
+    ``hand_time_scale``, ``estimate_scale``, ``clock_model`` (``--clock-drift``),
+    ``hand_frames`` and ``hand_topic`` for bags, ``strict``, ...) and holding what the flag
+    would take (``cam2target``, ``20``, ``1e-9``, ``"base_link,tool0"``; ``true`` /
+    ``false`` for the switches).  An empty
     cell leaves the option at the batch's default.  Blank lines and lines whose first cell
     starts with ``#`` are skipped.
 A folder
@@ -121,11 +123,17 @@ REQUIRED_COLUMNS = ("name", "hand", "eye")
 #: ``-o``, ``--plot``) and ``--progress`` are the batch's own.
 RECORDING_OPTIONS = ("format", "eye_convention", "setup", "method", "max_offset", "delta", "subsample",
                      "max_pairs", "time_scale", "hand_time_scale", "eye_time_scale", "estimate_scale",
-                     "strict")
-#: The options of :data:`RECORDING_OPTIONS` that are switches (``true`` / ``false`` cells).
-#: ``strict`` is a switch of the command without a library keyword, so FLAGS does not list it.
-SWITCH_OPTIONS = frozenset(SWITCHES) | {"strict"}
-_EXTRA_FLAGS = {"strict": "--strict"}
+                     "clock_model", "columns", "hand_columns", "eye_columns", "hand_topic", "eye_topic",
+                     "hand_frames", "eye_frames", "receive_time", "strict")
+#: The options of :data:`RECORDING_OPTIONS` that are switches (``true`` / ``false`` cells;
+#: ``clock_model`` is ``--clock-drift``).  ``strict`` and ``receive_time`` are switches of the
+#: command without a library keyword, so FLAGS does not list them.
+SWITCH_OPTIONS = frozenset(SWITCHES) | {"strict", "receive_time"}
+# The command's flags for bags (a topic, or "PARENT,CHILD" tf frames: quote the cell) and
+# the switches above.
+_EXTRA_FLAGS = {"strict": "--strict", "receive_time": "--receive-time",
+                "hand_topic": "--hand-topic", "eye_topic": "--eye-topic",
+                "hand_frames": "--hand-frames", "eye_frames": "--eye-frames"}
 #: The summary CSV written to the output folder.
 SUMMARY_NAME = "summary.csv"
 #: Columns of the summary CSV.  ``tx, ty, tz`` is X's translation (the input length unit),
@@ -190,8 +198,9 @@ class DuplicateNameError(ManifestError):
 def option_flag(keyword: str) -> str:
     """The ``axxb-realign`` flag of the option ``keyword`` of :data:`RECORDING_OPTIONS`."""
     for stream in ("hand", "eye"):
-        if keyword == f"{stream}_time_scale":
-            return STREAM_FLAGS[("time_scale", stream)]
+        for name in ("time_scale", "columns"):
+            if keyword == f"{stream}_{name}":
+                return STREAM_FLAGS[(name, stream)]
     return FLAGS.get(keyword) or _EXTRA_FLAGS[keyword]
 
 

@@ -299,3 +299,28 @@ def test_options_resolve_cells_over_defaults(tmp_path):
     assert b.argv("r.json") == [str(elsewhere), str(manifest.parent / "e.csv"), "--method=andreff",
                                 "--max-offset=7.5", "--delta=-0.25", "--estimate-scale", "--json", "r.json",
                                 "--no-progress"]
+
+
+def test_the_sample_manifest_of_the_readme_runs(tmp_path):
+    # sample_data/fleet.csv: the sample streams twice (the second with method=park and the
+    # drift model) and the sample bag (frames in quoted cells); the streams' offset is 1.234 s.
+    pytest.importorskip("rosbags")
+    manifest = os.path.join(os.path.dirname(__file__), os.pardir, "sample_data", "fleet.csv")
+    report = run_batch(manifest, output_dir=tmp_path, workers=0, progress=False)
+    assert [r.name for r in report.results] == ["streams", "streams_park_drift", "bag"]
+    assert report.exit_code == 0, [r.error for r in report.results]
+    assert all(abs(r.delta_s - 1.234) < 2e-3 for r in report.results)
+    drift = json.loads((tmp_path / "streams_park_drift.json").read_text())
+    assert drift["method"] == "park" and drift["clock_model"]["model"] == "offset+drift"
+    assert json.loads((tmp_path / "streams.json").read_text())["clock_model"]["model"] == "offset"
+
+
+def test_bag_and_drift_options_are_manifest_columns():
+    for keyword in ("hand_frames", "eye_frames", "hand_topic", "eye_topic", "receive_time",
+                    "clock_model", "hand_columns", "eye_columns", "columns"):
+        assert keyword in fleet.RECORDING_OPTIONS
+    rec = fleet.Recording("r", "/a.bag", "/a.bag", (("clock_model", "true"), ("hand_frames", "base_link,tool0"),
+                                                     ("receive_time", "true"), ("eye_columns", "t,x,y,z,qx,qy,qz,qw")))
+    assert rec.argv("/o.json") == ["/a.bag", "/a.bag", "--clock-drift", "--hand-frames=base_link,tool0",
+                                   "--receive-time", "--eye-columns=t,x,y,z,qx,qy,qz,qw",
+                                   "--json", "/o.json", "--no-progress"]

@@ -919,9 +919,12 @@ def _run_tasks(tasks, scheduler, workers, done) -> str:
         from distributed import Client, LocalCluster
 
         # Loopback only: the workers are this machine's, and nothing else should reach them.
+        # Their logs are silenced below CRITICAL: a recording's failure comes back through its
+        # future, and what dask logs as an ERROR here is its own teardown race (a worker's
+        # heartbeat to the scheduler that is closing), with a traceback that is no news.
         with _worker_environment(), \
                 LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                             dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                             dashboard_address=None, silence_logs=logging.CRITICAL) as cluster, \
                 Client(cluster, set_as_default=False) as client:
             _on_dask(client, tasks, done)
         return f"{n} local worker process{'es' * (n > 1)} (dask)"

@@ -119,13 +119,21 @@ def pose_fit(G: np.ndarray, C: np.ndarray, X: np.ndarray, pairs) -> Fit:
     # Per pose the rows of R_G, R_C and Y side by side (n, 27): only norms of differences are
     # needed, so any fixed flattening serves; the differences are one product.
     P = np.concatenate([RG, RC, RG @ RX @ RC], axis=1).reshape(n, 27)
-    D = (_difference_matrix(n, i, j) @ P).reshape(m, 3, 9)
+    if n <= _DIFFERENCE_PRODUCT_MAX_POSES:
+        D = (_difference_matrix(n, i, j) @ P).reshape(m, 3, 9)
+    else:
+        D = (P[i] - P[j]).reshape(m, 3, 9)
     half_chord = np.sqrt(np.einsum("mkd,mkd->km", D, D)) * (0.5 / math.sqrt(2.0))
     theta = 2.0 * np.arcsin(np.minimum(half_chord, 1.0))       # [angle A, angle B, residual]
     gap = theta[0] - theta[1]
     res = theta[2]
     return Fit(math.degrees(math.sqrt(float(res @ res) / m)),
                math.degrees(math.sqrt(float(gap @ gap) / m)))
+
+
+# Up to this many poses the differences P[i] - P[j] are one product with an (m, n) matrix of
+# +-1 (cheaper than two gathers for a few dozen rows); beyond, that matrix grows as n^2.
+_DIFFERENCE_PRODUCT_MAX_POSES = 64
 
 
 def _difference_matrix(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:

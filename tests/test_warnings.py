@@ -171,3 +171,22 @@ def test_random_state_reaches_the_selector():
                                    select="ransac", random_state=0)
     np.testing.assert_array_equal(a.X, b.X)
     assert a.extras["selection"]["estimator"].random_state == 0
+
+
+@pytest.mark.parametrize("n", [10, 64, 65, 300])
+def test_the_consistency_fit_is_that_of_the_formed_motions(n):
+    # pose_fit works on per-pose matrices (one product below 65 poses, gathers above); it
+    # must give the RMS residual angle and angle gap of the motions themselves.
+    from axxb_cv.consistency import check_pairs, pose_fit
+
+    scene = _noisy(n=n, seed=3)
+    G, C, X = scene.T_gripper2base, scene.T_target2cam, scene.X_true
+    pairs = check_pairs(n)
+    fit = pose_fit(G, C, X, pairs)
+    i, j = pairs[:, 0], pairs[:, 1]
+    A = geo.se3_inverse(G[j]) @ G[i]
+    B = C[j] @ geo.se3_inverse(C[i])
+    residual = geo.rotation_angle(np.swapaxes(A[:, :3, :3] @ X[:3, :3], 1, 2) @ X[:3, :3] @ B[:, :3, :3])
+    gap = geo.rotation_angle(A[:, :3, :3]) - geo.rotation_angle(B[:, :3, :3])
+    assert fit.rms_residual_deg == pytest.approx(np.degrees(np.sqrt(np.mean(residual ** 2))), rel=1e-9)
+    assert fit.angle_consistency_deg == pytest.approx(np.degrees(np.sqrt(np.mean(gap ** 2))), rel=1e-7)

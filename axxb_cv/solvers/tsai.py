@@ -59,6 +59,9 @@ def solve_tsai(motions: PoseMotions):
     # |P|^2 / 4 = sin^2(theta/2) = 1 - w^2 must lie in [lo, hi]: w^2 in [1 - hi, 1 - lo].
     w2_lo, w2_hi = 1.0 - (P_MAX / 2) ** 2, 1.0 - (P_MIN / 2) ** 2
 
+    if pairs.explicit:
+        return _solve_explicit(motions, w2_lo, w2_hi)
+
     def informative_mask(wa, wb):
         a, b = wa * wa, wb * wb
         return (a >= w2_lo) & (a <= w2_hi) & (b >= w2_lo) & (b <= w2_hi)
@@ -79,8 +82,6 @@ def solve_tsai(motions: PoseMotions):
             F = informative_mask(motions.w_A(block), motions.w_B(block))
         return F.astype(float)
 
-    if pairs.explicit:
-        return _solve_explicit(motions, w2_lo, w2_hi)
     vA = motions.quat_A().map(_VECTOR_PART)
     vB = motions.quat_B().map(_VECTOR_PART)
     count, Mgg, Mcc, Mgc = pair_sums(

@@ -367,9 +367,11 @@ def dh_error_modes(q, dh=UR5_DH, *, length_sigma=5e-4, angle_sigma=np.deg2rad(0.
     base = np.stack([dh.d, dh.a, dh.alpha, dh.theta_offset])          # (4, k)
     F_inv = geo.se3_inverse(forward_kinematics(q, dh))
     modes = np.zeros((q.shape[0], 6, 4 * k))
+    # Central differences with steps of 1e-6 of the arm's size (lengths) or of a radian:
+    # their truncation error (~h^2) and rounding error (~eps / h) are both ~1e-12 relative.
+    length_step = 1e-6 * max(1.0, float(np.abs(base[:2]).max()))
     for j in np.flatnonzero(sigmas > 0):     # one batched FK per parameter, over every pose
-        # steps of about 1e-6 of the parameter's size: central differences exact to ~1e-12
-        h = 1e-6 * max(1.0, float(np.abs(base).max()) if j < 2 * k else 1.0)
+        h = length_step if j < 2 * k else 1e-6
         twists = []
         for step in (h, -h):
             p = base.copy()

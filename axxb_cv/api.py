@@ -397,6 +397,24 @@ def _in_robot_unit(G, C, motions: PoseMotions, extras: dict, pairs):
     return C, PoseMotions(G, C, pairs)
 
 
+# Options with one entry per pose (first axis), which follow a selection of the poses.
+_PER_POSE_OPTIONS = ("pose_covariances", "robot_error_modes")
+
+
+def _options_of_poses(options: dict, used: np.ndarray, n: int) -> dict:
+    """``options`` with the per-pose ones restricted to the poses ``used`` of ``n``."""
+    out = dict(options)
+    for key in _PER_POSE_OPTIONS:
+        if out.get(key) is None:
+            continue
+        value = np.asarray(out[key], dtype=float)
+        if value.ndim == 0 or value.shape[0] != n:
+            raise InvalidInputError(f"{key} must have one entry per pose ({n} on the first axis), "
+                                    f"got shape {value.shape}")
+        out[key] = value[used]
+    return out
+
+
 def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
     """:func:`solve_full`, and for Tsai near its singular point a regular re-solve.
 
@@ -523,6 +541,8 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         solving = report
     solving_G = G[used] if solving is not report else G
     solving_C = C[used] if solving is not report else C
+    if solving is not report:
+        options = _options_of_poses(options, used, n)
     solving_pairs = solving.pairs.index_pairs()
     solution, note = _solve_regular(solving, solving_G, solving_C, solving_pairs, name, options)
     C, report = _in_robot_unit(G, C, report, solution.extras, chosen)

@@ -221,3 +221,26 @@ def test_refinement_does_not_lose_to_its_start_when_translations_are_poor(camera
         equal.append(transform_errors(fixed, scene.X_true)[0] / start)
     assert np.median(ratios) < 1.1, np.median(ratios)
     assert np.median(equal) > 2.0, np.median(equal)   # what the weighting fixes
+
+
+@pytest.mark.parametrize("option", ["pose_covariances", "robot_error_modes"])
+def test_per_pose_options_follow_a_selection_of_the_poses(option):
+    # A selector may drop poses; maximum likelihood then solves on the kept ones, and an option
+    # with one entry per pose must be restricted to them (not refused for its length).
+    scene = rig_scene(15, robot_noise="kinematic", camera_noise="anisotropic", random_state=8)
+    G, C = scene.T_gripper2base, scene.T_target2cam
+    if option == "pose_covariances":
+        value = scene.noise_model["camera_covariance"] * np.linspace(0.5, 2.0, 15)[:, None, None]
+    else:
+        value = _modes_of(scene)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        selected = axxb_cv.calibrate_hand_eye(G, C, select="info", **{option: value})
+        used = np.asarray(selected.extras["selection"]["used_poses"])
+        direct = axxb_cv.calibrate_hand_eye(G[used], C[used], **{option: value[used]})
+    assert len(used) < 15
+    # The same problem from other closed-form starts (those of the selected pairs): the same
+    # minimum, to the noise estimate's stopping tolerance (X's noise is ~1e-4 here).
+    np.testing.assert_allclose(selected.X, direct.X, atol=1e-6)
+    with pytest.raises(InvalidInputError, match="one entry per pose"):
+        axxb_cv.calibrate_hand_eye(G, C, select="info", **{option: value[:10]})

@@ -42,6 +42,9 @@ _SETUPS = ("eye_in_hand", "eye_to_hand")
 # the covariance changes by less than this fraction, or after _MAX_ROUNDS fits.
 _NOISE_RTOL = 1e-3
 _MAX_ROUNDS = 8
+# With shared robot-model errors the update is an EM step, which converges linearly (the
+# covariance changes by 10-70 % of the previous change per round): it gets more rounds.
+_MAX_ROUNDS_CORRELATED = 40
 # Lower bound of an estimated standard deviation (rad, normalised length): noise-free data
 # leave rounding-level residuals, and a zero would make the weights infinite.
 _NOISE_FLOOR = 1e-12
@@ -697,7 +700,8 @@ def solve_maximum_likelihood(motions: PoseMotions, *, noise_model: str = "camera
         X, Y = problem.transforms(x)
         scale = None if scale is None else problem.scale(x)
         base = None
-        if estimate is None or not any(estimate) or fits >= _MAX_ROUNDS:
+        rounds = _MAX_ROUNDS if noise.modes is None else _MAX_ROUNDS_CORRELATED
+        if estimate is None or not any(estimate) or fits >= rounds:
             break
         around = _problem_at(G, C, X, Y, noise, None, scale)
         new = _camera_update(around, noise, model, loss, first=fits == 1)

@@ -17,7 +17,7 @@ from .diagnostics import motion_diagnostics
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import PoseMotions
 from .outliers import outlier_poses as flag_outlier_poses
-from .residuals import motion_residuals
+from .residuals import ResidualSummary, motion_residuals
 from .selectors import make_selector, selector_label, selector_names
 from .solvers import Solution, solve_full, solve_sets
 
@@ -30,7 +30,7 @@ SCALE_METHODS = ("andreff", "maximum_likelihood")
 
 
 @dataclass(eq=False)
-class HandEyeResult:
+class HandEyeResult(ResidualSummary):
     """The calibrated transform and how well the motions agree with it.
 
     Attributes
@@ -89,16 +89,6 @@ class HandEyeResult:
     @property
     def translation_residuals(self) -> np.ndarray:
         return self._ensure_residuals()[1]
-
-    @property
-    def rms_rotation_deg(self) -> float:
-        r = self.rotation_residuals_deg
-        return float(np.sqrt(np.mean(r * r)))
-
-    @property
-    def rms_translation(self) -> float:
-        r = self.translation_residuals
-        return float(np.sqrt(np.mean(r * r)))
 
     @property
     def covariance(self) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 from . import geometry as geo
 from .motions import HAMILTON, PoseMotions
 
-__all__ = ["motion_residuals", "residual_blocks", "dense_row_blocks"]
+__all__ = ["motion_residuals", "residual_blocks", "dense_row_blocks", "ResidualSummary"]
 
 # Pair entries per block: 128 kB per float64 temporary, so that a block's dozen temporaries
 # stay in the cache (measured at 1,000 poses: 30 ms for 2^14 or 2^15 entries, 60 ms for 2^18),
@@ -173,3 +173,20 @@ def motion_residuals(motions: PoseMotions, X: np.ndarray):
         np.multiply(t, motions.length_scale, out=trans[s:e])
         s = e
     return rot, trans
+
+
+class ResidualSummary:
+    """The RMS properties of a result with ``rotation_residuals_deg`` and
+    ``translation_residuals`` (per motion or per station): shared by the result classes."""
+
+    @property
+    def rms_rotation_deg(self) -> float:
+        """RMS of ``rotation_residuals_deg`` (degrees)."""
+        r = self.rotation_residuals_deg
+        return float(np.sqrt(np.mean(r * r)))
+
+    @property
+    def rms_translation(self) -> float:
+        """RMS of ``translation_residuals`` (input length unit)."""
+        r = self.translation_residuals
+        return float(np.sqrt(np.mean(r * r)))

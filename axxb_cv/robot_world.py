@@ -79,6 +79,7 @@ from . import geometry as geo
 from .consistency import check_pairs, pose_fit
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import HAMILTON, PoseMotions, translation_rms
+from .residuals import ResidualSummary
 from .validation import as_pose_arguments, as_transform_batch, check_pose_count
 
 __all__ = [
@@ -773,7 +774,7 @@ def closed_form_covariance(A, B, X, Z, translation_weight=0.0):
 
 
 @dataclass(eq=False)
-class RobotWorldResult:
+class RobotWorldResult(ResidualSummary):
     """The calibrated X and Z of ``A_i X = Z B_i`` and how well the poses agree with them.
 
     Attributes
@@ -814,18 +815,6 @@ class RobotWorldResult:
     covariance: np.ndarray
     diagnostics: list = field(default_factory=list)
     extras: dict = field(default_factory=dict)
-
-    @property
-    def rms_rotation_deg(self) -> float:
-        """RMS of :attr:`rotation_residuals_deg` (degrees)."""
-        r = self.rotation_residuals_deg
-        return float(np.sqrt(np.mean(r * r)))
-
-    @property
-    def rms_translation(self) -> float:
-        """RMS of :attr:`translation_residuals` (input length unit)."""
-        r = self.translation_residuals
-        return float(np.sqrt(np.mean(r * r)))
 
     @property
     def scale(self) -> float | None:

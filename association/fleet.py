@@ -106,7 +106,7 @@ from dataclasses import dataclass, field
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.optional_dependencies import has_extra, require_extra
 
-from .io import _current_umask, _publish, _temp_file_beside
+from .io import _current_umask, _publish, _read_utf8, _temp_file_beside
 from .options import FLAGS, STREAM_FLAGS, SWITCHES, hinted
 
 __all__ = [
@@ -492,15 +492,7 @@ def _options_of(cells: dict, defaults: dict, checker, path, line) -> tuple:
 
 def _read_csv_manifest(path: str, defaults: dict, checker) -> list:
     folder = os.path.dirname(os.path.abspath(path))
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise ManifestError(path, None, f"cannot read the manifest ({exc.strerror or exc})") from None
-    try:
-        text = raw.decode("utf-8-sig")  # a byte-order mark, as spreadsheet programs write
-    except UnicodeDecodeError as exc:
-        raise ManifestError(path, None, f"not a UTF-8 text file (byte {exc.start})") from None
+    text = _read_utf8(path, lambda message: ManifestError(path, None, message), "manifest")
     reader = csv.reader(io.StringIO(text, newline=""))
     header, header_line, rows = None, None, []
     for cells in reader:

@@ -465,6 +465,23 @@ def _diagnose(path, fmt, lines, n_fields=8, order=tuple(range(8)), header=False)
     raise PoseFileError(path, None, "the file could not be parsed, but no line breaks a rule (please report)")
 
 
+def _read_utf8(path: str, error, what: str) -> str:
+    """The text of a UTF-8 file, without a byte-order mark (as spreadsheet programs write one).
+
+    ``error(message)`` builds the exception raised when the ``what`` ("file", "manifest")
+    cannot be read or is not UTF-8; the message says why.
+    """
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise error(f"cannot read the {what} ({exc.strerror or exc})") from exc
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"not a UTF-8 text file (byte {exc.start} is 0x{raw[exc.start]:02x})") from None
+
+
 def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, max_gap: float | None = None,
                time_scale: float = 1.0, name: str | None = None) -> PoseStream:
     """Read a pose stream from a CSV or TUM file.
@@ -525,15 +542,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         raise InvalidInputError(hinted(hint("time_scale", time_scale), "; expected a positive number of seconds "
                                        "per unit"))
     wanted = _parse_columns(columns)
-    try:
-        with open(p, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise PoseFileError(p, None, f"cannot read the file ({exc.strerror or exc})") from exc
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise PoseFileError(p, None, f"not a UTF-8 text file (byte {exc.start} is 0x{raw[exc.start]:02x})") from None
+    text = _read_utf8(p, lambda message: PoseFileError(p, None, message), "file")
 
     # The first line that carries data or a header decides the format and the header; the
     # rest is parsed by numpy in one pass.  Line numbers are only worked out for messages.

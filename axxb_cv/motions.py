@@ -360,7 +360,7 @@ class PoseMotions:
             t = self._explicit_motions()[1]
             return t[:m] if name == "trans_A" else t[m:]
         if name in ("quat_A", "quat_B"):
-            qAB = self._explicit_quaternions()
+            qAB = self.explicit_quaternion_pairs()
             return qAB[:, :4] if name == "quat_A" else qAB[:, 4:]
         return self.pairs.evaluate(*build())
 
@@ -413,20 +413,15 @@ class PoseMotions:
         ``q_A = conj(q_Gj) q_Gi`` and ``q_B = q_Cj conj(q_Ci)`` (scalar first; the sign of each
         follows the poses' quaternions); views of one cached array (do not modify).
         """
-        q = self._explicit_quaternions()
+        q = self.explicit_quaternion_pairs()
         return q[:, :4], q[:, 4:]
 
     def explicit_quaternion_pairs(self) -> np.ndarray:
         """``[q_A, q_B]`` per pair ``(m, 8)`` of a small (explicit) pair set, computed once.
 
-        What :meth:`explicit_quaternions` gives side by side (a read-only view: copy to modify).
-        """
-        return self._explicit_quaternions()
-
-    def _explicit_quaternions(self) -> np.ndarray:
-        """``[q_A, q_B]`` per pair ``(m, 8)``: both sides' quaternion products in one evaluation.
-
-        The features ``[q_G, q_C]`` with the block-diagonal coefficients of both products.
+        What :meth:`explicit_quaternions` gives side by side, from both sides' quaternion
+        products in one evaluation (the features ``[q_G, q_C]`` with the block-diagonal
+        coefficients of both products); a read-only array: copy to modify.
         """
         cache = self.__dict__.setdefault("_pair_cache", {})
         if "quaternions" not in cache:
@@ -545,7 +540,7 @@ class PoseMotions:
 
     def _explicit_axis_scatters(self) -> np.ndarray:
         """Both scatters ``(2, 3, 3)`` from the per-pair quaternions, in one product."""
-        v = self._explicit_quaternions().reshape(-1, 2, 4)[:, :, 1:]
+        v = self.explicit_quaternion_pairs().reshape(-1, 2, 4)[:, :, 1:]
         return np.einsum("mki,mkj->kij", v, v)
 
     def require_informative_rotations(self) -> None:

@@ -312,10 +312,10 @@ class _NoiseModel:
         the poses."""
         if not self.depends_on_pose:
             return _whitening(self.camera)
-        W = _whitening(self.blocks(G, X, t_hat))
+        B = _robot_map(G, X, t_hat, self.setup)
+        W = _whitening(self.blocks(G, X, t_hat, B))
         if self.modes is None:
             return W
-        B = _robot_map(G, X, t_hat, self.setup)
         # Sigma = D + U U^T with D = blockdiag(L_i L_i^T): Sigma = L (I + V V^T) L^T with
         # V = L^-1 U, and with the thin SVD V = Q s R^T,
         # (I + V V^T)^-1/2 = I - Q diag(1 - 1 / sqrt(1 + s^2)) Q^T: stable however small D is
@@ -333,12 +333,13 @@ class _NoiseModel:
         B = _robot_map(G, X, t_hat, self.setup)
         return (B @ self.robot @ np.swapaxes(B, 1, 2)).mean(axis=0)
 
-    def blocks(self, G, X, t_hat):
-        """The per-pose covariances without the shared model errors, (n, 6, 6)."""
-        n = len(G)
+    def blocks(self, G, X, t_hat, B=None):
+        """The per-pose covariances without the shared model errors, (n, 6, 6); ``B`` the
+        robot map at ``(G, X, t_hat)`` when the caller has it."""
         if self.robot is None:
-            return np.broadcast_to(self.camera, (n, 6, 6))
-        B = _robot_map(G, X, t_hat, self.setup)
+            return np.broadcast_to(self.camera, (len(G), 6, 6))
+        if B is None:
+            B = _robot_map(G, X, t_hat, self.setup)
         return self.camera + B @ self.robot @ np.swapaxes(B, 1, 2)
 
 

@@ -47,8 +47,8 @@ from axxb_cv.estimator import SelectorMixin
 
 from .ransac import recording_pairs
 from .vector_quantization import (
-    _check_int, _codebook, _eligibility, _embedding_to_axes, _largest_per_cell, _pose_pairs, _selected_mask,
-    _shared_params,
+    _OpenPool, _check_int, _codebook, _eligibility, _embedding_to_axes, _largest_per_cell, _pose_pairs,
+    _selected_mask, _shared_params,
 )
 
 __all__ = ["InformationSelector", "motion_information"]
@@ -116,16 +116,12 @@ def _greedy_d_optimal(axes, weights, n_select, min_separation, pose_pairs, max_u
     eigen-decomposition per step, and the gains of all open motions in a few vector
     operations.
     """
-    p = len(axes)
     M = _SINGULAR_FLOOR * float(np.max(weights)) * np.eye(3)
-    limit = np.sin(min_separation) ** 2
-    nearest = np.full(p, 1.0)                # sin^2 of the angle to the nearest chosen axis
-    open_ = weights > 0
-    uses = None if pose_pairs is None else np.zeros(int(pose_pairs.max()) + 1, dtype=np.intp)
-    order, sep, gains = [], [], []
+    pool = _OpenPool(axes, weights > 0, min_separation, pose_pairs, max_uses)
+    gains = []
     # A loop over the chosen motions (tens), each step vectorised over the pool.
     for _ in range(n_select):
-        idx = np.flatnonzero(open_)
+        idx = pool.indices()
         if idx.size == 0:
             break
         lam, V = np.linalg.eigh(M)
@@ -135,21 +131,11 @@ def _greedy_d_optimal(axes, weights, n_select, min_separation, pose_pairs, max_u
                 + np.log(np.maximum(np.sum(y2 * (lam / (lam + c)), axis=1), 1e-300)))
         best = int(np.argmax(gain))
         nxt = int(idx[best])
-        order.append(nxt)
         gains.append(float(gain[best]))
-        sep.append(float(np.arcsin(np.sqrt(nearest[nxt]))) if len(order) > 1 else np.pi / 2)
+        pool.take(nxt)
         n = axes[nxt]
         M = M + weights[nxt] * (np.eye(3) - np.outer(n, n))
-        # Close what the choice rules out: itself, near-parallel axes, used poses.
-        sin2 = 1.0 - np.clip((axes @ n) ** 2, 0.0, 1.0)
-        nearest = np.minimum(nearest, sin2)
-        open_[nxt] = False
-        open_ &= nearest >= limit
-        if uses is not None:
-            uses[pose_pairs[nxt]] += 1
-            full = uses >= max_uses
-            open_ &= ~(full[pose_pairs[:, 0]] | full[pose_pairs[:, 1]])
-    return np.asarray(order, dtype=np.intp), np.asarray(sep), np.asarray(gains)
+    return np.asarray(pool.order, dtype=np.intp), np.asarray(pool.separation), np.asarray(gains)
 
 
 class InformationSelector(SelectorMixin):

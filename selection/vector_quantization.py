@@ -597,40 +597,61 @@ def _greedy_information(axes, angles, cells, n_select, per_cell, min_separation,
     separation : ndarray, shape (k,)
         Angle (radians) of each chosen axis to the nearest earlier one (pi / 2 for the first).
     """
-    p = len(axes)
     info = (angles ** 2)[:, None, None] * (np.eye(3) - axes[:, :, None] * axes[:, None, :])
     # Eigenvalue floor while the sum is rank-deficient: far below any real contribution.
     floor = 1e-12 * float(np.max(angles) ** 2)
-    limit = np.sin(min_separation) ** 2
     M = np.zeros((3, 3))
-    nearest = np.full(p, 1.0)                # sin^2 of the angle to the nearest chosen axis
-    open_ = np.ones(p, dtype=bool)
+    pool = _OpenPool(axes, np.ones(len(axes), dtype=bool), min_separation, pose_pairs, max_uses)
     cell_count = np.zeros(int(cells.max()) + 1, dtype=np.intp)
-    uses = None if pose_pairs is None else np.zeros(int(pose_pairs.max()) + 1, dtype=np.intp)
-    order, sep = [], []
     # A loop over the chosen motions (tens), each step vectorised over the pool.
     for _ in range(n_select):
-        idx = np.flatnonzero(open_)
+        idx = pool.indices()
         if idx.size == 0:
             break
-        if not order:
+        if not pool.order:
             nxt = int(idx[np.argmax(angles[idx])])
         else:
             lam = np.linalg.eigvalsh(M + info[idx])
             nxt = int(idx[np.argmin(np.sum(1.0 / np.maximum(lam, floor), axis=1))])
-        order.append(nxt)
-        sep.append(float(np.arcsin(np.sqrt(nearest[nxt]))) if len(order) > 1 else np.pi / 2)
+        pool.take(nxt)
         M += info[nxt]
-        # Close what the choice rules out: itself, near-parallel axes, a full cell, used poses.
-        sin2 = 1.0 - np.clip((axes @ axes[nxt]) ** 2, 0.0, 1.0)
-        nearest = np.minimum(nearest, sin2)
-        open_[nxt] = False
-        open_ &= nearest >= limit
         cell_count[cells[nxt]] += 1
-        if cell_count[cells[nxt]] >= per_cell:
-            open_ &= cells != cells[nxt]
-        if uses is not None:
-            uses[pose_pairs[nxt]] += 1
-            full = uses >= max_uses
-            open_ &= ~(full[pose_pairs[:, 0]] | full[pose_pairs[:, 1]])
-    return np.asarray(order, dtype=np.intp), np.asarray(sep)
+        if cell_count[cells[nxt]] >= per_cell:      # a full cell closes too
+            pool.open &= cells != cells[nxt]
+    return np.asarray(pool.order, dtype=np.intp), np.asarray(pool.separation)
+
+
+class _OpenPool:
+    """The pool members a greedy selection may still choose, and what it has chosen.
+
+    Choosing a member closes it, every member whose axis lies within ``min_separation``
+    (radians) of its axis, and, with ``pose_pairs``, every member of a pose used
+    ``max_uses`` times.  ``order`` holds the chosen indices and ``separation`` the angle of
+    each chosen axis to the nearest earlier one (pi / 2 for the first).
+    """
+
+    def __init__(self, axes, open_, min_separation, pose_pairs, max_uses):
+        self.axes = axes
+        self.open = open_
+        self.limit = np.sin(min_separation) ** 2
+        self.nearest = np.full(len(axes), 1.0)   # sin^2 of the angle to the nearest chosen axis
+        self.pose_pairs = pose_pairs
+        self.max_uses = max_uses
+        self.uses = None if pose_pairs is None else np.zeros(int(pose_pairs.max()) + 1, dtype=np.intp)
+        self.order, self.separation = [], []
+
+    def indices(self) -> np.ndarray:
+        return np.flatnonzero(self.open)
+
+    def take(self, k: int) -> None:
+        self.order.append(k)
+        self.separation.append(float(np.arcsin(np.sqrt(self.nearest[k]))) if len(self.order) > 1
+                               else np.pi / 2)
+        sin2 = 1.0 - np.clip((self.axes @ self.axes[k]) ** 2, 0.0, 1.0)
+        self.nearest = np.minimum(self.nearest, sin2)
+        self.open[k] = False
+        self.open &= self.nearest >= self.limit
+        if self.uses is not None:
+            self.uses[self.pose_pairs[k]] += 1
+            full = self.uses >= self.max_uses
+            self.open &= ~(full[self.pose_pairs[:, 0]] | full[self.pose_pairs[:, 1]])

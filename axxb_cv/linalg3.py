@@ -9,7 +9,10 @@ functions take one matrix.
 The eigenvalues for the rank tests stay with LAPACK (:func:`numpy.linalg.eigvalsh`): the
 trigonometric closed form for 3x3 eigenvalues loses half the digits of the small ones where
 two eigenvalues nearly coincide, which is exactly the rank-deficient case those tests must
-see.
+see.  What is done here is cheaper and cannot be wrong: :func:`eigenvalue_ratio_bounds` gives
+*lower bounds* of the eigenvalue ratios from the matrix's invariants, with the rounding of
+their evaluation accounted for, so that a rank test can pass a clearly well-conditioned
+matrix without LAPACK and leave every doubtful one to it.
 """
 from __future__ import annotations
 
@@ -17,7 +20,9 @@ import math
 
 import numpy as np
 
-__all__ = ["solve_spd3"]
+__all__ = ["eigenvalue_ratio_bounds", "solve_spd3"]
+
+_EPS = np.finfo(float).eps
 
 
 def solve_spd3(S, rhs) -> np.ndarray:
@@ -64,3 +69,53 @@ def solve_spd3(S, rhs) -> np.ndarray:
 
 def _general_solve(rows, rhs) -> np.ndarray:
     return np.linalg.solve(np.asarray(rows, dtype=float), np.asarray(rhs, dtype=float))
+
+
+def eigenvalue_ratio_bounds(S) -> tuple[float, float]:
+    """Lower bounds of ``l2 / l1`` and ``l3 / l1`` for the eigenvalues ``l1 >= l2 >= l3`` of a
+    symmetric 3x3 matrix, guaranteed despite rounding.
+
+    From the invariants ``tr``, ``c2`` (the sum of the principal 2x2 minors) and ``det``:
+    when all three are positive every eigenvalue is (the characteristic polynomial's signs
+    alternate), ``l1 <= |S|_F``, ``l1 l2 <= c2 <= 3 l1 l2`` and ``det = l1 l2 l3``, so
+
+        l2 / l1 >= c2 / (3 |S|_F^2),      l3 / l1 >= det / (c2 |S|_F).
+
+    The second only needs ``c2 > 0`` and ``tr > 0`` (then ``l2 > 0`` whatever ``l3``).  Each
+    invariant is taken at the end of its rounding interval that makes the bound smaller
+    (errors bounded by a multiple of ``eps`` times the sum of the absolute values of the
+    products it adds), so a bound never exceeds the true ratio of ``S``'s own eigenvalues.
+    The bounds are tight within a factor of a few for a well-conditioned matrix and 0 when
+    nothing can be certified (non-finite entries, invariants not clearly positive).
+
+    Parameters
+    ----------
+    S : ndarray, shape (3, 3), or nested sequence
+        Symmetric; only the upper triangle is read.
+
+    Returns
+    -------
+    mid, low : float
+        Lower bounds of ``l2 / l1`` and ``l3 / l1`` (>= 0).
+    """
+    rows = S.tolist() if isinstance(S, np.ndarray) else S
+    (a, b, c), (_, d, e), (_, _, f) = rows
+    fro2 = a * a + d * d + f * f + 2.0 * (b * b + c * c + e * e)
+    if not (math.isfinite(fro2) and fro2 > 0.0):
+        return 0.0, 0.0
+    fro_hi = math.sqrt(fro2 * (1.0 + 8.0 * _EPS))
+    tr = a + d + f
+    tr_lo = tr - 4.0 * _EPS * (abs(a) + abs(d) + abs(f))
+    m_ad, m_af, m_df = a * d - b * b, a * f - c * c, d * f - e * e
+    c2 = m_ad + m_af + m_df
+    c2_err = 8.0 * _EPS * (abs(a * d) + b * b + abs(a * f) + c * c + abs(d * f) + e * e)
+    c2_lo, c2_hi = c2 - c2_err, c2 + c2_err
+    if not (tr_lo > 0.0 and c2_lo > 0.0):
+        return 0.0, 0.0
+    mid = c2_lo / (3.0 * fro_hi * fro_hi)
+    det = a * m_df - b * (b * f - c * e) + c * (b * e - c * d)
+    det_err = 16.0 * _EPS * (abs(a * d * f) + abs(a) * e * e + b * b * abs(f)
+                             + 2.0 * abs(b * c * e) + c * c * abs(d))
+    det_lo = det - det_err
+    low = det_lo / (c2_hi * fro_hi) if det_lo > 0.0 else 0.0
+    return mid, low

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import geometry as geo
 from .errors import DegenerateMotionError, InvalidInputError
+from .linalg3 import eigenvalue_ratio_bounds
 from .pairs import Bilinear, DeferredBilinear, PairSet
 
 __all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "matrix_of_quaternion", "translation_rms"]
@@ -120,11 +121,15 @@ def _quaternions(R: np.ndarray) -> np.ndarray:
     k = len(R)
     K = R.reshape(k, 9) @ _SHEPPERD
     K += _SHEPPERD_ONE
-    K = K.reshape(k, 4, 4)
-    row = K[np.arange(k), np.argmax(K[:, (0, 1, 2, 3), (0, 1, 2, 3)], axis=1)]
-    # 1 / |row|, with the sign that makes w >= 0 (w = 0 keeps the row's own sign)
-    scale = 1.0 / np.sqrt(np.einsum("kd,kd->k", row, row))
-    row *= np.where(row[:, 0] < 0.0, -scale, scale)[:, None]
+    # Row argmax of each diagonal (entries 0, 5, 10, 15 of the flattened 4x4), taken from
+    # the (4 k, 4) rows by one flat index: fancy indexing on two axes costs twice as much.
+    index = K[:, ::5].argmax(axis=1)
+    index += np.arange(0, 4 * k, 4)
+    row = K.reshape(4 * k, 4).take(index, axis=0)
+    # |row|, with the sign that makes w >= 0 (w = 0 keeps the row's own sign)
+    norm = np.sqrt(np.einsum("kd,kd->k", row, row))
+    np.negative(norm, out=norm, where=row[:, 0] < 0.0)
+    row /= norm[:, None]
     return row
 
 
@@ -362,7 +367,25 @@ class PoseMotions:
         if name in ("quat_A", "quat_B"):
             qAB = self.explicit_quaternion_pairs()
             return qAB[:, :4] if name == "quat_A" else qAB[:, 4:]
+        if name in ("dualquat_A", "dualquat_B"):
+            d = self._explicit_dual_quaternions()
+            return d[:m] if name == "dualquat_A" else d[m:]
         return self.pairs.evaluate(*build())
+
+    def _explicit_dual_quaternions(self) -> np.ndarray:
+        """Dual quaternions ``(2m, 8)`` of every A, then every B, of an explicit pair set.
+
+        ``(q, (0, t) q / 2)`` of each motion from its quaternion and translation at hand (the
+        dual part of ``conj(d_Gj) d_Gi`` is that of the motion's own ``(q_A, t_A)``): one
+        batched product for both sides instead of two pair evaluations of the 8x8x8 dual
+        products.
+        """
+        cache = self.__dict__.setdefault("_pair_cache", {})
+        if "dual_quaternions" not in cache:
+            m = self.pairs.n_pairs
+            q = self.explicit_quaternion_pairs().reshape(m, 2, 4).transpose(1, 0, 2).reshape(2 * m, 4)
+            cache["dual_quaternions"] = _dual_quaternions(q, self._explicit_motions()[1])
+        return cache["dual_quaternions"]
 
     def _explicit_motions(self):
         """Rotations ``(2m, 3, 3)`` and translations ``(2m, 3)`` of every A, then every B.
@@ -574,9 +597,14 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
     1e-5 they are parallel.
     """
     K = max(float(count), 1.0)
-    # Both sides' eigenvalues in one call, judged as Python floats: the fixed cost of small
-    # numpy calls is what a 10-pose calibration spends its time on.
     S = scatters if isinstance(scatters, np.ndarray) else np.stack(scatters)
+    # Clear passes are certified without LAPACK (l1 >= trace / 3, and a guaranteed lower
+    # bound of l2 / l1): the fixed cost of small numpy calls is what a 10-pose calibration
+    # spends its time on.  Anything near either threshold gets the eigenvalues.
+    rows = S.tolist()
+    if all(M[0][0] + M[1][1] + M[2][2] >= 6e-14 * K and eigenvalue_ratio_bounds(M)[0] > 4e-10
+           for M in rows):
+        return
     both = (np.linalg.eigvalsh(S) / K).tolist()
     for side, ascending in zip(("gripper (A)", "camera (B)"), both):
         lam = ascending[::-1]

@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..linalg3 import solve_spd3
+from ..linalg3 import eigenvalue_ratio_bounds, solve_spd3
 from ..motions import PoseMotions
 from ..pairs import explicit_weights, pair_sums
 
@@ -54,6 +54,29 @@ def rank_deficient(lam: np.ndarray, nullity: int = 0, tol: float = RANK_TOL) -> 
         True when an eigenvalue is not finite or ``lam[nullity] <= tol * lam[-1]``.
     """
     return not np.all(np.isfinite(lam)) or lam[nullity] <= tol * max(lam[-1], 1e-300)
+
+
+def rank_deficient3(S, tol: float = RANK_TOL) -> bool:
+    """:func:`rank_deficient` of the eigenvalues of a symmetric 3x3 normal matrix ``S``.
+
+    A matrix whose certified eigenvalue-ratio bound
+    (:func:`axxb_cv.linalg3.eigenvalue_ratio_bounds`) clears ``4 tol`` is full rank without
+    asking LAPACK (the factor covers LAPACK's own rounding of the small eigenvalue); every
+    other matrix gets the LAPACK test, so the answer is the same either way.
+
+    Parameters
+    ----------
+    S : ndarray, shape (3, 3), or nested sequence
+    tol : float
+        Relative to the largest eigenvalue.
+
+    Returns
+    -------
+    bool
+    """
+    if eigenvalue_ratio_bounds(S)[1] > 4.0 * tol:
+        return False
+    return rank_deficient(np.linalg.eigvalsh(np.asarray(S, dtype=float)), tol=tol)
 
 
 def require_full_rank(J: np.ndarray, what: str, tol: float = GAUSS_NEWTON_RANK_TOL) -> None:
@@ -269,7 +292,7 @@ def _stacked_translation(RA, tA, tB, R, w=None, equation="") -> np.ndarray:
 
 
 def _solve_translation(N, rhs, equation) -> np.ndarray:
-    if rank_deficient(np.linalg.eigvalsh(N)):
+    if rank_deficient3(N):
         raise DegenerateMotionError(
             "the translation of X is undetermined: the rotation axes of the motions do not "
             f"span two directions{equation}"

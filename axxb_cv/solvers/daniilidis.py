@@ -14,7 +14,7 @@ from ..errors import DegenerateMotionError
 from ..linalg3 import solve_spd3
 from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import moments, pair_sums
-from ._common import equilibration_ratio, rank_deficient, sign_agreement
+from ._common import equilibration_ratio, rank_deficient3, sign_agreement
 
 _VEC = [1, 2, 3, 5, 6, 7]  # vector parts of the real and dual quaternions
 _I3 = np.eye(3)
@@ -275,7 +275,7 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
     N = normal(w)
     # A common rotation axis n makes every N singular alike (C0 n = 0, and E n = 0 up to
     # noise), so one test covers every w.
-    if rank_deficient(np.linalg.eigvalsh(np.asarray(N))):
+    if rank_deficient3(N):
         raise DegenerateMotionError(
             "the translation of X is undetermined: the rotation axes of the motions do not "
             "span two directions"

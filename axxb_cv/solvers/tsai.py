@@ -14,7 +14,7 @@ from ..errors import DegenerateMotionError
 from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import pair_sums
 from ..linalg3 import solve_spd3
-from ._common import _stacked_translation, sign_agreement, translation_least_squares
+from ._common import _stacked_translation, rank_deficient3, sign_agreement, translation_least_squares
 
 # OpenCV drops motions with |P| = 2 sin(theta/2) outside [0.3, 1.7], i.e. rotations below
 # 17.25 deg or above 116.4 deg, whose modified Rodrigues vectors are ill-conditioned.
@@ -140,8 +140,7 @@ def _require_informative_count(count: float, n_pairs: int) -> None:
 def _rotation_of(N, rhs, Mgg) -> np.ndarray:
     """``R_X`` from Tsai's normal equations ``N P' = rhs`` (eqs. 12-14); ``Mgg`` the scatter
     of the gripper's ``v_A``, to tell the two rank-deficient cases apart."""
-    lam = np.linalg.eigvalsh(np.asarray(N, dtype=float))
-    if lam[0] <= 1e-12 * lam[-1]:
+    if rank_deficient3(N):
         # Parallel gripper axes make the scatter of the P_A rank one.  If they are not
         # parallel, the sums P_A + P_B are: that happens when X rotates by exactly 180 deg
         # about u (R_X^T v = 2 (u.v) u - v makes every P_A + P_B parallel to u), where

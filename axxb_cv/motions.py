@@ -204,8 +204,8 @@ class PoseMotions:
         size = float(np.abs(tu).max(initial=0.0))
         mean = tu.sum(axis=0) * (1.0 / n) if n else np.zeros(6)
         tu -= mean
-        spread = self._motion_translation_rms(tu)
-        if np.isfinite(spread) and spread > 1e-12 * size and spread > 0:
+        spread = self._motion_translation_rms(tu, size)
+        if math.isfinite(spread) and spread > 1e-12 * size and spread > 0:
             self.length_scale = float(spread)
         else:
             self.length_scale = size if 0 < size < np.inf else 1.0
@@ -218,19 +218,30 @@ class PoseMotions:
         self.RC = RC
         self.tG = np.ascontiguousarray(tu[:, :3])
         self.u = np.ascontiguousarray(tu[:, 3:])
-        self.tC = np.einsum("ncm,nm->nc", RC, self.u)
         q = _quaternions(R)
         self.qG = q[:n]
         self.qC = q[n:]
 
-    def _motion_translation_rms(self, tu: np.ndarray) -> float:
+    @property
+    def tC(self) -> np.ndarray:
+        """Normalised, centred camera translations ``t_C = R_C u`` (n, 3), computed once."""
+        tC = self.__dict__.get("_tC")
+        if tC is None:
+            tC = self.__dict__["_tC"] = np.einsum("ncm,nm->nc", self.RC, self.u)
+        return tC
+
+    def _motion_translation_rms(self, tu: np.ndarray, size: float) -> float:
         """RMS over motions of ``(|t_A|^2 + |t_B|^2) / 2``: a property of the motions alone.
 
         ``tu`` holds the centred ``[t_G, u]`` per pose (n, 6): ``|t_A,ij| = |t_Gi - t_Gj|`` and
         ``|t_B,ij| = |u_j - u_i|``; over all pairs the sum of squared differences is ``n``
-        times the scatter about the (zero) mean.
+        times the scatter about the (zero) mean.  ``size`` bounds the uncentred coordinates.
         """
         pairs = self.pairs
+        if pairs.dense and size < 1e100:
+            # |tu| <= 2 size: no square can overflow (validated translations are <= 1e12)
+            total = self.n_poses * float(np.vdot(tu, tu))
+            return float(np.sqrt(total / (2.0 * max(pairs.n_pairs, 1))))
         # Scale first so that the squares cannot overflow for large coordinates.
         big = max(float(np.abs(tu).max(initial=0.0)), 1e-300)
         if pairs.dense:
@@ -400,8 +411,7 @@ class PoseMotions:
         cache = self.__dict__.setdefault("_pair_cache", {})
         if "motions" not in cache:
             n = self.n_poses
-            i, j = self.pairs.pair_indices()
-            ii, jj = np.concatenate([i, i + n]), np.concatenate([j, j + n])
+            ii, jj = self.pairs.stacked_sides_indices()
             Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
             V = np.concatenate([self.tG, -self.u])
             if self.pairs.dense:
@@ -414,6 +424,28 @@ class PoseMotions:
                 cache["motions"] = (Zj.transpose(0, 2, 1) @ Z[ii],
                                     ((V[ii] - V[jj])[:, None, :] @ Zj)[:, 0, :])
         return cache["motions"]
+
+    def explicit_translations(self):
+        """``t_A, t_B (m, 3)`` of a small (explicit) pair set, without the rotations.
+
+        :meth:`explicit_motions`' translations (views of them when those are at hand), else
+        from the products of every pose's rotation with every pose's position alone: the
+        translation steps written with the motions' quaternions need no ``R_A``.
+        """
+        cache = self.__dict__.setdefault("_pair_cache", {})
+        m = self.pairs.n_pairs
+        if "motions" in cache:
+            t = cache["motions"][1]
+        elif "translations" in cache:
+            t = cache["translations"]
+        else:
+            n = self.n_poses
+            ii, jj = self.pairs.stacked_sides_indices()
+            Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
+            V = np.concatenate([self.tG, -self.u])
+            ZV = (Z.transpose(0, 2, 1).reshape(6 * n, 3) @ V.T).reshape(2 * n, 3, 2 * n)
+            t = cache["translations"] = ZV[jj, :, ii] - ZV[jj, :, jj]
+        return t[:m], t[m:]
 
     def explicit_motions(self):
         """The motions of a small (explicit) pair set as stacked arrays, computed once.

@@ -334,6 +334,20 @@ def _all_pairs_cached(n: int) -> tuple[np.ndarray, np.ndarray]:
     return i, j
 
 
+@functools.lru_cache(maxsize=32)
+def _stacked_sides_cached(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``i, j`` of an explicit dense set over ``2 n`` stacked poses: the pairs of poses
+    ``0..n-1``, then the same pairs of poses ``n..2n-1`` (read-only)."""
+    ii, jj = _stack_sides(*_all_pairs_cached(n), n)
+    ii.flags.writeable = False
+    jj.flags.writeable = False
+    return ii, jj
+
+
+def _stack_sides(i: np.ndarray, j: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.concatenate([i, i + n]), np.concatenate([j, j + n])
+
+
 WeightFn = Callable[[PairBlock], np.ndarray]
 
 
@@ -439,6 +453,17 @@ class PairSet:
         if self.dense:
             return _all_pairs_cached(self.n_poses) if self.explicit else _all_pairs(self.n_poses)
         return self.i, self.j
+
+    def stacked_sides_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`pair_indices` over two stacked sides of ``n`` poses each, shape ``(2 m,)``.
+
+        The pairs of poses ``0..n-1``, then the same pairs shifted by ``n``: what gathers
+        both sides' motions from one array of the ``2 n`` poses.  Read-only for dense sets.
+        """
+        n = self.n_poses
+        if self.dense and self.explicit:
+            return _stacked_sides_cached(n)
+        return _stack_sides(*self.pair_indices(), n)
 
     def evaluate(self, E: np.ndarray, L: np.ndarray, R: np.ndarray, E_left=None) -> np.ndarray:
         """A bilinear quantity ``(E, L, R)`` (:class:`Bilinear`) per pair, shape ``(m, K)``.

@@ -261,9 +261,10 @@ def translation_least_squares(motions: PoseMotions, R: np.ndarray, weight=None) 
     """
     pairs = motions.pairs
     if pairs.explicit:
-        RA, tA, _, tB = motions.explicit_motions()
+        qA = motions.explicit_quaternion_pairs()[:, :4]
+        tA, tB = motions.explicit_translations()
         w = None if weight is None else explicit_weights(pairs, weight)[0]
-        return _stacked_translation(RA, tA, tB, R, w)
+        return quaternion_translation(qA, tA, tB, R, w)
     rotA, transA, transB = motions.rot_A(), motions.trans_A(), motions.trans_B()
     count, s_RA, s_tA, s_tB, m_RA_tA, m_RA_tB = pair_sums(
         pairs, weight, [motions.ones(), rotA, transA, transB, (rotA, transA), (rotA, transB)])
@@ -289,6 +290,69 @@ def _stacked_translation(RA, tA, tB, R, w=None, equation="") -> np.ndarray:
     d = (tA - tB @ R.T).reshape(3 * m)
     Cw = C if w is None else C * np.repeat(w, 3)[:, None]
     return _solve_translation(Cw.T @ C, d @ Cw, equation)
+
+
+def _quaternion_translation_map() -> np.ndarray:
+    """``K (48, 12)``: ``P.ravel() @ K = [rhs, N.ravel()]`` of :func:`quaternion_translation`,
+    for ``P (12, 4)`` the sums of the rows ``[s v, v (x) v]`` times ``[d, 1]``."""
+    K = np.zeros((12, 4, 12))
+    for a in range(3):
+        b, c = (a + 1) % 3, (a + 2) % 3
+        K[b, c, a] += 2.0                     # 2 (v x d)_a = 2 (s v_b d_c - s v_c d_b)
+        K[c, b, a] -= 2.0
+        for k in range(3):
+            K[3 + 3 * a + k, k, a] -= 2.0     # -2 sum_k v_a v_k d_k
+            K[3 + 4 * k, a, a] += 2.0         # +2 sum_k v_k v_k d_a
+            K[3 + 3 * a + k, 3, 3 + 3 * a + k] -= 4.0   # N = 4 (tr(vv) I - vv)
+            K[3 + 4 * k, 3, 3 + 4 * a] += 4.0
+    return K.reshape(48, 12)
+
+
+_QUATERNION_TRANSLATION = _quaternion_translation_map()
+_QUATERNION_TRANSLATION.flags.writeable = False
+
+
+def quaternion_translation(qA, tA, tB, R, w=None, equation="") -> np.ndarray:
+    """:func:`_stacked_translation` from the motions' unit quaternions instead of ``R_A``.
+
+    With ``q_A = (s, v)``, ``R_A = (s^2 - |v|^2) I + 2 v v^T + 2 s [v]_x``, so
+    ``(I - R_A)^T (I - R_A) = 2 I - R_A - R_A^T = 4 (|v|^2 I - v v^T)`` and, for
+    ``d = t_A - R_X t_B``, ``(I - R_A)^T d = 2 s (v x d) - 2 v (v . d) + 2 |v|^2 d``.  Every
+    sum over the motions is then one product of the rows ``[s v, v (x) v]`` with ``[d, 1]``,
+    and the 3x3 algebra is in Python floats.  The terms are even in ``q_A`` (either sign
+    serves), and the normal matrix has no cancellation for small rotations, unlike
+    ``I - R_A``.
+
+    Parameters
+    ----------
+    qA : ndarray, shape (m, 4)
+        Unit quaternions (w, x, y, z) of the ``R_A``.
+    tA, tB : ndarray, shape (m, 3)
+    R : ndarray, shape (3, 3)
+        The rotation of X.
+    w : ndarray, shape (m,), optional
+        Weights of the motions.
+    equation : str
+        Appended to the rank error's message.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+    """
+    m = len(qA)
+    v = qA[:, 1:]
+    U = np.empty((m, 12))
+    np.multiply(qA[:, :1], v, out=U[:, :3])
+    np.multiply(v[:, :, None], v[:, None, :], out=U[:, 3:].reshape(m, 3, 3))
+    if w is not None:
+        U *= w[:, None]
+    d1 = np.empty((m, 4))
+    np.subtract(tA, tB @ R.T, out=d1[:, :3])
+    d1[:, 3] = 1.0
+    # sum s v_i d_j and sum v_i v_j [d_l, 1] (12, 4), mapped to [rhs, N] by constants
+    out = ((U.T @ d1).reshape(48) @ _QUATERNION_TRANSLATION).tolist()
+    rhs, N = out[:3], (out[3:6], out[6:9], out[9:])
+    return _solve_translation(N, rhs, equation)
 
 
 def _solve_translation(N, rhs, equation) -> np.ndarray:

@@ -14,7 +14,7 @@ from ..errors import DegenerateMotionError
 from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import pair_sums
 from ..linalg3 import solve_spd3
-from ._common import _stacked_translation, rank_deficient3, sign_agreement, translation_least_squares
+from ._common import quaternion_translation, rank_deficient3, sign_agreement, translation_least_squares
 
 # OpenCV drops motions with |P| = 2 sin(theta/2) outside [0.3, 1.7], i.e. rotations below
 # 17.25 deg or above 116.4 deg, whose modified Rodrigues vectors are ill-conditioned.
@@ -123,8 +123,8 @@ def _solve_explicit(motions: PoseMotions, w2_lo: float, w2_hi: float):
     g = m[0][3:], m[1][3:], m[2][3:]             # Mgc
     rhs = [-8.0 * (g[1][2] - g[2][1]), -8.0 * (g[2][0] - g[0][2]), -8.0 * (g[0][1] - g[1][0])]
     R = _rotation_of(N, rhs, M[:3, :3])
-    RA, tA, _, tB = motions.explicit_motions()
-    t = _stacked_translation(RA[F], tA[F], tB[F], R)
+    tA, tB = motions.explicit_translations()
+    t = quaternion_translation(qF[:, 0], tA[F], tB[F], R)
     return R, t
 
 

@@ -1,0 +1,82 @@
+"""The small-recording kernels give what the motions formed one by one give.
+
+A small recording's motions are never formed pair by pair: their quaternions, translations and
+dual quaternions come from products over the poses, and the translation step of Tsai, Park
+and Horaud is written with the motions' quaternions.  Each must agree, to rounding, with the
+same quantity computed from the explicit motions ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from axxb_cv import geometry as geo
+from axxb_cv.motions import PoseMotions, _quaternions
+from axxb_cv.solvers._common import _stacked_translation, quaternion_translation
+from axxb_cv.synthetic import opencv_scene, random_scene
+
+# Rounding of products of a few unit-size numbers: 1e-13 leaves three orders of headroom and
+# still catches any wrong index or sign (errors of order 1).
+ROUNDING = 1e-13
+
+
+def _motions(seed, n=10):
+    scene = opencv_scene(n, noise=True, random_state=seed)
+    return PoseMotions(scene.T_gripper2base, scene.T_target2cam)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_explicit_translations_are_the_motions_translations(seed):
+    motions = _motions(seed)
+    A, B = motions.materialise()
+    tA, tB = motions.explicit_translations()
+    np.testing.assert_allclose(tA, A[:, :3, 3], atol=ROUNDING)
+    np.testing.assert_allclose(tB, B[:, :3, 3], atol=ROUNDING)
+    # once the full motions are at hand, the same values come from them
+    motions.explicit_motions()
+    np.testing.assert_allclose(motions.explicit_translations()[0], tA, atol=ROUNDING)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_explicit_dual_quaternions_are_the_motions_dual_quaternions(seed):
+    motions = _motions(seed)
+    A, B = motions.materialise()
+    for got, T in ((motions.dualquat_A().pair_values, A), (motions.dualquat_B().pair_values, B)):
+        expected = geo.dualquat_from_transform(T)
+        sign = np.where(np.einsum("ij,ij->i", got[:, :4], expected[:, :4]) < 0, -1.0, 1.0)
+        np.testing.assert_allclose(got * sign[:, None], expected, atol=ROUNDING)
+
+
+def test_pose_quaternions_match_geometry_including_half_turns():
+    R = np.concatenate([Rotation.random(50, random_state=4).as_matrix(),
+                        np.diag([1.0, -1.0, -1.0])[None], np.diag([-1.0, 1.0, -1.0])[None],
+                        np.diag([-1.0, -1.0, 1.0])[None], np.eye(3)[None]])
+    q = _quaternions(R)
+    np.testing.assert_allclose(q, geo.quat_from_matrix(R), atol=ROUNDING)
+    assert np.all(q[:, 0] >= 0)
+    np.testing.assert_allclose(geo.matrix_from_quat(q), R, atol=ROUNDING)
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+@pytest.mark.parametrize("angle_scale", [1.0, 1e-4], ids=["large rotations", "tiny rotations"])
+def test_quaternion_translation_solves_the_stacked_normal_equations(weighted, angle_scale):
+    scene = random_scene(12, rotation_noise=1e-3, translation_noise=1e-3, random_state=5)
+    motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam)
+    RA, tA, RB, tB = motions.explicit_motions()
+    qA, _ = motions.explicit_quaternions()
+    if angle_scale != 1.0:
+        # the same axes, rotations shrunk: where I - R_A cancels and v v^T does not
+        rotvec = geo.quat_to_rotvec(qA) * angle_scale
+        qA = geo.quat_from_rotvec(rotvec)
+        RA = geo.matrix_from_quat(qA)
+    R = Rotation.random(random_state=6).as_matrix()
+    w = np.random.default_rng(7).uniform(0.1, 1.0, len(RA)) if weighted else None
+    expected = _stacked_translation(RA, tA, tB, R, w)
+    got = quaternion_translation(qA, tA, tB, R, w)
+    # tiny rotations make the system ill-conditioned (condition ~ 1 / angle^2): the two
+    # forms then agree to the conditioning times rounding
+    tol = ROUNDING if angle_scale == 1.0 else 1e-13 / angle_scale ** 2
+    np.testing.assert_allclose(got, expected, rtol=tol, atol=tol * np.abs(expected).max())
+    # and either sign of each quaternion serves
+    np.testing.assert_allclose(quaternion_translation(-qA, tA, tB, R, w), got, rtol=1e-12)

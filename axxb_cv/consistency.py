@@ -30,7 +30,8 @@ from .errors import HandEyeError
 from .motions import PoseMotions
 from .registry import get_method
 
-__all__ = ["Fit", "check_pairs", "pose_fit", "explain_misfit", "failure_hint",
+__all__ = ["Fit", "check_pairs", "pose_fit", "rotation_fit", "explain_misfit", "misfit_suspected",
+           "failure_hint",
            "half_turn_singularity_note", "solve_in_turned_frame",
            "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG"]
 
@@ -112,10 +113,26 @@ def pose_fit(G: np.ndarray, C: np.ndarray, X: np.ndarray, pairs) -> Fit:
         The RMS angle between ``R_A R_X`` and ``R_X R_B`` and the RMS gap between the
         rotation angles of ``A`` and ``B`` (degrees).
     """
+    return rotation_fit(G[:, :3, :3], C[:, :3, :3], np.asarray(X, dtype=float)[:3, :3], pairs)
+
+
+def rotation_fit(RG: np.ndarray, RC: np.ndarray, RX: np.ndarray, pairs) -> Fit:
+    """:func:`pose_fit` from the poses' rotations alone (it needs nothing else).
+
+    Parameters
+    ----------
+    RG, RC : ndarray, shape (n, 3, 3)
+        Rotations of the poses ``G_i`` and ``C_i``.
+    RX : ndarray, shape (3, 3)
+        Rotation of X.
+    pairs : ndarray of int, shape (m, 2), or a tuple ``(i, j)`` of two (m,) arrays
+
+    Returns
+    -------
+    Fit
+    """
     i, j = (pairs[:, 0], pairs[:, 1]) if isinstance(pairs, np.ndarray) else pairs
-    n, m = len(G), len(i)
-    RX = np.asarray(X, dtype=float)[:3, :3]
-    RG, RC = G[:, :3, :3], C[:, :3, :3]
+    n, m = len(RG), len(i)
     # Per pose the rows of R_G, R_C and Y side by side (n, 27): only norms of differences are
     # needed, so any fixed flattening serves; the differences are one product.
     P = np.concatenate([RG, RC, RG @ RX @ RC], axis=1).reshape(n, 27)
@@ -203,7 +220,8 @@ def half_turn_singularity_note(R_X: np.ndarray, method: str = "tsai") -> str | N
     R_X = np.asarray(R_X, dtype=float)
     # cos(angle) = (trace - 1) / 2 decides at once for all but a sliver around the threshold,
     # where the accurate angle (and the message's) is computed.
-    if 0.5 * (float(np.trace(R_X)) - 1.0) > _COS_HALF_TURN_LIMIT + 1e-9:
+    if 0.5 * (float(R_X[0, 0]) + float(R_X[1, 1]) + float(R_X[2, 2]) - 1.0) \
+            > _COS_HALF_TURN_LIMIT + 1e-9:
         return None
     angle = float(np.degrees(geo.rotation_angle(R_X[None])[0]))
     if angle <= 180.0 - TSAI_SINGULAR_MARGIN_DEG:
@@ -282,6 +300,22 @@ def explain_misfit(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
                 "whose inverse is wanted")
     return (f"{seen} - check the setup (eye-in-hand vs eye-to-hand) and that the poses are "
             "gripper2base and target2cam, not their inverses")
+
+
+def misfit_suspected(RG: np.ndarray, RC: np.ndarray, X: np.ndarray) -> bool:
+    """Whether :func:`explain_misfit` has anything to say: its first test, on the rotations.
+
+    Every calibration runs this check; only when it fails are the poses formed and the
+    alternatives tried (:func:`explain_misfit`).
+
+    Parameters
+    ----------
+    RG, RC : ndarray, shape (n, 3, 3)
+        Rotations of the poses as the solver took them.
+    X : ndarray, shape (4, 4)
+    """
+    n = len(RG)
+    return n >= 3 and not rotation_fit(RG, RC, X[:3, :3], _check_pair_indices(n)).fits
 
 
 def failure_hint(G: np.ndarray, C: np.ndarray, *, api: str = "cv2",

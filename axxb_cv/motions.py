@@ -184,20 +184,38 @@ class PoseMotions:
     def __init__(self, T_gripper2base: np.ndarray, T_target2cam: np.ndarray, pairs=None):
         G = np.asarray(T_gripper2base, dtype=float)
         C = np.asarray(T_target2cam, dtype=float)
-        n = len(G)
+        # Both sides' rotations in one array: one quaternion pass for the 2n rotations, and
+        # RG, RC are its contiguous halves.
+        self._setup(np.concatenate([G[:, :3, :3], C[:, :3, :3]]), G[:, :3, 3], C[:, :3, 3], pairs)
+
+    @classmethod
+    def from_parts(cls, R_gripper2base: np.ndarray, t_gripper2base: np.ndarray,
+                   R_target2cam: np.ndarray, t_target2cam: np.ndarray,
+                   pairs=None) -> "PoseMotions":
+        """The motions of poses given as rotations ``(n, 3, 3)`` and translations ``(n, 3)``.
+
+        What ``PoseMotions(make_transform(R_G, t_G), make_transform(R_C, t_C), pairs)`` gives,
+        without forming the 4x4 poses (validated inputs, as for the constructor).
+        """
+        self = cls.__new__(cls)
+        self._setup(np.concatenate([R_gripper2base, R_target2cam]).astype(float, copy=False),
+                    t_gripper2base, t_target2cam, pairs)
+        return self
+
+    def _setup(self, R: np.ndarray, t_G: np.ndarray, t_C: np.ndarray, pairs) -> None:
+        """Everything from both sides' rotations ``R (2n, 3, 3)`` (a fresh array, kept) and
+        the translations ``t_G, t_C (n, 3)``."""
+        n = len(t_G)
         self.n_poses = n
         #: True when built by :meth:`from_motions` (no absolute poses behind it).
         self.from_relative = False
         self.pairs = PairSet(n, pairs)
-        # Both sides' rotations in one array: one quaternion pass for the 2n rotations, and
-        # RG, RC are its contiguous halves.
-        R = np.concatenate([G[:, :3, :3], C[:, :3, :3]])
         RG, RC = R[:n], R[n:]
         # [t_G, u] per pose, u = R_C^T t_C (minus the camera position): motions only see
         # differences of t_G and of u, so both are centred at once.
         tu = np.empty((n, 6))
-        tu[:, :3] = G[:, :3, 3]
-        np.einsum("nmc,nm->nc", RC, C[:, :3, 3], out=tu[:, 3:])
+        tu[:, :3] = t_G
+        np.einsum("nmc,nm->nc", RC, t_C, out=tu[:, 3:])
         # A spread at the rounding level of the coordinates (all positions equal: rotations
         # about fixed points) carries no length information; then the coordinates' own size
         # (or 1) is the unit, so nothing is divided by a subnormal number.

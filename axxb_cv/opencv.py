@@ -14,7 +14,8 @@ import numpy as np
 
 from . import geometry as geo
 from .validation import as_pose_arguments, check_pose_count
-from .consistency import explain_misfit, failure_hint, half_turn_singularity_note
+from .consistency import (explain_misfit, failure_hint, half_turn_singularity_note,
+                          misfit_suspected)
 from .constants import CALIB_HAND_EYE_TSAI
 from .registry import METHOD_NAMES, Kind, get_method, method_name
 from .errors import DegenerateMotionError, HandEyeWarning
@@ -97,21 +98,23 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     n = len(RG)
     correspondence_free = spec.kind is Kind.SETS
     pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1) if correspondence_free else None
-    G, C = geo.make_transform(RG, tG), geo.make_transform(RC, tC)
     # Large recordings' skinny products run on one BLAS thread (pairs.single_threaded_blas):
     # spread over busy cores they wait for each other, several times the single-threaded time.
+    # The 4x4 poses are formed only where a diagnosis needs them.
     with single_threaded_blas(n):
         try:
-            X = solve(PoseMotions(G, C, pairs), name)
+            X = solve(PoseMotions.from_parts(RG, tG, RC, tC, pairs), name)
         except DegenerateMotionError as exc:
             # Inconsistent data break some closed forms (cv2 returns NaN there): say why if known.
-            hint = failure_hint(G, C, api="cv2")
+            hint = failure_hint(geo.make_transform(RG, tG), geo.make_transform(RC, tC), api="cv2")
             if hint is None:
                 raise
             raise DegenerateMotionError(f"{exc}; {hint}") from exc
         # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
         note = half_turn_singularity_note(X[:3, :3], name) if spec.singular_at_half_turn else None
-        note = note or explain_misfit(G, C, X, name, api="cv2")
+        if not note and misfit_suspected(RG, RC, X):
+            note = explain_misfit(geo.make_transform(RG, tG), geo.make_transform(RC, tC), X, name,
+                                  api="cv2")
     if note:
         warnings.warn(note, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])

@@ -96,12 +96,20 @@ class Method:
         if callable(self.function):
             return self.function
         module, _, attr = self.function.partition(":")
-        return getattr(importlib.import_module(module), attr)
+        loaded = _MODULES.get(module)
+        if loaded is None:
+            loaded = _MODULES[module] = importlib.import_module(module)
+        # (the attribute is read each call: a function replaced in its module is the one called)
+        return getattr(loaded, attr)
 
     def is_available(self) -> bool:
         """Whether the optional libraries the method needs are installed."""
         return self.requires is None or has_extra(self.requires)
 
+
+# The modules of solvers named "module:function", imported once (the import machinery costs a
+# few microseconds a call, a tenth of a small closed form).
+_MODULES: dict[str, object] = {}
 
 # name, code, solver, kind, and the properties that differ from the defaults.
 _S = "axxb_cv.solvers."

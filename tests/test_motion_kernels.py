@@ -80,3 +80,13 @@ def test_quaternion_translation_solves_the_stacked_normal_equations(weighted, an
     np.testing.assert_allclose(got, expected, rtol=tol, atol=tol * np.abs(expected).max())
     # and either sign of each quaternion serves
     np.testing.assert_allclose(quaternion_translation(-qA, tA, tB, R, w), got, rtol=1e-12)
+
+
+def test_motions_from_rotations_and_translations_equal_those_from_the_poses():
+    scene = opencv_scene(10, noise=True, random_state=3)
+    G, C = scene.T_gripper2base, scene.T_target2cam
+    from_poses = PoseMotions(G, C)
+    from_parts = PoseMotions.from_parts(G[:, :3, :3], G[:, :3, 3], C[:, :3, :3], C[:, :3, 3])
+    assert from_parts.length_scale == from_poses.length_scale
+    for name in ("RG", "RC", "tG", "u", "tC", "qG", "qC"):
+        np.testing.assert_array_equal(getattr(from_parts, name), getattr(from_poses, name))

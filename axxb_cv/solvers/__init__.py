@@ -119,7 +119,10 @@ def _checked_transform(R, t, length_scale, method) -> np.ndarray:
     t = np.asarray(t, dtype=float).reshape(3) * length_scale
     # One 3x3 matrix: its checks in Python floats (numpy's per-call cost is the larger part).
     (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    if not all(math.isfinite(x) for x in (a, b, c, d, e, f, g, h, i, *t.tolist())):
+    x, y, z = t.tolist()
+    # (the sum is finite iff every entry is: it could only overflow for entries beyond 1e307,
+    # which are no rotation and no translation of a normalised unit)
+    if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z):
         raise DegenerateMotionError(f"the {method} solver produced a non-finite X")
     if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0:
         raise DegenerateMotionError(
@@ -133,9 +136,5 @@ def _checked_transform(R, t, length_scale, method) -> np.ndarray:
                 abs(g * g + h * h + i * i - 1.0), abs(a * d + b * e + c * f),
                 abs(a * g + b * h + c * i), abs(d * g + e * h + f * i))
     if error > 1e-13:
-        R = geo.project_to_so3(R)
-    T = np.zeros((4, 4))
-    T[:3, :3] = R
-    T[:3, 3] = t
-    T[3, 3] = 1.0
-    return T
+        (a, b, c), (d, e, f), (g, h, i) = geo.project_to_so3(R).tolist()
+    return np.array([[a, b, c, x], [d, e, f, y], [g, h, i, z], [0.0, 0.0, 0.0, 1.0]])

@@ -111,7 +111,7 @@ def _solve_explicit(motions: PoseMotions, w2_lo: float, w2_hi: float):
     F = ((w2 >= w2_lo) & (w2 <= w2_hi)).all(axis=1)
     qF = q[F].reshape(-1, 2, 4)
     _require_informative_count(float(len(qF)), motions.pairs.n_pairs)
-    qF *= 1.0 - 2.0 * (qF[:, :, :1] < 0.0)
+    np.negative(qF, out=qF, where=qF[:, :, :1] < 0.0)
     V = qF[:, :, 1:].reshape(-1, 6)
     M = V.T @ V
     m = M.tolist()

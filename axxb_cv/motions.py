@@ -413,7 +413,7 @@ class PoseMotions:
         if "dual_quaternions" not in cache:
             m = self.pairs.n_pairs
             q = self.explicit_quaternion_pairs().reshape(m, 2, 4).transpose(1, 0, 2).reshape(2 * m, 4)
-            cache["dual_quaternions"] = _dual_quaternions(q, self._explicit_motions()[1])
+            cache["dual_quaternions"] = _dual_quaternions(q, self._explicit_translations())
         return cache["dual_quaternions"]
 
     def _explicit_motions(self):
@@ -450,20 +450,23 @@ class PoseMotions:
         from the products of every pose's rotation with every pose's position alone: the
         translation steps written with the motions' quaternions need no ``R_A``.
         """
-        cache = self.__dict__.setdefault("_pair_cache", {})
+        t = self._explicit_translations()
         m = self.pairs.n_pairs
+        return t[:m], t[m:]
+
+    def _explicit_translations(self) -> np.ndarray:
+        """:meth:`explicit_translations` as one ``(2m, 3)`` array, every A then every B."""
+        cache = self.__dict__.setdefault("_pair_cache", {})
         if "motions" in cache:
-            t = cache["motions"][1]
-        elif "translations" in cache:
-            t = cache["translations"]
-        else:
+            return cache["motions"][1]
+        if "translations" not in cache:
             n = self.n_poses
             ii, jj = self.pairs.stacked_sides_indices()
             Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
             V = np.concatenate([self.tG, -self.u])
             ZV = (Z.transpose(0, 2, 1).reshape(6 * n, 3) @ V.T).reshape(2 * n, 3, 2 * n)
-            t = cache["translations"] = ZV[jj, :, ii] - ZV[jj, :, jj]
-        return t[:m], t[m:]
+            cache["translations"] = ZV[jj, :, ii] - ZV[jj, :, jj]
+        return cache["translations"]
 
     def explicit_motions(self):
         """The motions of a small (explicit) pair set as stacked arrays, computed once.

@@ -90,3 +90,20 @@ def test_motions_from_rotations_and_translations_equal_those_from_the_poses():
     assert from_parts.length_scale == from_poses.length_scale
     for name in ("RG", "RC", "tG", "u", "tC", "qG", "qC"):
         np.testing.assert_array_equal(getattr(from_parts, name), getattr(from_poses, name))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed):
+    from axxb_cv.solvers.daniilidis import _two_sided_blocks_explicit
+
+    motions = _motions(seed)
+    R = Rotation.random(random_state=seed + 10).as_matrix()
+    RA, tA, RB, tB = motions.explicit_motions()
+    m = len(RA)
+    # the rows [I - R_A, R_A - R R_B R^T] and d = t_A - R t_B stacked over the motions
+    CE = np.concatenate([np.eye(3) - RA, RA - R @ RB @ R.T], axis=2).reshape(3 * m, 6)
+    d = (tA - tB @ R.T).reshape(3 * m)
+    N, b = CE.T @ CE, d @ CE
+    expected = [N[:3, :3], N[:3, 3:], N[3:, 3:], b[:3], b[3:]]
+    for got, want in zip(_two_sided_blocks_explicit(motions, R), expected):
+        np.testing.assert_allclose(np.array(got), want, atol=ROUNDING * m * np.abs(want).max())

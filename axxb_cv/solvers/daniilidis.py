@@ -12,7 +12,7 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
 from ..linalg3 import solve_spd3
-from ..motions import PoseMotions, matrix_of_quaternion
+from ..motions import HAMILTON, PoseMotions, matrix_of_quaternion
 from ..pairs import moments, pair_sums
 from ._common import equilibration_ratio, rank_deficient3, sign_agreement
 
@@ -259,8 +259,8 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
         N00, N0E, NEE, b0, bE = _two_sided_blocks(motions, R)
     # The alternation runs on 3x3 blocks: in Python floats, where numpy's fixed cost per call
     # would be most of the time.
-    n00, n0e, nee = N00.tolist(), N0E.tolist(), NEE.tolist()
-    b0_, bE_ = b0.tolist(), bE.tolist()
+    n00, n0e, nee, b0_, bE_ = (x.tolist() if isinstance(x, np.ndarray) else x
+                               for x in (N00, N0E, NEE, b0, bE))
     n0e_sym = [[n0e[a][b] + n0e[b][a] for b in range(3)] for a in range(3)]
     scale = n00[0][0] + n00[1][1] + n00[2][2]
 
@@ -294,23 +294,120 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
     return np.array(t)
 
 
-def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
-    """:func:`_two_sided_blocks` from a small pair set's explicit motions: one (6, 6) product.
+def _rotation_form(q) -> np.ndarray:
+    """The rotation matrix of a quaternion as the homogeneous quadratic it is (no
+    normalisation): ``(w^2 - |v|^2) I + 2 v v^T + 2 w [v]_x``, for building constants."""
+    w, v = q[0], np.asarray(q[1:], dtype=float)
+    return (w * w - v @ v) * _I3 + 2.0 * np.outer(v, v) + 2.0 * w * geo.hat(v)
 
-    With ``C0 = I - R_A``, ``E = R_A - R R_B R^T`` and ``d = t_A - R t_B`` stacked over the
-    ``3 m`` rows, ``[C0, E]^T [C0, E]`` holds the three normal blocks and ``[C0, E]^T d`` the two
-    right-hand sides.
+
+def _two_sided_map() -> np.ndarray:
+    """``K (124, 33)`` with ``P.ravel() @ K = [N00, N0E, NEE, b0, bE]`` (flattened) of
+    :func:`_two_sided_blocks_explicit`, for ``P (31, 4)`` the sums of the rows
+    ``[1, q_A (x) q_A, q_B' (x) q_B', r (x) r]`` (the distinct products) times ``[d, 1]``.
+
+    With ``Q[k, l]`` the coefficients of ``R(q) = sum_kl q_k q_l Q[k, l]``, ``R_B' = R(q_B')``,
+    ``R_A^T R_B' = R(r)``; the blocks are (sums over the motions)
+
+    - ``N00 = sum (I - R_A)^T (I - R_A) = 4 sum (|v_A|^2 I - v_A v_A^T)``,
+    - ``N0E = sum (I - R_A)^T E = sum R_A - R_B' - I + R_A^T R_B'``,
+    - ``NEE = sum E^T E = 4 sum (|v_r|^2 I - v_r v_r^T)``,
+    - ``b0 = sum (I - R_A^T) d``, ``bE = sum (R_A - R_B')^T d``.
+
+    The two normal blocks are written without ``I - R``, which cancels for small rotations.
     """
-    RA, tA, RB, tB = motions.explicit_motions()
-    m = len(RA)
-    CE = np.empty((m, 3, 6))
-    CE[:, :, :3] = _I3 - RA
-    np.subtract(RA, R @ RB @ R.T, out=CE[:, :, 3:])
-    CE = CE.reshape(3 * m, 6)
-    d = (tA - tB @ R.T).reshape(3 * m)
-    N = CE.T @ CE
-    b = d @ CE
-    return N[:3, :3], N[:3, 3:], N[3:, 3:], b[:3], b[3:]
+    Q = np.zeros((4, 4, 3, 3))
+    e = np.eye(4)
+    for k in range(4):
+        for l in range(4):
+            # the symmetric coefficient: polarisation of the quadratic form
+            Q[k, l] = 0.25 * (_rotation_form(e[k] + e[l]) - _rotation_form(e[k] - e[l]))
+    # 4 (|v|^2 I - v v^T) as a form in q: only the vector components (1..3) enter
+    V = np.zeros((4, 4, 3, 3))
+    for k in range(3):
+        V[1 + k, 1 + k] += 4.0 * _I3
+    for a in range(3):
+        for b in range(3):
+            V[1 + a, 1 + b, a, b] -= 4.0
+    K = np.zeros((49, 4, 33))
+    A, B, Rr = slice(1, 17), slice(17, 33), slice(33, 49)
+    QK = Q.reshape(16, 3, 3)
+    VK = V.reshape(16, 3, 3)
+    N00, N0E, NEE = np.s_[0:9], np.s_[9:18], np.s_[18:27]
+    K[A, 3, N00] = VK.reshape(16, 9)
+    K[A, 3, N0E] += QK.reshape(16, 9)
+    K[B, 3, N0E] -= QK.reshape(16, 9)
+    K[Rr, 3, N0E] += QK.reshape(16, 9)
+    K[0, 3, N0E] -= _I3.ravel()
+    K[Rr, 3, NEE] = VK.reshape(16, 9)
+    # b0_b = sum d_b - sum_a R_A[a, b] d_a;  bE_b = sum_a (R_A - R_B')[a, b] d_a
+    for b in range(3):
+        K[0, b, 27 + b] += 1.0
+        for a in range(3):
+            K[A, a, 27 + b] -= QK[:, a, b]
+            K[A, a, 30 + b] += QK[:, a, b]
+            K[B, a, 30 + b] -= QK[:, a, b]
+    # The products are symmetric in each quaternion's two factors: only the 10 with k <= l
+    # per quaternion are formed (k < l carrying both coefficients), and the constant 1 as the
+    # product of a column of ones with itself.
+    K = K.reshape(49, 4, 33)
+    rows = [K[0]]
+    for block in range(3):
+        for k in range(4):
+            for l in range(k, 4):
+                row = K[1 + 16 * block + 4 * k + l]
+                rows.append(row if k == l else row + K[1 + 16 * block + 4 * l + k])
+    return np.stack(rows).reshape(31 * 4, 33)
+
+
+def _unique_products() -> tuple[np.ndarray, np.ndarray]:
+    """Column pairs of ``[q_A, q_B', r, 1] (m, 13)`` whose products are the features of
+    :func:`_two_sided_map`, in its row order."""
+    first, second = [12], [12]
+    for block in range(3):
+        for k in range(4):
+            for l in range(k, 4):
+                first.append(4 * block + k)
+                second.append(4 * block + l)
+    return np.array(first), np.array(second)
+
+
+_TWO_SIDED = _two_sided_map()
+_TWO_SIDED.flags.writeable = False
+_FIRST, _SECOND = _unique_products()
+# conj(a) b = (a @ _CONJ_PRODUCT).reshape(m, 4, 4) @ b, per row
+_CONJ_PRODUCT = (HAMILTON * np.array([1.0, -1.0, -1.0, -1.0])[None, :, None]
+                 ).transpose(1, 0, 2).reshape(4, 16).copy()
+
+
+def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
+    """:func:`_two_sided_blocks` from a small pair set's motion quaternions: one product.
+
+    With ``C0 = I - R_A``, ``E = R_A - R R_B R^T`` and ``d = t_A - R t_B``, every block is a
+    sum of products of the motions' quaternions (:func:`_two_sided_map`): ``R R_B R^T`` is
+    the rotation of ``q_B' = (w_B, R v_B)``, ``R_A^T R R_B R^T`` that of
+    ``r = conj(q_A) q_B'``.  One product of their outer products with ``[d, 1]`` and one with a
+    constant give the blocks, as nested lists (Python floats).  The terms are even in each
+    quaternion, so the pose signs do not matter.
+    """
+    qAB = motions.explicit_quaternion_pairs()
+    qA, qB = qAB[:, :4], qAB[:, 4:]
+    tA, tB = motions.explicit_translations()
+    m = len(qA)
+    q = np.empty((m, 13))                    # [q_A, q_B', r, 1]
+    q[:, :4] = qA
+    q[:, 4] = qB[:, 0]
+    np.matmul(qB[:, 1:], R.T, out=q[:, 5:8])
+    np.einsum("mkj,mj->mk", (qA @ _CONJ_PRODUCT).reshape(m, 4, 4), q[:, 4:8], out=q[:, 8:12])
+    q[:, 12] = 1.0
+    U = q.take(_FIRST, axis=1)
+    U *= q.take(_SECOND, axis=1)
+    d1 = np.empty((m, 4))
+    np.subtract(tA, tB @ R.T, out=d1[:, :3])
+    d1[:, 3] = 1.0
+    out = ((U.T @ d1).reshape(124) @ _TWO_SIDED).tolist()
+    n00, n0e, nee = ([out[k:k + 3], out[k + 3:k + 6], out[k + 6:k + 9]] for k in (0, 9, 18))
+    return n00, n0e, nee, out[27:30], out[30:33]
 
 
 def _two_sided_blocks(motions: PoseMotions, R: np.ndarray):

@@ -460,12 +460,14 @@ class PoseMotions:
         if "motions" in cache:
             return cache["motions"][1]
         if "translations" not in cache:
+            # With Z = [R_G; R_C^T] and V = [t_G; -u] (as in _explicit_motions) the rows
+            # [q, p] of W are Z_p^T V_q: t = W[i, j] - W[j, j], each side one flat take.
             n = self.n_poses
-            ii, jj = self.pairs.stacked_sides_indices()
             Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
             V = np.concatenate([self.tG, -self.u])
-            ZV = (Z.transpose(0, 2, 1).reshape(6 * n, 3) @ V.T).reshape(2 * n, 3, 2 * n)
-            cache["translations"] = ZV[jj, :, ii] - ZV[jj, :, jj]
+            W = (V @ Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(4 * n * n, 3)
+            ij, jj = self.pairs.stacked_sides_flat_indices()
+            cache["translations"] = W.take(ij, axis=0) - W.take(jj, axis=0)
         return cache["translations"]
 
     def explicit_motions(self):

@@ -348,6 +348,26 @@ def _stack_sides(i: np.ndarray, j: np.ndarray, n: int) -> tuple[np.ndarray, np.n
     return np.concatenate([i, i + n]), np.concatenate([j, j + n])
 
 
+@functools.lru_cache(maxsize=32)
+def _flat_pairs_cached(n: int) -> np.ndarray:
+    """``i n + j`` of an explicit dense set (read-only): its pairs' rows in an ``(n n, ...)``
+    array of every pose with every pose, indexed ``[i, j]``."""
+    i, j = _all_pairs_cached(n)
+    flat = i * n + j
+    flat.flags.writeable = False
+    return flat
+
+
+@functools.lru_cache(maxsize=32)
+def _stacked_sides_flat_cached(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(i 2n + j, j 2n + j)`` over the stacked sides (:func:`_stacked_sides_cached`), read-only."""
+    ii, jj = _stacked_sides_cached(n)
+    out = ii * (2 * n) + jj, jj * (2 * n) + jj
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 WeightFn = Callable[[PairBlock], np.ndarray]
 
 
@@ -454,6 +474,15 @@ class PairSet:
             return _all_pairs_cached(self.n_poses) if self.explicit else _all_pairs(self.n_poses)
         return self.i, self.j
 
+    def stacked_sides_flat_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(i 2n + j, j 2n + j)`` of :meth:`stacked_sides_indices`: the rows ``[i, j]`` and
+        ``[j, j]`` of a ``(2n 2n, ...)`` array of every stacked pose with every one."""
+        if self.dense and self.explicit:
+            return _stacked_sides_flat_cached(self.n_poses)
+        ii, jj = self.stacked_sides_indices()
+        n2 = 2 * self.n_poses
+        return ii * n2 + jj, jj * n2 + jj
+
     def stacked_sides_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`pair_indices` over two stacked sides of ``n`` poses each, shape ``(2 m,)``.
 
@@ -492,8 +521,10 @@ class PairSet:
         LE = L @ E_left
         i, j = self.pair_indices()
         if self.dense and self.explicit:
+            # rows [i, j] of every pose with every pose, taken by one flat index
             n = self.n_poses
-            return (LE.reshape(n * K, dr) @ R.T).reshape(n, K, n)[j, :, i]
+            return (R @ LE.reshape(n * K, dr).T).reshape(n * n, K).take(
+                _flat_pairs_cached(n), axis=0)
         return (LE.reshape(-1, K, dr)[j] @ R[i][:, :, None])[:, :, 0]
 
     # ------------------------------------------------------------------ sums

@@ -26,9 +26,17 @@ def _motions(seed, n=10):
     return PoseMotions(scene.T_gripper2base, scene.T_target2cam)
 
 
+def _pair_list(n):
+    """A pair list that is not cv2's order: consecutive pairs, then some far apart, reversed."""
+    return np.array([(i, i + 1) for i in range(n - 1)] + [(n - 1, 0), (7, 2), (3, 9)])
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_explicit_translations_are_the_motions_translations(seed):
-    motions = _motions(seed)
+@pytest.mark.parametrize("listed", [False, True], ids=["all pairs", "pair list"])
+def test_explicit_translations_are_the_motions_translations(seed, listed):
+    scene = opencv_scene(10, noise=True, random_state=seed)
+    motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam,
+                          _pair_list(10) if listed else None)
     A, B = motions.materialise()
     tA, tB = motions.explicit_translations()
     np.testing.assert_allclose(tA, A[:, :3, 3], atol=ROUNDING)
@@ -39,8 +47,11 @@ def test_explicit_translations_are_the_motions_translations(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_explicit_dual_quaternions_are_the_motions_dual_quaternions(seed):
-    motions = _motions(seed)
+@pytest.mark.parametrize("listed", [False, True], ids=["all pairs", "pair list"])
+def test_explicit_dual_quaternions_are_the_motions_dual_quaternions(seed, listed):
+    scene = opencv_scene(10, noise=True, random_state=seed)
+    motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam,
+                          _pair_list(10) if listed else None)
     A, B = motions.materialise()
     for got, T in ((motions.dualquat_A().pair_values, A), (motions.dualquat_B().pair_values, B)):
         expected = geo.dualquat_from_transform(T)

@@ -397,24 +397,25 @@ class PoseMotions:
             qAB = self.explicit_quaternion_pairs()
             return qAB[:, :4] if name == "quat_A" else qAB[:, 4:]
         if name in ("dualquat_A", "dualquat_B"):
-            d = self._explicit_dual_quaternions()
-            return d[:m] if name == "dualquat_A" else d[m:]
+            d = self.explicit_dual_quaternions()
+            return d[0] if name == "dualquat_A" else d[1]
         return self.pairs.evaluate(*build())
 
-    def _explicit_dual_quaternions(self) -> np.ndarray:
-        """Dual quaternions ``(2m, 8)`` of every A, then every B, of an explicit pair set.
+    def explicit_dual_quaternions(self):
+        """Unit dual quaternions ``d_A, d_B (m, 8)`` of a small (explicit) pair set's motions.
 
         ``(q, (0, t) q / 2)`` of each motion from its quaternion and translation at hand (the
         dual part of ``conj(d_Gj) d_Gi`` is that of the motion's own ``(q_A, t_A)``): one
         batched product for both sides instead of two pair evaluations of the 8x8x8 dual
-        products.
+        products.  Normalised length units; views of one cached array (do not modify).
         """
         cache = self.__dict__.setdefault("_pair_cache", {})
+        m = self.pairs.n_pairs
         if "dual_quaternions" not in cache:
-            m = self.pairs.n_pairs
             q = self.explicit_quaternion_pairs().reshape(m, 2, 4).transpose(1, 0, 2).reshape(2 * m, 4)
             cache["dual_quaternions"] = _dual_quaternions(q, self._explicit_translations())
-        return cache["dual_quaternions"]
+        d = cache["dual_quaternions"]
+        return d[:m], d[m:]
 
     def _explicit_motions(self):
         """Rotations ``(2m, 3, 3)`` and translations ``(2m, 3)`` of every A, then every B.
@@ -616,10 +617,16 @@ class PoseMotions:
         qb = self.quat_B().map(np.eye(4)[1:])
         return qa.moment(qa, self.pairs), qb.moment(qb, self.pairs)
 
+    def _explicit_axis_gram(self) -> np.ndarray:
+        """``[v_A, v_B]^T [v_A, v_B]`` (6, 6) over the per-pair quaternions: one BLAS product
+        whose diagonal blocks are both sides' axis scatters."""
+        V = self.explicit_quaternion_pairs().take(_VECTOR_COLUMNS, axis=1)
+        return V.T @ V
+
     def _explicit_axis_scatters(self) -> np.ndarray:
-        """Both scatters ``(2, 3, 3)`` from the per-pair quaternions, in one product."""
-        v = self.explicit_quaternion_pairs().reshape(-1, 2, 4)[:, :, 1:]
-        return np.einsum("mki,mkj->kij", v, v)
+        """Both scatters ``(2, 3, 3)`` from the per-pair quaternions."""
+        G = self._explicit_axis_gram()
+        return np.stack([G[:3, :3], G[3:, 3:]])
 
     def require_informative_rotations(self) -> None:
         """Raise :class:`DegenerateMotionError` when the rotations cannot determine X.
@@ -628,7 +635,11 @@ class PoseMotions:
         the eigenvalues ``l1 >= l2 >= l3`` of the axis scatter of each side: ``l1`` ~ 0 means
         no motion rotates (pure translations); ``l2 / l1`` ~ 0 means all axes are parallel.
         """
-        scatters = self._explicit_axis_scatters() if self.pairs.explicit else self.axis_scatter()
+        if self.pairs.explicit:
+            G = self._explicit_axis_gram().tolist()
+            scatters = ([row[:3] for row in G[:3]], [row[3:] for row in G[3:]])
+        else:
+            scatters = self.axis_scatter()
         check_rotation_scatter(scatters, self.n_motions)
 
 
@@ -638,7 +649,8 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
     Parameters
     ----------
     scatters : (ndarray (3, 3), ndarray (3, 3)) or ndarray (2, 3, 3)
-        ``sum sin^2(theta/2) n n^T`` over the motions of the gripper (A) and the camera (B).
+        ``sum sin^2(theta/2) n n^T`` over the motions of the gripper (A) and the camera (B);
+        nested lists serve as well as arrays.
     count : float
         Number of motions (the scatters are divided by it).
     prefix : str
@@ -652,15 +664,17 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
     1e-5 they are parallel.
     """
     K = max(float(count), 1.0)
-    S = scatters if isinstance(scatters, np.ndarray) else np.stack(scatters)
+    if isinstance(scatters, np.ndarray):
+        rows = scatters.tolist()
+    else:
+        rows = [S.tolist() if isinstance(S, np.ndarray) else S for S in scatters]
     # Clear passes are certified without LAPACK (l1 >= trace / 3, and a guaranteed lower
     # bound of l2 / l1): the fixed cost of small numpy calls is what a 10-pose calibration
     # spends its time on.  Anything near either threshold gets the eigenvalues.
-    rows = S.tolist()
     if all(M[0][0] + M[1][1] + M[2][2] >= 6e-14 * K and eigenvalue_ratio_bounds(M)[0] > 4e-10
            for M in rows):
         return
-    both = (np.linalg.eigvalsh(S) / K).tolist()
+    both = (np.linalg.eigvalsh(np.asarray(rows, dtype=float)) / K).tolist()
     for side, ascending in zip(("gripper (A)", "camera (B)"), both):
         lam = ascending[::-1]
         if not all(math.isfinite(x) for x in lam):
@@ -703,6 +717,8 @@ _E_QUAT_AB = np.zeros((8, 8, 8))
 _E_QUAT_AB[:4, :4, :4] = _E_QUAT_A
 _E_QUAT_AB[4:, 4:, 4:] = _E_QUAT_B
 _read_only(_E_QUAT_AB)
+# The vector parts of [q_A, q_B] (8): their Gram holds both sides' axis scatters.
+_VECTOR_COLUMNS = _read_only(np.array([1, 2, 3, 5, 6, 7]))
 _E_QUAT_AB_LEFT = _read_only(_E_QUAT_AB.transpose(1, 0, 2).reshape(8, 64).copy())
 
 

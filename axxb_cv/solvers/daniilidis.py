@@ -69,8 +69,12 @@ _DUAL = np.r_[np.zeros(3), np.ones(3), np.zeros(3), np.ones(3)].astype(bool)
 _DEGREE = (_DUAL[:, None].astype(int) + _DUAL[None, :].astype(int)).reshape(144)
 _DUAL_DEGREE_MASKS = np.stack([np.ones(144)] + [(_DEGREE == d).astype(float) for d in range(3)])
 # [_GRAM_ROT, _GRAM_DUAL] side by side; row 0 of the product only needs the first half.
-_GRAM_ROT_DUAL = np.concatenate([_GRAM_ROT, _GRAM_DUAL], axis=1)
+# Two more columns: the traces of both 8x8 blocks (the sizes the equilibration compares).
 _TRACE_ENTRIES = np.arange(0, 64, 9)  # the diagonal of an 8x8 matrix, flattened
+_GRAM_ROT_DUAL = np.concatenate([_GRAM_ROT, _GRAM_DUAL, _GRAM_ROT[:, _TRACE_ENTRIES].sum(
+    axis=1, keepdims=True), _GRAM_DUAL[:, _TRACE_ENTRIES].sum(axis=1, keepdims=True)], axis=1)
+_GRAM_ROT_DUAL.flags.writeable = False
+_VEC_COLUMNS = np.array(_VEC)
 
 
 def _translation_of(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -145,10 +149,11 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     if pairs.explicit:
         # Per-pair dual quaternions at hand: with V = [alpha, s beta] (s = +-1, the sign that
         # makes both real parts non-negative) D = V^T V is one product.
-        qa, qb = motions.dualquat_A().pair_values, motions.dualquat_B().pair_values
+        qa, qb = motions.explicit_dual_quaternions()
         V = np.empty((len(qa), 12))
-        V[:, :6] = qa[:, _VEC]
-        np.multiply(qb[:, _VEC], sign_agreement(qa[:, 0], qb[:, 0])[:, None], out=V[:, 6:])
+        V[:, :6] = qa.take(_VEC_COLUMNS, axis=1)
+        np.multiply(qb.take(_VEC_COLUMNS, axis=1), sign_agreement(qa[:, 0], qb[:, 0])[:, None],
+                    out=V[:, 6:])
         D = V.T @ V
     else:
         alpha = motions.dualquat_A().map(_SELECT)
@@ -170,20 +175,25 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     # G0 + G1 / scale + G2 / scale^2, G_k from the entries of D with k dual indices: all four
     # Gram products are one product, and each pass of the loop a combination of them.
     grams = (D.reshape(1, 144) * _DUAL_DEGREE_MASKS) @ _GRAM_ROT_DUAL
-    TT_rot = grams[0, :64].reshape(8, 8)
-    G0, G1, G2 = (grams[k, 64:].reshape(8, 8) for k in (1, 2, 3))
-    rot_size = float(grams[0, _TRACE_ENTRIES].sum())
-    dual_sizes = grams[1:, 64 + _TRACE_ENTRIES].sum(axis=1).tolist()
+    # rows TT_rot, G0, G1, G2 (flattened 8x8): each pass takes [TT_rot, TT_dual] as one
+    # product of coefficients with them
+    gram_rows = np.concatenate([grams[:1, :64], grams[1:, 64:128]])
+    rot_size = float(grams[0, 128])
+    dual_sizes = grams[1:, 129].tolist()
     scale = 1.0
     worst_weighting = 0.0
-    for _ in range(3 if equilibrate else 1):
+    passes = 3 if equilibrate else 1
+    for step in range(passes):
         k = 1.0 / scale
-        TT_dual = G0 + k * G1 + (k * k) * G2
-        dq, shortfall = _null_space_solution(TT_rot + TT_dual)
+        rot_dual = (np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, k, k * k]]) @ gram_rows
+                    ).reshape(2, 8, 8)
+        dq, shortfall = _null_space_solution(rot_dual[0] + rot_dual[1])
         if not equilibrate:
             break
         worst_weighting = max(worst_weighting, shortfall)
-        rot_sq, dual_sq = (np.stack([TT_rot, TT_dual]) @ dq @ dq).tolist()
+        if step == passes - 1:
+            break  # the returned solve: no further weighting
+        rot_sq, dual_sq = (rot_dual @ dq @ dq).tolist()
         dual_size = dual_sizes[0] + k * dual_sizes[1] + (k * k) * dual_sizes[2]
         ratio = equilibration_ratio(rot_sq, dual_sq, rot_size, dual_size)
         if ratio is None:
@@ -497,4 +507,4 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
         raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
     lambda2 = math.sqrt(1.0 / val)
     lambda1 = s * lambda2
-    return lambda1 * v7 + lambda2 * v8, shortfall
+    return V[:, :2] @ np.array([lambda2, lambda1]), shortfall  # lambda1 v7 + lambda2 v8

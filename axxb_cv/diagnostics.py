@@ -9,6 +9,7 @@ import numpy as np
 from .invariants import relative_invariants
 from .motions import PoseMotions
 from .residuals import dense_row_blocks, motion_residuals
+from .robust_stats import mad_sigma, median
 
 # Thresholds of the warnings, in the units their messages use.
 SMALL_ROTATION_DEG = 10.0      # largest motion rotation below this: rotation poorly determined
@@ -108,7 +109,7 @@ def screw_scale(motions: PoseMotions) -> ScaleEstimate | None:
     order = np.argsort(ratio)
     cumulative = np.cumsum(weight[order])
     factor = float(ratio[order][np.searchsorted(cumulative, 0.5 * cumulative[-1])])
-    sigma = 1.4826 * float(np.median(np.abs(s_B - factor * s_A)))
+    sigma = mad_sigma(s_B - factor * s_A)
     independent = min(m, max(motions.n_poses - 1, 1))
     std = np.sqrt(0.5 * np.pi) * sigma / np.sqrt(float(s_A @ s_A)) * np.sqrt(m / independent)
     return ScaleEstimate(factor, float(std), m)
@@ -362,8 +363,8 @@ def _outlier_notes(motions: PoseMotions, gap: np.ndarray) -> list[str]:
     """Flag motions whose gripper and camera rotation angles disagree (see _angle_gaps_deg)."""
     if gap.size == 0 or float(gap.max()) <= OUTLIER_MIN_DEG:
         return []           # the bound is at least OUTLIER_MIN_DEG: no need for the medians
-    med = float(np.median(gap))
-    mad = 1.4826 * float(np.median(np.abs(gap - med)))
+    med = median(gap)
+    mad = mad_sigma(gap, med)
     bound = max(med + OUTLIER_MADS * mad, OUTLIER_MIN_DEG)
     bad = gap > bound
     if not np.any(bad):

@@ -94,13 +94,22 @@ def _dot(a, b):
     return np.einsum("...i,...i->...", a, b)
 
 
+def _with_series(t, closed, series):
+    """``closed(t)``, with ``series(t * t)`` where ``t < _SERIES_ANGLE`` (0/0 or cancellation).
+
+    The series is evaluated only when some ``t`` is that small: most calls have none, and the
+    closed form alone is a third of the numpy calls.
+    """
+    small = t < _SERIES_ANGLE
+    if not np.any(small):
+        return closed(t)
+    return np.where(small, series(t * t), closed(np.where(small, 1.0, t)))
+
+
 def _sinc(t):
     """``sin(t) / t`` for ``t >= 0``; the series near 0 avoids the 0/0 at t = 0."""
-    t2 = t * t
-    small = t < _SERIES_ANGLE
-    safe = np.where(small, 1.0, t)
-    series = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))
-    return np.where(small, series, np.sin(safe) / safe)
+    return _with_series(t, lambda x: np.sin(x) / x,
+                        lambda t2: 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0)))
 
 
 def _one_minus_cos_over_t2(t):
@@ -115,11 +124,9 @@ def _one_minus_cos_over_t2(t):
 
 def _t_minus_sin_over_t3(t):
     """``(t - sin t) / t**3``; near 0 ``t - sin t`` cancels, so the series is used."""
-    t2 = t * t
-    small = t < _SERIES_ANGLE
-    safe = np.where(small, 1.0, t)
-    series = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362880.0
-    return np.where(small, series, (safe - np.sin(safe)) / safe ** 3)
+    return _with_series(t, lambda x: (x - np.sin(x)) / x ** 3,
+                        lambda t2: 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+                        - t2 * t2 * t2 / 362880.0)
 
 
 def _inverse_jacobian_coefficient(t):
@@ -130,12 +137,12 @@ def _inverse_jacobian_coefficient(t):
     which divides by ``sin t -> 0``.  Near 0 the numerator cancels, so the series is
     used there.
     """
-    t2 = t * t
-    small = t < _SERIES_ANGLE
-    safe = np.where(small, 1.0, t)
-    h = 0.5 * safe
-    series = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0 + t2 * t2 * t2 / 1209600.0
-    return np.where(small, series, (1.0 - h * np.cos(h) / np.sin(h)) / (safe * safe))
+    def closed(x):
+        h = 0.5 * x
+        return (1.0 - h * np.cos(h) / np.sin(h)) / (x * x)
+
+    return _with_series(t, closed, lambda t2: 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+                        + t2 * t2 * t2 / 1209600.0)
 
 
 def _angle_over_sine(angle, sine):
@@ -145,9 +152,11 @@ def _angle_over_sine(angle, sine):
     used instead of ``sin(angle)`` so that ``factor * vector`` reproduces the angle
     exactly; near 0 the series ``t / sin t`` avoids the 0/0 at the identity.
     """
-    a2 = angle * angle
     small = angle < _SERIES_ANGLE
     safe = np.where(sine > 0.0, sine, 1.0)
+    if not np.any(small):
+        return angle / safe
+    a2 = angle * angle
     series = 1.0 + a2 / 6.0 + 7.0 * a2 * a2 / 360.0 + 31.0 * a2 * a2 * a2 / 15120.0
     return np.where(small, series, angle / safe)
 
@@ -169,14 +178,17 @@ def hat(v):
         ``[[0, -v_z, v_y], [v_z, 0, -v_x], [-v_y, v_x, 0]]``.
     """
     v = _as_float_array(v, "v", (3,))
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    zero = np.zeros_like(x)
-    rows = (
-        np.stack([zero, -z, y], axis=-1),
-        np.stack([z, zero, -x], axis=-1),
-        np.stack([-y, x, zero], axis=-1),
-    )
-    return np.stack(rows, axis=-2)
+    # [x, y, z, -x, -y, -z, 0] per vector, then one gather of the nine entries (a handful of
+    # numpy calls instead of a dozen stacks: small batches are the common case)
+    parts = np.empty(v.shape[:-1] + (7,))
+    parts[..., :3] = v
+    np.negative(v, out=parts[..., 3:6])
+    parts[..., 6] = 0.0
+    return parts.take(_HAT_ENTRIES, axis=-1).reshape(v.shape[:-1] + (3, 3))
+
+
+# Row-major entries of hat(v) in [x, y, z, -x, -y, -z, 0]
+_HAT_ENTRIES = np.array([6, 5, 1, 2, 6, 3, 4, 0, 6])
 
 
 def vee(S):

@@ -30,7 +30,6 @@ import contextlib
 import functools
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -612,6 +611,9 @@ class PairSet:
             parts = map(run, blocks)
         else:
             # numpy releases the GIL in its ufuncs and BLAS: large blocks run on all cores.
+            # (imported here: concurrent.futures brings logging, 5 ms of `import axxb_cv`)
+            from concurrent.futures import ThreadPoolExecutor
+
             with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
                 parts = list(pool.map(run, blocks))
         outs = [np.zeros((L.shape[1], R.shape[1])) for _, L, R in terms]

@@ -9,8 +9,6 @@ selector instance can always be passed directly: anything with ``fit(A, B)`` and
 """
 from __future__ import annotations
 
-from importlib.metadata import entry_points
-
 from .errors import InvalidInputError
 
 __all__ = ["GROUP", "selector_names", "make_selector", "selector_label"]
@@ -20,6 +18,10 @@ GROUP = "axxb_cv.selectors"
 
 
 def _entry_points():
+    # importlib.metadata is imported here, on the first named selector: its import (email
+    # parsing included) is about 17 ms, a third of `import axxb_cv`.
+    from importlib.metadata import entry_points
+
     return {ep.name: ep for ep in entry_points(group=GROUP)}
 
 

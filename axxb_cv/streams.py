@@ -32,6 +32,7 @@ import numpy as np
 from . import geometry as geo
 from .validation import as_transform_batch
 from .errors import InvalidInputError
+from .robust_stats import median
 
 __all__ = ["PoseStream", "DEFAULT_GAP_FACTOR", "EYE_CONVENTIONS", "check_eye_convention", "eye_to_target2cam"]
 
@@ -143,7 +144,7 @@ class PoseStream:
         if len(T) != len(t):
             raise InvalidInputError(f"{name}: {len(t)} timestamps but {len(T)} transforms; expected one per timestamp")
         if self.max_gap is None:
-            max_gap = DEFAULT_GAP_FACTOR * float(np.median(dt))
+            max_gap = DEFAULT_GAP_FACTOR * median(dt)
         else:
             max_gap = float(self.max_gap)
             if not (np.isfinite(max_gap) and max_gap > 0.0):
@@ -247,7 +248,7 @@ class PoseStream:
     def period(self) -> float:
         """Median sampling period in seconds (robust to dropped samples and gaps)."""
         if "period" not in self._cache:
-            self._cache["period"] = float(np.median(np.diff(self.t)))
+            self._cache["period"] = median(np.diff(self.t))
         return self._cache["period"]
 
     @property

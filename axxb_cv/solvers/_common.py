@@ -14,6 +14,7 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..linalg3 import eigenvalue_ratio_bounds, solve_spd3
+from ..robust_stats import mad_sigma
 from ..motions import PoseMotions
 from ..pairs import explicit_weights, pair_sums
 
@@ -152,7 +153,7 @@ def robust_scale(r: np.ndarray) -> float:
         ``1.4826 median(|r|)`` (the Gaussian-consistent MAD), 0 for no residuals.  Unlike the
         RMS, a minority of outliers does not inflate it.
     """
-    return 1.4826 * float(np.median(np.abs(r))) if r.size else 0.0
+    return mad_sigma(r)
 
 
 def motion_dual_quaternions(A: np.ndarray, B: np.ndarray):

@@ -21,9 +21,9 @@ from axxb_cv.synthetic import opencv_scene, random_scene
 ROUNDING = 1e-13
 
 
-def _motions(seed, n=10):
+def _motions(seed, n=10, pairs=None):
     scene = opencv_scene(n, noise=True, random_state=seed)
-    return PoseMotions(scene.T_gripper2base, scene.T_target2cam)
+    return PoseMotions(scene.T_gripper2base, scene.T_target2cam, pairs)
 
 
 def _pair_list(n):
@@ -34,9 +34,7 @@ def _pair_list(n):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("listed", [False, True], ids=["all pairs", "pair list"])
 def test_explicit_translations_are_the_motions_translations(seed, listed):
-    scene = opencv_scene(10, noise=True, random_state=seed)
-    motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam,
-                          _pair_list(10) if listed else None)
+    motions = _motions(seed, pairs=_pair_list(10) if listed else None)
     A, B = motions.materialise()
     tA, tB = motions.explicit_translations()
     np.testing.assert_allclose(tA, A[:, :3, 3], atol=ROUNDING)
@@ -49,9 +47,7 @@ def test_explicit_translations_are_the_motions_translations(seed, listed):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("listed", [False, True], ids=["all pairs", "pair list"])
 def test_explicit_dual_quaternions_are_the_motions_dual_quaternions(seed, listed):
-    scene = opencv_scene(10, noise=True, random_state=seed)
-    motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam,
-                          _pair_list(10) if listed else None)
+    motions = _motions(seed, pairs=_pair_list(10) if listed else None)
     A, B = motions.materialise()
     for got, T in ((motions.dualquat_A().pair_values, A), (motions.dualquat_B().pair_values, B)):
         expected = geo.dualquat_from_transform(T)

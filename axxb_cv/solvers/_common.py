@@ -254,9 +254,9 @@ def translation_least_squares(motions: PoseMotions, R: np.ndarray, weight=None) 
     This is the translation step of Tsai & Lenz (their eq. 15), Park & Martin and Horaud &
     Dornaika as OpenCV implements them (an SVD least-squares solve of the stacked system);
     here through its 3x3 normal equations, whose sums are pair sums.  Over a small (explicit)
-    pair set the motions are at hand and the stacked system is summed directly
-    (:func:`stacked_translation_least_squares`): one product instead of the moments of the
-    bilinear quantities.
+    pair set the motions' quaternions and translations are at hand and the normal equations
+    are summed directly from them (:func:`quaternion_translation`): one product instead of
+    the moments of the bilinear quantities.
 
     Returns the translation in the normalised length unit of ``motions``.
     """

@@ -104,7 +104,9 @@ def _solve_explicit(motions: PoseMotions, w2_lo: float, w2_hi: float):
 
     The same sums as the pair-sum path, as one product of the informative motions' rows
     ``[v_A, s v_B]`` (both quaternions turned to non-negative real parts, which gives the
-    sign ``s`` of their product), and the 3x3 algebra in Python floats.
+    sign ``s`` of their product), and the 3x3 algebra in Python floats.  The translation
+    (eq. 15) is the same least-squares solve over the informative motions, written with their
+    quaternions (:func:`~axxb_cv.solvers._common.quaternion_translation`).
     """
     q = motions.explicit_quaternion_pairs()
     w2 = q[:, ::4] ** 2                          # (m, 2): w_A^2, w_B^2

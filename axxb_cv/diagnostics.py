@@ -32,8 +32,11 @@ UNIT_Z = 5.0
 # Above this relative standard error the screw invariants do not determine the scale (no
 # motion translates along its axis), and the RMS comparison of UNIT_RATIO is used instead.
 _SCALE_DETERMINED = 0.25
-# Motions the scale estimate uses at most (a fixed pseudo-random subsample beyond).
-_SCALE_MAX_MOTIONS = 200_000
+# Motions the scale estimate uses at most (a fixed pseudo-random subsample beyond).  All
+# pairs of a recording share its poses: its standard error is counted with at most
+# n_poses - 1 independent motions, and 20,000 give the one of 200,000 to 1 % (1,000 poses),
+# in a tenth of the time (20 ms against 200 ms).
+_SCALE_MAX_MOTIONS = 20_000
 # Motions within this of a half turn are left out: the sign of their pitch follows the
 # arbitrary sign of the axis there, independently on the two sides.
 _SCALE_NEAR_PI = np.deg2rad(10.0)
@@ -87,7 +90,7 @@ def screw_scale(motions: PoseMotions) -> ScaleEstimate | None:
     Parameters
     ----------
     motions : PoseMotions
-        Any pair set; beyond 200,000 motions a fixed pseudo-random subsample is used.
+        Any pair set; beyond 20,000 motions a fixed pseudo-random subsample is used.
 
     Returns
     -------

@@ -417,6 +417,12 @@ class PoseMotions:
         d = cache["dual_quaternions"]
         return d[:m], d[m:]
 
+    def _stacked_sides(self) -> tuple[np.ndarray, np.ndarray]:
+        """``Z = [R_G; R_C^T] (2n, 3, 3)`` and ``V = [t_G; -u] (2n, 3)``: with them both sides'
+        motions are ``Z_j^T Z_i`` and ``Z_j^T (V_i - V_j)`` (:meth:`_explicit_motions`)."""
+        return (np.concatenate([self.RG, self.RC.transpose(0, 2, 1)]),
+                np.concatenate([self.tG, -self.u]))
+
     def _explicit_motions(self):
         """Rotations ``(2m, 3, 3)`` and translations ``(2m, 3)`` of every A, then every B.
 
@@ -431,8 +437,7 @@ class PoseMotions:
         if "motions" not in cache:
             n = self.n_poses
             ii, jj = self.pairs.stacked_sides_indices()
-            Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
-            V = np.concatenate([self.tG, -self.u])
+            Z, V = self._stacked_sides()
             if self.pairs.dense:
                 Zt = Z.transpose(0, 2, 1).reshape(6 * n, 3)            # rows (p, a): Z_p[:, a]
                 ZZ = (Zt @ Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(2 * n, 3, 2 * n, 3)
@@ -464,8 +469,7 @@ class PoseMotions:
             # With Z = [R_G; R_C^T] and V = [t_G; -u] (as in _explicit_motions) the rows
             # [q, p] of W are Z_p^T V_q: t = W[i, j] - W[j, j], each side one flat take.
             n = self.n_poses
-            Z = np.concatenate([self.RG, self.RC.transpose(0, 2, 1)])
-            V = np.concatenate([self.tG, -self.u])
+            Z, V = self._stacked_sides()
             W = (V @ Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(4 * n * n, 3)
             ij, jj = self.pairs.stacked_sides_flat_indices()
             cache["translations"] = W.take(ij, axis=0) - W.take(jj, axis=0)

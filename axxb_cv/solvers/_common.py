@@ -313,6 +313,15 @@ _QUATERNION_TRANSLATION = _quaternion_translation_map()
 _QUATERNION_TRANSLATION.flags.writeable = False
 
 
+def translation_rows(tA, tB, R) -> np.ndarray:
+    """``[d, 1] (m, 4)`` with ``d = t_A - R_X t_B``: the right-hand sides of the translation
+    equation (review eq. 12) and a column of ones, to be summed against per-motion features."""
+    d1 = np.empty((len(tA), 4))
+    np.subtract(tA, tB @ R.T, out=d1[:, :3])
+    d1[:, 3] = 1.0
+    return d1
+
+
 def quaternion_translation(qA, tA, tB, R, w=None, equation="") -> np.ndarray:
     """:func:`_stacked_translation` from the motions' unit quaternions instead of ``R_A``.
 
@@ -347,11 +356,8 @@ def quaternion_translation(qA, tA, tB, R, w=None, equation="") -> np.ndarray:
     np.multiply(v[:, :, None], v[:, None, :], out=U[:, 3:].reshape(m, 3, 3))
     if w is not None:
         U *= w[:, None]
-    d1 = np.empty((m, 4))
-    np.subtract(tA, tB @ R.T, out=d1[:, :3])
-    d1[:, 3] = 1.0
     # sum s v_i d_j and sum v_i v_j [d_l, 1] (12, 4), mapped to [rhs, N] by constants
-    out = ((U.T @ d1).reshape(48) @ _QUATERNION_TRANSLATION).tolist()
+    out = ((U.T @ translation_rows(tA, tB, R)).reshape(48) @ _QUATERNION_TRANSLATION).tolist()
     rhs, N = out[:3], (out[3:6], out[6:9], out[9:])
     return _solve_translation(N, rhs, equation)
 

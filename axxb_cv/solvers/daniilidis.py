@@ -14,7 +14,7 @@ from ..errors import DegenerateMotionError
 from ..linalg3 import solve_spd3
 from ..motions import HAMILTON, PoseMotions, matrix_of_quaternion
 from ..pairs import moments, pair_sums
-from ._common import equilibration_ratio, rank_deficient3, sign_agreement
+from ._common import equilibration_ratio, rank_deficient3, sign_agreement, translation_rows
 
 _VEC = [1, 2, 3, 5, 6, 7]  # vector parts of the real and dual quaternions
 _I3 = np.eye(3)
@@ -412,10 +412,7 @@ def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
     q[:, 12] = 1.0
     U = q.take(_FIRST, axis=1)
     U *= q.take(_SECOND, axis=1)
-    d1 = np.empty((m, 4))
-    np.subtract(tA, tB @ R.T, out=d1[:, :3])
-    d1[:, 3] = 1.0
-    out = ((U.T @ d1).reshape(124) @ _TWO_SIDED).tolist()
+    out = ((U.T @ translation_rows(tA, tB, R)).reshape(124) @ _TWO_SIDED).tolist()
     n00, n0e, nee = ([out[k:k + 3], out[k + 3:k + 6], out[k + 6:k + 9]] for k in (0, 9, 18))
     return n00, n0e, nee, out[27:30], out[30:33]
 

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-__all__ = ["eigenvalue_ratio_bounds", "solve_spd3"]
+__all__ = ["eigenvalue_ratio_bounds", "solve_spd3", "solve_spd3_floats"]
 
 _EPS = np.finfo(float).eps
 
@@ -37,9 +37,15 @@ def solve_spd3(S, rhs) -> np.ndarray:
     Returns
     -------
     ndarray, shape (3,), float64
-        A Cholesky solve, backward stable for symmetric positive definite ``S``.  Falls back to :func:`numpy.linalg.solve` when a pivot is not positive (a matrix that
-        rounding has made indefinite: only matrices a rank test has passed should get here).
+        A Cholesky solve, backward stable for symmetric positive definite ``S``.  Falls back
+        to :func:`numpy.linalg.solve` when a pivot is not positive (a matrix that rounding
+        has made indefinite: only matrices a rank test has passed should get here).
     """
+    return np.array(solve_spd3_floats(S, rhs))
+
+
+def solve_spd3_floats(S, rhs) -> tuple[float, float, float]:
+    """:func:`solve_spd3` as a tuple of Python floats, for callers that go on in floats."""
     rows = S.tolist() if isinstance(S, np.ndarray) else S
     (s00, _, _), (s10, s11, _), (s20, s21, s22) = rows
     y0, y1, y2 = rhs.tolist() if isinstance(rhs, np.ndarray) else rhs
@@ -64,11 +70,13 @@ def solve_spd3(S, rhs) -> np.ndarray:
     x2 = z2 / l2
     x1 = (z1 - l21 * x2) / l1
     x0 = (z0 - l10 * x1 - l20 * x2) / l0
-    return np.array([x0, x1, x2])
+    return x0, x1, x2
 
 
-def _general_solve(rows, rhs) -> np.ndarray:
-    return np.linalg.solve(np.asarray(rows, dtype=float), np.asarray(rhs, dtype=float))
+def _general_solve(rows, rhs) -> tuple[float, float, float]:
+    x0, x1, x2 = np.linalg.solve(np.asarray(rows, dtype=float),
+                                 np.asarray(rhs, dtype=float)).tolist()
+    return x0, x1, x2
 
 
 def eigenvalue_ratio_bounds(S) -> tuple[float, float]:

@@ -68,6 +68,8 @@ _E_ONES = _read_only(np.ones((1, 1, 1)))
 # (0, t) q = sum_ab H[k, a, b] t_a q_b over the vector part a of the pure quaternion: the
 # per-pose map t -> ((0, t) q) as one (3, 16) matrix acting on t, then contracted with q.
 _PURE_LEFT = _read_only(HAMILTON[:, 1:, :].transpose(1, 0, 2).reshape(3, 16).copy())
+# (0, t) q / 2 = (t (x) q) @ _HALF_PURE_PRODUCT, t (x) q the (12,) outer product of t (3,), q (4,)
+_HALF_PURE_PRODUCT = _read_only(0.5 * HAMILTON[:, 1:, :].transpose(1, 2, 0).reshape(12, 4))
 
 # Shepperd's matrix K = 4 q q^T as a linear function of vec(R) (row-major): K = vec(R) P + c.
 _SHEPPERD = np.zeros((9, 4, 4))
@@ -735,6 +737,7 @@ def _dual_quaternions(q: np.ndarray, t: np.ndarray) -> np.ndarray:
     n = len(q)
     d = np.empty((n, 8))
     d[:, :4] = q
-    np.einsum("nkb,nb->nk", (t @ _PURE_LEFT).reshape(n, 4, 4), q, out=d[:, 4:])
-    d[:, 4:] *= 0.5
+    # one product with the constant of the quaternion product: small einsums cost several
+    # times more than the arithmetic
+    np.matmul((t[:, :, None] * q[:, None, :]).reshape(n, 12), _HALF_PURE_PRODUCT, out=d[:, 4:])
     return d

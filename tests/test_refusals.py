@@ -118,6 +118,36 @@ def test_daniilidis_double_root_continues_the_real_roots():
     assert r6 < 0.05 and t6 < 0.05
 
 
+def _exact_null_space(angle):
+    """``T^T T`` whose eigenvectors of the two smallest eigenvalues (small, and apart enough
+    for the eigensolver to return these vectors to 1e-12) span the null plane of X,
+    ``x = (q, q')`` and ``(0, q)``, turned by ``angle`` within the plane; the second smallest,
+    OpenCV's v7, is ``(0, q)`` itself at ``angle = 0``.  Returns it with X's ``(q, q')``.
+    """
+    rng = np.random.default_rng(1)
+    q = _unit(rng.standard_normal(4))
+    qd = 0.5 * geo.quat_multiply(np.r_[0.0, 0.3, -0.2, 0.4], q)
+    e = np.r_[np.zeros(4), q]                    # the spurious root, unit
+    x = np.r_[q, qd]
+    f = _unit(x - (x @ e) * e)                   # the rest of the plane
+    c, s = np.cos(angle), np.sin(angle)
+    v7, v8 = c * e + s * f, -s * e + c * f
+    V, _ = np.linalg.qr(np.c_[v8, v7, rng.standard_normal((8, 6))])
+    return V @ np.diag([1e-4, 2e-4, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0]) @ V.T, q, qd
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-13, 1e-9, 1e-4, 0.3, np.pi / 2, 2.0])
+def test_daniilidis_root_choice_does_not_depend_on_the_null_basis(angle):
+    # The eigenvectors of a (nearly) exact 2-dimensional null space are any orthonormal basis
+    # of it, and one of them can be (nearly) the spurious root (0, q_X); the answer must be X
+    # whichever basis the eigensolver returns.
+    TT, q, qd = _exact_null_space(angle)
+    R, t, shortfall = _answer(TT)
+    assert shortfall == 0.0
+    assert geo.rotation_distance_deg(R, matrix_of_quaternion(q)) < 1e-9
+    np.testing.assert_allclose(t, daniilidis._translation_of(q, qd), atol=1e-9)
+
+
 @pytest.mark.parametrize("seed", [6, 13])
 def test_daniilidis_refuses_motions_no_x_fits(monkeypatch, seed):
     # An eye-to-hand recording given to cv2's interface with gripper2base instead of

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from ..linalg3 import solve_spd3
+from ..linalg3 import solve_spd3_floats
 from ..motions import HAMILTON, PoseMotions, matrix_of_quaternion
 from ..pairs import moments, pair_sums
 from ._common import equilibration_ratio, rank_deficient3, sign_agreement, translation_rows
@@ -58,22 +58,32 @@ def _system_basis() -> np.ndarray:
 
 
 _BASIS = _system_basis()
-# _GRAM_ROT[(k, l), (r, s)] = sum_p T_k[p, r] T_l[p, s] over the unitless rows p < 3, and
-# _GRAM_DUAL over the rows p >= 3 that carry lengths.
-_GRAM_ROT = np.einsum("kpr,lps->klrs", _BASIS[:, :3], _BASIS[:, :3]).reshape(144, 64)
-_GRAM_DUAL = np.einsum("kpr,lps->klrs", _BASIS[:, 3:], _BASIS[:, 3:]).reshape(144, 64)
+# sum_kl D[k, l] T_k^T T_l over the unitless rows p < 3 is TT_rot = [[A, 0], [0, 0]] and
+# over the rows p >= 3 that carry lengths, in a length unit `scale` (a', b' and q'_X divide
+# by it, k = 1 / scale), TT_dual = G0 + k G1 + k^2 G2 = [[k^2 B, k C], [k C^T, A]]: with
+# S_i = [[M_i, 0], [M'_i, M_i]] (eq. 26), A = sum M^T M, B = sum M'^T M', C = sum M'^T M.
+# _BLOCK_MAP gives [A, B, C] (flattened 4x4 each) from D (flattened) in one product, and
+# _GRAM_INDEX places them (and a zero, entry 48) in the rows [TT_rot, G0, G1, G2] of
+# flattened 8x8 matrices, which each pass combines.
+_M, _M_DUAL = _BASIS[:, :3, :4], _BASIS[:, 3:, :4]
+_BLOCK_MAP = np.concatenate([np.einsum("kpr,lps->klrs", x, y).reshape(144, 16)
+                             for x, y in ((_M, _M), (_M_DUAL, _M_DUAL), (_M_DUAL, _M))], axis=1)
+_BLOCK_MAP.flags.writeable = False
+
+
+def _gram_index() -> np.ndarray:
+    index = np.full((4, 8, 8), 48)
+    block = np.arange(16).reshape(4, 4)
+    index[0, :4, :4] = block             # TT_rot: A
+    index[1, 4:, 4:] = block             # G0: A
+    index[2, :4, 4:] = 32 + block        # G1: C ...
+    index[2, 4:, :4] = 32 + block.T      # ... and C^T
+    index[3, :4, :4] = 16 + block        # G2: B
+    return index.reshape(4, 64)
+
+
+_GRAM_INDEX = _gram_index()
 _SELECT = np.eye(8)[_VEC]
-_DUAL = np.r_[np.zeros(3), np.ones(3), np.zeros(3), np.ones(3)].astype(bool)
-# Row 0 selects all of D (for the rotation rows' Gram), rows 1-3 the entries D[k, l] with 0,
-# 1 and 2 of k, l among the length-carrying indices (a', b').
-_DEGREE = (_DUAL[:, None].astype(int) + _DUAL[None, :].astype(int)).reshape(144)
-_DUAL_DEGREE_MASKS = np.stack([np.ones(144)] + [(_DEGREE == d).astype(float) for d in range(3)])
-# [_GRAM_ROT, _GRAM_DUAL] side by side; row 0 of the product only needs the first half.
-# Two more columns: the traces of both 8x8 blocks (the sizes the equilibration compares).
-_TRACE_ENTRIES = np.arange(0, 64, 9)  # the diagonal of an 8x8 matrix, flattened
-_GRAM_ROT_DUAL = np.concatenate([_GRAM_ROT, _GRAM_DUAL, _GRAM_ROT[:, _TRACE_ENTRIES].sum(
-    axis=1, keepdims=True), _GRAM_DUAL[:, _TRACE_ENTRIES].sum(axis=1, keepdims=True)], axis=1)
-_GRAM_ROT_DUAL.flags.writeable = False
 _VEC_COLUMNS = np.array(_VEC)
 
 
@@ -170,30 +180,30 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         D[6:, :6] = D_ab.T
         D[6:, 6:] = D_bb
     # Rows 0-2 of each S_i (eq. 26) are unitless; rows 3-5 carry lengths through a', b'.
-    # sum_kl D[k, l] T_k^T T_l over either block of rows is one product with a constant.
-    # TT_dual in a length unit `scale` (a', b' and q'_X divide by it) is
-    # G0 + G1 / scale + G2 / scale^2, G_k from the entries of D with k dual indices: all four
-    # Gram products are one product, and each pass of the loop a combination of them.
-    grams = (D.reshape(1, 144) * _DUAL_DEGREE_MASKS) @ _GRAM_ROT_DUAL
-    # rows TT_rot, G0, G1, G2 (flattened 8x8): each pass takes [TT_rot, TT_dual] as one
-    # product of coefficients with them
-    gram_rows = np.concatenate([grams[:1, :64], grams[1:, 64:128]])
-    rot_size = float(grams[0, 128])
-    dual_sizes = grams[1:, 129].tolist()
+    # sum_kl D[k, l] T_k^T T_l over either block of rows is one product with a constant, and
+    # TT_dual in the length unit `scale` is G0 + G1 / scale + G2 / scale^2: the rows
+    # [TT_rot, G0, G1, G2] (flattened 8x8) are one product, each pass a combination of them.
+    blocks = np.zeros(49)
+    np.dot(D.reshape(144), _BLOCK_MAP, out=blocks[:48])
+    gram_rows = blocks.take(_GRAM_INDEX)
+    # the traces of TT_rot and G0, G1, G2: the sizes the equilibration compares
+    trace_A, trace_B = blocks[0:16:5].sum(), blocks[16:32:5].sum()
+    rot_size, dual_sizes = float(trace_A), (float(trace_A), 0.0, float(trace_B))
     scale = 1.0
     worst_weighting = 0.0
     passes = 3 if equilibrate else 1
     for step in range(passes):
         k = 1.0 / scale
-        rot_dual = (np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, k, k * k]]) @ gram_rows
-                    ).reshape(2, 8, 8)
-        dq, shortfall = _null_space_solution(rot_dual[0] + rot_dual[1])
+        dq, shortfall = _null_space_solution(
+            np.array([1.0, 1.0, k, k * k]).dot(gram_rows).reshape(8, 8))
         if not equilibrate:
             break
         worst_weighting = max(worst_weighting, shortfall)
         if step == passes - 1:
             break  # the returned solve: no further weighting
-        rot_sq, dual_sq = (rot_dual @ dq @ dq).tolist()
+        # dq^T [TT_rot, G0, G1, G2] dq, from the flattened outer product
+        rot_sq, g0, g1, g2 = gram_rows.dot((dq[:, None] * dq).reshape(64)).tolist()
+        dual_sq = g0 + k * g1 + (k * k) * g2
         dual_size = dual_sizes[0] + k * dual_sizes[1] + (k * k) * dual_sizes[2]
         ratio = equilibration_ratio(rot_sq, dual_sq, rot_size, dual_size)
         if ratio is None:
@@ -268,18 +278,22 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
     else:
         N00, N0E, NEE, b0, bE = _two_sided_blocks(motions, R)
     # The alternation runs on 3x3 blocks: in Python floats, where numpy's fixed cost per call
-    # would be most of the time.
+    # would be most of the time.  Only symmetric parts enter, as their six entries
+    # (00, 11, 22, 01, 02, 12): t^T N0E t is half t^T (N0E + N0E^T) t.
     n00, n0e, nee, b0_, bE_ = (x.tolist() if isinstance(x, np.ndarray) else x
                                for x in (N00, N0E, NEE, b0, bE))
-    n0e_sym = [[n0e[a][b] + n0e[b][a] for b in range(3)] for a in range(3)]
-    scale = n00[0][0] + n00[1][1] + n00[2][2]
+    P = _symmetric6(n00)
+    Q = [0.5 * (x + y) for x, y in zip(_symmetric6(n0e), _symmetric6(n0e, transposed=True))]
+    S = _symmetric6(nee)
+    scale = P[0] + P[1] + P[2]
 
     def normal(w):
-        ww = w * w
-        return [[n00[a][b] + w * n0e_sym[a][b] + ww * nee[a][b] for b in range(3)] for a in range(3)]
+        ww = w + w
+        N = [p + ww * q + (w * w) * e for p, q, e in zip(P, Q, S)]
+        return [[N[0], N[3], N[4]], [N[3], N[1], N[5]], [N[4], N[5], N[2]]]
 
-    def form(M, x, y):
-        return sum(x[a] * (M[a][0] * y[0] + M[a][1] * y[1] + M[a][2] * y[2]) for a in range(3))
+    def solve(w, N):
+        return solve_spd3_floats(N, [x + w * y for x, y in zip(b0_, bE_)])
 
     w = 0.5
     N = normal(w)
@@ -290,18 +304,32 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
             "the translation of X is undetermined: the rotation axes of the motions do not "
             "span two directions"
         )
+    t = solve(w, N)
     for _ in range(_TWO_SIDED_ITERATIONS):
-        t = solve_spd3(N, [b0_[a] + w * bE_[a] for a in range(3)]).tolist()
-        disagreement = form(nee, t, t)  # sum |E t|^2
+        disagreement = _form6(S, t)  # sum |E t|^2
         if not disagreement > _EXACT_DISAGREEMENT * scale * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]):
             break  # exact rotations: every w gives this t
-        w_next = min(max(-(form(n0e, t, t) - (bE_[0] * t[0] + bE_[1] * t[1] + bE_[2] * t[2]))
+        w_next = min(max(-(_form6(Q, t) - (bE_[0] * t[0] + bE_[1] * t[1] + bE_[2] * t[2]))
                          / disagreement, 0.0), 1.0)
         if abs(w_next - w) <= _TWO_SIDED_TOL:
             break
         w = w_next
-        N = normal(w)
+        t = solve(w, normal(w))
     return np.array(t)
+
+
+def _symmetric6(M, transposed: bool = False) -> list:
+    """The entries (00, 11, 22, 01, 02, 12) of a 3x3 nested list (of its transpose)."""
+    if transposed:
+        return [M[0][0], M[1][1], M[2][2], M[1][0], M[2][0], M[2][1]]
+    return [M[0][0], M[1][1], M[2][2], M[0][1], M[0][2], M[1][2]]
+
+
+def _form6(M, t) -> float:
+    """``t^T M t`` of a symmetric 3x3 ``M`` given by :func:`_symmetric6`'s entries."""
+    x, y, z = t
+    return (M[0] * x * x + M[1] * y * y + M[2] * z * z
+            + 2.0 * (M[3] * x * y + M[4] * x * z + M[5] * y * z))
 
 
 def _rotation_form(q) -> np.ndarray:
@@ -385,9 +413,9 @@ def _unique_products() -> tuple[np.ndarray, np.ndarray]:
 _TWO_SIDED = _two_sided_map()
 _TWO_SIDED.flags.writeable = False
 _FIRST, _SECOND = _unique_products()
-# conj(a) b = (a @ _CONJ_PRODUCT).reshape(m, 4, 4) @ b, per row
+# conj(a) b = (a (x) b) @ _CONJ_PRODUCT, per row, for the (16,) outer product a (x) b
 _CONJ_PRODUCT = (HAMILTON * np.array([1.0, -1.0, -1.0, -1.0])[None, :, None]
-                 ).transpose(1, 0, 2).reshape(4, 16).copy()
+                 ).transpose(1, 2, 0).reshape(16, 4).copy()
 
 
 def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
@@ -408,7 +436,7 @@ def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
     q[:, :4] = qA
     q[:, 4] = qB[:, 0]
     np.matmul(qB[:, 1:], R.T, out=q[:, 5:8])
-    np.einsum("mkj,mj->mk", (qA @ _CONJ_PRODUCT).reshape(m, 4, 4), q[:, 4:8], out=q[:, 8:12])
+    np.matmul((qA[:, :, None] * q[:, None, 4:8]).reshape(m, 16), _CONJ_PRODUCT, out=q[:, 8:12])
     q[:, 12] = 1.0
     U = q.take(_FIRST, axis=1)
     U *= q.take(_SECOND, axis=1)
@@ -456,20 +484,20 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
         ``s = -b / (2 a)`` (the discriminant clamped to 0).
     """
     lam, V = np.linalg.eigh(TT)
+    lam = lam.tolist()
     if lam[2] <= 1e-10 * max(lam[-1], 1e-300):
         raise DegenerateMotionError(
             "Daniilidis' system has a null space of dimension > 2: the motions do not determine "
             "X (parallel rotation axes or no rotation)"
         )
-    v7, v8 = V[:, 1], V[:, 0]  # OpenCV's v(:, 6) and v(:, 7)
-    # Every inner product of u1, v1, u2, v2 (v7 = [u1, v1], v8 = [u2, v2]) in one product,
-    # then the quadratic in Python floats.
-    W = V[:, 1::-1].T.reshape(4, 4)  # rows u1, v1, u2, v2
-    P = (W @ W.T).tolist()
-    u1u1, a, u1u2, u1v2 = P[0]
-    v1u2 = P[1][2]
-    u2u2, c = P[2][2], P[2][3]
-    b = u1v2 + v1u2
+    # v7 = [u1, v1], v8 = [u2, v2] (OpenCV's v(:, 6) and v(:, 7)); the quadratic's
+    # coefficients are inner products of their halves, in Python floats.
+    v8, v7 = V[:, :2].T.tolist()
+    u1, v1, u2, v2 = v7[:4], v7[4:], v8[:4], v8[4:]
+
+    u1u1, u1u2, u2u2 = _dot4(u1, u1), _dot4(u1, u2), _dot4(u2, u2)
+    a, c = _dot4(u1, v1), _dot4(u2, v2)
+    b = _dot4(u1, v2) + _dot4(v1, u2)
     disc = b * b - 4 * a * c
     if not math.isfinite(disc):
         raise DegenerateMotionError(
@@ -487,21 +515,32 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
         # b^2 + 4|ac|, which equals -disc whenever that basis diagonalises the form.
         shortfall = -disc / ((a + c) * (a + c))
         disc = 0.0
-    if abs(a) <= 1e-12 * max(abs(b), abs(c)):
-        # v7 alone already satisfies q . q' = 0: one root s = lambda1 / lambda2 is infinite,
-        # and it is the one OpenCV's rule (larger |s u1 + u2|^2) picks in the limit.
-        norm = math.sqrt(u1u1)
-        if not norm > 0:
-            raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
-        return v7 / norm, shortfall
-    root = math.sqrt(disc)
-    s1 = (-b + root) / (2 * a)
-    s2 = (-b - root) / (2 * a)
-    val1 = s1 * s1 * u1u1 + 2 * s1 * u1u2 + u2u2
-    val2 = s2 * s2 * u1u1 + 2 * s2 * u1u2 + u2u2
-    s, val = (s1, val1) if val1 > val2 else (s2, val2)
-    if not val > 0:
+    # The roots as coefficient pairs (lambda1, lambda2) of (v7, v8), by the stable form of
+    # the quadratic formula, which never divides by a: a = 0 (v7 alone satisfies
+    # q . q' = 0) is the root lambda2 = 0, not a division by zero.
+    if shortfall > 0.0:
+        roots = [(-0.5 * b, a)]  # the double root s = -b / 2a
+    else:
+        h = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+        roots = [(h, a), (c, h)]
+    # On exact data the roots are X and (0, q_X); of the two, the one whose rotation part has
+    # the larger share of the (unit) combination, a rule that does not depend on the basis
+    # (v7, v8) the eigensolver picked: the share of (0, q_X) is 0 in any basis.  (OpenCV
+    # compares |s u1 + u2|^2, which picks the same root unless both are noise.)
+    best, best_share = None, 0.0
+    for l1, l2 in roots:
+        size = l1 * l1 + l2 * l2
+        rot = l1 * l1 * u1u1 + 2.0 * l1 * l2 * u1u2 + l2 * l2 * u2u2
+        if size > 0.0 and rot > best_share * size:
+            best, best_share = (l1, l2, rot), rot / size
+    if best is None:
         raise DegenerateMotionError("Daniilidis' solution has a zero rotation quaternion")
-    lambda2 = math.sqrt(1.0 / val)
-    lambda1 = s * lambda2
-    return V[:, :2] @ np.array([lambda2, lambda1]), shortfall  # lambda1 v7 + lambda2 v8
+    l1, l2, rot = best
+    # |q| = 1, with lambda2 >= 0 (OpenCV's sign; the pair (q, q') has either)
+    k = math.copysign(1.0 / math.sqrt(rot), l2 if l2 != 0.0 else l1)
+    lambda1, lambda2 = k * l1, k * l2
+    return np.array([lambda1 * x + lambda2 * y for x, y in zip(v7, v8)]), shortfall
+
+
+def _dot4(x, y) -> float:
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]

@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions, matrix_of_quaternion
 from ..pairs import pair_sums
-from ..linalg3 import solve_spd3
+from ..linalg3 import solve_spd3_floats
 from ._common import quaternion_translation, rank_deficient3, sign_agreement, translation_least_squares
 
 # OpenCV drops motions with |P| = 2 sin(theta/2) outside [0.3, 1.7], i.e. rotations below
@@ -158,7 +158,7 @@ def _rotation_of(N, rhs, Mgg) -> np.ndarray:
             "Tsai's rotation equations are rank deficient: the informative motions' rotation "
             "axes are parallel"
         )
-    x, y, z = solve_spd3(N, rhs).tolist()                       # P'
+    x, y, z = solve_spd3_floats(N, rhs)                     # P'
     # P = 2 P' / sqrt(1 + |P'|^2) (eq. 14), |P| = 2 sin(theta/2) < 2: P / 2 is the vector part
     # of a unit quaternion with w > 0.
     k = 1.0 / math.sqrt(1.0 + x * x + y * y + z * z)

@@ -135,19 +135,24 @@ def rotation_fit(RG: np.ndarray, RC: np.ndarray, RX: np.ndarray, pairs) -> Fit:
     n, m = len(RG), len(i)
     # Per pose the rows of R_G, R_C and Y side by side (n, 27): only norms of differences are
     # needed, so any fixed flattening serves; the differences are one product.
-    P = np.concatenate([RG, RC, RG @ RX @ RC], axis=1).reshape(n, 27)
+    Y = RG.reshape(3 * n, 3).dot(RX).reshape(n, 3, 3) @ RC
+    P = np.concatenate([RG, RC, Y], axis=1).reshape(n, 27)
     if n <= _DIFFERENCE_PRODUCT_MAX_POSES:
         D = (_difference_matrix(n, i, j) @ P).reshape(m, 3, 9)
     else:
         D = (P[i] - P[j]).reshape(m, 3, 9)
-    half_chord = np.sqrt(np.einsum("mkd,mkd->km", D, D)) * (0.5 / math.sqrt(2.0))
-    theta = 2.0 * np.arcsin(np.minimum(half_chord, 1.0))       # [angle A, angle B, residual]
-    gap = theta[0] - theta[1]
-    res = theta[2]
-    return Fit(math.degrees(math.sqrt(float(res @ res) / m)),
-               math.degrees(math.sqrt(float(gap @ gap) / m)))
+    half_chord = np.sqrt(np.square(D, out=D).dot(_HALF_CHORD_SQ))
+    # halves of [angle A, angle B, residual] (m, 3), then of [gap A - B, residual] (m, 2),
+    # whose sums of squares are the diagonal of one Gram product
+    theta = np.arcsin(np.minimum(half_chord, 1.0, out=half_chord)).dot(_GAP_RESIDUAL)
+    (gap_sq, _), (_, res_sq) = theta.T.dot(theta).tolist()
+    return Fit(math.degrees(2.0 * math.sqrt(res_sq / m)), math.degrees(2.0 * math.sqrt(gap_sq / m)))
 
 
+# |R - I|_F / (2 sqrt 2) = sin(theta / 2): the half chord of a rotation's angle.
+_HALF_CHORD = 0.5 / math.sqrt(2.0)
+_HALF_CHORD_SQ = np.full(9, _HALF_CHORD ** 2)  # sums the 9 squares of a chord, scaled
+_GAP_RESIDUAL = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
 # Up to this many poses the differences P[i] - P[j] are one product with an (m, n) matrix of
 # +-1 (cheaper than two gathers for a few dozen rows); beyond, that matrix grows as n^2.
 _DIFFERENCE_PRODUCT_MAX_POSES = 64

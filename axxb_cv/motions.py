@@ -14,6 +14,7 @@ therefore identical, up to rounding, whether the user measured in metres or mill
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -126,13 +127,19 @@ def _quaternions(R: np.ndarray) -> np.ndarray:
     # Row argmax of each diagonal (entries 0, 5, 10, 15 of the flattened 4x4), taken from
     # the (4 k, 4) rows by one flat index: fancy indexing on two axes costs twice as much.
     index = K[:, ::5].argmax(axis=1)
-    index += np.arange(0, 4 * k, 4)
+    index += _row_offsets(k)
     row = K.reshape(4 * k, 4).take(index, axis=0)
-    # |row|, with the sign that makes w >= 0 (w = 0 keeps the row's own sign)
-    norm = np.sqrt(np.einsum("kd,kd->k", row, row))
-    np.negative(norm, out=norm, where=row[:, 0] < 0.0)
+    # |row|, with the sign that makes w >= 0
+    norm = np.sqrt((row * row).sum(axis=1))
+    np.copysign(norm, row[:, 0], out=norm)
     row /= norm[:, None]
     return row
+
+
+@functools.lru_cache(maxsize=64)
+def _row_offsets(k: int) -> np.ndarray:
+    """``4 i`` for ``i < k``: the first flat row of each pose's 4x4 block (read-only)."""
+    return _read_only(np.arange(0, 4 * k, 4))
 
 
 def translation_rms(*translations: np.ndarray) -> float:
@@ -214,16 +221,17 @@ class PoseMotions:
         self.pairs = PairSet(n, pairs)
         RG, RC = R[:n], R[n:]
         # [t_G, u] per pose, u = R_C^T t_C (minus the camera position): motions only see
-        # differences of t_G and of u, so both are centred at once.
-        tu = np.empty((n, 6))
-        tu[:, :3] = t_G
-        np.einsum("nmc,nm->nc", RC, t_C, out=tu[:, 3:])
+        # differences of t_G and of u, so both are centred at once.  One (2, n, 3) array,
+        # whose halves are the contiguous t_G and u.
+        tu = np.empty((2, n, 3))
+        tu[0] = t_G
+        np.matmul(t_C[:, None, :], RC, out=tu[1][:, None, :])
         # A spread at the rounding level of the coordinates (all positions equal: rotations
         # about fixed points) carries no length information; then the coordinates' own size
         # (or 1) is the unit, so nothing is divided by a subnormal number.
         size = float(np.abs(tu).max(initial=0.0))
-        mean = tu.sum(axis=0) * (1.0 / n) if n else np.zeros(6)
-        tu -= mean
+        mean = tu.sum(axis=1) * (1.0 / n) if n else np.zeros((2, 3))
+        tu -= mean[:, None, :]
         spread = self._motion_translation_rms(tu, size)
         if math.isfinite(spread) and spread > 1e-12 * size and spread > 0:
             self.length_scale = float(spread)
@@ -231,13 +239,14 @@ class PoseMotions:
             self.length_scale = size if 0 < size < np.inf else 1.0
         # The centring offsets, kept for estimators of absolute poses (whose noise model lives
         # in the input's own frames); normalised units.
-        self._tG_offset = mean[:3] / self.length_scale
-        self._u_offset = mean[3:] / self.length_scale
+        offsets = mean / self.length_scale
+        self._tG_offset = offsets[0]
+        self._u_offset = offsets[1]
         tu /= self.length_scale
         self.RG = RG
         self.RC = RC
-        self.tG = np.ascontiguousarray(tu[:, :3])
-        self.u = np.ascontiguousarray(tu[:, 3:])
+        self.tG = tu[0]
+        self.u = tu[1]
         q = _quaternions(R)
         self.qG = q[:n]
         self.qC = q[n:]
@@ -253,7 +262,7 @@ class PoseMotions:
     def _motion_translation_rms(self, tu: np.ndarray, size: float) -> float:
         """RMS over motions of ``(|t_A|^2 + |t_B|^2) / 2``: a property of the motions alone.
 
-        ``tu`` holds the centred ``[t_G, u]`` per pose (n, 6): ``|t_A,ij| = |t_Gi - t_Gj|`` and
+        ``tu`` holds the centred ``t_G`` and ``u`` (2, n, 3): ``|t_A,ij| = |t_Gi - t_Gj|`` and
         ``|t_B,ij| = |u_j - u_i|``; over all pairs the sum of squared differences is ``n``
         times the scatter about the (zero) mean.  ``size`` bounds the uncentred coordinates.
         """
@@ -261,14 +270,14 @@ class PoseMotions:
         if pairs.dense and size < 1e100:
             # |tu| <= 2 size: no square can overflow (validated translations are <= 1e12)
             total = self.n_poses * float(np.vdot(tu, tu))
-            return float(np.sqrt(total / (2.0 * max(pairs.n_pairs, 1))))
+            return math.sqrt(total / (2.0 * max(pairs.n_pairs, 1)))
         # Scale first so that the squares cannot overflow for large coordinates.
         big = max(float(np.abs(tu).max(initial=0.0)), 1e-300)
         if pairs.dense:
             a = (tu / big).ravel()
             total = self.n_poses * float(a @ a)
         else:
-            d = ((tu[pairs.i] - tu[pairs.j]) / big).ravel()
+            d = ((tu[:, pairs.i] - tu[:, pairs.j]) / big).ravel()
             total = float(d @ d)
         return big * float(np.sqrt(total / (2.0 * max(pairs.n_pairs, 1))))
 

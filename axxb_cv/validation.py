@@ -43,6 +43,7 @@ and reads the latter correctly.
 """
 from __future__ import annotations
 
+import math
 import numbers
 import sys
 import warnings
@@ -424,6 +425,43 @@ def _orthonormality_error(R: np.ndarray) -> np.ndarray:
     return err
 
 
+def _product_columns():
+    """Column indices into ``R (k, 9)`` (a flattened 3x3 per row) for
+    :func:`_small_rotation_checks`: the factors of the six entries ``(R R^T)[a, b]``, ``a <= b``
+    (18 + 18 columns, three products per entry), and of the six terms of the determinant
+    (18 columns, three factors per term); with the sums and signs that combine them."""
+    pairs = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+    first = [3 * a + c for a, _ in pairs for c in range(3)]
+    second = [3 * b + c for _, b in pairs for c in range(3)]
+    perms = [(0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)]
+    det = [3 * row + col for p in perms for row, col in enumerate(p)]
+    sums = np.kron(np.eye(6), np.ones((3, 1)))            # (18, 6): three products per entry
+    identity = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # the entries of I
+    signs = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])
+    return np.array(first + second + det), sums, identity, signs
+
+
+_PRODUCT_COLUMNS, _GRAM_SUMS, _GRAM_IDENTITY, _DET_SIGNS = _product_columns()
+
+
+def _small_rotation_checks(R: np.ndarray):
+    """``max |R R^T - I|`` and ``det R`` per matrix of a few ``(k, 3, 3)``, or ``(None, None)``
+    when an entry exceeds 1.5 in size or is not finite (no rotation to any tolerance).
+
+    One gather of the factors and a few products: small stacked matmuls and LAPACK's
+    determinant cost several times more for the few matrices of a recording.  The size test
+    comes first so that no product can overflow.
+    """
+    k = len(R)
+    F = R.reshape(k, 9)
+    if not np.abs(F).max() <= 1.5:
+        return None, None
+    T = F.take(_PRODUCT_COLUMNS, axis=1)
+    err = np.abs((T[:, :18] * T[:, 18:36]).dot(_GRAM_SUMS) - _GRAM_IDENTITY).max(axis=1)
+    det = T[:, 36:].reshape(k, 6, 3).prod(axis=2).dot(_DET_SIGNS)
+    return err, det
+
+
 def _det3(R: np.ndarray) -> np.ndarray:
     """Determinants of ``(k, 3, 3)`` matrices, by the cofactor expansion."""
     if len(R) < _STACKED_PRODUCTS_BELOW:
@@ -654,9 +692,14 @@ def _quiet_rotations(R, quiet):
     """Fresh float64 matrices ``R (k, 3, 3)``, those above the projection threshold projected,
     when every one is a rotation to ``quiet`` (passes without a word), else None."""
     # NaN or inf make the error non-finite, so this one comparison also checks finiteness.
-    err = _orthonormality_error(R)
+    if len(R) < _STACKED_PRODUCTS_BELOW:
+        err, det = _small_rotation_checks(R)
+        if err is None:
+            return None
+    else:
+        err, det = _orthonormality_error(R), None
     worst = float(err.max())
-    if not (worst <= quiet and _det3(R).min() > 0):
+    if not (worst <= quiet and (det if det is not None else _det3(R)).min() > 0):
         return None
     if worst > PROJECTION_THRESHOLD:
         _project_inexact(R, err)
@@ -673,12 +716,14 @@ def _fast_translation_batch(value):
 
 def _quiet_translations(t):
     """Fresh float64 translations ``t (k, 3)`` when every one is finite and in range, else None."""
-    # (NaN and inf fail the comparison too)
-    if not np.einsum("ij,ij->i", t, t).max() <= MAX_TRANSLATION ** 2:
+    # Every coordinate below MAX_TRANSLATION / sqrt(3) bounds every norm (larger coordinates
+    # take the general path, which checks the norms); NaN and inf fail the comparison too.
+    if not np.abs(t).max() <= _QUIET_COORDINATE:
         return None
     return t
 
 
+_QUIET_COORDINATE = MAX_TRANSLATION / math.sqrt(3.0)
 _FAST_MATRIX_SHAPES = frozenset({(3, 3)})
 _FAST_VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3)})
 

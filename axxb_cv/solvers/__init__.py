@@ -115,11 +115,9 @@ def solve(motions: PoseMotions, method: str, **options) -> np.ndarray:
 
 
 def _checked_transform(R, t, length_scale, method) -> np.ndarray:
-    R = np.asarray(R, dtype=float).reshape(3, 3)
-    t = np.asarray(t, dtype=float).reshape(3) * length_scale
     # One 3x3 matrix: its checks in Python floats (numpy's per-call cost is the larger part).
-    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    x, y, z = t.tolist()
+    (a, b, c), (d, e, f), (g, h, i) = _float_list(R, (3, 3))
+    x, y, z = (v * length_scale for v in _float_list(t, (3,)))
     # (the sum is finite iff every entry is: it could only overflow for entries beyond 1e307,
     # which are no rotation and no translation of a normalised unit)
     if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z):
@@ -136,5 +134,13 @@ def _checked_transform(R, t, length_scale, method) -> np.ndarray:
                 abs(g * g + h * h + i * i - 1.0), abs(a * d + b * e + c * f),
                 abs(a * g + b * h + c * i), abs(d * g + e * h + f * i))
     if error > 1e-13:
+        R = np.array([[a, b, c], [d, e, f], [g, h, i]])
         (a, b, c), (d, e, f), (g, h, i) = geo.project_to_so3(R).tolist()
     return np.array([[a, b, c, x], [d, e, f, y], [g, h, i, z], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _float_list(value, shape):
+    """``value`` (an array or nested sequence of that many numbers) as nested Python floats."""
+    if type(value) is np.ndarray and value.shape == shape and value.dtype == np.float64:
+        return value.tolist()
+    return np.asarray(value, dtype=float).reshape(shape).tolist()

@@ -39,6 +39,9 @@ _MIN_BLOCK_SCALE = 0.5
 # measurement noise leaves of wrist rotations and below what translations that are not
 # rotations about one point give.
 _ONE_POINT_SHARE = 0.1
+# The scale's residual sum of squares |e|^2 - y . rhs is a difference of sums: below this
+# many times |e|^2 (a few hundred eps) it is their rounding, and counts as 0.
+_RSS_ROUNDING = 64 * np.finfo(float).eps
 
 
 def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True, estimate_scale: bool = False):
@@ -296,8 +299,13 @@ def _scaled_translation(R, K, T_tt, b_t, tA2, s_tB, m_RA_tB, m_tAtB, m_tBtB, r_B
         raise DegenerateMotionError(
             f"the estimated camera scale is not positive ({scale / r_B:.3g}): the camera's "
             "translations do not follow the gripper's (wrong frames or corrupted poses?)")
-    # RSS = |e|^2 - y . rhs at the solution (clipped: rounding on exact data).
-    rss = max(float(np.trace(m_tBtB)) - float(y @ rhs), 0.0)
+    # RSS = |e|^2 - y . rhs at the solution.  The difference carries the rounding of its
+    # terms, a few eps |e|^2: below that it is indistinguishable from 0 (exact data), where
+    # its sign and size are rounding alone.
+    e_sq = float(np.trace(m_tBtB))
+    rss = e_sq - float(y @ rhs)
+    if not rss > _RSS_ROUNDING * e_sq:
+        rss = 0.0
     dof = max(3.0 * K - 4.0, 1.0)
     var = rss / dof * float(np.linalg.inv(N)[3, 3])
     extras = {"scale": scale / r_B, "scale_std": float(np.sqrt(var)) / r_B}

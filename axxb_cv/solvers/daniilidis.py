@@ -84,7 +84,23 @@ def _gram_index() -> np.ndarray:
 
 _GRAM_INDEX = _gram_index()
 _SELECT = np.eye(8)[_VEC]
-_VEC_COLUMNS = np.array(_VEC)
+
+
+def _dual_vector_map() -> np.ndarray:
+    """``K (32, 12)``: ``[vec q_A, vec q_A', vec q_B, vec q_B'] = f @ K`` for the features
+    ``f = [[1, t_A] (x) q_A, [1, t_B] (x) q_B]`` (two flattened 4x4 outer products), where
+    ``q' = (0, t) q / 2`` is the dual part of the unit dual quaternion of ``(q, t)``."""
+    K = np.zeros((2, 4, 4, 2, 6))  # [side, (1, t) index, q index, side, component]
+    for side in range(2):
+        for k in range(3):
+            K[side, 0, 1 + k, side, k] = 1.0
+        # ((0, t) q)_k = sum_ab H[k, a, b] t_a q_b over a = 1..3: its vector components
+        K[side, 1:, :, side, 3:] = 0.5 * HAMILTON[1:, 1:, :].transpose(1, 2, 0)
+    return K.reshape(32, 12)
+
+
+_DUAL_VECTORS = _dual_vector_map()
+_DUAL_VECTORS.flags.writeable = False
 
 
 def _translation_of(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -159,12 +175,17 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     if pairs.explicit:
         # Per-pair dual quaternions at hand: with V = [alpha, s beta] (s = +-1, the sign that
         # makes both real parts non-negative) D = V^T V is one product.
-        qa, qb = motions.explicit_dual_quaternions()
-        V = np.empty((len(qa), 12))
-        V[:, :6] = qa.take(_VEC_COLUMNS, axis=1)
-        np.multiply(qb.take(_VEC_COLUMNS, axis=1), sign_agreement(qa[:, 0], qb[:, 0])[:, None],
-                    out=V[:, 6:])
-        D = V.T @ V
+        # The vector parts of both dual quaternions (q, (0, t) q / 2) of every motion are one
+        # product of the outer products [1, t] (x) q with a constant.
+        qAB = motions.explicit_quaternion_pairs()
+        tA, tB = motions.explicit_translations()
+        m = len(qAB)
+        t1 = np.ones((m, 2, 4))
+        t1[:, 0, 1:] = tA
+        t1[:, 1, 1:] = tB
+        V = (t1[:, :, :, None] * qAB.reshape(m, 2, 1, 4)).reshape(m, 32).dot(_DUAL_VECTORS)
+        V[:, 6:] *= sign_agreement(qAB[:, 0], qAB[:, 4])[:, None]
+        D = V.T.dot(V)
     else:
         alpha = motions.dualquat_A().map(_SELECT)
         beta = motions.dualquat_B().map(_SELECT)

@@ -100,8 +100,9 @@ def test_motions_from_rotations_and_translations_equal_those_from_the_poses():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed):
-    from axxb_cv.solvers.daniilidis import _two_sided_blocks_explicit
+@pytest.mark.parametrize("kernel", ["_two_sided_blocks_explicit", "_two_sided_blocks"])
+def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed, kernel):
+    from axxb_cv.solvers import daniilidis
 
     motions = _motions(seed)
     R = Rotation.random(random_state=seed + 10).as_matrix()
@@ -111,6 +112,11 @@ def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed):
     CE = np.concatenate([np.eye(3) - RA, RA - R @ RB @ R.T], axis=2).reshape(3 * m, 6)
     d = (tA - tB @ R.T).reshape(3 * m)
     N, b = CE.T @ CE, d @ CE
-    expected = [N[:3, :3], N[:3, 3:], N[3:, 3:], b[:3], b[3:]]
-    for got, want in zip(_two_sided_blocks_explicit(motions, R), expected):
-        np.testing.assert_allclose(np.array(got), want, atol=ROUNDING * m * np.abs(want).max())
+    # the six entries (00, 11, 22, 01, 02, 12) of N00, of the symmetric part of N0E, of NEE
+    rows, cols = [0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]
+    N0E = N[:3, 3:]
+    expected = [N[:3, :3][rows, cols], (0.5 * (N0E + N0E.T))[rows, cols], N[3:, 3:][rows, cols],
+                b[:3], b[3:]]
+    got = np.array(getattr(daniilidis, kernel)(motions, R))
+    for got_part, want in zip(np.split(got, [6, 12, 18, 21]), expected):
+        np.testing.assert_allclose(got_part, want, atol=ROUNDING * m * np.abs(want).max())

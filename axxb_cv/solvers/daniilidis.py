@@ -293,64 +293,71 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
         When the rotation axes do not span two directions (the translation along the common
         axis is free).
     """
-    pairs = motions.pairs
-    if pairs.explicit:
-        N00, N0E, NEE, b0, bE = _two_sided_blocks_explicit(motions, R)
-    else:
-        N00, N0E, NEE, b0, bE = _two_sided_blocks(motions, R)
+    blocks = (_two_sided_blocks_explicit if motions.pairs.explicit else _two_sided_blocks)(motions, R)
     # The alternation runs on 3x3 blocks: in Python floats, where numpy's fixed cost per call
-    # would be most of the time.  Only symmetric parts enter, as their six entries
-    # (00, 11, 22, 01, 02, 12): t^T N0E t is half t^T (N0E + N0E^T) t.
-    n00, n0e, nee, b0_, bE_ = (x.tolist() if isinstance(x, np.ndarray) else x
-                               for x in (N00, N0E, NEE, b0, bE))
-    P = _symmetric6(n00)
-    Q = [0.5 * (x + y) for x, y in zip(_symmetric6(n0e), _symmetric6(n0e, transposed=True))]
-    S = _symmetric6(nee)
+    # would be most of the time.  Only symmetric parts enter (t^T N0E t = t^T Q t), as the
+    # six entries (00, 11, 22, 01, 02, 12) of each.
+    P, Q, S = blocks[0:6], blocks[6:12], blocks[12:18]
+    b0, bE = blocks[18:21], blocks[21:24]
     scale = P[0] + P[1] + P[2]
 
-    def normal(w):
-        ww = w + w
-        N = [p + ww * q + (w * w) * e for p, q, e in zip(P, Q, S)]
-        return [[N[0], N[3], N[4]], [N[3], N[1], N[5]], [N[4], N[5], N[2]]]
-
-    def solve(w, N):
-        return solve_spd3_floats(N, [x + w * y for x, y in zip(b0_, bE_)])
-
     w = 0.5
-    N = normal(w)
+    rows = _normal_rows(P, Q, S, w)
     # A common rotation axis n makes every N singular alike (C0 n = 0, and E n = 0 up to
     # noise), so one test covers every w.
-    if rank_deficient3(N):
+    if rank_deficient3(rows):
         raise DegenerateMotionError(
             "the translation of X is undetermined: the rotation axes of the motions do not "
             "span two directions"
         )
-    t = solve(w, N)
+    t = solve_spd3_floats(rows, [b0[0] + w * bE[0], b0[1] + w * bE[1], b0[2] + w * bE[2]])
     for _ in range(_TWO_SIDED_ITERATIONS):
         disagreement = _form6(S, t)  # sum |E t|^2
         if not disagreement > _EXACT_DISAGREEMENT * scale * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]):
             break  # exact rotations: every w gives this t
-        w_next = min(max(-(_form6(Q, t) - (bE_[0] * t[0] + bE_[1] * t[1] + bE_[2] * t[2]))
+        w_next = min(max(-(_form6(Q, t) - (bE[0] * t[0] + bE[1] * t[1] + bE[2] * t[2]))
                          / disagreement, 0.0), 1.0)
         if abs(w_next - w) <= _TWO_SIDED_TOL:
             break
         w = w_next
-        t = solve(w, normal(w))
+        t = solve_spd3_floats(_normal_rows(P, Q, S, w),
+                              [b0[0] + w * bE[0], b0[1] + w * bE[1], b0[2] + w * bE[2]])
     return np.array(t)
 
 
-def _symmetric6(M, transposed: bool = False) -> list:
-    """The entries (00, 11, 22, 01, 02, 12) of a 3x3 nested list (of its transpose)."""
-    if transposed:
-        return [M[0][0], M[1][1], M[2][2], M[1][0], M[2][0], M[2][1]]
-    return [M[0][0], M[1][1], M[2][2], M[0][1], M[0][2], M[1][2]]
+def _normal_rows(P, Q, S, w) -> list:
+    """``N(w) = N00 + w (N0E + N0E^T) + w^2 NEE`` as nested lists, from the six entries of
+    ``N00``, ``Q = (N0E + N0E^T) / 2`` and ``NEE``."""
+    ww, w2 = w * w, w + w
+    n3 = P[3] + w2 * Q[3] + ww * S[3]
+    n4 = P[4] + w2 * Q[4] + ww * S[4]
+    n5 = P[5] + w2 * Q[5] + ww * S[5]
+    return [[P[0] + w2 * Q[0] + ww * S[0], n3, n4], [n3, P[1] + w2 * Q[1] + ww * S[1], n5],
+            [n4, n5, P[2] + w2 * Q[2] + ww * S[2]]]
 
 
 def _form6(M, t) -> float:
-    """``t^T M t`` of a symmetric 3x3 ``M`` given by :func:`_symmetric6`'s entries."""
+    """``t^T M t`` of a symmetric 3x3 ``M`` given by its six entries (00, 11, 22, 01, 02, 12)."""
     x, y, z = t
     return (M[0] * x * x + M[1] * y * y + M[2] * z * z
             + 2.0 * (M[3] * x * y + M[4] * x * z + M[5] * y * z))
+
+
+def _blocks_selection() -> np.ndarray:
+    """``(33, 24)``: the flattened ``[N00, N0E, NEE, b0, bE]`` to the entries (00, 11, 22, 01,
+    02, 12) of ``N00``, of ``(N0E + N0E^T) / 2`` and of ``NEE``, then ``b0`` and ``bE``."""
+    L = np.zeros((33, 24))
+    entries = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+    for k, (a, b) in enumerate(entries):
+        L[3 * a + b, k] = 1.0
+        L[9 + 3 * a + b, 6 + k] += 0.5
+        L[9 + 3 * b + a, 6 + k] += 0.5
+        L[18 + 3 * a + b, 12 + k] = 1.0
+    L[27:33, 18:24] = np.eye(6)
+    return L
+
+
+_BLOCKS_SELECTION = _blocks_selection()
 
 
 def _rotation_form(q) -> np.ndarray:
@@ -431,7 +438,8 @@ def _unique_products() -> tuple[np.ndarray, np.ndarray]:
     return np.array(first), np.array(second)
 
 
-_TWO_SIDED = _two_sided_map()
+# the products' sums straight to the 24 numbers _translation_two_sided reads
+_TWO_SIDED = _two_sided_map() @ _BLOCKS_SELECTION
 _TWO_SIDED.flags.writeable = False
 _FIRST, _SECOND = _unique_products()
 # conj(a) b = (a (x) b) @ _CONJ_PRODUCT, per row, for the (16,) outer product a (x) b
@@ -446,8 +454,8 @@ def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
     sum of products of the motions' quaternions (:func:`_two_sided_map`): ``R R_B R^T`` is
     the rotation of ``q_B' = (w_B, R v_B)``, ``R_A^T R R_B R^T`` that of
     ``r = conj(q_A) q_B'``.  One product of their outer products with ``[d, 1]`` and one with a
-    constant give the blocks, as nested lists (Python floats).  The terms are even in each
-    quaternion, so the pose signs do not matter.
+    constant give the blocks, as :func:`_two_sided_blocks` returns them.  The terms are even
+    in each quaternion, so the pose signs do not matter.
     """
     qAB = motions.explicit_quaternion_pairs()
     qA, qB = qAB[:, :4], qAB[:, 4:]
@@ -461,14 +469,20 @@ def _two_sided_blocks_explicit(motions: PoseMotions, R: np.ndarray):
     q[:, 12] = 1.0
     U = q.take(_FIRST, axis=1)
     U *= q.take(_SECOND, axis=1)
-    out = ((U.T @ translation_rows(tA, tB, R)).reshape(124) @ _TWO_SIDED).tolist()
-    n00, n0e, nee = ([out[k:k + 3], out[k + 3:k + 6], out[k + 6:k + 9]] for k in (0, 9, 18))
-    return n00, n0e, nee, out[27:30], out[30:33]
+    return U.T.dot(translation_rows(tA, tB, R)).reshape(124).dot(_TWO_SIDED).tolist()
 
 
 def _two_sided_blocks(motions: PoseMotions, R: np.ndarray):
     """The normal blocks ``sum C0^T C0``, ``sum C0^T E``, ``sum E^T E`` and right-hand sides
-    ``sum C0^T d``, ``sum E^T d`` of :func:`_translation_two_sided`, from pair sums."""
+    ``sum C0^T d``, ``sum E^T d`` of :func:`_translation_two_sided`, from pair sums.
+
+    Returns
+    -------
+    list of 24 floats
+        The entries (00, 11, 22, 01, 02, 12) of ``N00 = sum C0^T C0``, of the symmetric part
+        of ``N0E = sum C0^T E`` and of ``NEE = sum E^T E``, then ``b0 = sum C0^T d`` and
+        ``bE = sum E^T d`` (:func:`_blocks_selection`).
+    """
     pairs = motions.pairs
     rotA, rotB = motions.rot_A(), motions.rot_B()
     transA, transB = motions.trans_A(), motions.trans_B()
@@ -490,7 +504,8 @@ def _two_sided_blocks(motions: PoseMotions, R: np.ndarray):
     RtRtB = np.einsum("abc,ac->b", m_RA_tB, R)    # sum R_A^T R t_B
     b0 = s_tA - R @ s_tB - RtA + RtRtB
     bE = RtA - RtRtB - R @ np.einsum("abc,ca->b", m_RB_tA, R) + R @ np.einsum("aba->b", m_RB_tB)
-    return N00, N0E, NEE, b0, bE
+    flat = np.concatenate([N00.ravel(), N0E.ravel(), NEE.ravel(), b0, bE])
+    return flat.dot(_BLOCKS_SELECTION).tolist()
 
 
 def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:

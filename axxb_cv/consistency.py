@@ -138,7 +138,7 @@ def rotation_fit(RG: np.ndarray, RC: np.ndarray, RX: np.ndarray, pairs) -> Fit:
     Y = RG.reshape(3 * n, 3).dot(RX).reshape(n, 3, 3) @ RC
     P = np.concatenate([RG, RC, Y], axis=1).reshape(n, 27)
     if n <= _DIFFERENCE_PRODUCT_MAX_POSES:
-        D = (_difference_matrix(n, i, j) @ P).reshape(m, 3, 9)
+        D = _difference_matrix(n, i, j).dot(P).reshape(m, 3, 9)
     else:
         D = (P[i] - P[j]).reshape(m, 3, 9)
     half_chord = np.sqrt(np.square(D, out=D).dot(_HALF_CHORD_SQ))

@@ -122,7 +122,7 @@ def _quaternions(R: np.ndarray) -> np.ndarray:
     for the few poses of a typical recording.
     """
     k = len(R)
-    K = R.reshape(k, 9) @ _SHEPPERD
+    K = R.reshape(k, 9).dot(_SHEPPERD)
     K += _SHEPPERD_ONE
     # Row argmax of each diagonal (entries 0, 5, 10, 15 of the flattened 4x4), taken from
     # the (4 k, 4) rows by one flat index: fancy indexing on two axes costs twice as much.
@@ -481,7 +481,7 @@ class PoseMotions:
             # [q, p] of W are Z_p^T V_q: t = W[i, j] - W[j, j], each side one flat take.
             n = self.n_poses
             Z, V = self._stacked_sides()
-            W = (V @ Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(4 * n * n, 3)
+            W = V.dot(Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(4 * n * n, 3)
             ij, jj = self.pairs.stacked_sides_flat_indices()
             cache["translations"] = W.take(ij, axis=0) - W.take(jj, axis=0)
         return cache["translations"]
@@ -636,7 +636,7 @@ class PoseMotions:
         """``[v_A, v_B]^T [v_A, v_B]`` (6, 6) over the per-pair quaternions: one BLAS product
         whose diagonal blocks are both sides' axis scatters."""
         V = self.explicit_quaternion_pairs().take(_VECTOR_COLUMNS, axis=1)
-        return V.T @ V
+        return V.T.dot(V)
 
     def _explicit_axis_scatters(self) -> np.ndarray:
         """Both scatters ``(2, 3, 3)`` from the per-pair quaternions."""

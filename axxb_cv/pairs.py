@@ -517,12 +517,12 @@ class PairSet:
         K, dl, dr = E.shape
         if E_left is None:
             E_left = E.transpose(1, 0, 2).reshape(dl, K * dr)
-        LE = L @ E_left
+        LE = L.dot(E_left)  # (ndarray.dot: less per-call cost than @ for 2-d operands)
         i, j = self.pair_indices()
         if self.dense and self.explicit:
             # rows [i, j] of every pose with every pose, taken by one flat index
             n = self.n_poses
-            return (R @ LE.reshape(n * K, dr).T).reshape(n * n, K).take(
+            return R.dot(LE.reshape(n * K, dr).T).reshape(n * n, K).take(
                 _flat_pairs_cached(n), axis=0)
         return (LE.reshape(-1, K, dr)[j] @ R[i][:, :, None])[:, :, 0]
 

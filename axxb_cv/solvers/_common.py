@@ -317,7 +317,7 @@ def translation_rows(tA, tB, R) -> np.ndarray:
     """``[d, 1] (m, 4)`` with ``d = t_A - R_X t_B``: the right-hand sides of the translation
     equation (review eq. 12) and a column of ones, to be summed against per-motion features."""
     d1 = np.empty((len(tA), 4))
-    np.subtract(tA, tB @ R.T, out=d1[:, :3])
+    np.subtract(tA, tB.dot(R.T), out=d1[:, :3])
     d1[:, 3] = 1.0
     return d1
 
@@ -357,7 +357,7 @@ def quaternion_translation(qA, tA, tB, R, w=None, equation="") -> np.ndarray:
     if w is not None:
         U *= w[:, None]
     # sum s v_i d_j and sum v_i v_j [d_l, 1] (12, 4), mapped to [rhs, N] by constants
-    out = ((U.T @ translation_rows(tA, tB, R)).reshape(48) @ _QUATERNION_TRANSLATION).tolist()
+    out = U.T.dot(translation_rows(tA, tB, R)).reshape(48).dot(_QUATERNION_TRANSLATION).tolist()
     rhs, N = out[:3], (out[3:6], out[6:9], out[9:])
     return _solve_translation(N, rhs, equation)
 

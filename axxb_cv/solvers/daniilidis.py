@@ -207,9 +207,11 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     blocks = np.zeros(49)
     np.dot(D.reshape(144), _BLOCK_MAP, out=blocks[:48])
     gram_rows = blocks.take(_GRAM_INDEX)
+    flat = blocks.tolist()
+    A, B, C = flat[0:16], flat[16:32], flat[32:48]
     # the traces of TT_rot and G0, G1, G2: the sizes the equilibration compares
-    trace_A, trace_B = blocks[0:16:5].sum(), blocks[16:32:5].sum()
-    rot_size, dual_sizes = float(trace_A), (float(trace_A), 0.0, float(trace_B))
+    trace_A, trace_B = A[0] + A[5] + A[10] + A[15], B[0] + B[5] + B[10] + B[15]
+    rot_size, dual_sizes = trace_A, (trace_A, 0.0, trace_B)
     scale = 1.0
     worst_weighting = 0.0
     passes = 3 if equilibrate else 1
@@ -222,9 +224,11 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         worst_weighting = max(worst_weighting, shortfall)
         if step == passes - 1:
             break  # the returned solve: no further weighting
-        # dq^T [TT_rot, G0, G1, G2] dq, from the flattened outer product
-        rot_sq, g0, g1, g2 = gram_rows.dot((dq[:, None] * dq).reshape(64)).tolist()
-        dual_sq = g0 + k * g1 + (k * k) * g2
+        # dq^T [TT_rot, G0, G1, G2] dq = [u^T A u, v^T A v, 2 u^T C v, u^T B u], dq = (u, v)
+        x = dq.tolist()
+        u, v = x[:4], x[4:]
+        rot_sq = _form4(A, u, u)
+        dual_sq = _form4(A, v, v) + k * 2.0 * _form4(C, u, v) + (k * k) * _form4(B, u, u)
         dual_size = dual_sizes[0] + k * dual_sizes[1] + (k * k) * dual_sizes[2]
         ratio = equilibration_ratio(rot_sq, dual_sq, rot_size, dual_size)
         if ratio is None:
@@ -580,3 +584,12 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
 
 def _dot4(x, y) -> float:
     return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]
+
+
+def _form4(M, x, y) -> float:
+    """``x^T M y`` for a 4x4 ``M`` given flattened (16 floats) and 4-vectors ``x``, ``y``."""
+    y0, y1, y2, y3 = y
+    return (x[0] * (M[0] * y0 + M[1] * y1 + M[2] * y2 + M[3] * y3)
+            + x[1] * (M[4] * y0 + M[5] * y1 + M[6] * y2 + M[7] * y3)
+            + x[2] * (M[8] * y0 + M[9] * y1 + M[10] * y2 + M[11] * y3)
+            + x[3] * (M[12] * y0 + M[13] * y1 + M[14] * y2 + M[15] * y3))

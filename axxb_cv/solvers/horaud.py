@@ -32,13 +32,13 @@ def solve_horaud(motions: PoseMotions):
     if pairs.explicit:
         # The motions' quaternions are at hand: the moment is one product.
         qa, qb = motions.explicit_quaternions()
-        D = (qa * sign_agreement(qa[:, 0], qb[:, 0])[:, None]).T @ qb
+        D = (qa * sign_agreement(qa[:, 0], qb[:, 0])[:, None]).T.dot(qb)
     else:
         qA, qB = motions.quat_A(), motions.quat_B()
         D = qA.moment(qB, pairs, sign_product)
     # (Q(r)^T W(s))[p, q] = sum_ab r_a s_b sum_k H[k, a, p] H[k, q, b]: one product with the
     # constant (16, 16) contraction of the two Hamilton tensors.
-    T = (D.reshape(16) @ _HH).reshape(4, 4)
+    T = D.reshape(16).dot(_HH).reshape(4, 4)
     A = 2.0 * pairs.n_pairs * _I4 - (T + T.T)
     lam, V = np.linalg.eigh(A)
     if lam[1] - lam[0] <= 1e-12 * max(lam[-1], 1e-300):

@@ -40,7 +40,7 @@ def solve_park(motions: PoseMotions):
         # The motions' quaternions are at hand: M is one product of their vector parts.
         qA, qB = motions.explicit_quaternions()
         g = half_angle_log_factor(qA[:, 0]) * half_angle_log_factor(qB[:, 0])
-        M = (qB[:, 1:] * g[:, None]).T @ qA[:, 1:]
+        M = (qB[:, 1:] * g[:, None]).T.dot(qA[:, 1:])
     else:
         vA = motions.quat_A().map(_VECTOR_PART)
         vB = motions.quat_B().map(_VECTOR_PART)

@@ -115,7 +115,7 @@ def _solve_explicit(motions: PoseMotions, w2_lo: float, w2_hi: float):
     _require_informative_count(float(len(qF)), motions.pairs.n_pairs)
     np.negative(qF, out=qF, where=qF[:, :, :1] < 0.0)
     V = qF[:, :, 1:].reshape(-1, 6)
-    M = V.T @ V
+    M = V.T.dot(V)
     m = M.tolist()
     # S = Mgg + Mcc + Mgc + Mgc^T and N = 4 (trace(S) I - S), as in solve_tsai
     S = [[m[a][b] + m[a + 3][b + 3] + m[a][b + 3] + m[b][a + 3] for b in range(3)]

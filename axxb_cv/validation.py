@@ -427,9 +427,9 @@ def _orthonormality_error(R: np.ndarray) -> np.ndarray:
 
 def _product_columns():
     """Column indices into ``R (k, 9)`` (a flattened 3x3 per row) for
-    :func:`_small_rotation_checks`: the factors of the six entries ``(R R^T)[a, b]``, ``a <= b``
-    (18 + 18 columns, three products per entry), and of the six terms of the determinant
-    (18 columns, three factors per term); with the sums and signs that combine them."""
+    :func:`_small_rotation_checks`: the factors of the six terms of the determinant (18
+    columns, three factors per term), and of the six entries ``(R R^T)[a, b]``, ``a <= b``
+    (18 + 18 columns, three products per entry); with the sums and signs that combine them."""
     pairs = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
     first = [3 * a + c for a, _ in pairs for c in range(3)]
     second = [3 * b + c for _, b in pairs for c in range(3)]
@@ -438,7 +438,7 @@ def _product_columns():
     sums = np.kron(np.eye(6), np.ones((3, 1)))            # (18, 6): three products per entry
     identity = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # the entries of I
     signs = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])
-    return np.array(first + second + det), sums, identity, signs
+    return np.array(det + first + second), sums, identity, signs
 
 
 _PRODUCT_COLUMNS, _GRAM_SUMS, _GRAM_IDENTITY, _DET_SIGNS = _product_columns()
@@ -457,8 +457,8 @@ def _small_rotation_checks(R: np.ndarray):
     if not np.abs(F).max() <= 1.5:
         return None, None
     T = F.take(_PRODUCT_COLUMNS, axis=1)
-    err = np.abs((T[:, :18] * T[:, 18:36]).dot(_GRAM_SUMS) - _GRAM_IDENTITY).max(axis=1)
-    det = T[:, 36:].reshape(k, 6, 3).prod(axis=2).dot(_DET_SIGNS)
+    det = T[:, :18].reshape(k, 6, 3).prod(axis=2).dot(_DET_SIGNS)
+    err = np.abs((T[:, 18:36] * T[:, 36:]).dot(_GRAM_SUMS) - _GRAM_IDENTITY).max(axis=1)
     return err, det
 
 

@@ -228,7 +228,7 @@ def sign_agreement(wa: np.ndarray, wb: np.ndarray) -> np.ndarray:
     (They differ only where ``wa`` or ``wb`` is exactly 0, a rotation of exactly pi, where
     either sign is as good.)
     """
-    return 1.0 - 2.0 * (wa * wb < 0)
+    return np.where(wa * wb < 0.0, -1.0, 1.0)
 
 
 def half_angle_log_factor(w: np.ndarray) -> np.ndarray:

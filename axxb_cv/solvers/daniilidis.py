@@ -533,11 +533,14 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
     # v7 = [u1, v1], v8 = [u2, v2] (OpenCV's v(:, 6) and v(:, 7)); the quadratic's
     # coefficients are inner products of their halves, in Python floats.
     v8, v7 = V[:, :2].T.tolist()
-    u1, v1, u2, v2 = v7[:4], v7[4:], v8[:4], v8[4:]
-
-    u1u1, u1u2, u2u2 = _dot4(u1, u1), _dot4(u1, u2), _dot4(u2, u2)
-    a, c = _dot4(u1, v1), _dot4(u2, v2)
-    b = _dot4(u1, v2) + _dot4(v1, u2)
+    p0, p1, p2, p3, r0, r1, r2, r3 = v7  # u1, v1
+    s0, s1, s2, s3, z0, z1, z2, z3 = v8  # u2, v2
+    u1u1 = p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3
+    u1u2 = p0 * s0 + p1 * s1 + p2 * s2 + p3 * s3
+    u2u2 = s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3
+    a = p0 * r0 + p1 * r1 + p2 * r2 + p3 * r3                 # u1 . v1
+    c = s0 * z0 + s1 * z1 + s2 * z2 + s3 * z3                 # u2 . v2
+    b = p0 * z0 + p1 * z1 + p2 * z2 + p3 * z3 + r0 * s0 + r1 * s1 + r2 * s2 + r3 * s3
     disc = b * b - 4 * a * c
     if not math.isfinite(disc):
         raise DegenerateMotionError(
@@ -581,9 +584,6 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
     lambda1, lambda2 = k * l1, k * l2
     return np.array([lambda1 * x + lambda2 * y for x, y in zip(v7, v8)]), shortfall
 
-
-def _dot4(x, y) -> float:
-    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]
 
 
 def _form4(M, x, y) -> float:

@@ -66,9 +66,8 @@ _read_only(_E_TRANS_B)
 _E_QUAT_A = _read_only(HAMILTON * _CONJ[None, :, None])
 _E_QUAT_B = _read_only(HAMILTON * _CONJ[None, None, :])
 _E_ONES = _read_only(np.ones((1, 1, 1)))
-# (0, t) q = sum_ab H[k, a, b] t_a q_b over the vector part a of the pure quaternion: the
-# per-pose map t -> ((0, t) q) as one (3, 16) matrix acting on t, then contracted with q.
-_PURE_LEFT = _read_only(HAMILTON[:, 1:, :].transpose(1, 0, 2).reshape(3, 16).copy())
+# [t_G; u] (2, n, 3) to [t_G; -u]
+_SIDE_SIGNS = _read_only(np.array([1.0, -1.0]).reshape(2, 1, 1))
 # (0, t) q / 2 = (t (x) q) @ _HALF_PURE_PRODUCT, t (x) q the (12,) outer product of t (3,), q (4,)
 _HALF_PURE_PRODUCT = _read_only(0.5 * HAMILTON[:, 1:, :].transpose(1, 2, 0).reshape(12, 4))
 
@@ -245,6 +244,7 @@ class PoseMotions:
         tu /= self.length_scale
         self.RG = RG
         self.RC = RC
+        self._tu = tu
         self.tG = tu[0]
         self.u = tu[1]
         q = _quaternions(R)
@@ -431,8 +431,17 @@ class PoseMotions:
     def _stacked_sides(self) -> tuple[np.ndarray, np.ndarray]:
         """``Z = [R_G; R_C^T] (2n, 3, 3)`` and ``V = [t_G; -u] (2n, 3)``: with them both sides'
         motions are ``Z_j^T Z_i`` and ``Z_j^T (V_i - V_j)`` (:meth:`_explicit_motions`)."""
-        return (np.concatenate([self.RG, self.RC.transpose(0, 2, 1)]),
-                np.concatenate([self.tG, -self.u]))
+        return np.concatenate([self.RG, self.RC.transpose(0, 2, 1)]), self._stacked_positions()
+
+    def _stacked_positions(self) -> np.ndarray:
+        """``V = [t_G; -u] (2n, 3)`` of :meth:`_stacked_sides`, from the centred ``[t_G; u]``."""
+        return (self._tu * _SIDE_SIGNS).reshape(2 * self.n_poses, 3)
+
+    def _stacked_columns(self) -> np.ndarray:
+        """``M (3, 6n)`` with ``M[b, 3 p + a] = Z_p[b, a]`` for ``Z`` of :meth:`_stacked_sides`:
+        ``M^T M`` holds every ``Z_p^T Z_q`` and ``V M`` every ``Z_p^T V_q``, one product each."""
+        return np.concatenate([self.RG.transpose(1, 0, 2), self.RC.transpose(2, 0, 1)],
+                              axis=1).reshape(3, 6 * self.n_poses)
 
     def _explicit_motions(self):
         """Rotations ``(2m, 3, 3)`` and translations ``(2m, 3)`` of every A, then every B.
@@ -448,13 +457,13 @@ class PoseMotions:
         if "motions" not in cache:
             n = self.n_poses
             ii, jj = self.pairs.stacked_sides_indices()
-            Z, V = self._stacked_sides()
             if self.pairs.dense:
-                Zt = Z.transpose(0, 2, 1).reshape(6 * n, 3)            # rows (p, a): Z_p[:, a]
-                ZZ = (Zt @ Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(2 * n, 3, 2 * n, 3)
-                ZV = (Zt @ V.T).reshape(2 * n, 3, 2 * n)                # [p, a, q] = (Z_p^T V_q)_a
+                M = self._stacked_columns()             # M^T rows (p, a): Z_p[:, a]
+                ZZ = M.T.dot(M).reshape(2 * n, 3, 2 * n, 3)
+                ZV = M.T.dot(self._stacked_positions().T).reshape(2 * n, 3, 2 * n)  # [p, a, q] = (Z_p^T V_q)_a
                 cache["motions"] = (ZZ[jj, :, ii, :], ZV[jj, :, ii] - ZV[jj, :, jj])
             else:
+                Z, V = self._stacked_sides()
                 Zj = Z[jj]
                 cache["motions"] = (Zj.transpose(0, 2, 1) @ Z[ii],
                                     ((V[ii] - V[jj])[:, None, :] @ Zj)[:, 0, :])
@@ -480,8 +489,7 @@ class PoseMotions:
             # With Z = [R_G; R_C^T] and V = [t_G; -u] (as in _explicit_motions) the rows
             # [q, p] of W are Z_p^T V_q: t = W[i, j] - W[j, j], each side one flat take.
             n = self.n_poses
-            Z, V = self._stacked_sides()
-            W = V.dot(Z.transpose(1, 0, 2).reshape(3, 6 * n)).reshape(4 * n * n, 3)
+            W = self._stacked_positions().dot(self._stacked_columns()).reshape(4 * n * n, 3)
             ij, jj = self.pairs.stacked_sides_flat_indices()
             cache["translations"] = W.take(ij, axis=0) - W.take(jj, axis=0)
         return cache["translations"]

@@ -184,7 +184,8 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         t1[:, 0, 1:] = tA
         t1[:, 1, 1:] = tB
         V = (t1[:, :, :, None] * qAB.reshape(m, 2, 1, 4)).reshape(m, 32).dot(_DUAL_VECTORS)
-        V[:, 6:] *= sign_agreement(qAB[:, 0], qAB[:, 4])[:, None]
+        # beta times the sign that makes both real parts non-negative (sign_agreement)
+        np.negative(V[:, 6:], out=V[:, 6:], where=(qAB[:, 0] * qAB[:, 4] < 0.0)[:, None])
         D = V.T.dot(V)
     else:
         alpha = motions.dualquat_A().map(_SELECT)

@@ -659,8 +659,10 @@ class PoseMotions:
         no motion rotates (pure translations); ``l2 / l1`` ~ 0 means all axes are parallel.
         """
         if self.pairs.explicit:
-            G = self._explicit_axis_gram().tolist()
-            scatters = ([row[:3] for row in G[:3]], [row[3:] for row in G[3:]])
+            # the Gram of [q_A, q_B] (8, 8): its vector-part blocks are the two scatters
+            q = self.explicit_quaternion_pairs()
+            G = q.T.dot(q).tolist()
+            scatters = ([row[1:4] for row in G[1:4]], [row[5:8] for row in G[5:8]])
         else:
             scatters = self.axis_scatter()
         check_rotation_scatter(scatters, self.n_motions)

@@ -460,7 +460,8 @@ class PoseMotions:
             if self.pairs.dense:
                 M = self._stacked_columns()             # M^T rows (p, a): Z_p[:, a]
                 ZZ = M.T.dot(M).reshape(2 * n, 3, 2 * n, 3)
-                ZV = M.T.dot(self._stacked_positions().T).reshape(2 * n, 3, 2 * n)  # [p, a, q] = (Z_p^T V_q)_a
+                # [p, a, q] = (Z_p^T V_q)_a
+                ZV = M.T.dot(self._stacked_positions().T).reshape(2 * n, 3, 2 * n)
                 cache["motions"] = (ZZ[jj, :, ii, :], ZV[jj, :, ii] - ZV[jj, :, jj])
             else:
                 Z, V = self._stacked_sides()

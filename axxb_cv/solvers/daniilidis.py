@@ -516,6 +516,11 @@ def _two_sided_blocks(motions: PoseMotions, R: np.ndarray):
 def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
     """The unit dual quaternion in the span of the two smallest eigenvectors (eqs. 28, 34-35).
 
+    Of the quadratic's two roots (X and the spurious ``(0, q_X)`` on exact data) the one whose
+    rotation part has the larger share of the unit combination of the eigenvectors is taken:
+    unlike OpenCV's comparison of ``|s u1 + u2|^2``, this does not depend on which basis of a
+    (nearly) degenerate null plane the eigensolver returns, and it has no division by ``a``.
+
     Returns
     -------
     dq : ndarray (8,)

@@ -105,7 +105,7 @@ def matrix_of_quaternion(q) -> np.ndarray:
     in Python floats: the closed forms end with one quaternion, and for it the batched
     function's fixed cost (its stacks) is six times the arithmetic.
     """
-    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    w, x, y, z = q if type(q) is list else np.asarray(q, dtype=float).tolist()
     s = 2.0 / (w * w + x * x + y * y + z * z)
     return np.array([[1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
                      [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],

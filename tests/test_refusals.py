@@ -94,6 +94,7 @@ def _tilted_null_space(tilt):
 
 def _answer(TT):
     dq, shortfall = daniilidis._null_space_solution(TT)
+    dq = np.asarray(dq)
     n = np.linalg.norm(dq[:4])
     return matrix_of_quaternion(dq[:4]), daniilidis._translation_of(dq[:4] / n, dq[4:] / n), shortfall
 

@@ -103,17 +103,18 @@ _DUAL_VECTORS = _dual_vector_map()
 _DUAL_VECTORS.flags.writeable = False
 
 
-def _translation_of(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+def _translation_of(q, qd) -> np.ndarray:
     """``t = 2 vec(q' conj(q))`` of the dual quaternion ``(q, q')`` of a unit ``q``, in floats.
 
     ``q' conj(q) = (w' w + v'.v, w v' - w' v - v' x v)``; what
-    ``geometry.quat_multiply(qd, quat_conjugate(q))`` gives, without its fixed cost.
+    ``geometry.quat_multiply(qd, quat_conjugate(q))`` gives, without its fixed cost.  ``q``,
+    ``qd``: 4 numbers each (arrays or sequences).
     """
-    w, x, y, z = q.tolist()
-    wd, xd, yd, zd = qd.tolist()
-    return 2.0 * np.array([w * xd - wd * x - (yd * z - zd * y),
-                           w * yd - wd * y - (zd * x - xd * z),
-                           w * zd - wd * z - (xd * y - yd * x)])
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q
+    wd, xd, yd, zd = qd.tolist() if isinstance(qd, np.ndarray) else qd
+    return np.array([2.0 * (w * xd - wd * x - (yd * z - zd * y)),
+                     2.0 * (w * yd - wd * y - (zd * x - xd * z)),
+                     2.0 * (w * zd - wd * z - (xd * y - yd * x))])
 
 
 def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
@@ -226,8 +227,7 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         if step == passes - 1:
             break  # the returned solve: no further weighting
         # dq^T [TT_rot, G0, G1, G2] dq = [u^T A u, v^T A v, 2 u^T C v, u^T B u], dq = (u, v)
-        x = dq.tolist()
-        u, v = x[:4], x[4:]
+        u, v = dq[:4], dq[4:]
         rot_sq = _form4(A, u, u)
         dual_sq = _form4(A, v, v) + k * 2.0 * _form4(C, u, v) + (k * k) * _form4(B, u, u)
         dual_size = dual_sizes[0] + k * dual_sizes[1] + (k * k) * dual_sizes[2]
@@ -523,7 +523,8 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
 
     Returns
     -------
-    dq : ndarray (8,)
+    dq : list of 8 floats
+        ``(q, q')`` with ``|q| = 1``.
     shortfall : float
         0 when the quadratic in ``s = lambda1 / lambda2`` has real roots; otherwise how
         clearly it has none, ``-disc / (a + c)^2`` in (0, 1], and ``dq`` is its double root
@@ -588,7 +589,7 @@ def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
     # |q| = 1, with lambda2 >= 0 (OpenCV's sign; the pair (q, q') has either)
     k = math.copysign(1.0 / math.sqrt(rot), l2 if l2 != 0.0 else l1)
     lambda1, lambda2 = k * l1, k * l2
-    return np.array([lambda1 * x + lambda2 * y for x, y in zip(v7, v8)]), shortfall
+    return [lambda1 * x + lambda2 * y for x, y in zip(v7, v8)], shortfall
 
 
 

@@ -7,7 +7,7 @@ must answer exactly as the LAPACK test does.
 import numpy as np
 import pytest
 
-from axxb_cv.linalg3 import eigenvalue_ratio_bounds, solve_spd3
+from axxb_cv.linalg3 import eigenvalue_ratio_bounds, solve_spd3, solve_spd3_floats
 from axxb_cv.solvers._common import rank_deficient, rank_deficient3
 
 
@@ -37,6 +37,17 @@ def test_solve_spd3_falls_back_to_lapack_for_an_indefinite_matrix():
     S = np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, -3.0]])
     b = np.array([1.0, -1.0, 2.0])
     np.testing.assert_allclose(solve_spd3(S, b), np.linalg.solve(S, b), rtol=1e-14)
+
+
+@pytest.mark.parametrize("S", [np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 0.0, 2.0]]),
+                               np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, -3.0]])],
+                         ids=["cholesky", "indefinite fallback"])
+def test_solve_spd3_floats_gives_the_same_solve_as_python_floats(S):
+    b = [1.0, -1.0, 2.0]
+    x = solve_spd3_floats(S, b)
+    assert isinstance(x, tuple) and len(x) == 3 and all(type(v) is float for v in x)
+    np.testing.assert_array_equal(x, solve_spd3(S, b))
+    np.testing.assert_allclose(x, np.linalg.solve(S, b), rtol=1e-14)
 
 
 def _symmetric(rng, count):

@@ -4,7 +4,8 @@
   loses its real roots when noise tilts the null plane; a first, badly weighted solve of noisy
   data can do so although the equilibrated one that is returned does not.  Such data are
   answered; motions that no X fits (a clearly negative discriminant in the returned solve)
-  and parallel rotation axes are still refused.
+  and parallel rotation axes are still refused.  Of the quadratic's two roots, X's is taken
+  whichever basis of a (nearly) degenerate null plane the eigensolver returns.
 - Andreff's joint system (review eq. 29) cannot fix the scale of its rotation block when every
   motion rotates about one common point (pure wrist rotations), although the rotation rows
   (eq. 30) and then eq. 31 determine X there, as the separable methods show.

@@ -407,26 +407,7 @@ class PoseMotions:
         if name in ("quat_A", "quat_B"):
             qAB = self.explicit_quaternion_pairs()
             return qAB[:, :4] if name == "quat_A" else qAB[:, 4:]
-        if name in ("dualquat_A", "dualquat_B"):
-            d = self.explicit_dual_quaternions()
-            return d[0] if name == "dualquat_A" else d[1]
         return self.pairs.evaluate(*build())
-
-    def explicit_dual_quaternions(self):
-        """Unit dual quaternions ``d_A, d_B (m, 8)`` of a small (explicit) pair set's motions.
-
-        ``(q, (0, t) q / 2)`` of each motion from its quaternion and translation at hand (the
-        dual part of ``conj(d_Gj) d_Gi`` is that of the motion's own ``(q_A, t_A)``): one
-        batched product for both sides instead of two pair evaluations of the 8x8x8 dual
-        products.  Normalised length units; views of one cached array (do not modify).
-        """
-        cache = self.__dict__.setdefault("_pair_cache", {})
-        m = self.pairs.n_pairs
-        if "dual_quaternions" not in cache:
-            q = self.explicit_quaternion_pairs().reshape(m, 2, 4).transpose(1, 0, 2).reshape(2 * m, 4)
-            cache["dual_quaternions"] = _dual_quaternions(q, self._explicit_translations())
-        d = cache["dual_quaternions"]
-        return d[:m], d[m:]
 
     def _stacked_sides(self) -> tuple[np.ndarray, np.ndarray]:
         """``Z = [R_G; R_C^T] (2n, 3, 3)`` and ``V = [t_G; -u] (2n, 3)``: with them both sides'
@@ -642,15 +623,16 @@ class PoseMotions:
         return qa.moment(qa, self.pairs), qb.moment(qb, self.pairs)
 
     def _explicit_axis_gram(self) -> np.ndarray:
-        """``[v_A, v_B]^T [v_A, v_B]`` (6, 6) over the per-pair quaternions: one BLAS product
-        whose diagonal blocks are both sides' axis scatters."""
-        V = self.explicit_quaternion_pairs().take(_VECTOR_COLUMNS, axis=1)
-        return V.T.dot(V)
+        """``[q_A, q_B]^T [q_A, q_B]`` (8, 8) over the per-pair quaternions: one BLAS product
+        whose vector-part blocks ``[1:4, 1:4]`` and ``[5:8, 5:8]`` are both sides' axis
+        scatters."""
+        q = self.explicit_quaternion_pairs()
+        return q.T.dot(q)
 
     def _explicit_axis_scatters(self) -> np.ndarray:
         """Both scatters ``(2, 3, 3)`` from the per-pair quaternions."""
         G = self._explicit_axis_gram()
-        return np.stack([G[:3, :3], G[3:, 3:]])
+        return np.stack([G[1:4, 1:4], G[5:8, 5:8]])
 
     def require_informative_rotations(self) -> None:
         """Raise :class:`DegenerateMotionError` when the rotations cannot determine X.
@@ -660,9 +642,7 @@ class PoseMotions:
         no motion rotates (pure translations); ``l2 / l1`` ~ 0 means all axes are parallel.
         """
         if self.pairs.explicit:
-            # the Gram of [q_A, q_B] (8, 8): its vector-part blocks are the two scatters
-            q = self.explicit_quaternion_pairs()
-            G = q.T.dot(q).tolist()
+            G = self._explicit_axis_gram().tolist()
             scatters = ([row[1:4] for row in G[1:4]], [row[5:8] for row in G[5:8]])
         else:
             scatters = self.axis_scatter()
@@ -743,8 +723,6 @@ _E_QUAT_AB = np.zeros((8, 8, 8))
 _E_QUAT_AB[:4, :4, :4] = _E_QUAT_A
 _E_QUAT_AB[4:, 4:, 4:] = _E_QUAT_B
 _read_only(_E_QUAT_AB)
-# The vector parts of [q_A, q_B] (8): their Gram holds both sides' axis scatters.
-_VECTOR_COLUMNS = _read_only(np.array([1, 2, 3, 5, 6, 7]))
 _E_QUAT_AB_LEFT = _read_only(_E_QUAT_AB.transpose(1, 0, 2).reshape(8, 64).copy())
 
 

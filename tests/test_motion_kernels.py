@@ -46,7 +46,7 @@ def test_explicit_translations_are_the_motions_translations(seed, listed):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("listed", [False, True], ids=["all pairs", "pair list"])
-def test_explicit_dual_quaternions_are_the_motions_dual_quaternions(seed, listed):
+def test_dual_quaternions_over_a_small_pair_set_are_the_motions_dual_quaternions(seed, listed):
     motions = _motions(seed, pairs=_pair_list(10) if listed else None)
     A, B = motions.materialise()
     for got, T in ((motions.dualquat_A().pair_values, A), (motions.dualquat_B().pair_values, B)):

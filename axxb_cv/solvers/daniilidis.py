@@ -211,9 +211,9 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
     gram_rows = blocks.take(_GRAM_INDEX)
     flat = blocks.tolist()
     A, B, C = flat[0:16], flat[16:32], flat[32:48]
-    # the traces of TT_rot and G0, G1, G2: the sizes the equilibration compares
+    # the sizes the equilibration compares: the traces of TT_rot (tr A) and of
+    # TT_dual = G0 + k G1 + k^2 G2 (tr A + k^2 tr B: G1 has a zero diagonal)
     trace_A, trace_B = A[0] + A[5] + A[10] + A[15], B[0] + B[5] + B[10] + B[15]
-    rot_size, dual_sizes = trace_A, (trace_A, 0.0, trace_B)
     scale = 1.0
     worst_weighting = 0.0
     passes = 3 if equilibrate else 1
@@ -230,8 +230,7 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
         u, v = dq[:4], dq[4:]
         rot_sq = _form4(A, u, u)
         dual_sq = _form4(A, v, v) + k * 2.0 * _form4(C, u, v) + (k * k) * _form4(B, u, u)
-        dual_size = dual_sizes[0] + k * dual_sizes[1] + (k * k) * dual_sizes[2]
-        ratio = equilibration_ratio(rot_sq, dual_sq, rot_size, dual_size)
+        ratio = equilibration_ratio(rot_sq, dual_sq, trace_A, trace_A + (k * k) * trace_B)
         if ratio is None:
             break
         scale *= ratio
@@ -315,7 +314,7 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
             "the translation of X is undetermined: the rotation axes of the motions do not "
             "span two directions"
         )
-    t = solve_spd3_floats(rows, [b0[0] + w * bE[0], b0[1] + w * bE[1], b0[2] + w * bE[2]])
+    t = solve_spd3_floats(rows, _mixed(b0, bE, w))
     for _ in range(_TWO_SIDED_ITERATIONS):
         disagreement = _form6(S, t)  # sum |E t|^2
         if not disagreement > _EXACT_DISAGREEMENT * scale * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]):
@@ -325,8 +324,7 @@ def _translation_two_sided(motions: PoseMotions, R: np.ndarray) -> np.ndarray:
         if abs(w_next - w) <= _TWO_SIDED_TOL:
             break
         w = w_next
-        t = solve_spd3_floats(_normal_rows(P, Q, S, w),
-                              [b0[0] + w * bE[0], b0[1] + w * bE[1], b0[2] + w * bE[2]])
+        t = solve_spd3_floats(_normal_rows(P, Q, S, w), _mixed(b0, bE, w))
     return np.array(t)
 
 
@@ -339,6 +337,11 @@ def _normal_rows(P, Q, S, w) -> list:
     n5 = P[5] + w2 * Q[5] + ww * S[5]
     return [[P[0] + w2 * Q[0] + ww * S[0], n3, n4], [n3, P[1] + w2 * Q[1] + ww * S[1], n5],
             [n4, n5, P[2] + w2 * Q[2] + ww * S[2]]]
+
+
+def _mixed(b0, bE, w) -> list:
+    """The right-hand side ``b0 + w bE`` of :func:`_normal_rows`' equations."""
+    return [b0[0] + w * bE[0], b0[1] + w * bE[1], b0[2] + w * bE[2]]
 
 
 def _form6(M, t) -> float:
@@ -513,7 +516,7 @@ def _two_sided_blocks(motions: PoseMotions, R: np.ndarray):
     return flat.dot(_BLOCKS_SELECTION).tolist()
 
 
-def _null_space_solution(TT: np.ndarray) -> tuple[np.ndarray, float]:
+def _null_space_solution(TT: np.ndarray) -> tuple[list, float]:
     """The unit dual quaternion in the span of the two smallest eigenvectors (eqs. 28, 34-35).
 
     Of the quadratic's two roots (X and the spurious ``(0, q_X)`` on exact data) the one whose

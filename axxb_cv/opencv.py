@@ -101,20 +101,22 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     # Large recordings' skinny products run on one BLAS thread (pairs.single_threaded_blas):
     # spread over busy cores they wait for each other, several times the single-threaded time.
     # The 4x4 poses are formed only where a diagnosis needs them.
+    def poses():
+        return geo.make_transform(RG, tG), geo.make_transform(RC, tC)
+
     with single_threaded_blas(n):
         try:
             X = solve(PoseMotions.from_parts(RG, tG, RC, tC, pairs), name)
         except DegenerateMotionError as exc:
             # Inconsistent data break some closed forms (cv2 returns NaN there): say why if known.
-            hint = failure_hint(geo.make_transform(RG, tG), geo.make_transform(RC, tC), api="cv2")
+            hint = failure_hint(*poses(), api="cv2")
             if hint is None:
                 raise
             raise DegenerateMotionError(f"{exc}; {hint}") from exc
         # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
         note = half_turn_singularity_note(X[:3, :3], name) if spec.singular_at_half_turn else None
         if not note and misfit_suspected(RG, RC, X):
-            note = explain_misfit(geo.make_transform(RG, tG), geo.make_transform(RC, tC), X, name,
-                                  api="cv2")
+            note = explain_misfit(*poses(), X, name, api="cv2")
     if note:
         warnings.warn(note, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])

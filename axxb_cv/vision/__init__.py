@@ -1,0 +1,9 @@
+"""From images to X: calibration targets, detection, per-view PnP and the reprojection-error
+refinement (:func:`calibrate_hand_eye_from_images`).
+
+Detection and PnP need OpenCV (the ``[vision]`` extra; an environment's own ``cv2`` with
+its ``aruco`` module is used as it is).
+"""
+from .boards import Board, parse_board
+
+__all__ = ["Board", "parse_board"]

@@ -335,10 +335,10 @@ def _mean_target_pose(G, C, X, setup) -> np.ndarray:
 
 def _shape_test(flat: Refinement, bent: Refinement, board: Board):
     """Whether the bend explains more than noise, and a line that says how much."""
-    from scipy.stats import chi2
+    from scipy.special import chdtri  # chi-square quantile, without scipy.stats' import time
     sigma2 = bent.pixel_noise ** 2
     drop = (flat.chi2 - bent.chi2) / sigma2
-    significant = bool(drop > chi2.isf(SHAPE_TEST_QUANTILE, 3))
+    significant = bool(drop > chdtri(3, SHAPE_TEST_QUANTILE))
     c = bent.board_shape
     line = (f"the board is not flat: a bend (sag {c[0]:.3g} along x, {c[1]:.3g} along y, twist "
             f"{c[2]:.3g}, in the board's length unit) takes the reprojection RMS from "

@@ -208,14 +208,15 @@ def _jacobians(problem: _Problem, state: _State, Pc, T, P):
     D, D_intr = _projection_jacobians(problem, state, Pc)
     R = T[:, :3, :3]
     # Right perturbation of T: d(T exp(xi) P) = R (omega x P + v) = R [-hat(P), I] xi.
-    RD = np.einsum("nmab,nbc->nmac", D, R)                         # (n, N, 2, 3): D R
-    J_T = np.concatenate([-np.einsum("nmac,mcd->nmad", RD, geo.hat(P)), RD], axis=-1)
+    # Stacked matmuls rather than einsum: BLAS-backed over the (view, corner) axes.
+    RD = D @ R[:, None]                                             # (n, N, 2, 3): D R
+    J_T = np.concatenate([-(RD @ geo.hat(P)[None]), RD], axis=-1)
     Ad_Tinv = geo.se3_adjoint(geo.se3_inverse(T))                   # (n, 6, 6)
-    columns = [-np.einsum("nmak,nkl->nmal", J_T, Ad_Tinv), J_T]   # X, then Y
+    columns = [-(J_T @ Ad_Tinv[:, None]), J_T]                     # X, then Y
     if problem.refine_intrinsics:
         columns.append(D_intr)
     if problem.board_scale:
-        columns.append(np.einsum("nmac,mc->nma", RD, problem.P0)[..., None])
+        columns.append(RD @ problem.P0[None, :, :, None])
     if problem.board_shape:
         # d P / d c_k = [0, 0, b_k]: the camera-frame derivative is R's third column times b_k.
         columns.append(RD[..., 2][..., None] * problem.basis[None, :, None, :])
@@ -224,10 +225,10 @@ def _jacobians(problem: _Problem, state: _State, Pc, T, P):
     if problem.robot_free:
         if problem.setup == "eye_in_hand":
             # inv(G exp(e)) = exp(-e) inv(G): T = inv(X) exp(-e) inv(G) Y = T exp(-Ad(inv(Y) G) e).
-            J_d = -np.einsum("nmak,nkl->nmal", J_T, geo.se3_adjoint(geo.se3_inverse(state.Y) @ state.G))
+            J_d = -(J_T @ geo.se3_adjoint(geo.se3_inverse(state.Y) @ state.G)[:, None])
         else:
             # T = inv(X) G exp(e) Y = T exp(Ad(inv(Y)) e).
-            J_d = np.einsum("nmak,kl->nmal", J_T, geo.se3_adjoint(geo.se3_inverse(state.Y)))
+            J_d = J_T @ geo.se3_adjoint(geo.se3_inverse(state.Y))
     return J_g, J_d
 
 
@@ -268,17 +269,21 @@ class _Evaluation:
 
 def _normal_equations(problem, state, ev: _Evaluation, sigma_px, sigma_robot):
     J_g, J_d = _jacobians(problem, state, ev.Pc, ev.T, ev.P)
-    J_g = J_g / sigma_px
-    J_d = None if J_d is None else J_d / sigma_px
-    w = ev.w[..., None, None]
-    Wr = ev.w[..., None] * ev.r
-    Hgg = np.einsum("nmak,nmal->kl", J_g * w, J_g)
-    bg = np.einsum("nmak,nma->k", J_g, Wr)
+    n, N = ev.w.shape
+    # Rows (view, corner, axis) flattened so that the sums are matrix products.
+    J_g = J_g.reshape(n, 2 * N, -1) / sigma_px
+    w = np.repeat(ev.w, 2, axis=1)[..., None]                        # (n, 2N, 1)
+    Wr = (ev.w[..., None] * ev.r).reshape(n, 2 * N, 1)
+    JgW = J_g * w
+    pg = J_g.shape[-1]
+    Hgg = JgW.reshape(-1, pg).T @ J_g.reshape(-1, pg)
+    bg = J_g.reshape(-1, pg).T @ Wr.ravel()
     if J_d is None:
         return Hgg, bg, None, None, None
-    Hgd = np.einsum("nmak,nmal->nkl", J_g * w, J_d)
-    Hdd = np.einsum("nmak,nmal->nkl", J_d * w, J_d)
-    bd = np.einsum("nmak,nma->nk", J_d, Wr)
+    J_d = J_d.reshape(n, 2 * N, 6) / sigma_px
+    Hgd = JgW.transpose(0, 2, 1) @ J_d
+    Hdd = (J_d * w).transpose(0, 2, 1) @ J_d
+    bd = (J_d.transpose(0, 2, 1) @ Wr)[..., 0]
     prior = 1.0 / sigma_robot ** 2
     Hdd = Hdd + np.diag(prior)
     bd = bd + ev.d * prior
@@ -314,7 +319,7 @@ def _covariances(Hgg, Hgd, Hdd):
     return cov_g, diag_d
 
 
-def _iterate(problem, state, sigma_px, sigma_robot, max_iterations, tolerance=1e-12):
+def _iterate(problem, state, sigma_px, sigma_robot, max_iterations, tolerance=1e-10):
     """Levenberg-Marquardt at fixed noise levels; returns the state, its evaluation, count."""
     ev = _Evaluation(problem, state, sigma_px, sigma_robot)
     lam = 1e-4
@@ -526,15 +531,9 @@ def fisher_covariance(T_gripper2base_true, X, Y, board, camera_matrix, dist, *, 
                    dist=np.asarray(dist, float).copy(), scale=1.0, shape=np.zeros(3))
     sigma_robot = np.ones(6) if exact else np.maximum(
         np.array([np.radians(float(robot_noise[0]))] * 3 + [float(robot_noise[1]) / L] * 3), _ROBOT_FLOOR)
-    pred, Pc, T, P = _predict(problem, state)
-    J_g, J_d = _jacobians(problem, state, Pc, T, P)
-    w = mask[..., None, None] / float(pixel_noise) ** 2
-    Hgg = np.einsum("nmak,nmal->kl", J_g * w, J_g)
-    if J_d is None:
-        cov = np.linalg.inv(Hgg)
-    else:
-        Hgd = np.einsum("nmak,nmal->nkl", J_g * w, J_d)
-        Hdd = np.einsum("nmak,nmal->nkl", J_d * w, J_d) + np.diag(1.0 / sigma_robot ** 2)
-        cov, _ = _covariances(Hgg, Hgd, Hdd)
+    ev = _Evaluation(problem, state, float(pixel_noise), sigma_robot)
+    ev.w = mask.astype(float)   # the information of Gaussian noise: no robust down-weighting
+    Hgg, _, Hgd, Hdd, _ = _normal_equations(problem, state, ev, float(pixel_noise), sigma_robot)
+    cov, _ = _covariances(Hgg, Hgd, Hdd)
     D = np.array([1.0] * 3 + [L] * 3)
     return cov[:6, :6] * D[:, None] * D

@@ -26,6 +26,9 @@ says whether the result can be trusted:
 - :func:`crosscheck` -> :class:`CrossCheck`: X from the pairs against X from the
   correspondence-free batch method on the unpaired streams, with a verdict that names the
   likely cause when they disagree (wrong offset, wrong eye convention, bad data).
+- :func:`match_images`: images with time stamps paired with the robot poses interpolated at
+  their times (:mod:`axxb_cv.association.image_stamps`; the ``axxb-calibrate`` command's
+  ``--match stamps``).
 - Simulated sessions with a known offset and X are :func:`axxb_cv.synthetic.simulate_streams`.
 - :mod:`axxb_cv.association.checks`: what the streams themselves give away, in
   ``Realignment.warnings``: timestamps in another unit than seconds, a hand stream much
@@ -53,6 +56,7 @@ from .bags import BagError, BagSummary, BagWarning, list_bag, read_bag_stream
 from .clock import ClockModel, DriftCheck, check_drift, fit_clock_drift
 from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
 from .invariants import screw_invariants
+from .image_stamps import match_images
 from .io import PoseFileError, PoseFileWarning, read_poses, write_poses
 from .realign import Realignment, realign
 from axxb_cv.streams import PoseStream
@@ -64,4 +68,5 @@ __all__ = [
     "realign", "Realignment", "crosscheck", "crosscheck_streams", "CrossCheck",
     "ClockModel", "fit_clock_drift", "check_drift", "DriftCheck",
     "read_bag_stream", "list_bag", "BagSummary", "BagError", "BagWarning",
+    "match_images",
 ]

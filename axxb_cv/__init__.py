@@ -39,7 +39,8 @@ from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
 from .online import OnlineHandEye
 from .registry import available_methods, register_method
 from . import metrics  # noqa: F401  (axxb_cv.metrics: the review's error metrics)
-from .vision import Board, ImageCalibrationResult, calibrate_hand_eye_from_images
+from .vision import (Board, ImageCalibrationResult, calibrate_hand_eye_from_images,
+                     calibrate_robot_world_hand_eye_from_images)
 
 __version__ = "0.1.0"
 
@@ -51,4 +52,5 @@ __all__ = [
     "calibrateRobotWorldHandEye", "calibrate_robot_world_hand_eye", "RobotWorldResult",
     "ROBOT_WORLD_METHOD_NAMES",
     "calibrate_hand_eye_from_images", "ImageCalibrationResult", "Board",
+    "calibrate_robot_world_hand_eye_from_images",
 ] + [name for name in dir() if name.startswith(("CALIB_HAND_EYE_", "CALIB_ROBOT_WORLD_HAND_EYE_"))]

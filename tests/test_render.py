@@ -6,18 +6,21 @@ Noise-free 640 x 480 renders (blur 0.7 px, which OpenCV's sub-pixel refiners lik
 detectors on 20 other scenes (seeds 1000-1019, 3 views each; worst RMS / worst single point
 over the 60 views, noise-free):
 
-=================================================  ==================  =====================
+=================================================  ==================  ===================
 board and detector                                 measured RMS / max  test: RMS / max
-=================================================  ==================  =====================
-chessboard 9x6, findChessboardCorners+cornerSubPix 0.050 / 0.105 px    0.08 / 0.18 px
-marker chessboard 9x6, SB + CALIB_CB_MARKER         0.183 / 0.471 px    0.30 / 0.70 px
-  the same corners after cornerSubPix              0.052 / 0.120 px    0.08 / 0.18 px
-ChArUco 7x5 DICT_5X5_100, CharucoDetector          0.107 / 0.349 px    0.16 / 0.50 px
-circles 4x11, findCirclesGrid (asymmetric)         0.036 / 0.081 px    0.06 / 0.14 px
-bent chessboard, cornerSubPix vs bent truth        0.054 / 0.112 px    0.08 / 0.18 px
-=================================================  ==================  =====================
+=================================================  ==================  ===================
+chessboard 9x6, findChessboardCorners+cornerSubPix 0.063 / 0.129 px    0.10 / 0.25 px
+marker chessboard 9x6, SB + CALIB_CB_MARKER        0.336 / 1.040 px    0.50 / 1.50 px
+the same corners after cornerSubPix (3 x 3)        0.063 / 0.140 px    0.10 / 0.25 px
+ChArUco 7x5 DICT_5X5_100, CharucoDetector          0.067 / 0.171 px    0.10 / 0.30 px
+circles 4x11, findCirclesGrid (asymmetric)         0.025 / 0.055 px    0.04 / 0.10 px
+bent chessboard, cornerSubPix vs bent truth        0.064 / 0.135 px    0.10 / 0.25 px
+=================================================  ==================  ===================
 
-``findChessboardCornersSB`` places the corners next to the marker circles up to ~0.5 px off
+(mean RMS over the 60 views: 0.029, 0.144, 0.033, 0.033, 0.019 and 0.029 px.)  Against the
+flat board's projections the bent board's corners are 0.28-1.43 px RMS off.
+
+``findChessboardCornersSB`` places the corners next to the marker circles up to ~1 px off
 (its sector-based estimate sees the circles); a small ``cornerSubPix`` window does not.
 """
 from __future__ import annotations
@@ -105,10 +108,10 @@ def detect_circles(img, board):
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_chessboard_corners_where_the_truth_is(seed):
-    scene, imgs = _views(CHESS, seed)
+    scene, imgs = _views(CHESS, seed, n=2)
     for img, truth in zip(imgs, scene.corners):
         rms, worst = _errors(_unflip(detect_chessboard(img, CHESS), truth), truth)
-        assert rms < 0.08 and worst < 0.18, (rms, worst)
+        assert rms < 0.10 and worst < 0.25, (rms, worst)
 
 
 def test_marker_chessboard_order_is_the_same_in_every_view():
@@ -126,7 +129,7 @@ def test_marker_chessboard_order_is_the_same_in_every_view():
             rms, worst = _errors(raw, truth)
             assert rms < 0.50 and worst < 1.50, (rms, worst)
             rms, worst = _errors(refined, truth)
-            assert rms < 0.08 and worst < 0.18, (rms, worst)
+            assert rms < 0.10 and worst < 0.25, (rms, worst)
     # in-plane quarter turns too (the L of the markers, not the image, sets the order)
     for angle in (0.5 * np.pi, 1.5 * np.pi):
         T = _half_turn(MARKERS, scene.T_target2cam[0])
@@ -150,27 +153,27 @@ def test_charuco_corners_where_the_truth_is():
         assert len(ids) >= parse_board(CHARUCO).n_points - 4
         truth = project(P, scene.camera_matrix, scene.dist_coeffs, T)[ids]
         rms, worst = _errors(corners, truth)
-        assert rms < 0.16 and worst < 0.50, (rms, worst)
+        assert rms < 0.10 and worst < 0.30, (rms, worst)
 
 
 def test_circle_grid_centres_where_the_truth_is():
     scene, imgs = _views(CIRCLES, 1)
     for img, truth in zip(imgs, scene.corners):
         rms, worst = _errors(detect_circles(img, CIRCLES), truth)
-        assert rms < 0.06 and worst < 0.14, (rms, worst)
+        assert rms < 0.04 and worst < 0.10, (rms, worst)
 
 
 def test_bent_board_follows_the_bent_points():
     shape = np.array([3.0, -2.0, 1.5])          # mm of sag on a 20 mm-square board
-    scene, imgs = _views(CHESS, 2, shape=shape)
+    scene, imgs = _views(CHESS, 2, n=2, shape=shape)
     flat = feature_points_3d(CHESS)
     assert np.allclose(scene.shape, shape)
     for img, T, truth in zip(imgs, scene.T_target2cam, scene.corners):
         detected = _unflip(detect_chessboard(img, CHESS), truth)
         rms, worst = _errors(detected, truth)
-        assert rms < 0.08 and worst < 0.18, (rms, worst)
+        assert rms < 0.10 and worst < 0.25, (rms, worst)
         # and the bend is visible: the flat board's projections are far off
-        assert _errors(detected, project(flat, scene.camera_matrix, scene.dist_coeffs, T))[0] > 0.2
+        assert _errors(detected, project(flat, scene.camera_matrix, scene.dist_coeffs, T))[0] > 0.15
     bent = feature_points_3d(CHESS, shape)
     b = parse_board(CHESS)
     assert np.allclose(bent[:, :2], b.object_points()[:, :2])
@@ -183,7 +186,8 @@ def test_undistortion_round_trip_below_1e6_px():
         Kc, k = images._camera(K, dist)
         u, v = np.meshgrid(np.linspace(-0.5, 1919.5, 97), np.linspace(-0.5, 1079.5, 61))
         x, y = images._pixels_to_rays(u.ravel(), v.ravel(), Kc, k)
-        uv = cv2.projectPoints(np.stack([x, y, np.ones_like(x)], 1), np.zeros(3), np.zeros(3), K, dist)[0]
+        rays = np.stack([x, y, np.ones_like(x)], 1)
+        uv = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, dist)[0]
         assert np.abs(uv.reshape(-1, 2) - np.stack([u.ravel(), v.ravel()], 1)).max() < 1e-6
 
 

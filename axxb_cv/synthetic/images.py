@@ -15,7 +15,8 @@ distortion model, checked to a round trip below 1e-6 px), intersected with the b
 hit point ``(x, y)``.  A pixel's value is the mean of its sub-samples, i.e. the printed area it
 covers, which is what puts the edges, and hence the corners, where they belong.  Pixels whose
 four corners see the same print are uniform and take that value directly; only pixels at (or
-next to) a transition are supersampled, which keeps a 1920 x 1080 render well under a second.
+next to) a transition are supersampled: a 1920 x 1080 view of a flat board renders in about
+0.3-1.3 s with ``supersample=4`` (1.1-2.6 s bent), measured on one core of a shared machine.
 Then an optional Gaussian blur (``blur_px`` sigma) and additive Gaussian noise, clipped to
 ``[0, 255]`` and rounded to ``uint8``.
 
@@ -226,7 +227,8 @@ def _reflectance(board: Board, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def _camera(camera_matrix, dist_coeffs):
     K = np.asarray(camera_matrix, dtype=np.float64)
     if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise InvalidInputError(f"camera_matrix: expected a 3x3 finite matrix with fx, fy > 0, got {K!r}")
+        raise InvalidInputError(
+            f"camera_matrix: expected a 3x3 finite matrix with fx, fy > 0, got {K!r}")
     d = np.zeros(8) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64).ravel()
     if d.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
         raise InvalidInputError(f"dist_coeffs: expected 4, 5 or 8 finite coefficients, got {d.size}")
@@ -669,7 +671,7 @@ def _fits(board, c, T, K, k, width, height, border):
 def image_scene(board, n_views, *, setup="eye_in_hand", image_size=(1920, 1080), camera_matrix=None,
                 dist_coeffs=None, distance=None, shape=None, blur_px=0.7, noise_std=2.0,
                 robot_noise=(0.0, 0.0), random_state=None, render=True, max_tilt_deg=40.0,
-                max_roll_deg=None) -> ImageScene:
+                max_roll_deg=None, supersample=4) -> ImageScene:
     """A seeded hand-eye recording of a calibration board, with rendered images.
 
     Every view sees the whole board (with its white margin) from a different viewpoint: the
@@ -715,6 +717,8 @@ def image_scene(board, n_views, *, setup="eye_in_hand", image_size=(1920, 1080),
         Largest in-plane rotation of the board; default 45 deg for a plain chessboard
         (whose corner order OpenCV may flip beyond 90 deg) and 90 deg for boards whose order
         is fixed (marker chessboards, ChArUco, circle grids).
+    supersample : int
+        Sub-samples per pixel along each axis (see :func:`render_view`).
 
     Returns
     -------
@@ -767,14 +771,13 @@ def image_scene(board, n_views, *, setup="eye_in_hand", image_size=(1920, 1080),
             # The camera is on the -z side of the board (it sees the print from there).
             direction = np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth),
                                   -np.cos(tilt)])
-            T_c2t = _look_at(aim + dist * direction, aim, roll)
-            T_t2c = geo.se3_inverse(T_c2t)
+            T_t2c = geo.se3_inverse(_look_at(aim + dist * direction, aim, roll))
             for _grow in range(8):
                 if _fits(board, c, T_t2c, K, k, width, height, border=0.02 * width):
                     break
-                # Back off along the ray until the paper fits.
-                T_c2t = _look_at(aim + (dist := dist * 1.1) * direction, aim, roll)
-                T_t2c = geo.se3_inverse(T_c2t)
+                # Back off along the line of sight until the paper fits.
+                dist *= 1.1
+                T_t2c = geo.se3_inverse(_look_at(aim + dist * direction, aim, roll))
             else:
                 continue
             step = None if previous is None else geo.rotation_distance_deg(
@@ -794,8 +797,10 @@ def image_scene(board, n_views, *, setup="eye_in_hand", image_size=(1920, 1080),
 
     # X and Y: a plausible rig, lengths in units of the working distance.
     if setup == "eye_in_hand":
-        # Camera a few centimetres off the flange, looking roughly along the tool axis.
-        R_X = geo.so3_exp(rng_geo.normal(0.0, 0.3, 3)) @ geo.so3_exp(np.array([0.0, 0.0, rng_geo.uniform(-np.pi, np.pi)]))
+        # The camera off the flange by 5-20 % of the working distance, its optical axis
+        # within ~20 deg of the tool axis, turned about it at random.
+        tilt_X = geo.so3_exp(rng_geo.normal(0.0, 0.3, 3))
+        R_X = tilt_X @ geo.so3_exp(np.array([0.0, 0.0, rng_geo.uniform(-np.pi, np.pi)]))
         t_X = distance * np.array([*rng_geo.uniform(-0.12, 0.12, 2), rng_geo.uniform(0.05, 0.2)])
         X = geo.make_transform(R_X, t_X)
         # The board on the table in front of the robot, print side up (its +z points down).
@@ -827,7 +832,8 @@ def image_scene(board, n_views, *, setup="eye_in_hand", image_size=(1920, 1080),
     images = []
     if render:
         images = [render_view(board, K, dist_out, T, (width, height), shape=c, blur_px=blur_px,
-                              noise_std=noise_std, random_state=int(s)) for T, s in zip(C, seeds)]
+                              noise_std=noise_std, supersample=supersample, random_state=int(s))
+                  for T, s in zip(C, seeds)]
     return ImageScene(
         images=images, T_gripper2base=G_measured, T_gripper2base_true=G_true, X=X, Y=Y,
         T_target2cam=C, camera_matrix=K, dist_coeffs=dist_out, image_size=(width, height),

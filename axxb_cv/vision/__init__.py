@@ -5,9 +5,11 @@ Detection and PnP need OpenCV (the ``[vision]`` extra; an environment's own ``cv
 its ``aruco`` module is used as it is).
 """
 from .boards import Board, parse_board
-from .calibrate import ImageCalibrationResult, calibrate_hand_eye_from_images
+from .calibrate import (ImageCalibrationResult, calibrate_hand_eye_from_images,
+                        calibrate_robot_world_hand_eye_from_images)
 from .detection import Detection, detect_views
 from .intrinsics import Intrinsics, estimate_intrinsics, read_intrinsics
 
 __all__ = ["Board", "parse_board", "calibrate_hand_eye_from_images", "ImageCalibrationResult",
+           "calibrate_robot_world_hand_eye_from_images",
            "Detection", "detect_views", "Intrinsics", "read_intrinsics", "estimate_intrinsics"]

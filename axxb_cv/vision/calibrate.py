@@ -25,7 +25,8 @@ from .boards import Board, parse_board
 from .camera import as_camera, distortion8
 from .refinement import Refinement, refine_reprojection
 
-__all__ = ["ImageCalibrationResult", "calibrate_hand_eye_from_images", "image_files",
+__all__ = ["ImageCalibrationResult", "calibrate_hand_eye_from_images",
+           "calibrate_robot_world_hand_eye_from_images", "image_files",
            "SHAPE_TEST_QUANTILE"]
 
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
@@ -368,3 +369,58 @@ def _expected_error(cov: np.ndarray, C: np.ndarray) -> dict:
     cov_p = M @ cov @ M.T
     return {"distance": d, "translation": float(np.sqrt(np.trace(cov_p))),
             "rotation_deg": float(np.degrees(np.sqrt(np.trace(cov[:3, :3]))))}
+
+
+def calibrate_robot_world_hand_eye_from_images(images, T_base2gripper, board: "str | Board",
+                                               **options: Any):
+    """Robot-world/hand-eye calibration (``A_i X = Z B_i``) from images of a target (the world).
+
+    OpenCV's robot-world form: the world is the target's frame, ``A_i`` = world2cam (the
+    target's pose in each view), ``B_i`` = base2gripper; it returns X = base2world and
+    Z = gripper2cam.  This is the eye-in-hand model of
+    :func:`calibrate_hand_eye_from_images` read in those frames (``X = inv(target2base)``,
+    ``Z = inv(cam2gripper)``), on the same detection, PnP and refinement.
+
+    Parameters
+    ----------
+    images, board, **options
+        As :func:`calibrate_hand_eye_from_images` (``setup`` is eye-in-hand by definition).
+    T_base2gripper : array_like, shape (n, 4, 4)
+        The robot's base2gripper poses (cv2.calibrateRobotWorldHandEye's convention).
+
+    Returns
+    -------
+    RobotWorldResult
+        ``X`` base2world, ``Z`` gripper2cam, the per-pose residuals of the PnP poses, the
+        joint covariance (12, 12) of ``[xi_X, xi_Z]`` (right perturbations) from the
+        refinement, and ``extras["images"]``: the :class:`ImageCalibrationResult`.
+    """
+    from ..robot_world import RobotWorldResult, pose_residuals
+
+    if options.get("setup", "eye_in_hand") != "eye_in_hand":
+        raise InvalidInputError("robot-world calibration from images is eye-in-hand by definition "
+                                "(the camera on the gripper, the world = the target): no setup option")
+    options.pop("setup", None)
+    B_all = as_transform_batch(T_base2gripper, "T_base2gripper")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HandEyeWarning)
+        he = calibrate_hand_eye_from_images(images, geo.se3_inverse(B_all), board, **options)
+    X = geo.se3_inverse(he.Y)             # base2world = inv(target2base)
+    Z = geo.se3_inverse(he.X)             # gripper2cam = inv(cam2gripper)
+    # [xi_Y, xi_X] of the refinement -> [xi_base2world, xi_gripper2cam]: (T exp(xi))^-1 =
+    # T^-1 exp(-Ad(T) xi).
+    C = he.refinement.covariance_global[:12, :12]
+    M = np.zeros((12, 12))
+    M[:6, 6:12] = -geo.se3_adjoint(he.Y)
+    M[6:, :6] = -geo.se3_adjoint(he.X)
+    A = he.T_target2cam
+    B = B_all[he.views_used]
+    r, _ = pose_residuals(A, B, X, Z)
+    result = RobotWorldResult(
+        X=X, Z=Z, method="reprojection", n_poses=len(A),
+        rotation_residuals_deg=np.degrees(np.linalg.norm(r[:, :3], axis=1)),
+        translation_residuals=np.linalg.norm(r[:, 3:], axis=1), covariance=M @ C @ M.T,
+        diagnostics=list(he.diagnostics), extras={"images": he})
+    for line in result.diagnostics:
+        warnings.warn(line, HandEyeWarning, stacklevel=2)
+    return result

@@ -213,15 +213,18 @@ def _check_geometry(corners, ids, board: Board):
 
 
 def _subpix_window(corners: np.ndarray, board: Board) -> int:
-    """Half-width of the cornerSubPix window: about a third of the square in pixels.
+    """Half-width of the cornerSubPix window: a third of the square in pixels (a quarter on
+    marker boards).
 
     Wide enough to average the edge gradients, narrow enough never to reach the next corner
-    (a window that does pulls corners towards each other on small or tilted boards).
+    (a window that does pulls corners towards each other on small or tilted boards) nor, on a
+    marker board, the circle in the square next to the corner (measured on renders: the worst
+    corner next to a marker 0.33 px off with a third, 0.23 px with a quarter).
     """
     spacing = _pixel_spacing(corners, board, np.arange(len(corners)))
     if not np.isfinite(spacing):
         return 5
-    return int(np.clip(spacing / 3.0, 2, 15))
+    return int(np.clip(spacing / (4.0 if board.markers else 3.0), 2, 15))
 
 
 def _chessboard(img: np.ndarray, board: Board):
@@ -351,6 +354,23 @@ def _init_worker():
         pass
 
 
+def _mp_context():
+    """The start method of the worker processes.
+
+    The one the program chose with ``multiprocessing.set_start_method``, if any; otherwise
+    forkserver where it exists and spawn elsewhere, never a plain fork: forking a process
+    that runs other threads (OpenCV's pool, BLAS, a test runner's) copies locks those threads
+    hold, and the workers then wait on them forever (seen under pytest on Linux).
+    """
+    import multiprocessing
+
+    chosen = multiprocessing.get_start_method(allow_none=True)
+    if chosen is not None:
+        return multiprocessing.get_context(chosen)
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
 def _task(index, image, board):
     if isinstance(image, (str, os.PathLike)):
         return index, os.fspath(image), None, board
@@ -407,14 +427,17 @@ def detect_views(images, board, *, workers=None, progress=None) -> list[Detectio
 
     Notes
     -----
-    The workers are a ``concurrent.futures.ProcessPoolExecutor`` with the platform's default
-    start method.  Under spawn or forkserver (macOS, Windows, Python 3.14 on Linux) the
-    calling script must guard its entry point with ``if __name__ == "__main__":``, as for any
-    multiprocessing code.
+    The workers are a ``concurrent.futures.ProcessPoolExecutor`` started with the start
+    method the program set (``multiprocessing.set_start_method``), else forkserver (POSIX)
+    or spawn (Windows), not fork (it can deadlock in a process that runs threads).  So the
+    calling script must guard its entry point with ``if __name__ == "__main__":``, as for
+    any multiprocessing code; the worker function is at module level, importable by the
+    workers also under ``python -I``.
     """
     board = parse_board(board)
-    single = isinstance(images, (str, os.PathLike)) or (
-        isinstance(images, np.ndarray) and (images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (1, 3, 4))))
+    # one image passed where a list is expected (a stack (n, h, w[, c]) is a list of images)
+    single = isinstance(images, (str, os.PathLike)) or (isinstance(images, np.ndarray) and (
+        images.ndim == 2 or (images.ndim == 3 and images.shape[-1] in (1, 3, 4))))
     if single:
         raise InvalidInputError("images: expected a sequence of paths or image arrays, got a single "
                                 f"{type(images).__name__} image; use detect_board for one image")
@@ -440,7 +463,8 @@ def detect_views(images, board, *, workers=None, progress=None) -> list[Detectio
         else:
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            with ProcessPoolExecutor(max_workers=min(workers, n), initializer=_init_worker) as pool:
+            with ProcessPoolExecutor(max_workers=min(workers, n), initializer=_init_worker,
+                                     mp_context=_mp_context()) as pool:
                 futures = {pool.submit(_detect_one, t): k for k, t in enumerate(tasks)}
                 for fut in as_completed(futures):
                     results[futures[fut]] = fut.result()

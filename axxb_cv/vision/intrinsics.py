@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInputError
-from .boards import Board, parse_board
+from .boards import parse_board
 
 __all__ = ["Intrinsics", "read_intrinsics", "estimate_intrinsics", "as_intrinsics",
            "DISTORTION_COUNTS"]

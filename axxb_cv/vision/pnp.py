@@ -28,7 +28,9 @@ every view is tried as the reference, each other view takes the flip that its pa
 reference agree with, then every view in turn takes the flip with the lower median disagreement
 against all the others, until nothing changes; the assignment with the lowest total
 disagreement wins.  A view whose two choices fit about equally (the lower median disagreement
-above half of the higher one) is left out.  Without robot poses the numbering is chosen so that
+above half of the higher one) is left out.  On renders the two medians differ by a factor of
+25 or more even with 1 deg / 1 cm robot noise.  Without robot poses (or with fewer than three
+views) the numbering is chosen so that
 the board's x axis points the same way in the camera frame in all views (the first corner on the
 same side), against the principal direction of all views' x axes.
 """
@@ -43,6 +45,7 @@ from .. import geometry as geo
 from ..errors import InvalidInputError
 from ..invariants import gaps_of, screw_invariants
 from .boards import Board, parse_board
+from .intrinsics import as_intrinsics
 
 __all__ = ["ViewPoses", "solve_view_poses", "half_turn", "OUTLIER_FACTOR", "RMS_FLOOR_PX"]
 
@@ -58,6 +61,10 @@ RMS_FLOOR_PX = 1.0
 #: A view's flip is ambiguous when the better choice's median disagreement is above this
 #: fraction of the worse one's.
 _AMBIGUITY_RATIO = 0.5
+#: Without robot poses, a view's flip is ambiguous when its board x axis is more than
+#: ~73 deg (cosine 0.3) from the common direction: near 90 deg the two numberings are about
+#: equally far from it, and a guess would be wrong about half the time.
+_MIN_AXIS_COSINE = 0.3
 
 
 @dataclass
@@ -116,14 +123,9 @@ def half_turn(board: Board) -> np.ndarray:
 
 
 def _camera(camera_matrix, dist_coeffs):
-    K = np.asarray(camera_matrix, dtype=float)
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise InvalidInputError(f"camera_matrix: expected a finite (3, 3) matrix with positive focal "
-                                f"lengths, got shape {K.shape}")
-    d = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=float).ravel()
-    if d.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
-        raise InvalidInputError(f"dist_coeffs: expected 4, 5, 8, 12 or 14 finite coefficients, got {d.size}")
-    return K, (np.zeros(5) if d.size == 0 else d)
+    """Validated ``(K, dist)`` (:func:`~axxb_cv.vision.intrinsics.as_intrinsics`)."""
+    intr = as_intrinsics(camera_matrix, dist_coeffs)
+    return intr.camera_matrix, intr.dist_coeffs
 
 
 def _pnp(obj: np.ndarray, img: np.ndarray, K, d):
@@ -197,42 +199,46 @@ def _pair_costs(C: np.ndarray, G: np.ndarray, setup: str, Th: np.ndarray):
     return cost
 
 
-def _vote_flips(cost: np.ndarray):
+def _vote_flips(cost: np.ndarray, max_references: int = 16):
     """Relative flips ``f (n,)`` from pair costs, and each view's ``(chosen, other)`` medians.
 
-    ``cost[i, j, r]`` is the disagreement of views i, j when their flips differ by ``r``.
+    ``cost[i, j, r]`` is the disagreement of views i, j when their flips differ by ``r``.  Up to
+    ``max_references`` views (spread over the recording) are tried as the reference; each
+    start is polished by sweeps in which every view takes its better flip against all others
+    (O(n^2) per sweep).
     """
     n = cost.shape[0]
     off = ~np.eye(n, dtype=bool)
+    idx = np.arange(n)
 
-    def medians(f):
-        # m[j, b]: median over i != j of the cost with view j's flip set to b
-        rel = f[:, None] ^ np.array([0, 1])[None, :]  # (i, b): relative flip f_i xor b
-        c = np.where(rel[:, None, :] == 0, cost[:, :, 0][:, :, None], cost[:, :, 1][:, :, None])  # (i, j, b)
-        c = np.where(off[:, :, None], c, np.nan)
-        return np.nanmedian(c, axis=0)  # (j, b)
+    def view_medians(f, j):
+        # median over i != j of the cost of pair (i, j) with view j's flip set to 0 and to 1
+        rel0 = f != 0  # relative flip of (i, j) when f_j = 0
+        c0 = np.where(rel0, cost[:, j, 1], cost[:, j, 0])[off[j]]
+        c1 = np.where(rel0, cost[:, j, 0], cost[:, j, 1])[off[j]]
+        return np.median(c0), np.median(c1)
 
     best, best_total = None, np.inf
-    for ref in range(n):
+    for ref in np.unique(np.linspace(0, n - 1, min(n, max_references)).round().astype(int)):
         f = (cost[ref, :, 1] < cost[ref, :, 0]).astype(int)
         f[ref] = 0
-        for _ in range(2 * n):
+        for _ in range(n):
             changed = False
             for j in range(n):
-                m = medians(f)[j]
-                b = int(m[1] < m[0])
+                m0, m1 = view_medians(f, j)
+                b = int(m1 < m0)
                 if b != f[j]:
                     f[j], changed = b, True
             if not changed:
                 break
         rel = f[:, None] ^ f[None, :]
         total = float(np.sum(np.where(rel == 0, cost[:, :, 0], cost[:, :, 1])[off]))
-        if total < best_total - 1e-15:
+        if total < best_total:
             best, best_total = f.copy(), total
-    m = medians(best)
-    chosen = m[np.arange(n), best]
-    other = m[np.arange(n), 1 - best]
-    # orient the assignment so that most views keep OpenCV's numbering
+    m = np.array([view_medians(best, j) for j in range(n)])  # (n, 2)
+    chosen = m[idx, best]
+    other = m[idx, 1 - best]
+    # only relative flips are observable: keep OpenCV's numbering for most views
     if best.sum() * 2 > n:
         best = 1 - best
     return best.astype(bool), chosen, other
@@ -347,9 +353,10 @@ def solve_view_poses(detections, board, camera_matrix, dist_coeffs, *, T_gripper
                        for c, o in zip(chosen, other)]
         else:
             flipped, cos = _orientation_flips(C)
-            ambiguous = cos < 0.3
-            reasons = [f"its corner numbering is ambiguous: the board's x axis is {np.degrees(np.arccos(c)):.0f} "
-                       f"deg from the other views' (no robot poses to decide)" for c in cos]
+            ambiguous = cos < _MIN_AXIS_COSINE
+            reasons = [f"its corner numbering is ambiguous: the board's x axis is "
+                       f"{np.degrees(np.arccos(c)):.0f} deg from the other views' (no robot poses "
+                       f"to decide)" for c in cos]
         for v in np.flatnonzero(ambiguous):
             drop(int(views_a[v]), reasons[v])
         C[flipped] = C[flipped] @ Th

@@ -284,7 +284,8 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
     # not flat.
     bent = refine_reprojection(G, pixels, mask, board, flat.camera_matrix, flat.dist_coeffs,
                                flat.X, flat.Y, board_shape=True,
-                               max_iterations=100 if board_shape is not False else 20, **solve)
+                               max_iterations=100 if board_shape is not False else 20,
+                               noise_start=(flat.pixel_noise, flat.robot_noise), **solve)
     significant, line = _shape_test(flat, bent, board)
     fit = bent if board_shape is True or (board_shape == "auto" and significant) else flat
     if significant:

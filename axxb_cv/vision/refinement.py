@@ -349,7 +349,7 @@ def _iterate(problem, state, sigma_px, sigma_robot, max_iterations, tolerance=1e
 def refine_reprojection(T_gripper2base, pixels, mask, board, camera_matrix, dist, X0, Y0, *,
                         setup="eye_in_hand", robot_noise="auto", pixel_noise=None,
                         refine_intrinsics=False, n_dist=None, board_scale=False,
-                        board_shape=False, max_iterations=100) -> Refinement:
+                        board_shape=False, max_iterations=100, noise_start=None) -> Refinement:
     """Minimise the reprojection error over X, Y and the nuisance parameters (module notes).
 
     Parameters
@@ -376,6 +376,11 @@ def refine_reprojection(T_gripper2base, pixels, mask, board, camera_matrix, dist
         Refine fx, fy, cx, cy and the first ``n_dist`` distortion coefficients.
     board_scale, board_shape : bool
         Estimate the board's scale factor / its three shape coefficients.
+    max_iterations : int
+        Levenberg-Marquardt iterations per round of the noise estimate.
+    noise_start : (float, (float, float)), optional
+        Where the noise estimate starts: ``(pixel_noise, (degrees, length))``, e.g. another
+        refinement's estimate on the same data (fewer rounds).
 
     Returns
     -------
@@ -415,14 +420,23 @@ def refine_reprojection(T_gripper2base, pixels, mask, board, camera_matrix, dist
         sigma_robot = np.ones(6)
     estimate_px = pixel_noise is None
     sigma_px = 1.0 if estimate_px else float(pixel_noise)
-    if estimate_px:
+    if noise_start is not None:
+        if estimate_px:
+            sigma_px = float(noise_start[0])
+        if estimate_robot and noise_start[1] is not None:
+            rot, length = noise_start[1]
+            sigma_robot = np.maximum(np.array([np.radians(rot)] * 3 + [length / L] * 3), _ROBOT_FLOOR)
+    elif estimate_px:
         ev0 = _Evaluation(problem, state, 1.0, sigma_robot)
         e0 = np.sqrt(np.sum(ev0.r ** 2, axis=-1))[problem.mask]
         sigma_px = max(1.4826 * float(np.median(e0)) / 1.1774, 1e-6)  # median of a 2-d norm = 1.1774 sigma
     total_it = 0
     n_obs = 2 * int(problem.mask.sum())
-    for _ in range(30 if (estimate_px or estimate_robot) else 1):
-        state, ev, it = _iterate(problem, state, sigma_px, sigma_robot, max_iterations)
+    for round_ in range(30 if (estimate_px or estimate_robot) else 1):
+        # After the first round the noise levels change little: a few iterations follow them,
+        # and the last call below converges fully.
+        state, ev, it = _iterate(problem, state, sigma_px, sigma_robot,
+                                 max_iterations if round_ == 0 else 3)
         total_it += it
         if not (estimate_px or estimate_robot):
             break

@@ -58,11 +58,12 @@ def _views(spec, seed, n=3, shape=None):
     return scene, imgs
 
 
-def _half_turn(board, T):
-    """``T`` composed with a half-turn of the board about its normal through its centre."""
+def _turn(board, T, angle):
+    """``T`` composed with a turn of the board by ``angle`` (rad) about its normal through
+    its centre (an in-plane rotation of the board in the image)."""
     P = parse_board(board).object_points()
     centre = (P.min(axis=0) + P.max(axis=0)) / 2
-    H = geo.make_transform(geo.so3_exp(np.array([0.0, 0.0, np.pi])), np.zeros(3))
+    H = geo.make_transform(geo.so3_exp(np.array([0.0, 0.0, angle])), np.zeros(3))
     H[:3, 3] = centre - H[:3, :3] @ centre
     return T @ H
 
@@ -122,7 +123,7 @@ def test_marker_chessboard_order_is_the_same_in_every_view():
     P = parse_board(MARKERS).object_points()
     K, d = scene.camera_matrix, scene.dist_coeffs
     for T0 in scene.T_target2cam:
-        for T in (T0, _half_turn(MARKERS, T0)):
+        for T in (T0, _turn(MARKERS, T0, np.pi)):
             img = render_view(MARKERS, K, d, T, SIZE, blur_px=0.7, supersample=8)
             truth = project(P, K, d, T)[order]
             raw, refined = detect_markers(img, MARKERS)
@@ -132,11 +133,7 @@ def test_marker_chessboard_order_is_the_same_in_every_view():
             assert rms < 0.10 and worst < 0.25, (rms, worst)
     # in-plane quarter turns too (the L of the markers, not the image, sets the order)
     for angle in (0.5 * np.pi, 1.5 * np.pi):
-        T = _half_turn(MARKERS, scene.T_target2cam[0])
-        P_c = (P.min(axis=0) + P.max(axis=0)) / 2
-        H = geo.make_transform(geo.so3_exp(np.array([0.0, 0.0, angle - np.pi])), np.zeros(3))
-        H[:3, 3] = P_c - H[:3, :3] @ P_c
-        T = T @ H
+        T = _turn(MARKERS, scene.T_target2cam[0], angle)
         img = render_view(MARKERS, K, d, T, SIZE, blur_px=0.7, supersample=8)
         raw, _ = detect_markers(img, MARKERS)
         assert _errors(raw, project(P, K, d, T)[order])[1] < 1.50

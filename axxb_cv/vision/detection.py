@@ -6,20 +6,33 @@ origin at the centre of the top-left pixel).  A view that cannot be used is not 
 its :class:`Detection` carries the reason, so that a calibration over many images can report
 which ones it left out and why.
 
-- chessboards: ``cv2.findChessboardCorners`` refined by ``cv2.cornerSubPix``, with
-  ``cv2.findChessboardCornersSB`` (``CALIB_CB_EXHAUSTIVE | CALIB_CB_ACCURACY``) when the
-  classic detector fails; marker boards (``CALIB_CB_MARKER``) use the SB detector only, since
-  only it reads the markers that fix the origin.  The classic detector with sub-pixel
-  refinement is the primary because it is the more accurate one on sharp renders (see
-  :data:`CHESSBOARD_ORDER` and the tests' measurements);
+- chessboards: ``cv2.findChessboardCorners`` (adaptive threshold, normalised image), with
+  ``cv2.findChessboardCornersSB`` (``CALIB_CB_EXHAUSTIVE | CALIB_CB_ACCURACY``) when it
+  fails; marker boards use SB with ``CALIB_CB_MARKER`` only, since only it reads the markers
+  that fix the origin.  Either detector's corners are then refined by ``cv2.cornerSubPix``
+  with a window of a third of the square (a quarter on marker boards);
 - ChArUco boards: ``cv2.aruco.CharucoDetector`` (OpenCV 4.7 and later, 5.x), partial views
   down to :attr:`Board.min_points`;
 - asymmetric circle grids: ``cv2.findCirclesGrid`` with ``CALIB_CB_ASYMMETRIC_GRID`` and a
-  blob detector sized for the image.
+  blob detector sized for the image (then with ``CALIB_CB_CLUSTERING`` if that fails).
+
+Why this order (measured with OpenCV 5.1 on 24 synthetic views of a 9x6 board at 640 x 480,
+a 4x supersampled perspective warp of the board's image; corner RMS error against the exact
+projections, median / worst view): sharp images, classic +
+cornerSubPix 0.043 / 0.082 px, SB 0.034 / 0.10; blur 0.7 px with noise 2 grey levels,
+0.024 / 0.053 against 0.035 / 0.14; blur 1.5 px with noise 4, 0.037 / 0.049 against
+0.042 / 0.17.  ``CALIB_CB_NORMALIZE_IMAGE`` made SB ten times worse on blurred images.  On a
+marker board SB alone leaves 0.19 px RMS (the circles pull the corners next to them);
+cornerSubPix brings it to 0.03 px.
 
 Every detection is checked against the board's geometry: a homography from the object points
 must explain the pixels to a fraction of the point spacing, which catches a grid numbered in
-an order other than the board's (it happens for circle grids with an even number of rows).
+an order other than the board's (it happens for circle grids with an even number of rows,
+which look the same turned by 180 deg), with the board's handedness, which catches a
+mirrored numbering.  SB numbers the rows of marker boards (OpenCV's ``gen_pattern.py`` layout)
+from the bottom, a mirror image of :meth:`Board.object_points`: those rows are put back.
+Plain chessboards may come numbered from either end (a half-turn, not a mirror):
+:func:`axxb_cv.vision.pnp.solve_view_poses` makes that consistent across views.
 
 :func:`detect_views` runs the detection of many images in worker processes.
 """
@@ -36,10 +49,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from .boards import Board, parse_board
 
-__all__ = ["Detection", "detect_board", "detect_views", "CHESSBOARD_ORDER"]
-
-#: The chessboard detectors in the order they are tried.
-CHESSBOARD_ORDER = ("classic+subpix", "sb")
+__all__ = ["Detection", "detect_board", "detect_views"]
 
 #: A detection is rejected when a homography from the board leaves residuals (RMS) above this
 #: fraction of the median spacing of neighbouring points in the image.  A wrong numbering
@@ -233,8 +243,8 @@ def _chessboard(img: np.ndarray, board: Board):
     n = board.n_points
     c = None
     if not board.markers:
-        # the classic detector first: refined by cornerSubPix it measured as accurate as the
-        # SB detector on sharp renders and more accurate on blurred, noisy ones (module notes)
+        # the classic detector first: refined by cornerSubPix it measured about as accurate as
+        # the SB detector on sharp renders and more accurate on blurred, noisy ones (module notes)
         found, c = cv2.findChessboardCorners(
             img, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
         if not (found and c is not None and len(c) == n):
@@ -355,17 +365,19 @@ def _init_worker():
 
 
 def _mp_context():
-    """The start method of the worker processes.
+    """The start method of the worker processes: never a plain fork.
 
-    The one the program chose with ``multiprocessing.set_start_method``, if any; otherwise
-    forkserver where it exists and spawn elsewhere, never a plain fork: forking a process
-    that runs other threads (OpenCV's pool, BLAS, a test runner's) copies locks those threads
-    hold, and the workers then wait on them forever (seen under pytest on Linux).
+    Forking a process that runs other threads (OpenCV's pool, BLAS, tqdm's monitor, a test
+    runner's) copies the locks those threads hold, and the workers can wait on them forever
+    (seen under pytest on Linux).  So forkserver where it exists, else spawn; a program that
+    chose spawn or forkserver itself (``multiprocessing.set_start_method``) keeps its choice.
+    ``get_start_method`` cannot tell a chosen fork from the default one that a library fixed
+    by using it (tqdm creates a lock so), hence fork is always replaced.
     """
     import multiprocessing
 
     chosen = multiprocessing.get_start_method(allow_none=True)
-    if chosen is not None:
+    if chosen in ("spawn", "forkserver"):
         return multiprocessing.get_context(chosen)
     methods = multiprocessing.get_all_start_methods()
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
@@ -427,9 +439,9 @@ def detect_views(images, board, *, workers=None, progress=None) -> list[Detectio
 
     Notes
     -----
-    The workers are a ``concurrent.futures.ProcessPoolExecutor`` started with the start
-    method the program set (``multiprocessing.set_start_method``), else forkserver (POSIX)
-    or spawn (Windows), not fork (it can deadlock in a process that runs threads).  So the
+    The workers are a ``concurrent.futures.ProcessPoolExecutor`` started by forkserver (POSIX)
+    or spawn (Windows, or when the program chose it), never by fork (it can deadlock in a
+    process that runs threads).  So the
     calling script must guard its entry point with ``if __name__ == "__main__":``, as for
     any multiprocessing code; the worker function is at module level, importable by the
     workers also under ``python -I``.

@@ -124,3 +124,19 @@ def test_match_by_file_number(scene, tmp_path):
     assert _error(scene.X, r.X)[0] < 0.05
     folder, _ = _calibrate(scene, images=str(tmp_path))          # a folder, natural order
     assert np.allclose(folder.X, r.X, atol=1e-9)
+
+
+def test_a_marker_board_whose_markers_cannot_be_read_is_numbered_from_the_motions(monkeypatch):
+    """Markers in a layout OpenCV's marker detector does not read: the corners are found
+    without them, each view numbered from either end, and the robot's motions make the
+    numbering consistent (views turned up to 180 deg in the image)."""
+    import axxb_cv.synthetic.images as images
+
+    monkeypatch.setattr(images, "marker_squares", lambda board: np.array([[1, 1], [2, 2], [1, 3]]))
+    sc = images.image_scene(SPEC, 10, image_size=(960, 540), random_state=7, max_roll_deg=180)
+    assert np.ptp(sc.roll_deg) > 90
+    r, notes = _calibrate(sc)
+    assert all(not d.numbered for d in r.detections)
+    assert len(r.views_used) == 10 and notes == []
+    rot, trans = _error(sc.X, r.X)
+    assert rot < 0.02 and trans < 0.1

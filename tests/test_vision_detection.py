@@ -138,20 +138,19 @@ def test_parallel_detection_equals_in_process(tmp_path, scenes):
     assert not parallel[-1].ok and str(tmp_path / "absent.png") in parallel[-1].reason
 
 
-def test_parallel_detection_from_an_isolated_spawned_script(tmp_path, scenes):
-    """``python -I script.py`` with the spawn start method: the workers import the module."""
+def test_parallel_detection_from_a_script_without_a_main_guard(tmp_path, scenes):
+    """``python -I script.py`` whose calls sit at module level, as users write them: the
+    workers are threads, so nothing re-imports the script."""
     sc = scenes["chessboard:9x6:0.025"]
     for k, img in enumerate(sc.images[:2]):
         cv2.imwrite(str(tmp_path / f"v{k}.png"), img)
     script = tmp_path / "detect.py"
     script.write_text(textwrap.dedent("""
-        import multiprocessing, sys
+        import sys
         from axxb_cv.vision.detection import detect_views
 
-        if __name__ == "__main__":
-            multiprocessing.set_start_method("spawn")
-            dets = detect_views(sys.argv[1:], "chessboard:9x6:0.025", workers=2, progress=False)
-            print(",".join(str(len(d.ids)) if d.ok else "bad" for d in dets))
+        dets = detect_views(sys.argv[1:], "chessboard:9x6:0.025", workers=2, progress=False)
+        print(",".join(str(len(d.ids)) if d.ok else "bad" for d in dets))
     """))
     out = subprocess.run([sys.executable, "-I", str(script), str(tmp_path / "v0.png"),
                           str(tmp_path / "v1.png")], capture_output=True, text=True, timeout=120,

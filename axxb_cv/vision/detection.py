@@ -34,7 +34,7 @@ from the bottom, a mirror image of :meth:`Board.object_points`: those rows are p
 Plain chessboards may come numbered from either end (a half-turn, not a mirror):
 :func:`axxb_cv.vision.pnp.solve_view_poses` makes that consistent across views.
 
-:func:`detect_views` runs the detection of many images in worker processes.
+:func:`detect_views` runs the detection of many images in worker threads.
 """
 from __future__ import annotations
 
@@ -76,6 +76,10 @@ class Detection:
         Pixel coordinates of those points (OpenCV's convention).
     reason : str or None
         None when the view is usable, else why it is left out.
+    numbered : bool
+        Whether the board fixed the points' numbering (markers, ChArUco ids, an asymmetric
+        grid).  False for a plain chessboard's corners, which may be numbered from either end,
+        and for a marker board whose markers could not be read.
     """
 
     index: int
@@ -84,6 +88,7 @@ class Detection:
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     reason: str | None = None
+    numbered: bool = True
 
     @property
     def ok(self) -> bool:
@@ -211,7 +216,7 @@ def _check_geometry(corners, ids, board: Board):
         return ids, corners, (f"the detected points do not fit the board's grid (homography RMS "
                               f"{rms:.1f} px for a point spacing of {spacing:.1f} px): numbered in "
                               f"another order?")
-    if hand < 0 and board.kind == "chessboard" and board.markers and len(ids) == board.n_points:
+    if hand < 0 and board.kind == "chessboard" and len(ids) == board.n_points:
         per_row, rows = board.point_grid
         ids = (rows - 1 - ids // per_row) * per_row + ids % per_row
         order = np.argsort(ids)
@@ -249,15 +254,20 @@ def _chessboard(img: np.ndarray, board: Board):
             img, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
         if not (found and c is not None and len(c) == n):
             c = None
+    numbered = board.markers
     if c is None:
         # CALIB_CB_NORMALIZE_IMAGE is left out on purpose: it made SB's corners ten times worse
         # on blurred, noisy renders
         flags = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-        if board.markers:
-            flags |= cv2.CALIB_CB_MARKER
-        found, c = cv2.findChessboardCornersSB(img, size, flags=flags)
+        found, c = cv2.findChessboardCornersSB(img, size, flags=flags | (cv2.CALIB_CB_MARKER if board.markers else 0))
+        if board.markers and not (found and c is not None and len(c) == n):
+            # Markers that SB cannot read (another layout, too small, blurred away): the
+            # corners are still a chessboard's, numbered from either end; the robot's motions
+            # decide the numbering as for a plain board (pnp.solve_view_poses).
+            found, c = cv2.findChessboardCornersSB(img, size, flags=flags)
+            numbered = False
         if not (found and c is not None and len(c) == n):
-            return None, None, f"no {board.spec} found"
+            return None, None, f"no {board.spec} found", True
     c = np.ascontiguousarray(c.reshape(-1, 1, 2), dtype=np.float32)
     # cornerSubPix on both detectors' corners: it also removes the bias SB's corners have next
     # to the circles of a marker board (0.19 -> 0.03 px RMS), since the window stops short
@@ -265,7 +275,7 @@ def _chessboard(img: np.ndarray, board: Board):
     w = _subpix_window(c.reshape(-1, 2).astype(float), board)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
     c = cv2.cornerSubPix(img, c, (w, w), (-1, -1), criteria)
-    return np.arange(n), c.reshape(-1, 2).astype(np.float64), None
+    return np.arange(n), c.reshape(-1, 2).astype(np.float64), None, numbered
 
 
 @functools.lru_cache(maxsize=8)
@@ -287,12 +297,12 @@ def _charuco(img: np.ndarray, board: Board):
     m = 0 if ch_ids is None else len(ch_ids)
     if m == 0:
         n_markers = 0 if marker_ids is None else len(marker_ids)
-        return None, None, f"no {board.spec} found ({n_markers} ArUco markers)"
+        return None, None, f"no {board.spec} found ({n_markers} ArUco markers)", True
     ids = np.asarray(ch_ids, dtype=int).ravel()
     corners = np.asarray(ch_corners, dtype=np.float64).reshape(-1, 2)
     if m < board.min_points:
-        return ids, corners, f"only {m} of {board.n_points} ChArUco corners (needs {board.min_points})"
-    return ids, corners, None
+        return ids, corners, f"only {m} of {board.n_points} ChArUco corners (needs {board.min_points})", True
+    return ids, corners, None, True
 
 
 @functools.lru_cache(maxsize=8)
@@ -320,30 +330,31 @@ def _circles(img: np.ndarray, board: Board):
         # clustering copes with perspective better than the default grid walker
         found, c = cv2.findCirclesGrid(img, size, flags=flags | cv2.CALIB_CB_CLUSTERING, blobDetector=blobs)
     if found and c is not None and len(c) == board.n_points:
-        return np.arange(board.n_points), c.reshape(-1, 2).astype(np.float64), None
-    return None, None, f"no {board.spec} found"
+        return np.arange(board.n_points), c.reshape(-1, 2).astype(np.float64), None, True
+    return None, None, f"no {board.spec} found", True
 
 
 _DETECTORS = {"chessboard": _chessboard, "charuco": _charuco, "circles": _circles}
 
 
 def _detect_gray(img: np.ndarray, board: Board):
-    """``(ids, corners, reason)`` for a grayscale uint8 image."""
-    ids, corners, reason = _DETECTORS[board.kind](img, board)
+    """``(ids, corners, reason, numbered)`` for a grayscale uint8 image.
+
+    ``numbered`` is False when the board's own features did not fix the numbering (a marker
+    board whose markers were not read): the view may be numbered from either end.
+    """
+    ids, corners, reason, numbered = _DETECTORS[board.kind](img, board)
     if ids is None:
-        return np.zeros(0, dtype=int), np.zeros((0, 2)), reason
+        return np.zeros(0, dtype=int), np.zeros((0, 2)), reason, numbered
     order = np.argsort(ids, kind="stable")
     ids, corners = ids[order], corners[order]
     if reason is None:
         ids, corners, reason = _check_geometry(corners, ids, board)
-    return ids, corners, reason
+    return ids, corners, reason, numbered
 
 
 def _detect_one(task):
-    """Worker: detect the board in one image (a path, read here, or an array).
-
-    Module level so that worker processes started by spawn or forkserver can import it.
-    """
+    """Detect the board in one image (a path, read here, or an array)."""
     index, source, image, board = task
     if image is None:
         img, reason = _read_image(source)
@@ -352,35 +363,8 @@ def _detect_one(task):
     else:
         img = image
     size = (int(img.shape[1]), int(img.shape[0]))
-    ids, corners, reason = _detect_gray(img, board)
-    return Detection(index, source, size, ids, corners, reason)
-
-
-def _init_worker():
-    """Worker processes: one OpenCV thread each, the processes already fill the cores."""
-    try:
-        _cv2().setNumThreads(1)
-    except Exception:  # pragma: no cover - best effort
-        pass
-
-
-def _mp_context():
-    """The start method of the worker processes: never a plain fork.
-
-    Forking a process that runs other threads (OpenCV's pool, BLAS, tqdm's monitor, a test
-    runner's) copies the locks those threads hold, and the workers can wait on them forever
-    (seen under pytest on Linux).  So forkserver where it exists, else spawn; a program that
-    chose spawn or forkserver itself (``multiprocessing.set_start_method``) keeps its choice.
-    ``get_start_method`` cannot tell a chosen fork from the default one that a library fixed
-    by using it (tqdm creates a lock so), hence fork is always replaced.
-    """
-    import multiprocessing
-
-    chosen = multiprocessing.get_start_method(allow_none=True)
-    if chosen in ("spawn", "forkserver"):
-        return multiprocessing.get_context(chosen)
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    ids, corners, reason, numbered = _detect_gray(img, board)
+    return Detection(index, source, size, ids, corners, reason, numbered)
 
 
 def _task(index, image, board):
@@ -417,7 +401,7 @@ def detect_board(image, board) -> Detection:
 
 
 def detect_views(images, board, *, workers=None, progress=None) -> list[Detection]:
-    """Detect the board in many images, in parallel worker processes.
+    """Detect the board in many images, in parallel worker threads.
 
     Parameters
     ----------
@@ -426,7 +410,7 @@ def detect_views(images, board, *, workers=None, progress=None) -> list[Detectio
         (sent as they are), in any mix.
     board : Board or str
     workers : int, optional
-        Worker processes; default ``os.cpu_count()``.  ``0`` or ``1`` detect in this process.
+        Worker threads; default ``os.cpu_count()``.  ``0`` or ``1`` detect in this process.
     progress : bool, optional
         Show a tqdm progress bar on stderr; default: when there are more than 8 images and
         stderr is a terminal.
@@ -439,12 +423,12 @@ def detect_views(images, board, *, workers=None, progress=None) -> list[Detectio
 
     Notes
     -----
-    The workers are a ``concurrent.futures.ProcessPoolExecutor`` started by forkserver (POSIX)
-    or spawn (Windows, or when the program chose it), never by fork (it can deadlock in a
-    process that runs threads).  So the
-    calling script must guard its entry point with ``if __name__ == "__main__":``, as for
-    any multiprocessing code; the worker function is at module level, importable by the
-    workers also under ``python -I``.
+    The workers are threads (``concurrent.futures.ThreadPoolExecutor``): OpenCV's detectors
+    and ``cv2.imread`` release the GIL, so threads detect in parallel, and unlike worker
+    processes they need no ``if __name__ == "__main__":`` guard in the calling script, no
+    start method that cannot deadlock (a forked process inherits the locks of the threads
+    it did not copy), and no copy of the images; they were also faster than processes
+    (``benchmarks/README.md``).
     """
     board = parse_board(board)
     # one image passed where a list is expected (a stack (n, h, w[, c]) is a list of images)
@@ -473,10 +457,9 @@ def detect_views(images, board, *, workers=None, progress=None) -> list[Detectio
                 results[k] = _detect_one(t)
                 bar.update()
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
+            from concurrent.futures import ThreadPoolExecutor, as_completed
 
-            with ProcessPoolExecutor(max_workers=min(workers, n), initializer=_init_worker,
-                                     mp_context=_mp_context()) as pool:
+            with ThreadPoolExecutor(max_workers=min(workers, n)) as pool:
                 futures = {pool.submit(_detect_one, t): k for k, t in enumerate(tasks)}
                 for fut in as_completed(futures):
                     results[futures[fut]] = fut.result()

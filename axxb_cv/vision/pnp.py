@@ -342,17 +342,25 @@ def solve_view_poses(detections, board, camera_matrix, dist_coeffs, *, T_gripper
         C, views_a, rms_a = C[~out], views_a[~out], rms_a[~out]
 
     flipped = np.zeros(len(views_a), dtype=bool)
-    if board.symmetric and len(views_a) >= 2:
+    # Views whose numbering the board did not fix: a plain chessboard's, or a marker board's
+    # whose markers were not read (their numbering is then chosen to agree with the others').
+    numbered = np.array([bool(getattr(fixed[v], "numbered", True)) for v in views_a], dtype=bool)
+    if (board.symmetric or not numbered.all()) and len(views_a) >= 2:
         Th = half_turn(board)
         if G is not None and len(views_a) >= 3:
             cost = _pair_costs(C, G[views_a], setup, Th)
             flipped, chosen, other = _vote_flips(cost)
+            # Only relative flips are observable: keep the views the board numbered as they are.
+            if numbered.any() and flipped[numbered].mean() > 0.5:
+                flipped = ~flipped
             ambiguous = chosen > _AMBIGUITY_RATIO * other
             reasons = [f"its corner numbering is ambiguous: the robot motions fit both numberings "
                        f"about equally (median disagreement {c:.3g} vs {o:.3g})"
                        for c, o in zip(chosen, other)]
         else:
             flipped, cos = _orientation_flips(C)
+            if numbered.any() and flipped[numbered].mean() > 0.5:
+                flipped = ~flipped
             ambiguous = cos < _MIN_AXIS_COSINE
             reasons = [f"its corner numbering is ambiguous: the board's x axis is "
                        f"{np.degrees(np.arccos(c)):.0f} deg from the other views' (no robot poses "

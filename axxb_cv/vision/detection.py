@@ -56,6 +56,8 @@ __all__ = ["Detection", "detect_board", "detect_views"]
 #: misplaces points by whole spacings; lens distortion bends a grid by far less than this
 #: over a board (a few pixels at the corners of wide-angle images, against spacings of tens).
 _HOMOGRAPHY_TOLERANCE = 0.2
+#: Images of at least this many pixels are searched by the SB detector at half size first.
+_HALF_SIZE_PIXELS = 1_000_000
 
 
 @dataclass
@@ -242,6 +244,27 @@ def _subpix_window(corners: np.ndarray, board: Board) -> int:
     return int(np.clip(spacing / (4.0 if board.markers else 3.0), 2, 15))
 
 
+def _chessboard_sb(img: np.ndarray, size, flags: int, n: int):
+    """``findChessboardCornersSB``, on a half-size copy first for large images.
+
+    SB's cost grows with the pixels (about 1 s a view at 1920x1080 with EXHAUSTIVE and
+    ACCURACY, a fifth of that at half size), and its corners only seed ``cornerSubPix``,
+    which then works at full resolution; the full image is searched when the half-size one
+    fails (a board too small to be found there).
+    """
+    cv2 = _cv2()
+    h, w = img.shape[:2]
+    if h * w >= _HALF_SIZE_PIXELS:
+        small = cv2.resize(img, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+        found, c = cv2.findChessboardCornersSB(small, size, flags=flags)
+        if found and c is not None and len(c) == n:
+            # pixel centres: u_full + 1/2 = (u_half + 1/2) * (w / w_half)
+            scale = np.array([w / (w // 2), h / (h // 2)], dtype=np.float32)
+            return True, (c.reshape(-1, 2) + 0.5) * scale - 0.5
+    found, c = cv2.findChessboardCornersSB(img, size, flags=flags)
+    return bool(found and c is not None and len(c) == n), c
+
+
 def _chessboard(img: np.ndarray, board: Board):
     cv2 = _cv2()
     size = (board.cols, board.rows)
@@ -259,14 +282,14 @@ def _chessboard(img: np.ndarray, board: Board):
         # CALIB_CB_NORMALIZE_IMAGE is left out on purpose: it made SB's corners ten times worse
         # on blurred, noisy renders
         flags = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-        found, c = cv2.findChessboardCornersSB(img, size, flags=flags | (cv2.CALIB_CB_MARKER if board.markers else 0))
-        if board.markers and not (found and c is not None and len(c) == n):
+        found, c = _chessboard_sb(img, size, flags | (cv2.CALIB_CB_MARKER if board.markers else 0), n)
+        if board.markers and not found:
             # Markers that SB cannot read (another layout, too small, blurred away): the
             # corners are still a chessboard's, numbered from either end; the robot's motions
             # decide the numbering as for a plain board (pnp.solve_view_poses).
-            found, c = cv2.findChessboardCornersSB(img, size, flags=flags)
+            found, c = _chessboard_sb(img, size, flags, n)
             numbered = False
-        if not (found and c is not None and len(c) == n):
+        if not found:
             return None, None, f"no {board.spec} found", True
     c = np.ascontiguousarray(c.reshape(-1, 1, 2), dtype=np.float32)
     # cornerSubPix on both detectors' corners: it also removes the bias SB's corners have next

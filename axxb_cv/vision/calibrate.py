@@ -8,6 +8,7 @@ refinement (:mod:`.refinement`), which treats the robot poses as noisy measureme
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import warnings
@@ -153,9 +154,10 @@ def _match(images: list, n_poses: int, match: str) -> list:
         raise InvalidInputError(f"match={match!r}; expected 'order' or 'filename'")
     numbers = []
     for k, im in enumerate(images):
-        number = _file_number(im) if isinstance(im, str) else None
+        name = im if isinstance(im, str) else getattr(im, "source", None)   # a path, or a Detection's
+        number = _file_number(name) if isinstance(name, str) else None
         if number is None:
-            raise InvalidInputError(f"match='filename': image {k} ({im if isinstance(im, str) else 'an array'}) "
+            raise InvalidInputError(f"match='filename': image {k} ({name if isinstance(name, str) else 'an array'}) "
                                     "has no number in its file name")
         numbers.append(number)
     if len(set(numbers)) != len(numbers):
@@ -176,8 +178,10 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
 
     Parameters
     ----------
-    images : folder, sequence of paths or arrays
-        One image per robot pose.  A folder is read in natural file-name order.
+    images : folder, sequence of paths or arrays, or of Detection
+        One image per robot pose.  A folder is read in natural file-name order.  Views
+        detected before (:func:`~axxb_cv.vision.detect_views`, e.g. to match them to the robot
+        by time first) are taken as they are.
     T_gripper2base : array_like, shape (n, 4, 4)
         The robot's gripper2base poses (whatever the setup), lengths in the unit of the board.
     board : Board or str
@@ -223,7 +227,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
     DegenerateMotionError
         When fewer than 3 views are usable, or the views' motions cannot determine X.
     """
-    from .detection import detect_views
+    from .detection import Detection, detect_views
     from .intrinsics import as_intrinsics, estimate_intrinsics
     from .pnp import solve_view_poses
 
@@ -232,9 +236,18 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
         raise InvalidInputError(f"setup={setup!r}; expected 'eye_in_hand' or 'eye_to_hand'")
     if board_shape not in (True, False, "auto"):
         raise InvalidInputError(f"board_shape={board_shape!r}; expected True, False or 'auto'")
+    robot_noise = _robot_noise_option(robot_noise)
+    if pixel_noise is not None and not (np.isfinite(pixel_noise) and pixel_noise > 0):
+        raise InvalidInputError(f"pixel_noise={pixel_noise!r}; expected a positive number of pixels or None")
     G_all = as_transform_batch(T_gripper2base, "T_gripper2base")
     image_list = _match(_as_image_list(images), len(G_all), match)
-    detections = detect_views(image_list, board, workers=workers, progress=progress)
+    if all(isinstance(im, Detection) for im in image_list):
+        # Views detected before (detect_views): renumbered to their place in this list.
+        detections = [dataclasses.replace(d, index=k) for k, d in enumerate(image_list)]
+    elif any(isinstance(im, Detection) for im in image_list):
+        raise InvalidInputError("images: a mix of Detection objects and images; give one kind")
+    else:
+        detections = detect_views(image_list, board, workers=workers, progress=progress)
     usable = [d for d in detections if d.ok]
     if not usable:
         first = detections[0].reason if detections else "no images"
@@ -309,6 +322,23 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
     for line in notes:
         warnings.warn(line, HandEyeWarning, stacklevel=2)
     return result
+
+
+def _robot_noise_option(value):
+    """``robot_noise`` checked: "auto", "exact" or ``(degrees, length)`` (non-negative)."""
+    if isinstance(value, str):
+        if value in ("auto", "exact"):
+            return value
+    else:
+        try:
+            rot, length = (float(v) for v in value)
+        except (TypeError, ValueError):
+            pass
+        else:
+            if np.isfinite(rot) and np.isfinite(length) and rot >= 0 and length >= 0:
+                return "exact" if rot == 0 and length == 0 else (rot, length)
+    raise InvalidInputError(f"robot_noise={value!r}; expected 'auto', 'exact' or (degrees, length) "
+                            "per axis, e.g. (0.01, 0.05)")
 
 
 def _pose_based_start(G, C, setup, notes) -> HandEyeResult:

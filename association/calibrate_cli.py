@@ -4,7 +4,8 @@ Usage::
 
     axxb-calibrate --images DIR --robot FILE --board SPEC [--intrinsics FILE]
                    [--setup eye_in_hand|eye_to_hand] [--match order|filename|stamps]
-                   [--stamps FILE] [--time-offset SECONDS] [--json OUT] [--plot FIG]
+                   [--stamps FILE] [--time-offset SECONDS|auto] [--max-offset SECONDS]
+                   [--json OUT] [--plot FIG]
                    [--plot-view INDEX] [--workers N] [--robot-noise auto|exact|DEG,LEN]
                    [--board-shape auto|on|off] [--board-scale] [--[no-]refine-intrinsics]
                    [--format auto|csv|tum] [--columns C] [--time-scale S] [--[no-]progress]
@@ -28,10 +29,19 @@ Pairing images and poses
     :mod:`axxb_cv.association.image_stamps`), and each image gets the robot pose interpolated
     at that time (:func:`axxb_cv.association.match_images`: SLERP and linear translation,
     no extrapolation).  The image stamped ``t`` was taken at robot time
-    ``t + --time-offset`` (default 0; the convention of ``axxb-realign``'s ``delta``).  The
-    offset is not estimated: a stationary robot at each station makes it irrelevant, and a
-    moving one needs it measured (``axxb-realign`` on the PnP poses, for one).  Images
-    outside the robot stream (or in a gap) are left out with a ``WARNING:`` line naming them.
+    ``t + --time-offset`` (default 0; the convention of ``axxb-realign``'s ``delta``).  A
+    stationary robot at each station makes the offset irrelevant; a robot that moves while a
+    free-running camera films it (a video, 10-30 Hz) needs it, and ``--time-offset auto``
+    estimates it as ``axxb-realign`` does for two streams
+    (:func:`axxb_cv.association.image_stamps.estimate_image_time_offset`): the views are
+    detected once, their board poses by PnP (with the given intrinsics, or intrinsics
+    estimated from the same views) form a stream at the image stamps, and the rotation
+    angles and pitches of its motions are aligned with the robot's within
+    ``+-(--max-offset)`` seconds (default 5); the views are then paired at the estimated
+    offset and calibrated without a second detection.  Stills taken at robot stations carry
+    no timing (any offset that keeps each image within its station's rest fits) and are
+    refused (exit 1) with a message to give ``--time-offset SECONDS``.  Images outside the
+    robot stream (or in a gap) are left out with a ``WARNING:`` line naming them.
 ``--time-scale S`` gives the seconds per unit of the robot file's and the stamps file's time
 columns.
 
@@ -50,7 +60,10 @@ stdout
     ``intrinsics_rms_px``, ``pixel_noise_px``, ``robot_noise`` (``{rotation_deg,
     translation}`` or null), ``board_shape``, ``board_scale``, ``expected_error``,
     ``covariance`` (6x6, over ``[omega, v]``), ``pose_based_X``, ``diagnostics``,
-    ``warnings``, ``inputs``.  View indices are into the images of ``DIR`` in natural order.
+    ``warnings``, ``inputs``, and with ``--match stamps`` ``time_offset_s`` (the offset used),
+    ``time_offset_std_s`` (its standard error when estimated, else null) and
+    ``time_offset_source`` (``given`` or ``estimated``); without stamps all three are null.
+    View indices are into the images of ``DIR`` in natural order.
 ``--plot FIG``
     The per-view reprojection RMS, and one view (the worst, or ``--plot-view INDEX``) in grey
     with its detected corners and those the refined model predicts; the residuals are also
@@ -81,14 +94,14 @@ import numpy as np
 
 from axxb_cv import geometry as geo
 from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
-from axxb_cv.errors import HandEyeError, InvalidInputError
+from axxb_cv.errors import DegenerateMotionError, HandEyeError, InvalidInputError
 from axxb_cv.optional_dependencies import require_extra
 
 # The atomic staging, the JSON cleaning and the --plot extension check are axxb-realign's.
 from .cli import _finite_float, _json_ready, _plot_format, _positive_float, _Staging
-from .image_stamps import match_images, read_image_stamps, stamps_for_images
+from .image_stamps import estimate_image_time_offset, match_images, read_image_stamps, stamps_for_images
 from .io import FORMATS, PoseFileError, read_poses
-from .options import FLAGS, cli_text, message_of
+from .options import FLAGS, cli_text, hinted, message_of
 
 __all__ = ["main", "build_parser", "PROG"]
 
@@ -113,6 +126,11 @@ def _robot_noise(text):
         raise argparse.ArgumentTypeError(f"{text!r}: expected auto, exact or DEG,LEN (two non-negative "
                                          "numbers, e.g. 0.01,0.0002)")
     return values
+
+
+def _time_offset(text):
+    """``auto`` or a finite number of seconds."""
+    return "auto" if text == "auto" else _finite_float(text)
 
 
 def _workers(text):
@@ -163,8 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(filename), or by time stamps (stamps, implied by --stamps)")
     p.add_argument("--stamps", metavar="FILE", default=None,
                    help="each image's time: 'filename,t' or 't' per line (images' order), header optional")
-    p.add_argument("--time-offset", type=_finite_float, default=0.0, metavar="SECONDS",
-                   help="--match stamps: the image stamped t was taken at robot time t + SECONDS (default: 0)")
+    p.add_argument("--time-offset", type=_time_offset, default=0.0, metavar="SECONDS|auto",
+                   help="--match stamps: the image stamped t was taken at robot time t + SECONDS (default: 0); "
+                        "auto: estimated from the motions seen by a free-running camera")
+    p.add_argument("--max-offset", type=_positive_float, default=5.0, metavar="SECONDS",
+                   help="--time-offset auto: search the offset within +-SECONDS (default: 5)")
     p.add_argument("--json", metavar="OUT.json", default=None, help="write the machine-readable result")
     p.add_argument("--plot", metavar="FIG.png", default=None,
                    help="write a figure (per-view RMS; one view's detected and predicted corners) in the "
@@ -233,11 +254,13 @@ def _once(lines):
     return out
 
 
-def _inputs(args):
+def _inputs(args, board, intr):
     """Images, robot poses and the images' original indices, paired as ``--match`` says.
 
-    Returns ``(images, T_gripper2base, match, left_out)``: ``match`` is what the library
-    is told, ``left_out`` the images the stamps could not pair (natural-order indices).
+    Returns ``(images, T_gripper2base, match, left_out, offset)``: ``match`` is what the
+    library is told, ``left_out`` the images the stamps could not pair (natural-order
+    indices), ``offset`` the :class:`~axxb_cv.association.TimeOffset` of ``--time-offset
+    auto`` (None otherwise; the images are then the views detected for it).
     """
     from axxb_cv.vision.calibrate import image_files
 
@@ -245,6 +268,9 @@ def _inputs(args):
     match = args.match or ("stamps" if args.stamps else "order")
     if args.stamps and match != "stamps":
         raise InvalidInputError(f"--stamps is for --match stamps, not --match {match}")
+    if args.time_offset == "auto" and match != "stamps":
+        raise InvalidInputError(f"--time-offset auto is for --match stamps (with --stamps FILE), not --match {match}: "
+                                "an offset between clocks needs the images' time stamps")
     robot = read_poses(args.robot, format=args.format, time_scale=args.time_scale, columns=args.columns)
     if match != "stamps":
         if len(robot) != len(images):
@@ -252,19 +278,51 @@ def _inputs(args):
                 f"{args.robot}: {len(robot)} robot poses but {len(images)} images in {args.images}: one pose "
                 "per image is needed, in the same order (--match order or filename), or --stamps FILE "
                 "to pair the images with a pose stream by time")
-        return images, robot.T, match, []
+        return images, robot.T, match, [], None
     if not args.stamps:
         raise InvalidInputError("--match stamps needs --stamps FILE (each image's time)")
     names, times = read_image_stamps(args.stamps, time_scale=args.time_scale)
     stamped, t, unstamped = stamps_for_images(images, names, times, args.stamps)
-    paired, T, outside = match_images(stamped, t, robot, time_offset=args.time_offset)
+    offset = None
+    time_offset = args.time_offset
+    if time_offset == "auto":
+        stamped, offset = _estimate_offset(args, board, intr, stamped, t, robot)
+        time_offset = offset.delta
+    # Detections name their image (source), so the reasons and indices below are the files'.
+    paired, T, outside = match_images(stamped, t, robot, time_offset=time_offset)
     index = {p: k for k, p in enumerate(images)}
     left_out = sorted(unstamped + [dict(v, index=index[v["source"]]) for v in outside],
                       key=lambda v: v["index"])
     if not paired:
-        raise InvalidInputError(f"{args.stamps}: no image's time (+ --time-offset {args.time_offset:g} s) falls "
+        raise InvalidInputError(f"{args.stamps}: no image's time (+ the time offset {time_offset:g} s) falls "
                                 f"inside the robot stream {args.robot} ({robot.start:.6f} to {robot.end:.6f} s)")
-    return paired, T, "order", left_out
+    return paired, T, "order", left_out, offset
+
+
+def _estimate_offset(args, board, intr, stamped, t, robot):
+    """``--time-offset auto``: the views detected once, and the offset estimated from them.
+
+    Returns ``(detections, offset)``; the detections (one per stamped image, in order) are
+    what is paired and calibrated, so no image is detected twice.
+    """
+    from axxb_cv.vision import detect_views, estimate_intrinsics
+
+    detections = detect_views(stamped, board, workers=args.workers, progress=args.progress)
+    if not any(d.ok for d in detections):
+        first = detections[0]
+        raise InvalidInputError(f"{args.images}: no {board.spec} target found in any of the {len(detections)} "
+                                f"stamped images (first: {first.source}: {first.reason})")
+    if intr is None:
+        # The PnP of the offset needs intrinsics; the calibration estimates (and refines)
+        # its own from the views it is given.
+        intr = estimate_intrinsics(detections, board)
+    try:
+        offset = estimate_image_time_offset(detections, t, robot, board, intr.camera_matrix, intr.dist_coeffs,
+                                            setup=args.setup, max_offset=args.max_offset)
+    except (DegenerateMotionError, InvalidInputError) as exc:
+        # Said to be about the offset, not the calibration, whose inputs it never reached.
+        raise type(exc)(hinted("--time-offset auto: ", message_of(exc))) from None
+    return detections, offset
 
 
 def _run(args) -> int:
@@ -282,7 +340,7 @@ def _run(args) -> int:
         warnings.simplefilter("always")
         try:
             intr = read_intrinsics(args.intrinsics) if args.intrinsics else None
-            images, T, match, stamp_left_out = _inputs(args)
+            images, T, match, stamp_left_out, offset = _inputs(args, board, intr)
             try:
                 result = calibrate_hand_eye_from_images(
                     images, T, board, camera_matrix=None if intr is None else intr.camera_matrix,
@@ -306,6 +364,9 @@ def _run(args) -> int:
             if not ok:
                 for note in notes:
                     print(f"WARNING: {note}", file=sys.stderr)
+    if offset is not None:
+        # The estimate's hints name axxb-realign's --delta; here the offset is --time-offset.
+        notes += [cli_text(w).replace("--delta", "--time-offset") for w in offset.warnings]
     for v in stamp_left_out:
         notes.append(f"view {v['index']} ({os.path.basename(v['source'])}) left out: {v['reason']}")
     if intr is not None and intr.image_size is not None and result.detections:
@@ -320,7 +381,7 @@ def _run(args) -> int:
     used = [natural[result.detections[k].source] for k in result.views_used]
     left_out = sorted(stamp_left_out + [dict(v, index=natural.get(v["source"], v["index"]))
                                         for v in result.views_left_out], key=lambda v: v["index"])
-    data = _result_dict(args, result, board, intr, intr_rms, used, left_out, notes, outputs, len(natural))
+    data = _result_dict(args, result, board, intr, intr_rms, used, left_out, notes, outputs, len(natural), offset)
 
     with _Staging() as staging:
         if "plot" in outputs:
@@ -337,8 +398,9 @@ def _run(args) -> int:
     return EXIT_OK
 
 
-def _result_dict(args, result, board, intr, intr_rms, used, left_out, notes, outputs, n_given) -> dict:
+def _result_dict(args, result, board, intr, intr_rms, used, left_out, notes, outputs, n_given, offset) -> dict:
     rn = result.robot_noise
+    stamps = bool(args.stamps)
     return {
         "X": result.X, "Y": result.extras.get("Y"),
         "X_frame": "cam2gripper" if result.setup == "eye_in_hand" else "cam2base",
@@ -357,6 +419,10 @@ def _result_dict(args, result, board, intr, intr_rms, used, left_out, notes, out
         "board_shape": result.board_shape, "board_scale": result.board_scale,
         "expected_error": result.expected_error, "covariance": result.covariance,
         "pose_based_X": result.start_X,
+        # The offset the images were paired at: given, or estimated with its standard error.
+        "time_offset_s": (offset.delta if offset is not None else args.time_offset) if stamps else None,
+        "time_offset_std_s": offset.std_error if offset is not None else None,
+        "time_offset_source": ("estimated" if offset is not None else "given") if stamps else None,
         "diagnostics": [cli_text(message_of(d)) for d in result.diagnostics],
         "warnings": notes,
         "inputs": {"images": args.images, "robot": args.robot, "intrinsics": args.intrinsics,
@@ -376,6 +442,11 @@ def _summary(args, result, data, outputs) -> list[str]:
              + (f", {len(data['views_left_out'])} left out" if data["views_left_out"] else "")]
     for v in data["views_left_out"]:
         lines.append(f"  left out   view {v['index']} ({os.path.basename(v['source'])}): {v['reason']}")
+    if data["time_offset_source"] == "estimated":
+        lines.append(f"time offset  {data['time_offset_s']:+.6f} s +- {data['time_offset_std_s'] * 1e3:.2g} ms "
+                     "(estimated from the views' motions; image stamp t is robot time t + offset)")
+    elif data["time_offset_source"] == "given":
+        lines.append(f"time offset  {data['time_offset_s']:+.6f} s (given)")
     if args.intrinsics:
         lines.append(f"intrinsics   {args.intrinsics} (given"
                      + (", refined with X)" if args.refine_intrinsics else ")"))

@@ -54,7 +54,7 @@ def table_renders(args):
     for spec, setup in (("chessboard:9x6:20:markers", "eye_in_hand"), ("chessboard:9x6:20:markers", "eye_to_hand"),
                         ("charuco:7x5:30:22:DICT_5X5_100", "eye_in_hand"), ("circles:4x11:15", "eye_in_hand")):
         sc = image_scene(spec, 15, setup=setup, image_size=(1280, 720), blur_px=0.0, noise_std=0.0,
-                         random_state=REPORT_SEEDS + 1)
+                         supersample=8, random_state=REPORT_SEEDS + 1 + (setup == "eye_to_hand"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", HandEyeWarning)
             r = calibrate_hand_eye_from_images(sc.images, sc.T_gripper2base, spec, camera_matrix=sc.camera_matrix,
@@ -83,7 +83,7 @@ def table_crb(args):
     for setup in ("eye_in_hand", "eye_to_hand"):
         for n_views, px, robot in ((20, 0.3, (0.0, 0.0)), (20, 0.3, (0.01, 0.05)), (50, 0.5, (0.01, 0.05))):
             sc = image_scene("chessboard:14x9:20:markers", n_views, setup=setup, image_size=(1920, 1080),
-                             render=False, random_state=REPORT_SEEDS + 7)
+                             render=False, random_state=REPORT_SEEDS + 7 + (setup == "eye_to_hand"))
             n, N = sc.corners.shape[:2]
             d8 = distortion8(sc.dist_coeffs)
             crb = fisher_covariance(sc.T_gripper2base_true, sc.X, sc.Y, sc.board, sc.camera_matrix, d8,
@@ -116,7 +116,8 @@ def table_bent(args):
         for label, shape, model in (("flat board", None, False), ("bent, shape model", sag, True),
                                     ("bent, flat model", sag, False)):
             sc = image_scene("chessboard:14x9:20:markers", 20, setup=setup, image_size=(1920, 1080),
-                             render=False, shape=shape, random_state=REPORT_SEEDS + 9)
+                             render=False, shape=shape,
+                             random_state=REPORT_SEEDS + 9 + (setup == "eye_to_hand"))
             n, N = sc.corners.shape[:2]
             d8 = distortion8(sc.dist_coeffs)
             errs, rms = [], []

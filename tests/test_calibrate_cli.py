@@ -248,3 +248,71 @@ def test_stamps_file_layouts(tmp_path):
     f.write_text("# ns\n500000000\n1500000000\n2500000000\n")
     names, times = read_image_stamps(f, time_scale=1e-9)
     assert names is None and np.allclose(times, [0.5, 1.5, 2.5])
+
+
+# ----------------------------------------------------------------------------------
+# --time-offset auto
+# ----------------------------------------------------------------------------------
+def write_video(folder, seed=4, duration=12.0, eye_rate=15.0):
+    """A free-running camera rendered into ``folder``: frames, stamps.csv, robot.csv (100 Hz), intrinsics.
+
+    The scene is :func:`test_image_stamps.free_running`'s (the robot and frame times, the
+    offset ``DELTA``); the frames are rendered at their true poses instead of projected.
+    """
+    from axxb_cv.synthetic.images import render_view
+    from test_image_stamps import DELTA, SIZE, free_running
+
+    s, robot, dets, stamps = free_running(seed, duration=duration, eye_rate=eye_rate)
+    C = s.target2cam(stamps + DELTA)  # the path at the frames' true (robot) times
+    os.makedirs(folder / "views", exist_ok=True)
+    lines = ["filename,t"]
+    for k, (T, t) in enumerate(zip(C, stamps)):
+        name = f"frame_{k:04d}.png"
+        cv2.imwrite(str(folder / "views" / name),
+                    render_view(BOARD, s.K, s.dist, T, SIZE, blur_px=0.7, noise_std=2.0, supersample=2,
+                                random_state=seed * 1000 + k))
+        lines.append(f"{name},{t:.6f}")
+    (folder / "stamps.csv").write_text("\n".join(lines) + "\n")
+    write_poses(str(folder / "robot.csv"), robot)
+    fs = cv2.FileStorage(str(folder / "intrinsics.yaml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", int(SIZE[0]))
+    fs.write("image_height", int(SIZE[1]))
+    fs.write("camera_matrix", s.K)
+    fs.write("distortion_coefficients", np.asarray(s.dist, float).reshape(1, -1))
+    fs.release()
+    return s, DELTA
+
+
+def test_time_offset_auto_on_video(tmp_path):
+    s, delta = write_video(tmp_path)
+    out = tmp_path / "out.json"
+    code, stdout, stderr = run("--images", tmp_path / "views", "--robot", tmp_path / "robot.csv", "--board", BOARD,
+                               "--intrinsics", tmp_path / "intrinsics.yaml", "--stamps", tmp_path / "stamps.csv",
+                               "--time-offset", "auto", "--json", out)
+    assert code == 0, stderr
+    data = json.loads(out.read_text())
+    assert data["time_offset_source"] == "estimated" and data["inputs"]["time_offset_s"] == "auto"
+    assert abs(data["time_offset_s"] - delta) < 3e-3, data["time_offset_s"]
+    assert 0 < data["time_offset_std_s"] < 3e-3
+    assert "time offset  +0.35" in stdout and "(estimated from the views' motions" in stdout
+    assert_near_truth(data, s.X)
+
+
+def test_time_offset_auto_refuses_stills(small, tmp_path):
+    # 8 stills at robot stations (robot.csv stamps them 0..7 s): no timing in them.
+    stamps = tmp_path / "stamps.csv"
+    stamps.write_text("".join(f"{k}\n" for k in range(8)))
+    code, _, stderr = run("--images", small / "views", "--robot", small / "robot.csv", "--board", BOARD,
+                          "--intrinsics", small / "intrinsics.yaml", "--stamps", stamps, "--time-offset", "auto",
+                          "--workers", 0, "--json", tmp_path / "out.json")
+    assert code == 1, stderr
+    assert "--time-offset auto:" in stderr and "cannot be estimated from such data" in stderr
+    assert "--time-offset SECONDS" in stderr and "time_offset of match_images" not in stderr
+    assert no_outputs(tmp_path)
+
+
+def test_time_offset_auto_needs_stamps(small, tmp_path):
+    code, _, stderr = run("--images", small / "views", "--robot", small / "robot.csv", "--board", BOARD,
+                          "--time-offset", "auto", "--json", tmp_path / "out.json")
+    assert code == 2 and "--time-offset auto is for --match stamps" in stderr
+    assert no_outputs(tmp_path)

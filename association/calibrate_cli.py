@@ -48,7 +48,8 @@ columns.
 Outputs
 -------
 stdout
-    A summary: views used of those given, views left out with their reasons, where the
+    A summary: views used of those given, views left out with their reasons, the time offset
+    of ``--match stamps`` (given, or estimated with its standard error), where the
     intrinsics came from (with the estimate's RMS), X as a 4x4 matrix and as translation +
     rotation vector (degrees), the reprojection RMS, the estimated pixel and robot noise, the
     expected error at the working distance, how far the pose-based start is from the refined
@@ -74,7 +75,8 @@ Exit codes
 ----------
 Those of ``axxb-realign`` (:mod:`axxb_cv.__main__`): 0 success; 1 the calibration failed
 (:class:`axxb_cv.errors.DegenerateMotionError`: fewer than 3 usable views, motions that
-cannot determine X) or the outputs could not be written; 2 bad input: a command-line error,
+cannot determine X, views that carry no timing for ``--time-offset auto``) or the outputs
+could not be written; 2 bad input: a command-line error,
 a missing or unreadable folder, robot, stamps or intrinsics file, no readable image, no
 target in any view, counts that do not match, a board spec that does not parse (the message
 names the accepted forms), a ``--plot`` extension matplotlib cannot write or no matplotlib.
@@ -366,7 +368,7 @@ def _run(args) -> int:
                     print(f"WARNING: {note}", file=sys.stderr)
     if offset is not None:
         # The estimate's hints name axxb-realign's --delta; here the offset is --time-offset.
-        notes += [cli_text(w).replace("--delta", "--time-offset") for w in offset.warnings]
+        notes += ["--time-offset auto: " + cli_text(w).replace("--delta", "--time-offset") for w in offset.warnings]
     for v in stamp_left_out:
         notes.append(f"view {v['index']} ({os.path.basename(v['source'])}) left out: {v['reason']}")
     if intr is not None and intr.image_size is not None and result.detections:

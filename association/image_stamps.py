@@ -46,6 +46,10 @@ __all__ = ["match_images", "read_image_stamps", "stamps_for_images", "estimate_i
 #: :func:`~axxb_cv.association.estimate_time_offset` needs at least 10 eye motions, and a
 #: window spans 8 eye periods, so a few dozen frames are the least a recording can have.
 MIN_OFFSET_VIEWS = 30
+#: A robot stream sampled more sparsely than this (median period, seconds) is poses at
+#: stations, not a log of the motion: the frames' motions cannot be timed against it (its
+#: interpolation between stations is no motion the robot made).  Robot logs run at 50 Hz or more.
+_MAX_ROBOT_PERIOD = 0.2
 #: Half the span (seconds) over which the robot's motion around each image is measured to
 #: tell a still (robot at rest) from a frame of a moving robot: short against a station's
 #: rest (about a second or more), long against the robot's sampling period.
@@ -181,10 +185,11 @@ def estimate_image_time_offset(detections, image_times, robot_stream: PoseStream
     Raises
     ------
     DegenerateMotionError
-        When the data carry no timing: fewer than :data:`MIN_OFFSET_VIEWS` usable views,
-        views too sparse in time for the windowed motions, no motion, or a robot at rest
-        at the images' times (stills taken at stations); the message says to give the
-        offset instead.
+        When the data carry no timing: fewer than :data:`MIN_OFFSET_VIEWS` usable views, a
+        robot stream of poses at stations (sampled more sparsely than 5 Hz), views too
+        sparse in time for the windowed motions, no motion, or a robot at rest at the
+        images' times (stills taken at stations); the message says to give the offset
+        instead.
     InvalidInputError
         Counts that differ, stamps that are not finite or repeat, an unknown setup, no
         offset within ``max_offset`` at which the streams overlap.
@@ -216,6 +221,9 @@ def estimate_image_time_offset(detections, image_times, robot_stream: PoseStream
     if n_ok < MIN_OFFSET_VIEWS:
         raise _refusal(f"only {n_ok} usable views (at least {MIN_OFFSET_VIEWS} frames of a moving robot are "
                        "needed to time its motions)")
+    if robot_stream.period > _MAX_ROBOT_PERIOD:
+        raise _refusal(f"the robot stream has one pose every {robot_stream.period:.3g} s (median): poses at "
+                       "stations, not a log of the robot's motion (5 Hz or more) to time the frames against")
     poses = solve_view_poses(detections, board, camera_matrix, dist_coeffs)
     views = np.asarray(poses.views, dtype=int)
     if len(views) < MIN_OFFSET_VIEWS:

@@ -253,11 +253,12 @@ def test_stamps_file_layouts(tmp_path):
 # ----------------------------------------------------------------------------------
 # --time-offset auto
 # ----------------------------------------------------------------------------------
-def write_video(folder, seed=4, duration=12.0, eye_rate=15.0):
+def write_video(folder, seed=4, duration=12.0, eye_rate=10.0):
     """A free-running camera rendered into ``folder``: frames, stamps.csv, robot.csv (100 Hz), intrinsics.
 
     The scene is :func:`test_image_stamps.free_running`'s (the robot and frame times, the
-    offset ``DELTA``); the frames are rendered at their true poses instead of projected.
+    offset ``DELTA``); the frames are rendered at their true poses instead of projected
+    (about 0.08 s a frame at 640x480: 110 frames by default).
     """
     from axxb_cv.synthetic.images import render_view
     from test_image_stamps import DELTA, SIZE, free_running
@@ -294,7 +295,8 @@ def test_time_offset_auto_on_video(tmp_path):
     assert data["time_offset_source"] == "estimated" and data["inputs"]["time_offset_s"] == "auto"
     assert abs(data["time_offset_s"] - delta) < 3e-3, data["time_offset_s"]
     assert 0 < data["time_offset_std_s"] < 3e-3
-    assert "time offset  +0.35" in stdout and "(estimated from the views' motions" in stdout
+    line = next(x for x in stdout.splitlines() if x.startswith("time offset  "))
+    assert f"{data['time_offset_s']:+.6f} s +- " in line and "(estimated from the views' motions" in line
     assert_near_truth(data, s.X)
 
 

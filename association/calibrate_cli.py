@@ -100,10 +100,10 @@ from axxb_cv.errors import DegenerateMotionError, HandEyeError, InvalidInputErro
 from axxb_cv.optional_dependencies import require_extra
 
 # The atomic staging, the JSON cleaning and the --plot extension check are axxb-realign's.
-from .cli import _finite_float, _json_ready, _plot_format, _positive_float, _Staging
+from .cli import _finite_float, _json_ready, _plot_format, _positive_float, _Staging, run_with_exit_codes
 from .image_stamps import estimate_image_time_offset, match_images, read_image_stamps, stamps_for_images
 from .io import FORMATS, PoseFileError, read_poses
-from .options import FLAGS, cli_text, hinted, message_of
+from .options import FLAGS, _nonnegative_int, _workers, cli_text, hinted, message_of
 
 __all__ = ["main", "build_parser", "PROG"]
 
@@ -135,24 +135,7 @@ def _time_offset(text):
     return "auto" if text == "auto" else _finite_float(text)
 
 
-def _workers(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value}: expected 0 (this process) or more worker processes")
-    return value
-
-
-def _view_index(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is not a view index (0 or more)")
-    return value
+_view_index = _nonnegative_int("a view index (0 or more)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -571,23 +554,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse has printed the usage and the error (or the help)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
-    try:
-        return _run(args)
-    except PoseFileError as exc:  # "path:line: rule"
-        _error(cli_text(exc))
-        return EXIT_BAD_INPUT
-    except InvalidInputError as exc:
-        _error(cli_text(exc))
-        return EXIT_BAD_INPUT
-    except HandEyeError as exc:
-        _error(f"calibration failed: {cli_text(exc)}")
-        return EXIT_FAILURE
-    except OSError as exc:
-        _error(f"cannot write the outputs: {exc}")
-        return EXIT_FAILURE
-    except KeyboardInterrupt:
-        _error("interrupted; no output written")
-        return 130
+    return run_with_exit_codes(lambda: _run(args), _error)
 
 
 if __name__ == "__main__":

@@ -231,6 +231,32 @@ def _finite_float(text):
     return value
 
 
+def run_with_exit_codes(run, error) -> int:
+    """``run()``'s exit code, with the library's errors mapped to the commands' exit codes.
+
+    ``error(text)`` prints one line on stderr.  Bad input (a malformed file, an invalid
+    argument) is 2, a calibration that failed or outputs that could not be written 1, an
+    interrupt 130; nothing is raised.
+    """
+    try:
+        return run()
+    except PoseFileError as exc:  # "path:line: rule"
+        error(cli_text(exc))
+        return EXIT_BAD_INPUT
+    except InvalidInputError as exc:
+        error(cli_text(exc))
+        return EXIT_BAD_INPUT
+    except HandEyeError as exc:
+        error(f"calibration failed: {cli_text(exc)}")
+        return EXIT_FAILURE
+    except OSError as exc:
+        error(f"cannot write the outputs: {exc}")
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        error("interrupted; no output written")
+        return 130
+
+
 def _methods():
     from axxb_cv.solvers import available_methods
     return available_methods()
@@ -824,26 +850,13 @@ def main(argv=None) -> int:
             parser.error(f"{FLAGS['hand']} and {FLAGS['eye']} are required (or --list BAG, or --batch MANIFEST)")
     except SystemExit as exc:  # argparse has printed the usage and the error
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
-    try:
+    def run():
         if args.list is not None:
             print(list_bag(args.list))
             return EXIT_OK
         return _run(args)
-    except PoseFileError as exc:  # "path:line: rule"
-        _error(cli_text(exc))
-        return EXIT_BAD_INPUT
-    except InvalidInputError as exc:
-        _error(cli_text(exc))
-        return EXIT_BAD_INPUT
-    except HandEyeError as exc:
-        _error(f"calibration failed: {cli_text(exc)}")
-        return EXIT_FAILURE
-    except OSError as exc:
-        _error(f"cannot write the outputs: {exc}")
-        return EXIT_FAILURE
-    except KeyboardInterrupt:
-        _error("interrupted; no output written")
-        return 130
+
+    return run_with_exit_codes(run, _error)
 
 
 if __name__ == "__main__":

@@ -54,21 +54,11 @@ from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_FAILURE
 from axxb_cv.errors import InvalidInputError
 
 from .fleet import RECORDING_OPTIONS, SWITCH_OPTIONS, default_output_dir, option_flag, run_batch
-from .options import cli_text
+from .options import _workers, cli_text
 
 __all__ = ["main", "build_parser"]
 
 PROG = "axxb-realign"
-
-
-def _workers(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value}: expected 0 (this process) or a number of worker processes")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -22,6 +22,8 @@ Example::
 """
 from __future__ import annotations
 
+import argparse
+
 import math
 import re
 from dataclasses import dataclass
@@ -273,3 +275,20 @@ def cli_text(x, stream: str | None = None) -> str:
     did not say which stream they are about (``read_poses`` does not know its role).
     """
     return render(x, "cli", stream)
+
+
+def _nonnegative_int(meaning: str):
+    """An argparse type: a whole number >= 0, the error saying what it counts."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < 0:
+            raise argparse.ArgumentTypeError(f"{value}: expected {meaning}")
+        return value
+    return parse
+
+
+#: ``--workers N``: the type of both commands' worker counts.
+_workers = _nonnegative_int("0 (this process) or a number of workers")

@@ -49,8 +49,9 @@ def _rms(errors):
 
 def table_renders(args):
     print("\n## Noise-free renders (area-sampled 8x8 per pixel, no blur, no noise): X error")
-    print("| board | setup | views | size | rotation (deg) | translation (mm) | reprojection RMS (px) |")
-    print("|---|---|---:|---|---:|---:|---:|")
+    print("| board | setup | views | size | rotation (deg) | translation (mm) | reprojection RMS (px) | "
+          "bound at that corner error: rot (deg) / trans (mm) |")
+    print("|---|---|---:|---|---:|---:|---:|---|")
     for spec, setup in (("chessboard:9x6:20:markers", "eye_in_hand"), ("chessboard:9x6:20:markers", "eye_to_hand"),
                         ("charuco:7x5:30:22:DICT_5X5_100", "eye_in_hand"), ("circles:4x11:15", "eye_in_hand")):
         sc = image_scene(spec, 15, setup=setup, image_size=(1280, 720), blur_px=0.0, noise_std=0.0,
@@ -60,8 +61,22 @@ def table_renders(args):
             r = calibrate_hand_eye_from_images(sc.images, sc.T_gripper2base, spec, camera_matrix=sc.camera_matrix,
                                                dist_coeffs=sc.dist_coeffs, setup=setup, robot_noise="exact")
         e = _error(sc.X, r.X)
+        # What corners as far off as these allow: the Cramer-Rao bound at the estimated
+        # corner noise (the detector's error on exact renders, not white, so only a scale).
+        crb = fisher_covariance(sc.T_gripper2base_true, sc.X, sc.Y, sc.board, sc.camera_matrix,
+                                distortion8(sc.dist_coeffs), setup=setup, pixel_noise=r.pixel_noise,
+                                mask=_mask(r, sc.board))
         print(f"| {spec} | {setup} | {len(r.views_used)}/15 | 1280x720 | {np.degrees(np.linalg.norm(e[:3])):.2e} | "
-              f"{np.linalg.norm(e[3:]):.2e} | {r.reprojection_rms_px:.3f} |")
+              f"{np.linalg.norm(e[3:]):.2e} | {r.reprojection_rms_px:.3f} | "
+              f"{np.degrees(np.sqrt(np.trace(crb[:3, :3]))):.2e} / {np.sqrt(np.trace(crb[3:, 3:])):.2e} |")
+
+
+def _mask(result, board):
+    mask = np.zeros((15, board.n_points), bool)
+    for d in result.detections:
+        if d.ok:
+            mask[d.index, d.ids] = True
+    return mask
 
 
 def _pose_based(sc, pixels):
@@ -76,10 +91,11 @@ def _pose_based(sc, pixels):
 
 
 def table_crb(args):
-    print(f"\n## White corner noise: RMS error over {args.trials} trials vs the Cramer-Rao bound")
+    print(f"\n## White corner noise: RMS error over {args.trials} trials vs the Cramer-Rao bound "
+          "(ratio ± its bootstrap standard error)")
     print("| setup | views | corner noise (px) | robot noise (deg / mm) | refined rot (deg) | CRB rot | "
           "ratio | refined trans (mm) | CRB trans | ratio | pose-based rot / trans | refined better by |")
-    print("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---|")
+    print("|---|---:|---:|---|---:|---:|---|---:|---:|---|---|---|")
     for setup in ("eye_in_hand", "eye_to_hand"):
         for n_views, px, robot in ((20, 0.3, (0.0, 0.0)), (20, 0.3, (0.01, 0.05)), (50, 0.5, (0.01, 0.05))):
             sc = image_scene("chessboard:14x9:20:markers", n_views, setup=setup, image_size=(1920, 1080),
@@ -102,8 +118,23 @@ def table_crb(args):
                 base.append(_error(sc.X, start.X))
             (ro, to), (rb, tb) = _rms(ours), _rms(base)
             cr, ct = np.degrees(np.sqrt(np.trace(crb[:3, :3]))), np.sqrt(np.trace(crb[3:, 3:]))
-            print(f"| {setup} | {n_views} | {px} | {robot[0]} / {robot[1]} | {ro:.4f} | {cr:.4f} | {ro / cr:.3f} | "
-                  f"{to:.4f} | {ct:.4f} | {to / ct:.3f} | {rb:.4f} / {tb:.4f} | {rb / ro:.2f}x / {tb / to:.2f}x |")
+            sr, st = _bootstrap_spread(ours)
+            print(f"| {setup} | {n_views} | {px} | {robot[0]} / {robot[1]} | {ro:.4f} | {cr:.4f} | "
+                  f"{ro / cr:.3f} ± {sr * ro / cr:.3f} | {to:.4f} | {ct:.4f} | {to / ct:.3f} ± {st * to / ct:.3f} | "
+                  f"{rb:.4f} / {tb:.4f} | {rb / ro:.2f}x / {tb / to:.2f}x |")
+
+
+def _bootstrap_spread(errors, draws=2000):
+    """Relative standard error of the two RMS values (rotation, translation), by resampling
+    the trials: the errors of X concentrate in its weakest directions, so an RMS over a few
+    dozen trials varies more than three independent axes would suggest."""
+    e = np.asarray(errors)
+    rng = np.random.default_rng(0)
+    rot, trans = np.sum(e[:, :3] ** 2, 1), np.sum(e[:, 3:] ** 2, 1)
+    idx = rng.integers(0, len(e), (draws, len(e)))
+    r = np.sqrt(rot[idx].mean(1))
+    t = np.sqrt(trans[idx].mean(1))
+    return float(r.std() / r.mean()), float(t.std() / t.mean())
 
 
 def table_bent(args):

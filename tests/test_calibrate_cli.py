@@ -14,6 +14,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -33,9 +34,14 @@ CAP_DEG, CAP_SQUARES = 0.2, 0.08
 
 
 def run(*args, cwd=None):
-    """The command's exit code, stdout and stderr."""
+    """The command's exit code, stdout and stderr, run as a user runs it: from outside the
+    checkout (``python -m`` puts its working folder first on ``sys.path``, where the
+    checkout's ``axxb_cv/`` lacks the subpackages the install maps in) and without
+    ``PYTHONPATH``."""
     cmd = [sys.executable, "-m", "axxb_cv.association.calibrate_cli", *map(str, args)]
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=120)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd or tempfile.gettempdir(),
+                       env=env, timeout=120)
     return p.returncode, p.stdout, p.stderr
 
 

@@ -311,7 +311,7 @@ def _estimate_offset(args, board, intr, stamped, t, robot):
 
 
 def _run(args) -> int:
-    from axxb_cv.vision import calibrate_hand_eye_from_images, estimate_intrinsics, parse_board, read_intrinsics
+    from axxb_cv.vision import calibrate_hand_eye_from_images, parse_board, read_intrinsics
     from axxb_cv.vision.calibrate import image_files
 
     outputs = _check_outputs(args)
@@ -337,11 +337,7 @@ def _run(args) -> int:
                 if str(exc).startswith("no "):  # "no <board> target found in any of ..."
                     raise InvalidInputError(f"{args.images}: {exc}") from None
                 raise
-            # The estimate's own RMS is not kept in the result; recomputing it from the
-            # detections is one cv2.calibrateCamera call, milliseconds.
-            intr_rms = None
-            if intr is None:
-                intr_rms = estimate_intrinsics(result.detections, board).rms_px
+            intr_rms = result.intrinsics_rms_px
             ok = True
         finally:
             # Each diagnostic is both a warning and a line of result.diagnostics: once each.

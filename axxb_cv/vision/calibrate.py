@@ -57,7 +57,8 @@ class ImageCalibrationResult(HandEyeResult):
         Over every used corner (pixels).
     camera_matrix, dist_coeffs : ndarray
         The intrinsics used (refined when ``refine_intrinsics``); ``intrinsics_source`` says
-        where they came from.
+        where they came from, ``intrinsics_rms_px`` is the reprojection RMS of their estimate
+        (``cv2.calibrateCamera``; None when they were given).
     pixel_noise : float
         The corner noise estimated from the residuals (pixels).
     robot_noise : tuple or None
@@ -85,6 +86,7 @@ class ImageCalibrationResult(HandEyeResult):
     camera_matrix: np.ndarray | None = None
     dist_coeffs: np.ndarray | None = None
     intrinsics_source: str = "given"
+    intrinsics_rms_px: float | None = None
     pixel_noise: float = float("nan")
     robot_noise: tuple | None = None
     board: Board | None = None
@@ -313,7 +315,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
         n_views=len(detections), views_used=views, views_left_out=left_out,
         per_view_rms_px=fit.per_view_rms_px, reprojection_rms_px=fit.rms_px,
         camera_matrix=fit.camera_matrix, dist_coeffs=fit.dist_coeffs[:max(np.asarray(intr.dist_coeffs).size, n_dist)],
-        intrinsics_source=intr.source, pixel_noise=fit.pixel_noise, robot_noise=fit.robot_noise,
+        intrinsics_source=intr.source, intrinsics_rms_px=intr.rms_px, pixel_noise=fit.pixel_noise, robot_noise=fit.robot_noise,
         board=board, board_shape=fit.board_shape if fit is not flat else None,
         board_scale=fit.board_scale if board_scale else None,
         expected_error=_expected_error(fit.covariance, C), start_X=X0, T_target2cam=C,

@@ -95,14 +95,14 @@ import warnings
 import numpy as np
 
 from axxb_cv import geometry as geo
-from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
-from axxb_cv.errors import DegenerateMotionError, HandEyeError, InvalidInputError
-from axxb_cv.optional_dependencies import require_extra
+from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_OK
+from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 # The atomic staging, the JSON cleaning and the --plot extension check are axxb-realign's.
-from .cli import _finite_float, _json_ready, _plot_format, _positive_float, _Staging, run_with_exit_codes
+from .cli import (_finite_float, _json_ready, _plot_format, _positive_float, _Staging, check_output_paths,
+                  run_with_exit_codes)
 from .image_stamps import estimate_image_time_offset, match_images, read_image_stamps, stamps_for_images
-from .io import FORMATS, PoseFileError, read_poses
+from .io import FORMATS, read_poses
 from .options import FLAGS, _nonnegative_int, _workers, cli_text, hinted, message_of
 
 __all__ = ["main", "build_parser", "PROG"]
@@ -205,20 +205,7 @@ def _check_outputs(args) -> dict:
     inputs = {os.path.abspath(getattr(args, k)): flag for k, flag in
               (("robot", "--robot"), ("intrinsics", "--intrinsics"), ("stamps", "--stamps"))
               if getattr(args, k)}
-    seen = dict(inputs)
-    for role, path in outputs.items():
-        full = os.path.abspath(path)
-        folder = os.path.dirname(full)
-        if not os.path.isdir(folder):
-            raise InvalidInputError(f"{path}: the output folder {folder!r} does not exist")
-        if os.path.isdir(full):
-            raise InvalidInputError(f"{path}: is a folder; expected a file name for --{role}")
-        if full in seen:
-            raise InvalidInputError(f"{path}: --{role} would overwrite {seen[full]}")
-        seen[full] = f"--{role}"
-    if "plot" in outputs:
-        require_extra("plot", "--plot")
-        _plot_format(outputs["plot"])  # a wrong extension is bad input, found before any work
+    check_output_paths(outputs, inputs, lambda role: f"--{role}")
     return outputs
 
 

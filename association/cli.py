@@ -390,21 +390,32 @@ def _check_outputs(args) -> dict:
         outputs["json"] = args.json
     if args.plot:
         outputs["plot"] = args.plot
-    seen = {os.path.abspath(args.hand): "HAND", os.path.abspath(args.eye): "EYE"}
+    check_output_paths(outputs, {os.path.abspath(args.hand): "HAND", os.path.abspath(args.eye): "EYE"},
+                       lambda role: f"the {role} output")
+    return outputs
+
+
+def check_output_paths(outputs: dict, inputs: dict, name) -> None:
+    """Refuse, before any work, output paths that cannot be written or would clobber a file.
+
+    ``outputs`` maps roles to paths (``"plot"`` is the figure, whose extension is checked
+    too), ``inputs`` absolute input paths to how messages name them, ``name(role)`` how a
+    message names an output.  Raises :class:`InvalidInputError` (bad input, exit 2).
+    """
+    seen = dict(inputs)
     for role, path in outputs.items():
         full = os.path.abspath(path)
         folder = os.path.dirname(full)
         if not os.path.isdir(folder):
             raise InvalidInputError(f"{path}: the output folder {folder!r} does not exist")
         if os.path.isdir(full):
-            raise InvalidInputError(f"{path}: is a folder; expected a file name for the {role} output")
+            raise InvalidInputError(f"{path}: is a folder; expected a file name for {name(role)}")
         if full in seen:
-            raise InvalidInputError(f"{path}: the {role} output would overwrite {seen[full]}")
-        seen[full] = role
+            raise InvalidInputError(f"{path}: {name(role)} would overwrite {seen[full]}")
+        seen[full] = name(role)
     if "plot" in outputs:
         require_extra("plot", "--plot")
         _plot_format(outputs["plot"])  # before any work: a wrong extension is bad input
-    return outputs
 
 
 # ----------------------------------------------------------------------------------

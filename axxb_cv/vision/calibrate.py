@@ -13,7 +13,7 @@ import os
 import re
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from ..errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
 from ..motions import PoseMotions
 from ..validation import as_transform_batch
 from .boards import Board, parse_board
-from .camera import as_camera, distortion8
+from .camera import as_camera
 from .refinement import Refinement, refine_reprojection
 
 __all__ = ["ImageCalibrationResult", "calibrate_hand_eye_from_images",

@@ -346,6 +346,30 @@ def _iterate(problem, state, sigma_px, sigma_robot, max_iterations, tolerance=1e
     return state, ev, it
 
 
+def _normalised(T_gripper2base, X, Y, board, camera_matrix, dist, *, pixels, mask, setup,
+                **flags) -> tuple[_Problem, _State, float]:
+    """The problem and its state in normalised lengths (divided by ``L``, the median
+    camera-to-target distance of the poses ``X``, ``Y``, ``T_gripper2base`` imply), and ``L``."""
+    G = np.asarray(T_gripper2base, dtype=float)
+    P_obj = board.object_points()
+    depth = np.linalg.norm((geo.se3_inverse(X) @ (geo.se3_inverse(G) if setup == "eye_in_hand" else G)
+                            @ Y)[:, :3, 3], axis=1)
+    L = float(np.median(depth))
+    if not np.isfinite(L) or L <= 0:
+        raise DegenerateMotionError("the start poses put the target at no distance from the camera")
+    Gn = G.copy()
+    Gn[:, :3, 3] /= L
+    Xn, Yn = np.array(X, float), np.array(Y, float)
+    Xn[:3, 3] /= L
+    Yn[:3, 3] /= L
+    problem = _Problem(G_meas=Gn, pixels=np.asarray(pixels, float), mask=np.asarray(mask, bool),
+                       P0=P_obj / L, basis=board.shape_basis(P_obj), setup=setup, **flags)
+    K = np.asarray(camera_matrix, float)
+    state = _State(X=Xn, Y=Yn, G=Gn.copy(), intr=np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]),
+                   dist=np.asarray(dist, float).copy(), scale=1.0, shape=np.zeros(3))
+    return problem, state, L
+
+
 def refine_reprojection(T_gripper2base, pixels, mask, board, camera_matrix, dist, X0, Y0, *,
                         setup="eye_in_hand", robot_noise="auto", pixel_noise=None,
                         refine_intrinsics=False, n_dist=None, board_scale=False,
@@ -386,27 +410,12 @@ def refine_reprojection(T_gripper2base, pixels, mask, board, camera_matrix, dist
     -------
     Refinement
     """
-    G = np.asarray(T_gripper2base, dtype=float)
-    n = len(G)
-    P_obj = board.object_points()
-    depth = np.linalg.norm((geo.se3_inverse(X0) @ (geo.se3_inverse(G) if setup == "eye_in_hand" else G)
-                            @ Y0)[:, :3, 3], axis=1)
-    L = float(np.median(depth))
-    if not np.isfinite(L) or L <= 0:
-        raise DegenerateMotionError("the start poses put the target at no distance from the camera")
-    Gn = G.copy()
-    Gn[:, :3, 3] /= L
-    X, Y = X0.copy(), Y0.copy()
-    X[:3, 3] /= L
-    Y[:3, 3] /= L
     robot_free = not (isinstance(robot_noise, str) and robot_noise == "exact")
-    problem = _Problem(G_meas=Gn, pixels=np.asarray(pixels, float), mask=np.asarray(mask, bool),
-                       P0=P_obj / L, basis=board.shape_basis(P_obj), setup=setup,
-                       n_dist=int(n_dist if n_dist is not None else 5), refine_intrinsics=refine_intrinsics,
-                       board_scale=board_scale, board_shape=board_shape, robot_free=robot_free)
-    K = np.asarray(camera_matrix, float)
-    state = _State(X=X, Y=Y, G=Gn.copy(), intr=np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]),
-                   dist=np.asarray(dist, float).copy(), scale=1.0, shape=np.zeros(3))
+    problem, state, L = _normalised(
+        T_gripper2base, X0, Y0, board, camera_matrix, dist, pixels=pixels, mask=mask, setup=setup,
+        n_dist=int(n_dist if n_dist is not None else 5), refine_intrinsics=refine_intrinsics,
+        board_scale=board_scale, board_shape=board_shape, robot_free=robot_free)
+    n = len(state.G)
     estimate_robot = robot_free and isinstance(robot_noise, str)
     if estimate_robot:
         # Started above typical arm repeatability (0.05 deg, 1e-3 of the working distance):
@@ -527,22 +536,10 @@ def fisher_covariance(T_gripper2base_true, X, Y, board, camera_matrix, dist, *, 
     n, N = len(G), board.n_points
     mask = np.ones((n, N), bool) if mask is None else np.asarray(mask, bool)
     exact = robot_noise is None or (float(robot_noise[0]) == 0 and float(robot_noise[1]) == 0)
-    depth = np.linalg.norm((geo.se3_inverse(X) @ (geo.se3_inverse(G) if setup == "eye_in_hand" else G)
-                            @ Y)[:, :3, 3], axis=1)
-    L = float(np.median(depth))
-    Gn = G.copy()
-    Gn[:, :3, 3] /= L
-    Xn, Yn = X.copy(), Y.copy()
-    Xn[:3, 3] /= L
-    Yn[:3, 3] /= L
-    P_obj = board.object_points()
-    problem = _Problem(G_meas=Gn, pixels=np.zeros((n, N, 2)), mask=mask, P0=P_obj / L,
-                       basis=board.shape_basis(P_obj), setup=setup, n_dist=n_dist,
-                       refine_intrinsics=refine_intrinsics, board_scale=board_scale,
-                       board_shape=board_shape, robot_free=not exact)
-    K = np.asarray(camera_matrix, float)
-    state = _State(X=Xn, Y=Yn, G=Gn.copy(), intr=np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]),
-                   dist=np.asarray(dist, float).copy(), scale=1.0, shape=np.zeros(3))
+    problem, state, L = _normalised(
+        G, X, Y, board, camera_matrix, dist, pixels=np.zeros((n, N, 2)), mask=mask, setup=setup,
+        n_dist=n_dist, refine_intrinsics=refine_intrinsics, board_scale=board_scale,
+        board_shape=board_shape, robot_free=not exact)
     sigma_robot = np.ones(6) if exact else np.maximum(
         np.array([np.radians(float(robot_noise[0]))] * 3 + [float(robot_noise[1]) / L] * 3), _ROBOT_FLOOR)
     ev = _Evaluation(problem, state, float(pixel_noise), sigma_robot)

@@ -67,6 +67,8 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import InvalidInputError
 from ..vision.boards import Board, parse_board
+from ..vision.camera import distortion8
+from ..vision.intrinsics import as_intrinsics
 
 __all__ = [
     "render_view", "feature_points_3d", "project", "image_scene", "ImageScene",
@@ -225,19 +227,10 @@ def _reflectance(board: Board, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 # the camera
 # ----------------------------------------------------------------------------------------
 def _camera(camera_matrix, dist_coeffs):
-    K = np.asarray(camera_matrix, dtype=np.float64)
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise InvalidInputError(
-            f"camera_matrix: expected a 3x3 finite matrix with fx, fy > 0, got {K!r}")
-    d = np.zeros(8) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64).ravel()
-    if d.size not in (0, 4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
-        raise InvalidInputError(f"dist_coeffs: expected 4, 5 or 8 finite coefficients, got {d.size}")
-    if d.size > 8 and np.any(d[8:] != 0):
-        raise InvalidInputError("dist_coeffs: the thin-prism and tilt terms (coefficients 9-14) "
-                                "are not supported by the renderer")
-    k = np.zeros(8)
-    k[:min(d.size, 8)] = d[:8]
-    return K, k
+    """Validated ``(K (3, 3), k (8,))``: the checks of :func:`axxb_cv.vision.intrinsics.as_intrinsics`,
+    the coefficients as the camera model's eight (:func:`axxb_cv.vision.camera.distortion8`)."""
+    intr = as_intrinsics(camera_matrix, dist_coeffs)
+    return intr.camera_matrix, distortion8(intr.dist_coeffs)
 
 
 def _distort(x, y, k):

@@ -23,7 +23,7 @@ from ..errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
 from ..motions import PoseMotions
 from ..validation import as_transform_batch
 from .boards import Board, parse_board
-from .camera import as_camera
+from .camera import distortion8
 from .refinement import Refinement, refine_reprojection
 
 __all__ = ["ImageCalibrationResult", "calibrate_hand_eye_from_images",
@@ -263,9 +263,10 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
     else:
         intr = as_intrinsics(camera_matrix, np.zeros(5) if dist_coeffs is None else dist_coeffs)
         refine = False if refine_intrinsics is None else bool(refine_intrinsics)
-    K, dist = as_camera(intr.camera_matrix, intr.dist_coeffs)
-    n_dist = max(np.asarray(intr.dist_coeffs).size, 5) if refine else 0
-    n_dist = min(n_dist, 8)
+    K, dist = intr.camera_matrix, distortion8(intr.dist_coeffs)
+    # The coefficients refined (with refine_intrinsics): those given or estimated, at least
+    # OpenCV's five, at most the model's eight.
+    n_dist = min(max(np.asarray(intr.dist_coeffs).size, 5), 8)
     poses = solve_view_poses(detections, board, K, intr.dist_coeffs, T_gripper2base=G_all, setup=setup)
     fixed = poses.detections_fixed or detections
     views = np.asarray(poses.views, int)
@@ -284,7 +285,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
                                  for v in left_out[:8]) + ("; ..." if len(left_out) > 8 else ""))
     start = _pose_based_start(G, C, setup, notes)
     X0 = start.X
-    Y0 = start.Y if start.Y is not None else _mean_target_pose(G, C, X0, setup)
+    Y0 = start.Y    # maximum likelihood estimates the target's pose with X
     N = board.n_points
     pixels = np.zeros((len(views), N, 2))
     mask = np.zeros((len(views), N), bool)
@@ -293,7 +294,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
         pixels[row, det.ids] = det.corners
         mask[row, det.ids] = True
     solve = dict(setup=setup, robot_noise=robot_noise, pixel_noise=pixel_noise,
-                 refine_intrinsics=refine, n_dist=n_dist or None, board_scale=board_scale)
+                 refine_intrinsics=refine, n_dist=n_dist, board_scale=board_scale)
     flat = refine_reprojection(G, pixels, mask, board, K, dist, X0, Y0, board_shape=False, **solve)
     # The bend is fitted in every case: with board_shape=False only to say when the board is
     # not flat.
@@ -301,7 +302,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
                                flat.X, flat.Y, board_shape=True,
                                max_iterations=100 if board_shape is not False else 20,
                                noise_start=(flat.pixel_noise, flat.robot_noise), **solve)
-    significant, line = _shape_test(flat, bent, board)
+    significant, line = _shape_test(flat, bent)
     fit = bent if board_shape is True or (board_shape == "auto" and significant) else flat
     if significant:
         notes.append(line + ("; modelled" if fit is bent else
@@ -314,7 +315,8 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
         extras={"Y": fit.Y, "pose_based_X": X0}, _motions=motions, _covariance=fit.covariance,
         n_views=len(detections), views_used=views, views_left_out=left_out,
         per_view_rms_px=fit.per_view_rms_px, reprojection_rms_px=fit.rms_px,
-        camera_matrix=fit.camera_matrix, dist_coeffs=fit.dist_coeffs[:max(np.asarray(intr.dist_coeffs).size, n_dist)],
+        camera_matrix=fit.camera_matrix,
+        dist_coeffs=fit.dist_coeffs[:n_dist if refine else np.asarray(intr.dist_coeffs).size],
         intrinsics_source=intr.source, intrinsics_rms_px=intr.rms_px, pixel_noise=fit.pixel_noise, robot_noise=fit.robot_noise,
         board=board, board_shape=fit.board_shape if fit is not flat else None,
         board_scale=fit.board_scale if board_scale else None,
@@ -355,19 +357,7 @@ def _pose_based_start(G, C, setup, notes) -> HandEyeResult:
     return start
 
 
-def _mean_target_pose(G, C, X, setup) -> np.ndarray:
-    """The target's pose each view implies, averaged (rotation: projected mean)."""
-    if setup == "eye_in_hand":
-        Y = G @ X @ C
-    else:
-        Y = geo.se3_inverse(G) @ X @ C
-    out = np.eye(4)
-    out[:3, :3] = geo.project_to_so3(Y[:, :3, :3].mean(axis=0))
-    out[:3, 3] = Y[:, :3, 3].mean(axis=0)
-    return out
-
-
-def _shape_test(flat: Refinement, bent: Refinement, board: Board):
+def _shape_test(flat: Refinement, bent: Refinement):
     """Whether the bend explains more than noise, and a line that says how much."""
     from scipy.special import chdtri  # chi-square quantile, without scipy.stats' import time
     sigma2 = bent.pixel_noise ** 2

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 
-__all__ = ["N_DISTORTION", "as_camera", "distortion8", "project"]
+__all__ = ["N_DISTORTION", "distortion8", "project"]
 
 #: Distortion coefficients the model carries (OpenCV's rational model without the thin-prism
 #: and tilt terms).
@@ -49,20 +49,6 @@ def distortion8(dist_coeffs) -> np.ndarray:
     out = np.zeros(N_DISTORTION)
     out[:d.size] = d
     return out
-
-
-def as_camera(camera_matrix, dist_coeffs) -> tuple[np.ndarray, np.ndarray]:
-    """Validated ``(K (3, 3), dist (8,))``: finite, positive focal lengths, zero skew row."""
-    K = np.asarray(camera_matrix, dtype=float)
-    if K.shape != (3, 3):
-        raise InvalidInputError(f"camera_matrix: expected shape (3, 3), got {K.shape}")
-    if not np.all(np.isfinite(K)):
-        raise InvalidInputError("camera_matrix is not finite")
-    if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
-        raise InvalidInputError(
-            f"camera_matrix: expected [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, "
-            f"got {np.array2string(K, precision=4)}")
-    return K, distortion8(dist_coeffs)
 
 
 def project(points_cam: np.ndarray, fx: float, fy: float, cx: float, cy: float,

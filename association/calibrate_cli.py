@@ -218,12 +218,7 @@ def _error(text):
 
 def _once(lines):
     """``lines`` without repeats, in order."""
-    seen, out = set(), []
-    for line in lines:
-        if line not in seen:
-            seen.add(line)
-            out.append(line)
-    return out
+    return list(dict.fromkeys(lines))
 
 
 def _inputs(args, board, intr):

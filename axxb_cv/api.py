@@ -11,9 +11,10 @@ from numpy.typing import ArrayLike
 
 from . import geometry as geo
 from .validation import as_pairs, as_transform_batch, check_pose_count
-from .consistency import explain_misfit, failure_hint, solve_in_turned_frame, half_turn_singularity_note
+from .consistency import explain_misfit, solve_in_turned_frame, half_turn_singularity_note
 from .registry import Kind, get_method, method_name
-from .diagnostics import motion_diagnostics
+from .diagnostics import failure_notes, motion_diagnostics, probable_cause
+from .input_mistakes import INCONSISTENT_PREFIX
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import PoseMotions
 from .outliers import outlier_poses as flag_outlier_poses
@@ -240,7 +241,12 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     -------
     HandEyeResult
         Every diagnostic (except the selection summary) is also issued as a
-        :class:`~axxb_cv.errors.HandEyeWarning`.
+        :class:`~axxb_cv.errors.HandEyeWarning`: gripper and camera lengths in different
+        units (with the factor), small rotations, near-parallel axes, motions whose rotation
+        angles disagree so that no X fits (rotations built from degrees or Euler angles, poses
+        paired out of order or shifted, different recordings), outlier poses, and an X that
+        does not fit consistent angles (the setup, inverted poses); each names its probable
+        causes.  A right call gives none.
 
     Raises
     ------
@@ -278,10 +284,11 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         try:
             solution, note = _solve_regular(motions, G, C, None if dense else pair_index, name, options)
         except DegenerateMotionError as exc:
-            hint = failure_hint(G, C, api="pythonic", setup=setup)
-            if hint is None:
+            notes = failure_notes(motions, G[:, :3, 3], C[:, :3, 3], api="pythonic", setup=setup,
+                                  names=("T_gripper2base", "T_target2cam"))
+            if not notes:
                 raise
-            raise DegenerateMotionError(f"{exc}; {hint}") from exc
+            raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
         C_fit, motions = _in_robot_unit(G, C, motions, solution.extras, None if dense else pair_index)
         result = HandEyeResult(X=solution.X, method=name, setup=setup, n_motions=motions.n_motions,
                                extras=solution.extras, _motions=motions)
@@ -459,8 +466,8 @@ def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
     # The diagnostics' fit check fills the result's residual cache instead of its own copy.
     notes = motion_diagnostics(result._motions, result.X, name, residuals=result._ensure_residuals)
     for k, line in enumerate(notes):
-        if line.startswith("X does not fit the motions"):
-            cause = explain_misfit(G, C, result.X, name, api="pythonic", setup=setup)
+        if line.startswith(("X does not fit the motions", INCONSISTENT_PREFIX)):
+            cause = probable_cause(G, C, result.X, name, api="pythonic", setup=setup)
             if cause is not None:
                 notes[k] = cause
     # What the solver itself found worth saying (e.g. starts that end in different minima).

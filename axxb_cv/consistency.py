@@ -29,16 +29,22 @@ from . import geometry as geo
 from .errors import HandEyeError
 from .motions import PoseMotions
 from .registry import get_method
+from .robust_stats import median, upper_quartile
 
-__all__ = ["Fit", "check_pairs", "pose_fit", "rotation_fit", "explain_misfit", "misfit_suspected",
-           "failure_hint",
+__all__ = ["Fit", "check_pairs", "pose_fit", "rotation_fit", "explain_misfit",
            "half_turn_singularity_note", "solve_in_turned_frame",
-           "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG"]
+           "TSAI_SINGULAR_MARGIN_DEG", "FIT_RATIO", "FIT_MIN_DEG", "GAP_MAX_DEG"]
 
 #: X does not fit when its RMS rotation residual exceeds both FIT_RATIO times the motions'
 #: own RMS angle gap and FIT_MIN_DEG degrees.
 FIT_RATIO = 10.0
 FIT_MIN_DEG = 2.0
+#: The motions are inconsistent as a whole when a quarter of them turn the gripper and the
+#: camera by angles that differ by more than this.  The upper quartile of the difference is
+#: 0.08 to 2.2 deg on four real recordings (the largest: an AR tag tracked at a distance, with
+#: a gross outlier pose) and at most 0.52 deg on 60 simulated rigs; rotation vectors in
+#: degrees, Euler angles or poses out of order give tens of degrees.
+GAP_MAX_DEG = 5.0
 #: Tsai's answer is flagged when X rotates by more than 180 deg minus this margin.  Measured
 #: on 30 noisy scenes per angle (2 mrad / 2 mm camera noise, 10 poses): Tsai's RMS rotation
 #: error is 1.4x Park's at 178 deg, 2.5x at 179.5 deg and 9x at 179.8 deg; with larger noise
@@ -59,14 +65,36 @@ class Fit:
         RMS angle between ``R_A R_X`` and ``R_X R_B`` over the motions.
     angle_consistency_deg : float
         RMS of ``|theta_A - theta_B|``: the noise level of the motions, independent of X.
+    gap_quartile_deg : float
+        Upper quartile of ``|theta_A - theta_B|``: what a quarter of the motions reach, whatever
+        a bad pose or two does to the others.
+    largest_rotation_deg : float
+        Largest gripper rotation ``theta_A`` among the motions.
+    median_rotation_deg : float
+        Median gripper rotation ``theta_A``: the scale the angle gaps are judged against when
+        the input is read in other ways (:mod:`axxb_cv.input_mistakes`).
     """
 
     rms_residual_deg: float
     angle_consistency_deg: float
+    gap_quartile_deg: float = 0.0
+    largest_rotation_deg: float = 180.0
+    median_rotation_deg: float = 180.0
 
     @property
     def fits(self) -> bool:
+        """Whether X explains the motions as well as their own angle consistency allows."""
         return not (self.rms_residual_deg > max(FIT_RATIO * self.angle_consistency_deg, FIT_MIN_DEG))
+
+    @property
+    def consistent(self) -> bool:
+        """Whether the motions rotate the gripper and the camera by the same angles.
+
+        A motion and its conjugate ``A = X B X^-1`` turn by the same angle, so when a quarter
+        of the motions differ by more than :data:`GAP_MAX_DEG` no X can fit the data (while a
+        large residual with consistent angles points to a convention: :attr:`fits`).
+        """
+        return not self.gap_quartile_deg > GAP_MAX_DEG
 
 
 def check_pairs(n: int) -> np.ndarray:
@@ -144,9 +172,13 @@ def rotation_fit(RG: np.ndarray, RC: np.ndarray, RX: np.ndarray, pairs) -> Fit:
     half_chord = np.sqrt(np.square(D, out=D).dot(_HALF_CHORD_SQ))
     # halves of [angle A, angle B, residual] (m, 3), then of [gap A - B, residual] (m, 2),
     # whose sums of squares are the diagonal of one Gram product
-    theta = np.arcsin(np.minimum(half_chord, 1.0, out=half_chord)).dot(_GAP_RESIDUAL)
+    halves = np.arcsin(np.minimum(half_chord, 1.0, out=half_chord))
+    theta = halves.dot(_GAP_RESIDUAL)
     (gap_sq, _), (_, res_sq) = theta.T.dot(theta).tolist()
-    return Fit(math.degrees(2.0 * math.sqrt(res_sq / m)), math.degrees(2.0 * math.sqrt(gap_sq / m)))
+    return Fit(math.degrees(2.0 * math.sqrt(res_sq / m)), math.degrees(2.0 * math.sqrt(gap_sq / m)),
+               math.degrees(2.0 * upper_quartile(np.abs(theta[:, 0]))),
+               math.degrees(2.0 * float(halves[:, 0].max())),
+               math.degrees(2.0 * median(halves[:, 0])))
 
 
 # |R - I|_F / (2 sqrt 2) = sin(theta / 2): the half chord of a rotation's angle.
@@ -305,36 +337,6 @@ def explain_misfit(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
                 "whose inverse is wanted")
     return (f"{seen} - check the setup (eye-in-hand vs eye-to-hand) and that the poses are "
             "gripper2base and target2cam, not their inverses")
-
-
-def misfit_suspected(RG: np.ndarray, RC: np.ndarray, X: np.ndarray) -> bool:
-    """Whether :func:`explain_misfit` has anything to say: its first test, on the rotations.
-
-    Every calibration runs this check; only when it fails are the poses formed and the
-    alternatives tried (:func:`explain_misfit`).
-
-    Parameters
-    ----------
-    RG, RC : ndarray, shape (n, 3, 3)
-        Rotations of the poses as the solver took them.
-    X : ndarray, shape (4, 4)
-    """
-    n = len(RG)
-    return n >= 3 and not rotation_fit(RG, RC, X[:3, :3], _check_pair_indices(n)).fits
-
-
-def failure_hint(G: np.ndarray, C: np.ndarray, *, api: str = "cv2",
-                 setup: str = "eye_in_hand") -> str | None:
-    """:func:`explain_misfit` for a method that raised: judged on Park's X (None if it fits)."""
-    from .solvers import solve
-
-    if len(G) < 3:
-        return None
-    try:
-        X = solve(PoseMotions(G, C, check_pairs(len(G))), "park")
-    except HandEyeError:
-        return None
-    return explain_misfit(G, C, X, "park", api=api, setup=setup)
 
 
 def _park_rotation(G, C, pairs) -> np.ndarray:

@@ -6,18 +6,21 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .consistency import (FIT_MIN_DEG, FIT_RATIO, GAP_MAX_DEG, Fit, _check_pair_indices,
+                          explain_misfit, rotation_fit)
+from .input_mistakes import inconsistency_note, inconsistency_statement
+from .errors import HandEyeError
 from .invariants import relative_invariants
 from .motions import PoseMotions
 from .residuals import dense_row_blocks, motion_residuals
-from .robust_stats import mad_sigma, median
+from .robust_stats import mad_sigma, median, upper_quartile
 
 # Thresholds of the warnings, in the units their messages use.
 SMALL_ROTATION_DEG = 10.0      # largest motion rotation below this: rotation poorly determined
 PARALLEL_AXES_DEG = 5.0        # axis spread below this: near-degenerate
+_PARALLEL_TAN_SQ = math.tan(math.radians(PARALLEL_AXES_DEG)) ** 2
 OUTLIER_MIN_DEG = 1.0          # residual must exceed this (and the robust bound) to be flagged
 OUTLIER_MADS = 5.0             # robust bound: median + OUTLIER_MADS * 1.4826 * MAD
-FIT_RATIO = 10.0               # RMS residual over RMS angle gap beyond this: X does not fit
-FIT_MIN_DEG = 2.0
 UNIT_RATIO = 30.0              # gripper vs camera translation scales differing by more
 # The camera's length scale from the screw invariants (screw_scale) is reported when it
 # differs from 1 by more than UNIT_FACTOR either way, and significantly: |ln lambda| beyond the
@@ -29,6 +32,13 @@ UNIT_RATIO = 30.0              # gripper vs camera translation scales differing 
 # 1000, a monocular scale anything.
 UNIT_FACTOR = 1.1
 UNIT_Z = 5.0
+# The cv2 façades run the unit test (the costliest check at 10 poses) only when the
+# translations do not close: the RMS change of the target's position in the base frame,
+# t_Y = R_G (R_X t_C + t_X) + t_G, over the check motions, beyond this fraction of the robot's
+# RMS translation.  Measured with each method's own X: at most 0.06 on four real recordings
+# and 0.01 on 180 simulated rigs; at least 0.125 with the camera's lengths 1000, 100, 1/100
+# or 1/1000 times the robot's.
+UNIT_SUSPECT_RATIO = 0.1
 # Above this relative standard error the screw invariants do not determine the scale (no
 # motion translates along its axis), and the RMS comparison of UNIT_RATIO is used instead.
 _SCALE_DETERMINED = 0.25
@@ -165,7 +175,8 @@ def _unit_notes(motions: PoseMotions, K: int) -> list[str]:
             f"by that factor; weighted median of {estimate.n_motions} motions): express gripper and "
             "camera translations in the same unit (metres vs millimetres is a factor of 1000), or, "
             "for a sensor whose scale is unknown (monocular visual odometry, structure from "
-            "motion), pass estimate_scale=True (methods andreff, maximum_likelihood) to estimate it"
+            "motion), calibrate_hand_eye(..., estimate_scale=True) estimates it (methods andreff, "
+            "maximum_likelihood)"
         ]
     return _rms_unit_notes(motions, K)
 
@@ -253,28 +264,259 @@ def motion_diagnostics(motions: PoseMotions, X: np.ndarray, method: str, *,
         largest = _rotation_deg(smallest)
     else:
         largest = _largest_rotation_deg(motions)
-    if largest < SMALL_ROTATION_DEG:
-        notes.append(
-            f"small rotations: the largest gripper rotation between poses is {largest:.2g} deg; "
-            f"the rotation of X is poorly determined below about {SMALL_ROTATION_DEG:g} deg - "
-            "rotate the gripper by 30 deg or more between poses"
-        )
-    spread_rad, axis = axis_spread(SA)
-    spread = np.degrees(spread_rad)
-    if spread < PARALLEL_AXES_DEG:
-        where = format_axis(axis)
-        notes.append(
-            f"near-parallel rotation axes: the gripper rotation axes spread by only about "
-            f"{spread:.2g} deg about {where} (gripper frame), so the rotation about that axis and "
-            f"the translation along it are poorly determined - add motions about an axis at "
-            f"least 30 deg from {where}"
-        )
+    notes.extend(_small_rotation_notes(largest))
+    notes.extend(_parallel_axes_notes(SA))
+    inconsistent = _inconsistency_notes(gap) if check_residuals else []
+    if inconsistent:
+        # Units, outliers and misfit mean nothing when most motions disagree.
+        return notes + inconsistent
     notes.extend(_unit_notes(motions, K))
     if check_residuals:
         notes.extend(_outlier_notes(motions, gap))
         rot, _ = residuals() if residuals is not None else motion_residuals(motions, X)
         notes.extend(_fit_notes(rot, gap))
     return notes
+
+
+def _small_rotation_notes(largest: float) -> list[str]:
+    """The note for a largest gripper rotation (degrees) below :data:`SMALL_ROTATION_DEG`."""
+    if largest >= SMALL_ROTATION_DEG:
+        return []
+    return [
+        f"small rotations: the largest gripper rotation between poses is {largest:.2g} deg; "
+        f"the rotation of X is poorly determined below about {SMALL_ROTATION_DEG:g} deg - "
+        "rotate the gripper by 30 deg or more between poses"
+    ]
+
+
+def _parallel_axes_notes(SA: np.ndarray) -> list[str]:
+    """The note for gripper rotation axes (scatter ``SA``) within :data:`PARALLEL_AXES_DEG`."""
+    # Without the eigen-decomposition when the invariants already rule the note out: with
+    # l1 >= l2 >= l3, the sum of the principal 2x2 minors is at most 3 l1 l2 and l1 is at most
+    # the trace, so l2 / l1 >= minors / (3 trace^2).
+    (a, b, c), (_, d, e), (_, _, f) = SA.tolist()
+    trace, minors = a + d + f, a * d - b * b + a * f - c * c + d * f - e * e
+    if trace > 0 and minors >= 3.0 * trace * trace * _PARALLEL_TAN_SQ:
+        return []
+    spread_rad, axis = axis_spread(SA)
+    spread = np.degrees(spread_rad)
+    if spread >= PARALLEL_AXES_DEG:
+        return []
+    where = format_axis(axis)
+    return [
+        f"near-parallel rotation axes: the gripper rotation axes spread by only about "
+        f"{spread:.2g} deg about {where} (gripper frame), so the rotation about that axis and "
+        f"the translation along it are poorly determined - add motions about an axis at "
+        f"least 30 deg from {where}"
+    ]
+
+
+def _inconsistency_notes(gap: np.ndarray) -> list[str]:
+    """The note for motions a quarter of which differ in angle by over :data:`GAP_MAX_DEG`.
+
+    The plain statement; :func:`probable_cause` replaces it by the cause when one is found.
+    """
+    if gap.size == 0:
+        return []
+    quartile = upper_quartile(gap)
+    if not quartile > GAP_MAX_DEG:
+        return []
+    return [
+        f"{inconsistency_statement(quartile, gap.size)} - check the rotations' unit (radians) and "
+        "form (not Euler angles), and that the i-th robot pose and the i-th camera pose were "
+        "taken at the same station"
+    ]
+
+
+def probable_cause(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
+                   api: str = "pythonic", setup: str = "eye_in_hand",
+                   rotation_vectors=(None, None), names=("R_gripper2base", "R_target2cam"),
+                   fit: Fit | None = None, misfit_note=None) -> str | None:
+    """What is wrong when X does not explain the motions, with its probable cause; None if it does.
+
+    Motions whose rotation angles disagree (no X can fit them) are explained by
+    :func:`axxb_cv.input_mistakes.inconsistency_note`; consistent angles that X does not fit
+    by :func:`axxb_cv.consistency.explain_misfit` (inverted poses, the eye-to-hand convention,
+    Tsai's singular point).
+
+    Parameters
+    ----------
+    G, C : ndarray, shape (n, 4, 4)
+        The poses as the solver took them.
+    X : ndarray, shape (4, 4)
+    method : str
+    api : {"cv2", "pythonic"}
+    setup : str
+    rotation_vectors, names
+        As :func:`~axxb_cv.input_mistakes.inconsistency_note` takes them.
+    fit : Fit, optional
+        ``rotation_fit`` of the check motions, when the caller has it.
+    misfit_note : callable, optional
+        Returns the explanation of consistent motions that X does not fit (str or None), for
+        an entry point with other unknowns (robot-world's X and Z); default
+        :func:`~axxb_cv.consistency.explain_misfit`.
+
+    Returns
+    -------
+    str or None
+    """
+    if len(G) < 3:
+        return None
+    if fit is None:
+        fit = rotation_fit(G[:, :3, :3], C[:, :3, :3], X[:3, :3], _check_pair_indices(len(G)))
+    if not fit.consistent:
+        return inconsistency_note(G[:, :3, :3], C[:, :3, :3], fit, api=api,
+                                  rotation_vectors=rotation_vectors, names=names)
+    if fit.fits:
+        return None
+    if misfit_note is not None:
+        return misfit_note()
+    return explain_misfit(G, C, X, method, api=api, setup=setup)
+
+
+def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC: np.ndarray,
+                              X: np.ndarray, pairs) -> float:
+    """How far the target's position in the base frame moves, relative to the robot's moves.
+
+    With ``G_i X C_i = Y`` the position ``t_Y = R_G (R_X t_C + t_X) + t_G`` is the same at
+    every station; its RMS change over the motions ``pairs``, divided by the RMS change of
+    ``t_G``.  Noise gives a few per cent; lengths in different units make it order one.
+
+    Parameters
+    ----------
+    RG, RC : ndarray, shape (n, 3, 3)
+    tG, tC : ndarray, shape (n, 3)
+        The poses as the solver took them, input unit.
+    X : ndarray, shape (4, 4)
+    pairs : tuple of two (m,) int arrays
+
+    Returns
+    -------
+    float
+        ``inf`` when the robot does not translate.
+    """
+    i, j = pairs
+    RX, tX = X[:3, :3], X[:3, 3]
+    tY = np.matmul(RG, (tC.dot(RX.T) + tX)[:, :, None])[:, :, 0] + tG
+    dY = tY[i] - tY[j]
+    dG = tG[i] - tG[j]
+    moved = float(np.vdot(dG, dG))
+    return math.sqrt(float(np.vdot(dY, dY)) / moved) if moved > 0 else math.inf
+
+
+def quick_diagnostics(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray,
+                      method: str, *, fit: Fit | None = None) -> list[str]:
+    """The data notes of the cv2 façades: small rotations, near-parallel axes and units.
+
+    What :func:`motion_diagnostics` says about these, at a fraction of its cost (a 10-pose
+    ``calibrateHandEye`` must stay near OpenCV's time): the largest rotation from the check
+    motions (confirmed over all pairs only when small), the axis spread from per-pose sums,
+    and the unit test only when the translations do not close
+    (:func:`translation_closure_ratio` beyond :data:`UNIT_SUSPECT_RATIO`).  The misfit and
+    its cause are :func:`probable_cause`'s.
+
+    Parameters
+    ----------
+    motions : PoseMotions
+        The poses as the solver took them (``motions.RG``, ``motions.RC``).
+    tG, tC : ndarray, shape (n, 3)
+        Their translations, input unit.
+    X : ndarray, shape (4, 4)
+    method : str
+    fit : Fit, optional
+        ``rotation_fit`` of the check motions, when the caller has it.
+
+    Returns
+    -------
+    list of str
+    """
+    n = motions.n_poses
+    pairs = _check_pair_indices(n)
+    if fit is None:
+        fit = rotation_fit(motions.RG, motions.RC, X[:3, :3], pairs)
+    notes: list[str] = []
+    largest = fit.largest_rotation_deg
+    if largest < SMALL_ROTATION_DEG:
+        largest = _largest_rotation_deg(motions)
+    notes.extend(_small_rotation_notes(largest))
+    notes.extend(_parallel_axes_notes(motions.axis_scatter()[0]))
+    if fit.consistent and translation_closure_ratio(motions.RG, tG, motions.RC, tC, X, pairs) \
+            > UNIT_SUSPECT_RATIO:
+        notes.extend(_unit_notes(motions, max(motions.n_motions, 1)))
+    return notes
+
+
+def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray,
+                 method: str, *, api: str = "cv2", setup: str = "eye_in_hand",
+                 rotation_arguments=(None, None), names=("R_gripper2base", "R_target2cam"),
+                 data_notes: bool = True, misfit_note=None) -> list[str]:
+    """Everything a cv2 façade can tell is wrong with its answer X, at little cost.
+
+    :func:`quick_diagnostics` (small rotations, near-parallel axes, units), then, when X does
+    not explain the motions, :func:`probable_cause`.  The rotation-angle fit of the check
+    motions is computed once for both.
+
+    Parameters
+    ----------
+    motions : PoseMotions
+        The poses as the solver took them.
+    tG, tC : ndarray, shape (n, 3)
+        Their translations, input unit.
+    X : ndarray, shape (4, 4)
+    method : str
+    api, setup : str
+        As :func:`probable_cause` takes them.
+    rotation_arguments : pair
+        The robot's and the camera's rotation arguments as the caller passed them: when they
+        are rotation vectors and the angles disagree, degrees and Euler angles are tried
+        (:func:`axxb_cv.input_mistakes.rotation_vectors_of`).
+    names : pair of str
+        The two rotation arguments' names, for the messages.
+    data_notes : bool, default True
+        False leaves out the small-rotation and parallel-axis notes (for a method that has
+        raised on them already).
+    misfit_note : callable, optional
+        As :func:`probable_cause` takes it.
+
+    Returns
+    -------
+    list of str
+        Empty for a right call.
+    """
+    from .input_mistakes import rotation_vectors_of
+
+    fit = rotation_fit(motions.RG, motions.RC, X[:3, :3], _check_pair_indices(motions.n_poses))
+    notes = quick_diagnostics(motions, tG, tC, X, method, fit=fit)
+    if not data_notes:
+        notes = [line for line in notes if line.startswith("unit mismatch")]
+    if fit.consistent and fit.fits:
+        return notes
+    vectors = ((rotation_vectors_of(rotation_arguments[0]), rotation_vectors_of(rotation_arguments[1]))
+               if not fit.consistent else (None, None))
+    G = np.zeros((motions.n_poses, 4, 4))
+    G[:, :3, :3], G[:, :3, 3], G[:, 3, 3] = motions.RG, tG, 1.0
+    C = np.zeros_like(G)
+    C[:, :3, :3], C[:, :3, 3], C[:, 3, 3] = motions.RC, tC, 1.0
+    cause = probable_cause(G, C, X, method, api=api, setup=setup, rotation_vectors=vectors,
+                           names=names, fit=fit, misfit_note=misfit_note)
+    return notes + ([cause] if cause else [])
+
+
+def failure_notes(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, *, api: str = "cv2",
+                  setup: str = "eye_in_hand", rotation_arguments=(None, None),
+                  names=("R_gripper2base", "R_target2cam")) -> list[str]:
+    """:func:`check_answer` for a method that raised: judged on Park's X ([] if Park fails too).
+
+    Only what the error cannot know is kept: units and the probable cause of a misfit.
+    """
+    from .solvers import solve    # the solvers' registry is filled lazily
+
+    try:
+        X = solve(motions, "park")
+    except HandEyeError:
+        return []
+    return check_answer(motions, tG, tC, X, "park", api=api, setup=setup,
+                        rotation_arguments=rotation_arguments, names=names, data_notes=False)
 
 
 def _pair_square_sum(motions: PoseMotions, x: np.ndarray) -> float:
@@ -378,11 +620,18 @@ def _outlier_notes(motions: PoseMotions, gap: np.ndarray) -> list[str]:
     # A bad pose spoils every motion it takes part in: report poses in most flagged motions.
     order = np.argsort(counts)[::-1]
     worst = [int(p) for p in order[:3] if counts[p] >= max(2, 0.5 * counts[order[0]])]
-    return [
-        f"suspected outliers: {int(bad.sum())} of {len(gap)} motions rotate the gripper and the "
-        f"camera by angles that differ by more than {bound:.2g} deg (median {med:.2g} deg), "
-        f"which no X can explain; poses {worst} take part in most of them - check those poses"
-    ]
+    involved = np.flatnonzero(counts)
+    if not worst and len(involved) <= 6:
+        worst = [int(p) for p in involved]      # a few motions: name their poses
+    seen = (f"suspected outliers: {int(bad.sum())} of {len(gap)} motions rotate the gripper and "
+            f"the camera by angles that differ by more than {bound:.2g} deg (median {med:.2g} "
+            "deg), which no X can explain")
+    if not worst:
+        # No pose stands out: the bad motions spread over the recording.
+        return [f"{seen}; no pose stands out (they involve {len(involved)} of "
+                f"{motions.n_poses} poses) - check that the robot and camera poses are paired "
+                "in order, one station each"]
+    return [f"{seen}; poses {worst} take part in most of them - check those poses"]
 
 
 def _largest_rotation_deg(motions: PoseMotions) -> float:

@@ -12,10 +12,9 @@ import warnings
 
 import numpy as np
 
-from . import geometry as geo
 from .validation import as_pose_arguments, check_pose_count
-from .consistency import (explain_misfit, failure_hint, half_turn_singularity_note,
-                          misfit_suspected)
+from .consistency import half_turn_singularity_note
+from .diagnostics import check_answer, failure_notes
 from .constants import CALIB_HAND_EYE_TSAI
 from .registry import METHOD_NAMES, Kind, get_method, method_name
 from .errors import DegenerateMotionError, HandEyeWarning
@@ -73,17 +72,25 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     DegenerateMotionError
         The motions cannot determine X: pure translations, parallel rotation axes, too few
         informative motions for Tsai (OpenCV logs and returns the identity), or a method whose
-        closed form breaks down (OpenCV returns NaN).
+        closed form breaks down (OpenCV returns NaN); the message adds what the checks find on
+        Park's answer (units, disagreeing angles and their cause).
     TypeError
         For non-numeric inputs.
 
     Warns
     -----
     HandEyeWarning
-        With OpenCV's answer still returned: when the motions' rotation angles agree but no X
-        fits them, naming the probable cause (the robot poses inverted for the setup - the
-        common eye-to-hand mistake - or the camera poses inverted); and for Tsai when X
-        rotates by nearly 180 deg, the singular point of its parameterisation.
+        With OpenCV's answer still returned, whenever the call can tell that it is wrong or
+        poorly determined, each message naming the probable causes: gripper and camera
+        lengths in different units (with the factor); all rotations small; rotation axes
+        nearly parallel; motions whose rotation angles disagree, so that no X fits (rotation
+        vectors in degrees or Euler angles - tried and named when they explain the data -
+        poses paired out of order or shifted by one, poses from different recordings); angles
+        that agree but an X that does not fit them (the robot poses inverted for the setup -
+        the common eye-to-hand mistake - or the camera poses inverted); and for Tsai when X
+        rotates by nearly 180 deg, the singular point of its parameterisation.  The checks
+        use the check motions' rotation fit and per-pose sums
+        (:func:`axxb_cv.diagnostics.check_answer`); a right call gives none.
     """
     name = method_name(method)
     spec = get_method(name)
@@ -100,25 +107,26 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1) if correspondence_free else None
     # Large recordings' skinny products run on one BLAS thread (pairs.single_threaded_blas):
     # spread over busy cores they wait for each other, several times the single-threaded time.
-    # The 4x4 poses are formed only where a diagnosis needs them.
-    def poses():
-        return geo.make_transform(RG, tG), geo.make_transform(RC, tC)
-
+    motions = PoseMotions.from_parts(RG, tG, RC, tC, pairs)
+    rotations = (R_gripper2base, R_target2cam)
     with single_threaded_blas(n):
         try:
-            X = solve(PoseMotions.from_parts(RG, tG, RC, tC, pairs), name)
+            X = solve(motions, name)
         except DegenerateMotionError as exc:
-            # Inconsistent data break some closed forms (cv2 returns NaN there): say why if known.
-            hint = failure_hint(*poses(), api="cv2")
-            if hint is None:
+            # Wrong units or inconsistent data break some closed forms (cv2 returns NaN or an
+            # error about a determinant there): say why if known.
+            notes = failure_notes(motions, tG, tC, api="cv2", rotation_arguments=rotations)
+            if not notes:
                 raise
-            raise DegenerateMotionError(f"{exc}; {hint}") from exc
+            raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
         # cv2's answer is kept; what is known to be wrong about it is said (HandEyeWarning).
         note = half_turn_singularity_note(X[:3, :3], name) if spec.singular_at_half_turn else None
-        if not note and misfit_suspected(RG, RC, X):
-            note = explain_misfit(*poses(), X, name, api="cv2")
+        notes = check_answer(motions, tG, tC, X, name, api="cv2", rotation_arguments=rotations)
     if note:
-        warnings.warn(note, HandEyeWarning, stacklevel=2)
+        # Tsai's singular point explains a misfit better than the general causes do.
+        notes = [line for line in notes if not line.startswith("X does not fit")] + [note]
+    for line in notes:
+        warnings.warn(line, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])
     t = np.ascontiguousarray(X[:3, 3:4])
     return _fill(R_cam2gripper, R), _fill(t_cam2gripper, t)

@@ -77,6 +77,7 @@ from numpy.typing import ArrayLike
 
 from . import geometry as geo
 from .consistency import check_pairs, pose_fit
+from .diagnostics import check_answer, failure_notes
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import HAMILTON, PoseMotions, translation_rms
 from .residuals import ResidualSummary
@@ -590,6 +591,35 @@ def _misfit_note(A, B, Z, api: str) -> str | None:
             "base2gripper (the inverse of the robot's gripper2base), not their inverses")
 
 
+def _as_hand_eye(A, B):
+    """The hand-eye view of robot-world poses: ``G = inv(B)`` (gripper2base), ``C = A``.
+
+    ``A_i X = Z B_i`` is ``G_i inv(Z) C_i = inv(X)``: hand-eye calibration with
+    ``X_he = inv(Z)`` (cam2gripper) and ``Y = inv(X)``, so the hand-eye checks apply as they are.
+    """
+    G = geo.se3_inverse(B)
+    return PoseMotions(G, A), G[:, :3, 3], A[:, :3, 3]
+
+
+def _argument_names(api: str):
+    return ("R_base2gripper", "R_world2cam") if api == "cv2" else ("T_base2gripper", "T_world2cam")
+
+
+def _answer_notes(A, B, Z, name: str, api: str, rotations=(None, None)) -> list[str]:
+    """What the hand-eye checks (:func:`axxb_cv.diagnostics.check_answer`) find wrong with Z."""
+    motions, tG, tC = _as_hand_eye(A, B)
+    return check_answer(motions, tG, tC, geo.se3_inverse(Z), name, api=api,
+                        rotation_arguments=rotations, names=_argument_names(api),
+                        misfit_note=lambda: _misfit_note(A, B, Z, api))
+
+
+def _failure_notes(A, B, api: str, rotations=(None, None)) -> list[str]:
+    """:func:`axxb_cv.diagnostics.failure_notes` for robot-world poses that a method refused."""
+    motions, tG, tC = _as_hand_eye(A, B)
+    return failure_notes(motions, tG, tC, api=api, rotation_arguments=rotations,
+                         names=_argument_names(api))
+
+
 # ----------------------------------------------------------------------------- cv2 façade
 
 def calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper, t_base2gripper,
@@ -643,8 +673,12 @@ def calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper, t_base2
     Warns
     -----
     HandEyeWarning
-        With the answer still returned, when no X, Z fits the poses but the inverted robot
-        poses would: gripper2base passed for base2gripper (or cam2world for world2cam).
+        With the answer still returned, when the call can tell it is wrong or poorly
+        determined: the checks of ``calibrateHandEye`` on the hand-eye view of the poses
+        (``G = inv(B)``, ``C = A``, ``X_he = inv(Z)``): units, small rotations, near-parallel
+        axes, rotation angles that disagree (degrees, Euler angles, poses out of order), and
+        an X, Z that does not fit while the inverted robot poses would (gripper2base passed
+        for base2gripper, or cam2world for world2cam).
     """
     from .opencv import _fill
 
@@ -655,9 +689,15 @@ def calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper, t_base2
     check_pose_count({"R_world2cam": len(RA), "t_world2cam": len(tA),
                       "R_base2gripper": len(RB), "t_base2gripper": len(tB)}, minimum=0)
     A, B = geo.make_transform(RA, tA), geo.make_transform(RB, tB)
-    X, Z, _ = solve_robot_world(A, B, name)
-    note = _misfit_note(A, B, Z, api="cv2")
-    if note:
+    rotations = (R_base2gripper, R_world2cam)
+    try:
+        X, Z, _ = solve_robot_world(A, B, name)
+    except DegenerateMotionError as exc:
+        notes = _failure_notes(A, B, "cv2", rotations)
+        if not notes:
+            raise
+        raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
+    for note in _answer_notes(A, B, Z, name, "cv2", rotations):
         warnings.warn(note, HandEyeWarning, stacklevel=2)
     return (_fill(R_base2world, np.ascontiguousarray(X[:3, :3])),
             _fill(t_base2world, np.ascontiguousarray(X[:3, 3:4])),
@@ -886,7 +926,13 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
     A = as_transform_batch(T_world2cam, "T_world2cam")
     B = as_transform_batch(T_base2gripper, "T_base2gripper")
     n = check_pose_count({"T_world2cam": len(A), "T_base2gripper": len(B)}, minimum=0)
-    X, Z, extras = solve_robot_world(A, B, name, **options)
+    try:
+        X, Z, extras = solve_robot_world(A, B, name, **options)
+    except DegenerateMotionError as exc:
+        notes = _failure_notes(A, B, "pythonic")
+        if not notes:
+            raise
+        raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
     if "scale" in extras:
         # The camera's lengths in the robot's unit, where X and Z are: residuals and checks
         # then see what the model fits.
@@ -900,7 +946,7 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
         weight = (extras["translation_weight"] / translation_rms(A[:, :3, 3], B[:, :3, 3])
                   if name == "li" else 0.0)
         cov = closed_form_covariance(A, B, X, Z, weight)
-    notes = [note for note in (_misfit_note(A, B, Z, api="pythonic"),) if note]
+    notes = _answer_notes(A, B, Z, name, "pythonic")
     notes += [line for line in extras.get("notes", ()) if line not in notes]
     result = RobotWorldResult(
         X=X, Z=Z, method=name, n_poses=n,

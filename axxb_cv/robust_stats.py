@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-__all__ = ["median", "mad_sigma"]
+__all__ = ["median", "upper_quartile", "mad_sigma"]
 
 
 def median(x) -> float:
@@ -35,6 +35,26 @@ def median(x) -> float:
         return float(np.partition(a, k)[k])
     p = np.partition(a, (k - 1, k))
     return 0.5 * (float(p[k - 1]) + float(p[k]))
+
+
+def upper_quartile(x) -> float:
+    """The value a quarter of ``x`` reaches or exceeds: the ``ceil(3 n / 4)``-th smallest.
+
+    Parameters
+    ----------
+    x : array_like
+        Any shape; flattened.
+
+    Returns
+    -------
+    float
+        NaN for no values.
+    """
+    a = np.asarray(x, dtype=float).ravel()
+    if a.size == 0:
+        return math.nan
+    k = max(-(-3 * a.size // 4) - 1, 0)
+    return float(np.partition(a, k)[k])
 
 
 def mad_sigma(x, centre: float = 0.0) -> float:

@@ -175,8 +175,7 @@ def _unit_notes(motions: PoseMotions, K: int) -> list[str]:
             f"by that factor; weighted median of {estimate.n_motions} motions): express gripper and "
             "camera translations in the same unit (metres vs millimetres is a factor of 1000), or, "
             "for a sensor whose scale is unknown (monocular visual odometry, structure from "
-            "motion), calibrate_hand_eye(..., estimate_scale=True) estimates it (methods andreff, "
-            "maximum_likelihood)"
+            "motion), pass estimate_scale=True (methods andreff, maximum_likelihood) to estimate it"
         ]
     return _rms_unit_notes(motions, K)
 

@@ -7,6 +7,8 @@ error (measured on these seeds: 0.002-0.01 deg, 0.01-0.06 mm).
 """
 from __future__ import annotations
 
+import dataclasses
+import re
 import warnings
 
 import numpy as np
@@ -55,6 +57,18 @@ def test_images_give_X_within_its_standard_error(scene):
     assert notes == [] and r.diagnostics == []           # a right call stays quiet
     # The robot noise is estimated: 0.01 deg / 0.05 mm per axis in truth.
     assert 0.003 < r.robot_noise[0] < 0.03
+
+
+def test_a_robot_file_in_another_unit_is_named(scene):
+    # The board is in millimetres, the robot poses in metres: the camera's lengths are the
+    # board's, so the note asks for the robot's translations in the board's unit.
+    G = np.array(scene.T_gripper2base, float)
+    G[:, :3, 3] /= 1000.0
+    _, notes = _calibrate(dataclasses.replace(scene, T_gripper2base=G))
+    unit = [n for n in notes if n.startswith("unit mismatch")]
+    assert len(unit) == 1 and "board's unit" in unit[0], notes
+    assert re.search(r"are (99\d|1e\+03|10\d\d) times the robot's", unit[0]), unit[0]
+    assert "estimate_scale" not in unit[0]      # nothing to estimate: the board's scale is known
 
 
 def test_views_without_the_target_are_left_out_with_their_reasons(scene, tmp_path):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import geometry as geo
+from ..diagnostics import screw_scale
 from ..api import HandEyeResult, calibrate_hand_eye
 from ..errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
 from ..motions import PoseMotions
@@ -283,7 +284,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
         notes.append(f"{len(left_out)} of {len(detections)} views left out: "
                      + "; ".join(f"view {v['index']} ({os.path.basename(v['source'])}): {v['reason']}"
                                  for v in left_out[:8]) + ("; ..." if len(left_out) > 8 else ""))
-    start = _pose_based_start(G, C, setup, notes)
+    start = _pose_based_start(G, C, setup, notes, board)
     X0 = start.X
     Y0 = start.Y    # maximum likelihood estimates the target's pose with X
     N = board.n_points
@@ -345,15 +346,29 @@ def _robot_noise_option(value):
                             "per axis, e.g. (0.01, 0.05)")
 
 
-def _pose_based_start(G, C, setup, notes) -> HandEyeResult:
-    """The pose-based default (maximum likelihood on the PnP poses); its diagnostics kept."""
+def _pose_based_start(G, C, setup, notes, board) -> HandEyeResult:
+    """The pose-based default (maximum likelihood on the PnP poses); its diagnostics kept.
+
+    The camera's lengths are the board's, so a unit mismatch there is the robot file's: the
+    note says which unit the robot's translations must be in.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", HandEyeWarning)
         try:
             start = calibrate_hand_eye(G, C, method="maximum_likelihood", setup=setup)
         except DegenerateMotionError as exc:
             raise DegenerateMotionError(f"the views' motions cannot determine X: {exc}") from exc
-    notes.extend(start.diagnostics)
+    for line in start.diagnostics:
+        if not line.startswith("unit mismatch"):
+            notes.append(line)
+            continue
+        # No unknown scale to estimate here (the board's is known): the robot file is wrong.
+        G_solver = geo.se3_inverse(G) if setup == "eye_to_hand" else G
+        estimate = screw_scale(PoseMotions(G_solver, C))
+        factor = f"{estimate.factor:.3g} times" if estimate is not None else "not"
+        notes.append(f"unit mismatch? the camera's lengths, which are the board's ({board.spec}: "
+                     f"squares of {board.square:g}), are {factor} the robot's: give the robot's "
+                     "translations in the board's unit (metres vs millimetres is a factor of 1000)")
     return start
 
 

@@ -5,35 +5,26 @@ Usage: ``python -m axxb_cv RECORDING.json [--method maximum_likelihood] [--setup
 The JSON holds ``T_gripper2base`` and ``T_target2cam`` (lists of 4x4 nested lists), and
 optionally ``setup`` and ``X_true`` (as written by ``sample_data/generate.py``).
 
-Exit codes (the same rule as ``axxb-realign``):
-
-0
-    Success.
-1
-    The calibration failed: :class:`axxb_cv.errors.HandEyeError` other than bad input,
-    e.g. :class:`axxb_cv.errors.DegenerateMotionError` (motions that cannot determine X).
-2
-    Bad input: a command line error, a file that cannot be read or is not JSON, a JSON
-    that is not an object or lacks a key, or poses the library rejects
-    (:class:`axxb_cv.errors.InvalidInputError`: wrong shape, NaN, not a rotation, an
-    unknown method or setup).
+Exit codes: 0 success, 1 calibration failure, 2 bad input, the rule of every command of
+the package; :mod:`axxb_cv.exit_codes` says what each one means here.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+import warnings
 
 import numpy as np
 
 from . import geometry as geo
 from .api import calibrate_hand_eye
-from .errors import HandEyeError, InvalidInputError
+from .errors import HandEyeError, HandEyeWarning, InvalidInputError
+from .exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 
+# The exit codes are re-exported: axxb_cv.exit_codes defines them.
 __all__ = ["main", "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
-#: Exit codes of both commands, ``python -m axxb_cv`` and ``axxb-realign``.
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 PROG = "python -m axxb_cv"
 
 
@@ -85,8 +76,11 @@ def main(argv=None) -> int:
         setup = args.setup or data.get("setup", "eye_in_hand")
         X_true = _x_true(data, path)
         try:
-            result = calibrate_hand_eye(data["T_gripper2base"], data["T_target2cam"],
-                                        method=args.method, setup=setup)
+            # The diagnostics are printed below, once: not also as Python warnings on stderr.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", HandEyeWarning)
+                result = calibrate_hand_eye(data["T_gripper2base"], data["T_target2cam"],
+                                            method=args.method, setup=setup)
         except TypeError as exc:  # the validation's answer to e.g. a string where poses belong
             raise InvalidInputError(f"{path}: {exc}") from exc
     except InvalidInputError as exc:

@@ -1,10 +1,16 @@
-"""Loaders for the real hand-eye datasets in ``../shared/datasets`` (relative to the repo root).
+"""Loaders for the real hand-eye datasets.
+
+The four permissively licensed recordings (MoveIt's, ETH's, camodocal's and OpenCV's) are
+vendored in ``tests/data/<folder>/`` (:data:`DATASETS_DIR`; ``tests/data/README.md`` gives
+their licences).  ViSP's recording is GPL-2.0-or-later and not part of the repository: it is
+read from the folder the environment variable ``AXXB_VISP_DATASET`` names when it is set,
+else from ``<repo root>/../shared/datasets/visp_2018_eye_in_hand`` (:func:`visp_dir`).
 
 Every loader returns float64 numpy arrays in OpenCV's conventions (``T_a2b`` maps points
 from frame ``a`` to frame ``b``; batches are ``(n, 4, 4)``) and raises
-``FileNotFoundError`` naming the missing folder when the data is absent (a fresh clone has
-no ``../shared``).  Tests call :func:`require` first, which turns that into a clean
-``pytest.skip`` with the reason.
+``FileNotFoundError`` naming the missing folder when the data is absent (for ViSP, the
+message names ``AXXB_VISP_DATASET``).  Tests call :func:`require` first, which turns that
+into a clean ``pytest.skip`` with the reason.
 
 Each folder's ``FORMAT.txt`` fixes the conventions used here and ``EXPECTED.txt`` the
 reference answers returned with the data.
@@ -12,6 +18,7 @@ reference answers returned with the data.
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -19,12 +26,19 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = [
-    "DATASETS_DIR", "DATASET_FOLDERS", "dataset_path", "require",
+    "DATASETS_DIR", "DATASET_FOLDERS", "VISP_ENV_VAR", "VISP_FALLBACK_DIR", "visp_dir", "dataset_path", "require",
     "load_visp", "load_moveit", "load_camodocal", "load_eth_streams", "load_opencv_robot_world",
 ]
 
-#: ``<repo root>/../shared/datasets``, computed from this file's location.
-DATASETS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "datasets"
+#: ``tests/data``, computed from this file's location: the vendored datasets (all but ViSP's).
+DATASETS_DIR = Path(__file__).resolve().parent / "data"
+
+#: The environment variable naming the ViSP folder (``visp_2018_eye_in_hand`` itself).
+VISP_ENV_VAR = "AXXB_VISP_DATASET"
+
+#: Where ViSP's folder is looked for when :data:`VISP_ENV_VAR` is not set:
+#: ``<repo root>/../shared/datasets/visp_2018_eye_in_hand``.
+VISP_FALLBACK_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "visp_2018_eye_in_hand"
 
 #: short name -> folder name.
 DATASET_FOLDERS = {
@@ -34,6 +48,10 @@ DATASET_FOLDERS = {
     "eth": "ethz_robot_arm_real_streams",
     "opencv": "opencv_robot_world_hand_eye",
 }
+
+#: Why ViSP's data may be missing, the start of every error (and skip reason) about its folder.
+_VISP_NOT_VENDORED = ("ViSP's recording (GPL-2.0-or-later) is not part of the repository: "
+                      f"set {VISP_ENV_VAR} to its folder, {DATASET_FOLDERS['visp']}")
 
 _REQUIRED_FILES = {
     "visp_2018_eye_in_hand": [f"pose_{kind}_{i}.yaml" for i in range(1, 9) for kind in ("fPe", "cPo")],
@@ -55,8 +73,28 @@ def _folder_name(name: str) -> str:
     return folder
 
 
+def visp_dir() -> tuple[Path, bool]:
+    """Where ViSP's folder is looked for, read from the environment at each call.
+
+    Returns
+    -------
+    path : Path
+        The path :data:`VISP_ENV_VAR` gives when it is set and not empty (a set variable
+        wins even when its path does not exist), else :data:`VISP_FALLBACK_DIR`.
+    from_env : bool
+        Whether ``path`` comes from the environment variable.
+    """
+    value = os.environ.get(VISP_ENV_VAR, "")
+    if value:
+        return Path(value).expanduser(), True
+    return VISP_FALLBACK_DIR, False
+
+
 def dataset_path(name: str) -> Path:
     """Folder of a dataset, checking that its files are there.
+
+    The vendored datasets are looked for in :data:`DATASETS_DIR`, ViSP's where
+    :func:`visp_dir` says.
 
     Parameters
     ----------
@@ -64,24 +102,51 @@ def dataset_path(name: str) -> Path:
         Short name (``"visp"``, ``"moveit"``, ``"camodocal"``, ``"eth"``, ``"opencv"``) or
         folder name.
 
+    Returns
+    -------
+    Path
+        The dataset's folder.
+
     Raises
     ------
     FileNotFoundError
-        Naming the missing folder or file.
+        Naming the missing folder or file; for ViSP, also :data:`VISP_ENV_VAR` (and the path
+        it gives, when it is set).
     """
     folder = _folder_name(name)
-    path = DATASETS_DIR / folder
-    if not path.is_dir():
-        raise FileNotFoundError(f"dataset folder {folder!r} not found under {DATASETS_DIR} "
-                                "(the real datasets live in ../shared/datasets next to the repo)")
+    if folder == DATASET_FOLDERS["visp"]:
+        path, from_env = visp_dir()
+        place = f"{VISP_ENV_VAR}={path}" if from_env else f"the default {path} ({VISP_ENV_VAR} is not set)"
+        if not path.is_dir():
+            raise FileNotFoundError(f"{_VISP_NOT_VENDORED}; {place} is not a folder")
+    else:
+        place = None
+        path = DATASETS_DIR / folder
+        if not path.is_dir():
+            raise FileNotFoundError(f"dataset folder {folder!r} not found under {DATASETS_DIR} "
+                                    "(the repository carries it in tests/data)")
     missing = [f for f in _REQUIRED_FILES[folder] if not (path / f).is_file()]
     if missing:
-        raise FileNotFoundError(f"dataset folder {folder!r} is incomplete: missing {', '.join(missing)}")
+        problem = f"is incomplete: missing {', '.join(missing)}"
+        if place is None:
+            raise FileNotFoundError(f"dataset folder {folder!r} at {path} {problem}")
+        raise FileNotFoundError(f"{_VISP_NOT_VENDORED}; {place} {problem}")
     return path
 
 
 def require(name: str) -> Path:
-    """Return the dataset folder, or ``pytest.skip`` with a reason naming the missing folder."""
+    """Return the dataset folder, or ``pytest.skip`` with a reason naming the missing folder.
+
+    Parameters
+    ----------
+    name : str
+        As for :func:`dataset_path`.
+
+    Returns
+    -------
+    Path
+        The dataset's folder (the test is skipped instead when it is missing or incomplete).
+    """
     import pytest
 
     try:

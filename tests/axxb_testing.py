@@ -75,7 +75,7 @@ def relative_motions(scene, pairs="all"):
     return geo.se3_inverse(H[j]) @ H[i], C[j] @ geo.se3_inverse(C[i])
 
 
-#: The ETH recording's reference X (``../shared/datasets/ethz_robot_arm_real_streams``,
+#: The ETH recording's reference X (``tests/data/ethz_robot_arm_real_streams``,
 #: EXPECTED.txt): OpenCV's PARK at dt = -0.02 s on every 15th camera sample.
 ETH_REFERENCE = geo.make_transform(geo.so3_exp(np.array([-1.40779, 0.862169, -0.85129])),
                                    np.array([0.000519, -0.017717, 0.004897]))

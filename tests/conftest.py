@@ -24,7 +24,7 @@ FORBIDDEN_TOP_LEVEL = ("selection", "association")
 
 @pytest.fixture(scope="session")
 def eth_streams():
-    """The real ETH recording (``../shared/datasets/ethz_robot_arm_real_streams``) as the
+    """The real ETH recording (``tests/data/ethz_robot_arm_real_streams``) as the
     ``(hand, eye)`` PoseStreams named "hand" and "eye"; skips with the reason when absent.
 
     The hand stream is gripper2base at ~50 Hz, the eye stream **cam2target** at ~30 Hz

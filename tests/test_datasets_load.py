@@ -3,10 +3,13 @@
 Each dataset is loaded in OpenCV's conventions; cv2.calibrateHandEye (PARK) on it must
 reproduce the numbers of the folder's EXPECTED.txt, which validates both the parsing and
 the frame conventions (and, for the eye-to-hand sets, the base2gripper calling rule).
-Tests skip with a reason when ../shared/datasets is absent.
+The four permissively licensed datasets are vendored in tests/data; ViSP's (GPL) is read from
+$AXXB_VISP_DATASET or ../shared/datasets, and its tests skip with a reason naming the variable
+when it is absent.
 """
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -17,7 +20,8 @@ from scipy.spatial.transform import Rotation, Slerp
 
 # tests/ is on sys.path (pytest's default prepend import mode; tests/ is not a package).
 from axxb_datasets import (
-    DATASETS_DIR, dataset_path, load_camodocal, load_eth_streams, load_moveit, load_visp, require,
+    DATASET_FOLDERS, DATASETS_DIR, VISP_ENV_VAR, VISP_FALLBACK_DIR, dataset_path, load_camodocal, load_eth_streams,
+    load_moveit, load_visp, require, visp_dir,
 )
 
 
@@ -105,14 +109,94 @@ def _rvec(R):
 
 # ----------------------------------------------------------------------------- skipping
 
+VENDORED = [name for name in DATASET_FOLDERS if name != "visp"]
+
+
 def test_datasets_dir_is_relative_to_the_repo():
     here = Path(__file__).resolve()
-    assert DATASETS_DIR == here.parents[1].parent / "shared" / "datasets"
+    assert DATASETS_DIR == here.parent / "data"
+    assert VISP_ENV_VAR == "AXXB_VISP_DATASET"
+    assert VISP_FALLBACK_DIR == here.parents[1].parent / "shared" / "datasets" / "visp_2018_eye_in_hand"
+
+
+@pytest.mark.parametrize("name", VENDORED)
+def test_the_permissive_datasets_are_vendored_with_their_licence_notes(name):
+    folder = DATASETS_DIR / DATASET_FOLDERS[name]
+    # Not require(): the repository carries these, so their absence is a failure, not a skip.
+    assert dataset_path(name) == folder
+    for note in ("SOURCE.txt", "LICENSE-NOTE.txt", "FORMAT.txt", "EXPECTED.txt"):
+        assert (folder / note).is_file(), f"{folder.name} has no {note}"
+    source = (folder / "SOURCE.txt").read_text(encoding="utf-8")
+    licence = (folder / "LICENSE-NOTE.txt").read_text(encoding="utf-8")
+    spdx = re.search(r"Licen[cs]e: (\S+)", licence).group(1)
+    assert spdx in {"BSD-2-Clause", "BSD-3-Clause", "Apache-2.0"}
+    assert spdx in source  # the note agrees with the licence SOURCE.txt gives
+    holder = re.search(r"Copyright \(c\) [^)]*", source)
+    if holder:  # the note quotes SOURCE.txt's copyright line
+        assert holder.group(0) in " ".join(licence.split())
+    assert "unchanged" in licence
+    assert DATASET_FOLDERS[name] in (DATASETS_DIR / "README.md").read_text(encoding="utf-8")
+
+
+def test_the_gpl_dataset_is_not_vendored():
+    assert not (DATASETS_DIR / DATASET_FOLDERS["visp"]).exists()
+    assert not list(DATASETS_DIR.rglob("pose_fPe_*.yaml")), "ViSP's files (GPL-2.0-or-later) in tests/data"
+    assert VISP_ENV_VAR in (DATASETS_DIR / "README.md").read_text(encoding="utf-8")
+
+
+def test_visp_folder_comes_from_the_environment_variable_first(monkeypatch, tmp_path):
+    monkeypatch.delenv(VISP_ENV_VAR, raising=False)
+    assert visp_dir() == (VISP_FALLBACK_DIR, False)
+    monkeypatch.setenv(VISP_ENV_VAR, "")  # empty counts as unset
+    assert visp_dir() == (VISP_FALLBACK_DIR, False)
+    monkeypatch.setenv(VISP_ENV_VAR, str(tmp_path / "visp"))
+    assert visp_dir() == (tmp_path / "visp", True)
+
+
+def test_visp_absent_skips_naming_the_environment_variable(monkeypatch, tmp_path):
+    missing = tmp_path / "nonexistent"
+    monkeypatch.setenv(VISP_ENV_VAR, str(missing))
+    # A set variable wins over the fallback folder, whether or not that one exists.
+    with pytest.raises(pytest.skip.Exception) as info:
+        require("visp")
+    reason = str(info.value)
+    assert "GPL-2.0-or-later" in reason and "not part of the repository" in reason
+    assert f"set {VISP_ENV_VAR} to its folder" in reason
+    assert f"{VISP_ENV_VAR}={missing}" in reason
+    with pytest.raises(FileNotFoundError, match=VISP_ENV_VAR):
+        load_visp()
+
+
+def test_visp_incomplete_folder_names_the_missing_file_and_the_variable(monkeypatch, tmp_path):
+    monkeypatch.setenv(VISP_ENV_VAR, str(tmp_path))
+    (tmp_path / "pose_fPe_1.yaml").write_text("")
+    with pytest.raises(FileNotFoundError) as info:
+        dataset_path("visp")
+    assert VISP_ENV_VAR in str(info.value) and "pose_cPo_1.yaml" in str(info.value)
+    assert "pose_fPe_1.yaml" not in str(info.value)
+
+
+def test_visp_read_from_the_environment_variable(monkeypatch, tmp_path):
+    source = require("visp")
+    G0, C0, _ = load_visp()
+    copy = tmp_path / "elsewhere"
+    copy.mkdir()
+    for f in source.glob("pose_*.yaml"):
+        (copy / f.name).write_bytes(f.read_bytes())
+    monkeypatch.setenv(VISP_ENV_VAR, str(copy))
+    assert dataset_path("visp") == copy
+    G, C, _ = load_visp()
+    np.testing.assert_array_equal(G, G0)
+    np.testing.assert_array_equal(C, C0)
+    (copy / "pose_cPo_8.yaml").unlink()  # the copy is what is read, not the original
+    with pytest.raises(FileNotFoundError, match="pose_cPo_8.yaml"):
+        load_visp()
 
 
 def test_missing_dataset_raises_file_not_found_naming_the_folder(monkeypatch, tmp_path):
     ds_module = sys.modules[load_visp.__module__]   # the module the loaders live in
     monkeypatch.setattr(ds_module, "DATASETS_DIR", tmp_path)
+    monkeypatch.setenv(VISP_ENV_VAR, str(tmp_path / DATASET_FOLDERS["visp"]))
     for name, folder in ds_module.DATASET_FOLDERS.items():
         with pytest.raises(FileNotFoundError, match=folder):
             ds_module.dataset_path(name)

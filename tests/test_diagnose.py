@@ -1,8 +1,9 @@
 """axxb_cv.selection.diagnose (what motions can and cannot determine) and calibrate_hand_eye(select=...).
 
 Synthetic cases with a known answer (parallel axes, planar motion, a spindle, pure translations,
-small rotations, an outlier pose, a unit mix-up, shuffled pairs), then the four real datasets
-of ../shared/datasets (skipped when absent; run with ``-s`` to see the reports).
+small rotations, an outlier pose, a unit mix-up, shuffled pairs), then four real datasets:
+MoveIt's, camodocal's and ETH's from tests/data, ViSP's from $AXXB_VISP_DATASET or
+../shared/datasets (skipped when absent; run with ``-s`` to see the reports).
 """
 from __future__ import annotations
 

@@ -207,3 +207,29 @@ def test_the_facade_returns_cv2s_answer_while_it_warns(method, scale):
         # Andreff's and Daniilidis' are unit-normalised: theirs are not cv2's on bad units.
         np.testing.assert_allclose(R, R_cv, atol=1e-6)
         np.testing.assert_allclose(t, t_cv, rtol=1e-6, atol=1e-6 * scale)
+
+
+# ---------------------------------------------------------------------------- the commands
+@pytest.mark.parametrize("mistake", ["camera_in_mm", "shuffled", None])
+def test_python_m_axxb_cv_prints_each_diagnostic_once(mistake, tmp_path, capsys):
+    import json
+
+    from axxb_cv.__main__ import main
+
+    G, C = _scene(1005)
+    rR, rt, cR, ct = _arguments(mistake, G, C, 1005)
+    path = tmp_path / "recording.json"
+    path.write_text(json.dumps({
+        "T_gripper2base": geo.make_transform(Rotation.from_rotvec(rR).as_matrix(), rt).tolist(),
+        "T_target2cam": geo.make_transform(Rotation.from_rotvec(cR).as_matrix(), ct).tolist()}))
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        assert main([str(path), "--method", "park"]) == 0
+    out, err = capsys.readouterr()
+    lines = [line for line in (out + err).splitlines() if line.startswith("warning:")]
+    assert not [w for w in record if issubclass(w.category, HandEyeWarning)]   # printed, not also warned
+    if mistake is None:
+        assert lines == []
+    else:
+        expected = EXPECTED[mistake][0]
+        assert len([line for line in lines if expected in line]) == 1, lines

@@ -6,7 +6,7 @@ Which OpenCV TEST each test here ports:
   ``.regression_eye_to_hand`` (100 synthetic trials of 10 poses, with and without noise): ported
   in ``tests/test_opencv_parity.py``, not repeated here.
 * ``Calib3d_CalibrateHandEye.regression_17986`` (the real recording of
-  ``../shared/datasets/opencv_robot_world_hand_eye``, base2gripper passed as gripper2base, all
+  ``tests/data/opencv_robot_world_hand_eye``, base2gripper passed as gripper2base, all
   five methods, outputs finite): :func:`test_regression_17986_outputs_are_finite`, OpenCV's
   own check; then, on the same recording with the right inputs (gripper2base), what a drop-in
   must give: :func:`test_recording_is_what_format_txt_says`,
@@ -29,11 +29,11 @@ OpenCV's own bound (cv2's right answers are 0.24 to 0.63 deg off); translation w
 OpenCV's 50 mm is not met by cv2's own right Daniilidis answer either (given the data in
 metres, which EXPECTED.txt calls right, cv2's Daniilidis is 51.4 mm off; measured).
 
-The recording is read from ``../shared/datasets`` and the tests skip, with the reason, when it
-is absent.  Every method runs once per module (cached); the slowest, convex_kronecker on all
-3828 pairs, takes 2.4 to 2.8 s (measured), so all pairs are used for every method (with
-consecutive pairs convex_kronecker takes 0.04 s but is 335 mm off: not a substitute).  The whole
-file runs in about 7 s.
+The recording is read from ``tests/data`` (the repository carries it); the tests skip, with
+the reason, when it is absent.  Every method runs once per module (cached); the slowest,
+convex_kronecker on all 3828 pairs, takes 2.4 to 2.8 s (measured), so all pairs are used for
+every method (with consecutive pairs convex_kronecker takes 0.04 s but is 335 mm off: not a
+substitute).  The whole file runs in about 7 s.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Real robot data from other projects (../shared/datasets; skipped with a reason when absent).
+"""Real robot data from other projects (tests/data; ViSP's from $AXXB_VISP_DATASET, skipped when absent).
 
 Acceptance bands come from each folder's EXPECTED.txt: ViSP eye-in-hand within 0.35 deg and
 2 mm of ViSP's published eMc (reference 2) for Tsai, Park, Horaud and Daniilidis; MoveIt

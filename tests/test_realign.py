@@ -1,7 +1,7 @@
 """Pairing asynchronous streams, calibrating on the pairs, and the batch cross-check.
 
 Synthetic sessions (``axxb_cv.synthetic.simulate_streams``) have a known offset and X; the real ETH
-recording (``../shared/datasets/ethz_robot_arm_real_streams``, eye stream stored as
+recording (``tests/data/ethz_robot_arm_real_streams``, eye stream stored as
 cam2target) is checked against EXPECTED.txt: the offset of best consistency near -0.02 s
 and Park's X at dt = -0.02 s within 0.5 deg and 5 mm.
 """

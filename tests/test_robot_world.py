@@ -6,7 +6,7 @@
 What OpenCV tests (modules/calib3d/test/test_calibration_hand_eye.cpp) and what is ported here:
 
 * ``Calib3d_CalibrateRobotWorldHandEye.regression``: the real recording of
-  ``../shared/datasets/opencv_robot_world_hand_eye`` (world2cam rotations passed as rotation
+  ``tests/data/opencv_robot_world_hand_eye`` (world2cam rotations passed as rotation
   vectors), Shah and Li, X and Z within 1 deg and 50 mm of Tabb's reference:
   :func:`test_real_recording_within_opencv_bounds`, for all four methods; the tests skip, with
   the reason, when the folder is absent.

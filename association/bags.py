@@ -50,6 +50,13 @@ the bag, the topic or frame and, for a name not found, the nearest ones: a missi
 topic or frame, frames in separate tf trees (naming both trees), a message type that is
 not a pose, an empty topic, a truncated or corrupt bag.
 
+Messages that say which argument to pass name :func:`read_bag_stream`'s keywords
+(``pass one as topic=``, ``use_receive_time=True``): the message is a :class:`BagText`, a
+``str`` in that spelling.  ``axxb-realign`` reports the same error with its own flags for
+the input concerned (``pass one as --eye-topic``, ``--receive-time``) through
+:func:`with_flags`; :data:`BAG_FLAGS` is the one table of those flags, from which the
+command's parser takes them too.
+
 Reading bags needs the ``rosbags`` package (pure Python), the ``[ros]`` extra; it is
 imported on first use.
 """
@@ -59,6 +66,7 @@ import contextlib
 import difflib
 import functools
 import os
+import shlex
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,10 +81,10 @@ from axxb_cv.streams import PoseStream
 from . import _rosmsg
 from .io import (QUATERNION_NORM_WARNING, PoseFileError, PoseFileWarning, _same_poses,
                  disorder_message, duplicate_message, order_stamps, too_late_rule)
-from .options import FLAGS, hint, hinted
 
-__all__ = ["BagError", "BagWarning", "BagSummary", "TopicSummary", "FrameSummary", "read_bag_stream",
-           "list_bag", "is_bag", "POSE_TYPES", "TF_TYPES", "TF_TOPICS", "BAG_SUFFIXES"]
+__all__ = ["BagError", "BagWarning", "BagSummary", "TopicSummary", "FrameSummary", "BagText", "read_bag_stream",
+           "list_bag", "is_bag", "with_flags", "bag_flag", "POSE_TYPES", "TF_TYPES", "TF_TOPICS", "BAG_SUFFIXES",
+           "BAG_FLAGS"]
 
 #: Message types read as pose streams by ``topic=``.
 POSE_TYPES = tuple(_rosmsg.POSE_LAYOUTS)
@@ -120,13 +128,162 @@ class BagWarning(PoseFileWarning):
 
 
 # ----------------------------------------------------------------------------------
-# messages that name options
+# messages that name arguments
 # ----------------------------------------------------------------------------------
-def _option(name, value):
-    """``name=value`` in a message: a flag hint once the command line has one for ``name``."""
-    if name in FLAGS:
-        return hint(name, value)
-    return f"{name}={value!r}"
+#: The arguments of :func:`read_bag_stream` that ``axxb-realign`` sets, and its flags for
+#: them; ``{stream}`` stands for ``hand`` or ``eye``, the input the command reads the stream
+#: for.  The command's parser takes its bag flags from here (:func:`bag_flag`), and
+#: :func:`with_flags` renders this module's messages with them.
+BAG_FLAGS = {"topic": "--{stream}-topic", "frames": "--{stream}-frames", "use_receive_time": "--receive-time"}
+_STREAMS = ("hand", "eye")
+
+
+def bag_flag(keyword: str, stream: str) -> str:
+    """The ``axxb-realign`` flag that sets the argument ``keyword`` of :func:`read_bag_stream`.
+
+    Parameters
+    ----------
+    keyword : str
+        A key of :data:`BAG_FLAGS` (``"topic"``, ``"frames"``, ``"use_receive_time"``).
+    stream : {"hand", "eye"}
+        The input the flag is for (``--receive-time`` is one flag for both).
+
+    Returns
+    -------
+    str
+        ``bag_flag("topic", "eye")`` is ``"--eye-topic"``.
+    """
+    if stream not in _STREAMS:
+        raise ValueError(f"stream={stream!r}; expected 'hand' or 'eye'")
+    return BAG_FLAGS[keyword].format(stream=stream)
+
+
+@dataclass(frozen=True)
+class _Arg:
+    """An argument of :func:`read_bag_stream` inside a message.
+
+    ``library`` is how a Python caller writes it (``topic='/pose'``, ``frames=(parent,
+    child)``); on the command line it is the flag of ``name`` followed by ``cli_value``
+    (``--eye-topic /pose``, ``--eye-frames PARENT,CHILD``), or the flag alone.
+    """
+
+    name: str
+    library: str
+    cli_value: str = ""
+
+    def render(self, stream):
+        if stream is None:
+            return self.library
+        flag = bag_flag(self.name, stream)
+        return f"{flag} {self.cli_value}" if self.cli_value else flag
+
+
+@dataclass(frozen=True)
+class _Either:
+    """Text that differs between the two readers: ``library`` and ``cli`` are tuples of parts."""
+
+    library: tuple
+    cli: tuple
+
+    def render(self, stream):
+        return _render(self.library if stream is None else self.cli, stream)
+
+
+def _render(parts, stream):
+    return "".join(p if isinstance(p, str) else p.render(stream) for p in parts)
+
+
+def _flat(parts):
+    for p in parts:
+        if isinstance(p, BagText):
+            yield from p.parts
+        elif isinstance(p, (_Arg, _Either)):
+            yield p
+        else:
+            yield str(p)
+
+
+class BagText(str):
+    """A message that names arguments of :func:`read_bag_stream`.
+
+    It is a ``str`` in the library's spelling (``pass one as topic=``), so Python code that
+    prints or matches it sees the keywords; :meth:`flags` gives the same message with the
+    flags ``axxb-realign`` has for one of its inputs (``pass one as --eye-topic``).
+    """
+
+    parts: tuple
+
+    def __new__(cls, *parts):
+        flat = tuple(_flat(parts))
+        obj = super().__new__(cls, _render(flat, None))
+        obj.parts = flat
+        return obj
+
+    def flags(self, stream: str) -> str:
+        """The message with the flags of the input ``stream`` (``"hand"`` or ``"eye"``)."""
+        if stream not in _STREAMS:
+            raise ValueError(f"stream={stream!r}; expected 'hand' or 'eye'")
+        return _render(self.parts, stream)
+
+    def __reduce__(self):
+        return (_bag_text, (self.parts,))
+
+
+def _bag_text(parts):
+    return BagText(*parts)
+
+
+def _topic_arg(topic=None):
+    return _Arg("topic", "topic=" if topic is None else f"topic={topic!r}", "" if topic is None else str(topic))
+
+
+def _frames_arg(frames=None):
+    if frames is None:
+        return _Arg("frames", "frames=(parent, child)", "PARENT,CHILD")
+    names = frames if isinstance(frames, (tuple, list)) and all(isinstance(f, str) for f in frames) else None
+    return _Arg("frames", f"frames={frames!r}", ",".join(names) if names is not None else str(frames))
+
+
+_RECEIVE_TIME = _Arg("use_receive_time", "use_receive_time=True")
+# The command has no flag for tf_topics: it reads the default ones.
+_TF_TOPICS_ARG = _Either(("pass tf_topics=",),
+                         (f"axxb-realign reads {' and '.join(TF_TOPICS)} only (read_bag_stream's tf_topics= "
+                          "reads others)",))
+
+
+def _listed(path):
+    """Where to find the names to pass: :func:`list_bag`, or ``axxb-realign --list``."""
+    what = "lists the bag's topics and tf frames"
+    return _Either((f" (list_bag({os.fspath(path)!r}) {what})",),
+                   (f" (axxb-realign --list {shlex.quote(os.fspath(path))} {what})",))
+
+
+def with_flags(error: Exception, stream: str) -> Exception:
+    """``error`` as ``axxb-realign`` reports it for its input ``stream``: flags, not keywords.
+
+    Parameters
+    ----------
+    error : Exception
+        Raised by :func:`read_bag_stream` (a :class:`BagError`, or an
+        :class:`~axxb_cv.errors.InvalidInputError` for malformed arguments).
+    stream : {"hand", "eye"}
+        The input the stream was read for.
+
+    Returns
+    -------
+    Exception
+        An exception of the same kind whose message names the flags (``--eye-topic``,
+        ``--hand-frames PARENT,CHILD``, ``--receive-time``) where ``error``'s names the
+        keywords (``topic=``, ``frames=(parent, child)``, ``use_receive_time=True``); an
+        error whose message names none is returned as it is.
+    """
+    if isinstance(error, BagError):
+        if not isinstance(error.rule, BagText):
+            return error
+        return BagError(error.path, error.rule.flags(stream), topic=error.topic, frame=error.frame)
+    if len(error.args) == 1 and isinstance(error.args[0], BagText):
+        return InvalidInputError(error.args[0].flags(stream))
+    return error
 
 
 def _nearest(word, names, n=3):
@@ -281,11 +438,11 @@ def _in_order(path, where, t, positions, q, keys, use_receive_time):
                        + too_late_rule(float(t[k]), float(t[lead]), f"message {lead}", float(t[lead] - t[k]), so.period),
                        **keys)
     if len(so.keep) < 2:
-        unset = "" if use_receive_time else hinted(
-            " (a publisher that leaves header.stamp unset? pass ", _option("use_receive_time", True),
+        unset = () if use_receive_time else (
+            " (a publisher that leaves header.stamp unset? pass ", _RECEIVE_TIME,
             " to use the times the recorder received the messages)")
-        raise BagError(path, hinted(f"{where}: all {len(t)} messages have the stamp {float(t[0])!r}; a stream needs "
-                                    "at least 2 distinct times", unset), **keys)
+        raise BagError(path, BagText(f"{where}: all {len(t)} messages have the stamp {float(t[0])!r}; a stream needs "
+                                     "at least 2 distinct times", *unset), **keys)
     if so.late.size:
         warnings.warn(f"{path}: {where}: {disorder_message(so)}", BagWarning, stacklevel=4)
     if so.duplicates.size:
@@ -307,10 +464,13 @@ def _pose_topic(bag, topic):
     if topic is None:
         if len(poses) == 1:
             return poses[0]
-        what = (f"the bag has {len(poses)} pose topics ({_listing(poses)}): pass one as topic="
-                if poses else f"the bag has no pose topic ({_TYPE_NAMES})")
-        tf = " or frames=(parent, child) to read tf" if tfs else ""
-        raise BagError(bag.path, f"which stream? {what}{tf}")
+        if poses:
+            what = (f"the bag has {len(poses)} pose topics ({_listing(poses)}): pass one as ", _topic_arg())
+            tf = (" or ", _frames_arg(), " to read tf") if tfs else ()
+        else:
+            what = (f"the bag has no pose topic ({_TYPE_NAMES})",)
+            tf = ("; pass ", _frames_arg(), " to read tf") if tfs else ()
+        raise BagError(bag.path, BagText("which stream? ", *what, *tf, _listed(bag.path)))
     if topic not in topics:
         # "camera/pose" for "/camera/pose", and back: one slash is no reason to refuse.
         other = "/" + topic if not topic.startswith("/") else topic.lstrip("/")
@@ -323,17 +483,19 @@ def _pose_topic(bag, topic):
                                      + f"; its topics are {_listing(sorted(topics))}", topic=topic)
     info = topics[topic]
     if info.msgtype in TF_TYPES:
-        raise BagError(bag.path, f"topic {topic!r} holds tf ({info.msgtype}); pass frames=(parent, child) to read "
-                                 "the transform between two of its frames", topic=topic)
+        raise BagError(bag.path, BagText(f"topic {topic!r} holds tf ({info.msgtype}); pass ", _frames_arg(),
+                                         " to read the transform between two of its frames", _listed(bag.path)),
+                       topic=topic)
     if info.msgtype is None:
         types = sorted({c.msgtype for c in info.connections})
         raise BagError(bag.path, f"topic {topic!r} carries messages of several types ({', '.join(types)}); "
                                  "a stream needs one", topic=topic)
     if info.msgtype not in POSE_TYPES:
         near = [n for n in poses if n != topic]
-        raise BagError(bag.path, f"topic {topic!r} has the type {info.msgtype}, which holds no pose; readable types "
-                                 f"are {_TYPE_NAMES}, and tf with frames=(parent, child)"
-                                 + (f"; the bag's pose topics are {_listing(near)}" if near else ""), topic=topic)
+        raise BagError(bag.path, BagText(f"topic {topic!r} has the type {info.msgtype}, which holds no pose; readable "
+                                         f"types are {_TYPE_NAMES}, and tf with ", _frames_arg(),
+                                         f"; the bag's pose topics are {_listing(near)}" if near else ""),
+                       topic=topic)
     if info.msgcount == 0:
         raise BagError(bag.path, f"topic {topic!r} ({info.msgtype}) has no messages", topic=topic)
     return topic
@@ -470,9 +632,10 @@ def _tf_topics(bag, tf_topics):
     tf_like = sorted(n for n, info in topics.items() if info.msgtype in TF_TYPES)
     if not present:
         other = [t for t in tf_like if t not in tf_topics]
-        raise BagError(bag.path, f"no tf topic {_listing(tf_topics)} in the bag"
-                                 + (f"; its tf topics are {_listing(other)}: pass tf_topics=" if other else
-                                    f"; its topics are {_listing(sorted(topics))}"), topic=tf_topics[0])
+        raise BagError(bag.path, BagText(f"no tf topic {_listing(tf_topics)} in the bag",
+                                         *((f"; its tf topics are {_listing(other)}: ", _TF_TOPICS_ARG) if other else
+                                           (f"; its topics are {_listing(sorted(topics))}",))),
+                       topic=tf_topics[0])
     for t in present:
         if topics[t].msgtype not in TF_TYPES:
             raise BagError(bag.path, f"topic {t!r} has the type {topics[t].msgtype}; tf topics hold "
@@ -511,9 +674,9 @@ def _read_tree(bag, tf_topics, decode=True):
 
 def _frame_error(tree, frame, role):
     near = _nearest(frame, tree.frames)
-    return BagError(tree.path, f"no frame {frame!r} ({role}) in the tf tree"
-                               + (f"; nearest: {_listing(near)}" if near else "")
-                               + f"; its frames are {_listing(sorted(tree.frames))}", frame=frame)
+    return BagError(tree.path, BagText(f"no frame {frame!r} (", role, ") in the tf tree",
+                                       f"; nearest: {_listing(near)}" if near else "",
+                                       f"; its frames are {_listing(sorted(tree.frames))}"), frame=frame)
 
 
 def _tree_text(tree, root):
@@ -548,16 +711,18 @@ def _read_tf_stream(bag, frames, stamps_from, use_receive_time, tf_topics, max_g
     try:
         a, b = frames if not isinstance(frames, str) else ()  # a string is no pair, even of 2 characters
     except (TypeError, ValueError):
-        raise InvalidInputError(f"frames={frames!r}; expected (parent, child): two tf frame names") from None
+        raise InvalidInputError(_not_two_frames(frames)) from None
     if not (isinstance(a, str) and isinstance(b, str) and a.strip("/") and b.strip("/")):
-        raise InvalidInputError(f"frames={frames!r}; expected (parent, child): two tf frame names")
+        raise InvalidInputError(_not_two_frames(frames))
     a, b = a.lstrip("/"), b.lstrip("/")
     if a == b:
-        raise InvalidInputError(f"frames={frames!r} names one frame twice; the transform of a frame to itself is "
-                                "the identity")
+        raise InvalidInputError(BagText(_frames_arg(frames), " names one frame twice; the transform of a frame to "
+                                        "itself is the identity"))
     present = _tf_topics(bag, tuple(tf_topics))
     tree = _read_tree(bag, present, decode=decode)
-    for frame, role in ((a, "the parent, frames[0]"), (b, "the child, frames[1]")):
+    flag = _Arg("frames", "frames")
+    for frame, role in ((a, _Either(("the parent, frames[0]",), ("the parent, the first name of ", flag))),
+                        (b, _Either(("the child, frames[1]",), ("the child, the second name of ", flag)))):
         if frame not in tree.frames:
             raise _frame_error(tree, frame, role)
     up_a, up_b = tree.up(a), tree.up(b)
@@ -615,6 +780,11 @@ def _read_tf_stream(bag, frames, stamps_from, use_receive_time, tf_topics, max_g
         name = f"{os.path.basename(os.fspath(bag.path))} tf {a} -> {b}"
     # Products of exact rotations are rotations to rounding: validated (and projected) as any input.
     return PoseStream(t, T, max_gap=max_gap, name=name)
+
+
+def _not_two_frames(frames):
+    return BagText(_frames_arg(frames), "; expected ", _Either(("(parent, child)",), ("PARENT,CHILD",)),
+                   ": two tf frame names")
 
 
 def _chain_text(chain_a, chain_b, common):
@@ -688,7 +858,8 @@ def read_bag_stream(path, *, topic: str | None = None, frames=None, stamps_from:
         norm normalised, a static link published with different values.
     """
     if topic is not None and frames is not None:
-        raise InvalidInputError(f"topic={topic!r} and frames={frames!r}: pass one (a pose topic, or two tf frames)")
+        raise InvalidInputError(BagText(_topic_arg(topic), " and ", _frames_arg(frames),
+                                        ": pass one (a pose topic, or two tf frames)"))
     if stamps_from is not None and frames is None:
         raise InvalidInputError("stamps_from chooses a tf link; it needs frames=(parent, child)")
     if isinstance(tf_topics, str):
@@ -792,13 +963,30 @@ class BagSummary:
         return tuple(t.name for t in self.topics if t.reads_as == "pose" and t.count)
 
     def __str__(self) -> str:
+        return self.text()
+
+    def text(self, flags: bool = False) -> str:
+        """The tables of ``str()``; with ``flags`` the "read as" column names ``axxb-realign``'s flags.
+
+        Parameters
+        ----------
+        flags : bool, default False
+            False: how :func:`read_bag_stream` reads a topic (``topic='/pose'``,
+            ``frames=(parent, child)``); True: the flags of the command
+            (``--hand-topic|--eye-topic /pose``), and a closing line on how to pass them.
+
+        Returns
+        -------
+        str
+        """
         out = [f"{self.path}: {self.kind} bag, {self.message_count:,} messages over {self.duration:.2f} s"
                + (f" (record times {self.start:.3f} to {self.end:.3f} s)" if self.start is not None else "")]
         if self.topics:
             rows = [("topic", "type", "messages", "rate", "read as")]
             for t in self.topics:
                 rate = "-" if t.rate_hz is None else f"{'' if t.exact_rate else '~'}{t.rate_hz:.4g} Hz"
-                how = {"pose": f"topic={t.name!r}", "tf": "frames=(parent, child)"}.get(t.reads_as, "")
+                how = {"pose": _read_as("topic", t.name, f"topic={t.name!r}", flags),
+                       "tf": _read_as("frames", "PARENT,CHILD", "frames=(parent, child)", flags)}.get(t.reads_as, "")
                 how = how if t.count else ""
                 rows.append((t.name, t.msgtype, f"{t.count:,}", rate, how))
             out += [""] + _table(rows, right=(2, 3))
@@ -812,7 +1000,22 @@ class BagSummary:
                     rate = "static" if f.static else ("-" if f.rate_hz is None else f"{f.rate_hz:.4g} Hz")
                     rows.append(("  " * f.depth + f.frame, f.parent, f.topic, f"{f.count:,}", rate))
             out += [""] + _table(rows, right=(3, 4))
+        if flags and (self.pose_topics or self.frames):
+            ways = [(keyword, value) for keyword, value, present in (("topic", "TOPIC", self.pose_topics),
+                                                                     ("frames", "PARENT,CHILD", self.frames))
+                    if present]
+            each = [" | ".join(f"{bag_flag(keyword, stream)} {value}" for keyword, value in ways)
+                    for stream in _STREAMS]
+            streams = " ".join(f"({e})" if len(ways) > 1 else e for e in each)
+            out += ["", f"both streams from this bag: axxb-realign {shlex.quote(self.path)} {streams}"]
         return "\n".join(out)
+
+
+def _read_as(keyword, value, library, flags):
+    """The "read as" cell: ``library``, or the hand and eye flags of ``keyword`` and ``value``."""
+    if not flags:
+        return library
+    return f"{bag_flag(keyword, 'hand')}|{bag_flag(keyword, 'eye')} {value}"
 
 
 def _root_of(frame_summary, frames):

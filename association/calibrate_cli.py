@@ -73,7 +73,7 @@ stdout
 
 Exit codes
 ----------
-Those of ``axxb-realign`` (:mod:`axxb_cv.__main__`): 0 success; 1 the calibration failed
+Those of ``axxb-realign`` (:mod:`axxb_cv.exit_codes`): 0 success; 1 the calibration failed
 (:class:`axxb_cv.errors.DegenerateMotionError`: fewer than 3 usable views, motions that
 cannot determine X, views that carry no timing for ``--time-offset auto``) or the outputs
 could not be written; 2 bad input: a command-line error,
@@ -95,7 +95,7 @@ import warnings
 import numpy as np
 
 from axxb_cv import geometry as geo
-from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_OK
+from axxb_cv.exit_codes import EXIT_BAD_INPUT, EXIT_OK
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
 # The atomic staging, the JSON cleaning and the --plot extension check are axxb-realign's.

@@ -12,13 +12,19 @@ Usage::
                  [--receive-time]
                  [-o aligned.csv] [--json result.json] [--plot figure.png|.pdf|.svg|...]
                  [--strict] [--progress | --no-progress]
-    axxb-realign --list BAG
+    axxb-realign BAG --hand-topic T|--hand-frames P,C --eye-topic T|--eye-frames P,C [options]
+    axxb-realign --list BAG   (or: axxb-realign BAG --list)
     axxb-realign --batch MANIFEST [--output-dir DIR] [--scheduler tcp://host:8786] [--workers N]
 
 ``HAND`` and ``EYE`` are pose files (CSV or TUM) or ROS bags (ROS 1 ``.bag``, ROS 2 sqlite3 or
 mcap; the ``[ros]`` extra): a bag's pose topic (``--hand-topic``) or the transform between two
-tf frames (``--hand-frames base_link,tool0``), header stamps unless ``--receive-time``; one
-bag may serve both.  ``--list BAG`` prints a bag's topics and tf frames.  ``--batch`` runs a
+tf frames (``--hand-frames base_link,tool0``), header stamps unless ``--receive-time``.  One
+bag that holds both streams is named once (``axxb-realign rec.bag --hand-frames
+base_link,tool0 --eye-topic /camera/pose``; ``rec.bag rec.bag ...`` means the same), and its
+two streams must then be told apart by those flags.  ``--list BAG`` (or ``BAG --list``) prints
+a bag's topics and tf frames, with the flags that read them.  Bag errors name these flags,
+not :func:`axxb_cv.association.read_bag_stream`'s keywords
+(:func:`axxb_cv.association.bags.with_flags`).  ``--batch`` runs a
 fleet of recordings (:mod:`axxb_cv.association.fleet`; ``axxb-realign --batch --help``).
 
 ``HAND`` holds gripper2base on the robot's clock, ``EYE`` the sensor's poses on its own
@@ -34,16 +40,32 @@ Time units
 ``--time-scale S`` gives the seconds per unit of both files' time column (``1e-9`` for
 nanoseconds); ``--hand-time-scale`` and ``--eye-time-scale`` override it for one file (a
 robot logging nanoseconds and a camera logging seconds: ``--hand-time-scale 1e-9``).
-Before pairing, the streams are checked (:mod:`axxb_cv.association.checks`): stamps that
-look like Unix epoch time in another unit than the other file's, or a rate no pose stream
-has (1e-7 Hz is a nanosecond file read as seconds), give a warning naming the flag to add.
+Without them, each file's unit is read off its stamps
+(:func:`axxb_cv.association.io.guess_time_unit`: the size of Unix epoch stamps names the
+unit, and so does the median spacing of a pose stream at 2-2000 Hz): stamps in
+milliseconds, microseconds or nanoseconds are converted with one warning that names the
+unit, the factor and the flag that sets it (``--time-scale`` when both files are converted
+alike, the file's own flag otherwise), and a file whose unit cannot be told (a spacing of
+0.5 is 2 Hz in seconds or 2 kHz in milliseconds) is bad input, exit 2, with the flag to add.
+A flag given is used as it is, without a warning.  Before pairing, the streams are checked
+(:mod:`axxb_cv.association.checks`): stamps that look like Unix epoch time in another unit
+than the other file's, or a rate no pose stream has, give a warning naming the flag to add.
+
+Quaternion order
+----------------
+Files hold ``qx, qy, qz, qw``.  A file written scalar-first (``qw, qx, qy, qz``) without a
+header naming its columns gives a wrong X that the cross-check does not confirm; only
+then (the cost of the check is paid by a failed fit alone), each file re-read scalar-first
+is scored by the time offset's motion invariants, and an order that scores clearly better
+is calibrated: when the cross-check then agrees, a ``WARNING:`` line says so and names the
+``--columns`` value that reads the file (``--eye-columns 0,1,2,3,5,6,7,4``).
 
 Swapped files
 -------------
 ``axxb-realign EYE HAND`` is a consistent problem: it has an exact X, small residuals and a
 cross-check that agrees, but that X is not the hand-eye transform.  Robots log their pose
 at 100-1000 Hz and cameras at 15-60 Hz, so when HAND is more than 1.5 times slower than EYE
-a line starting ``WARNING: `` on stderr (and stdout) says the files are probably swapped;
+a line starting ``WARNING: `` on stderr says the files are probably swapped;
 the warning is also in the JSON's ``warnings``.  The summary gives both rates.
 
 Method
@@ -119,7 +141,8 @@ Exit codes
 ----------
 0
     Success, including a cross-check that **disagrees**: that is a result, reported by a
-    line starting ``WARNING: cross-check DISAGREES`` on stdout and on stderr, and by
+    line starting ``WARNING: cross-check DISAGREES`` on stderr (printed once: the summary on
+    stdout gives the figures, ``cross-check  DISAGREES: ...``, not the warning again), and by
     ``crosscheck.agree = false`` in the JSON.  With ``--strict`` it is exit 1 instead.
 1
     The calibration failed (:class:`axxb_cv.errors.HandEyeError` other than bad input, e.g.
@@ -133,7 +156,7 @@ Exit codes
     :class:`axxb_cv.errors.InvalidInputError` (streams that do not overlap within
     ``--max-offset``, ...).
 
-The rule is the one of ``python -m axxb_cv`` (:mod:`axxb_cv.__main__`).  Messages name
+The rule is the one of ``python -m axxb_cv`` (:mod:`axxb_cv.exit_codes`).  Messages name
 flags, not the library's keywords (``--eye-convention cam2target``, not
 ``eye_convention='cam2target'``): both spellings come from one table,
 :data:`axxb_cv.association.options.FLAGS`.
@@ -150,32 +173,34 @@ import contextlib
 import json
 import math
 import os
+import shlex
 import sys
 import warnings
 
 import numpy as np
 
 from axxb_cv import geometry as geo
-from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
+from axxb_cv.exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 from axxb_cv.errors import HandEyeError, InvalidInputError
 from axxb_cv.optional_dependencies import require_extra
 
 from .checks import stream_warnings
 from .crosscheck import crosscheck
-from .bags import is_bag, list_bag, read_bag_stream
+from .bags import BAG_FLAGS, bag_flag, is_bag, list_bag, read_bag_stream, with_flags
 from .io import FORMATS, PoseFileError, _current_umask, _publish, _temp_file_beside, read_poses, write_poses
-from .options import FLAGS, STREAM_FLAGS, cli_text, hinted, message_of
+from .io import TimeUnitWarning, _unit_name, column_order
+from .options import FLAGS, STREAM_FLAGS, cli_text, format_value, hint, hinted, message_of
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
 
 from .realign import DEFAULT_MAX_PAIRS, realign
-from .time_offset import WARNING_KINDS
+from .time_offset import CHANNELS, WARNING_KINDS, estimate_time_offset
 
 __all__ = ["main", "build_parser", "aligned_paths", "time_scales", "plot_formats", "DEFAULT_METHOD",
            "DEFAULT_SCALE_METHOD",
            "EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
 
 PROG = "axxb-realign"
-# EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT (0, 1, 2) come from axxb_cv.__main__: one rule for
+# EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT (0, 1, 2) come from axxb_cv.exit_codes: one rule for
 # both commands.
 #: The default ``--method`` (the module notes say why).
 DEFAULT_METHOD = "park"
@@ -185,7 +210,12 @@ DEFAULT_SCALE_METHOD = "andreff"
 _CHECK_KINDS = ("time_unit", "swapped_streams")
 # Warnings of these kinds also get a line of their own, like the cross-check's: they mean
 # the answer printed above is probably wrong.
-_LOUD_KINDS = ("swapped_streams",)
+_LOUD_KINDS = ("swapped_streams", "quaternion_order")
+# A file re-read with the quaternions scalar-first is calibrated only when its time-offset
+# score (a correlation, at most 1) beats that of the file as read by this much.
+_ORDER_SCORE_GAIN = 0.05
+# ``--list``'s value when it comes after the bag (``BAG --list``): the bag is then HAND.
+_LIST_HAND = object()
 # The plot's signal panels show at most this much of the recording (seconds): an hour at
 # full length would be a solid band.
 _PLOT_SPAN = 60.0
@@ -278,9 +308,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("hand", metavar=FLAGS["hand"], nargs="?",
                    help="gripper2base pose file, robot clock (CSV t,x,y,z,qx,qy,qz,qw or TUM), or a ROS bag")
     p.add_argument("eye", metavar=FLAGS["eye"], nargs="?",
-                   help="sensor pose file, sensor clock (target2cam unless --eye-convention), or a ROS bag")
-    p.add_argument("--list", metavar="BAG", default=None,
-                   help="print the bag's topics (types, counts, rates) and tf frames (with their parents) and exit")
+                   help="sensor pose file, sensor clock (target2cam unless --eye-convention), or a ROS bag; "
+                        "omitted when HAND is a bag that holds both streams")
+    # nargs="?": "--list BAG" and "BAG --list" both work (the latter names the bag as HAND).
+    p.add_argument("--list", metavar="BAG", nargs="?", const=_LIST_HAND, default=None,
+                   help="print the bag's topics (types, counts, rates) and tf frames (with their parents) and exit; "
+                        "BAG --list works too")
     p.add_argument(FLAGS["format"], choices=("auto",) + FORMATS, default="auto",
                    help="file format of both inputs (default: auto, TUM when the first data line has no comma)")
     p.add_argument(FLAGS["eye_convention"], choices=EYE_CONVENTIONS, default="target2cam",
@@ -302,8 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(FLAGS["max_pairs"], type=_max_pairs, default=DEFAULT_MAX_PAIRS, metavar="N",
                    help=f"calibrate on at most N pairs spread over the recording (default: {DEFAULT_MAX_PAIRS}; "
                         "0: all)")
-    p.add_argument(FLAGS["time_scale"], type=_positive_float, default=1.0, metavar="S",
-                   help="seconds per unit of both files' time column, e.g. 1e-9 for nanoseconds (default: 1)")
+    p.add_argument(FLAGS["time_scale"], type=_positive_float, default=None, metavar="S",
+                   help="seconds per unit of both files' time column, e.g. 1e-9 for nanoseconds (default: read off "
+                        "the stamps, from their rate and their epoch size, with a warning when they are not seconds)")
     for stream, name in (("hand", "HAND"), ("eye", "EYE")):
         p.add_argument(STREAM_FLAGS[("time_scale", stream)], type=_positive_float, default=None, metavar="S",
                        help=f"seconds per unit of {name}'s time column, overriding {FLAGS['time_scale']} for it")
@@ -320,13 +354,13 @@ def build_parser() -> argparse.ArgumentParser:
     for stream, name in (("hand", "HAND"), ("eye", "EYE")):
         p.add_argument(STREAM_FLAGS[("columns", stream)], default=None, metavar="COLUMNS",
                        help=f"the columns of {name}, overriding {FLAGS['columns']} for it")
-        p.add_argument(f"--{stream}-topic", default=None, metavar="TOPIC",
+        p.add_argument(bag_flag("topic", stream), default=None, metavar="TOPIC",
                        help=f"the pose topic of {name} when it is a ROS bag (PoseStamped, TransformStamped, "
                             "PoseWithCovarianceStamped, Odometry)")
-        p.add_argument(f"--{stream}-frames", default=None, metavar="PARENT,CHILD",
+        p.add_argument(bag_flag("frames", stream), default=None, metavar="PARENT,CHILD",
                        help=f"{name} from a bag's tf tree: the transform child2parent (tf2's lookup_transform("
                             "PARENT, CHILD)), composed through the tree and interpolated")
-    p.add_argument("--receive-time", action="store_true",
+    p.add_argument(BAG_FLAGS["use_receive_time"], action="store_true",
                    help="stamp a bag's messages by when they were recorded, not by their header stamps")
     p.add_argument("-o", "--output", metavar="ALIGNED.csv",
                    help="write the realigned pairs to ALIGNED_gripper2base.csv and ALIGNED_target2cam.csv")
@@ -349,8 +383,11 @@ def method_of(args) -> str:
     return DEFAULT_SCALE_METHOD if args.estimate_scale else DEFAULT_METHOD
 
 
-def time_scales(args) -> tuple[float, float]:
-    """Seconds per unit of HAND's and EYE's time column: the per-file flag, else ``--time-scale``."""
+def time_scales(args) -> tuple[float | None, float | None]:
+    """Seconds per unit of HAND's and EYE's time column: the per-file flag, else ``--time-scale``.
+
+    None for a file with neither: its unit is read off its stamps (:func:`_time_units`).
+    """
     hand = args.hand_time_scale if args.hand_time_scale is not None else args.time_scale
     eye = args.eye_time_scale if args.eye_time_scale is not None else args.time_scale
     return hand, eye
@@ -597,7 +634,7 @@ def _stream_text(stream: PoseStream, path: str) -> str:
             + (f", {gaps} gap{'s' if gaps != 1 else ''} > {stream.max_gap:.3g} s" if gaps else ""))
 
 
-def _summary(args, r, check, hand, eye, result_dict, outputs, notes, loud=False) -> list[str]:
+def _summary(args, r, check, hand, eye, result_dict, outputs, notes, loud=False, figures=None) -> list[str]:
     res = r.result
     frame = result_dict["X_frame"]
     lines = [
@@ -636,11 +673,15 @@ def _summary(args, r, check, hand, eye, result_dict, outputs, notes, loud=False)
     lines.append(f"residuals    RMS rotation {res.rms_rotation_deg:.4f} deg, "
                  f"RMS translation {res.rms_translation:.6g}"
                  + (" (hand's unit)" if res.scale is not None else ""))
+    # A disagreement is a warning, printed once, on stderr (_loud_disagreement): the summary
+    # gives its figures, not its text again.
     if check["agree"]:
         lines.append(f"cross-check  {check['verdict']}"
-                     + (" (but see the WARNING line at the end: it does not catch that)" if loud else ""))
+                     + (" (but see the warning on stderr: it does not catch that)" if loud else ""))
     else:
-        lines.append("cross-check  NOT CONFIRMED: see the WARNING line at the end")
+        head = "DISAGREES" if check["verdict"].startswith("DISAGREE") else "NOT CONFIRMED"
+        lines.append(f"cross-check  {head}: {figures or 'the check could not be made'} "
+                     "(the warning on stderr says why and what to try)")
     for note in notes:
         lines.append(f"warning: {note}")
     for role, path in outputs.items():
@@ -676,13 +717,16 @@ def _read(path, role, args, scale, sink):
         warnings.simplefilter("always")
         try:
             if is_bag(path):
-                if scale != 1.0:
+                if scale is not None and scale != 1.0:
                     raise InvalidInputError(f"{path}: a bag's stamps are seconds already; "
                                             f"{FLAGS['time_scale']} applies to pose files only")
                 frames = getattr(args, f"{role}_frames")
-                return read_bag_stream(path, topic=getattr(args, f"{role}_topic"),
-                                       frames=None if frames is None else tuple(frames.split(",")),
-                                       use_receive_time=args.receive_time)
+                try:
+                    return read_bag_stream(path, topic=getattr(args, f"{role}_topic"),
+                                           frames=None if frames is None else tuple(frames.split(",")),
+                                           use_receive_time=args.receive_time)
+                except InvalidInputError as exc:  # BagError too: its message in this input's flags
+                    raise with_flags(exc, role) from None
             columns = getattr(args, f"{role}_columns") or args.columns
             return read_poses(path, format=args.format, time_scale=scale, columns=columns)
         finally:
@@ -711,6 +755,162 @@ def _notes(file_warnings, checks, caught, later) -> list:
     return out + later
 
 
+def _time_units(args, file_warnings, hand_scale, eye_scale):
+    """The time scales HAND and EYE were read with, and one warning for stamps converted alike.
+
+    ``hand_scale`` and ``eye_scale`` are those of :func:`time_scales` (None: read off the
+    stamps by :func:`~axxb_cv.association.read_poses`, which says what it found in a
+    :class:`~axxb_cv.association.io.TimeUnitWarning` in ``file_warnings``).  Two files
+    converted by the same factor get one warning that names ``--time-scale``, instead of
+    one per file; a file whose unit cannot be told is bad input (exit 2): the error names
+    the flag to add, ``--time-scale`` when both files need the same one.
+
+    Returns
+    -------
+    tuple of float
+        The time scales used (1.0 for stamps read as seconds).
+    """
+    found = {}  # role -> TimeUnitWarning
+    for role, message in file_warnings:
+        if isinstance(message, TimeUnitWarning):
+            found[role] = message
+    scales = {"hand": hand_scale, "eye": eye_scale}
+    paths = {"hand": args.hand, "eye": args.eye}
+    for role, w in found.items():
+        if w.guess.time_scale is not None:
+            scales[role] = w.guess.time_scale
+    unclear = {role: w.guess for role, w in found.items() if w.guess.ambiguous}
+    if unclear:
+        # The error says it all: the files' own "cannot be told" warnings are not repeated.
+        file_warnings[:] = [(role, m) for role, m in file_warnings if not (role in unclear and m is found[role])]
+        raise InvalidInputError(_unclear_time_units(unclear, scales, paths))
+    converted = {role: w for role, w in found.items() if w.guess.time_scale not in (None, 1.0)}
+    if set(converted) == {"hand", "eye"} and converted["hand"].guess.time_scale == converted["eye"].guess.time_scale:
+        factor = converted["hand"].guess.time_scale
+        file_warnings[:] = [(role, m) for role, m in file_warnings if m not in converted.values()]
+        file_warnings.insert(0, (None, hinted(
+            f"the timestamps of both files are in {_unit_name(factor)}, not seconds ({paths['hand']}: "
+            f"{converted['hand'].guess.evidence}; {paths['eye']}: {converted['eye'].guess.evidence}); converted to "
+            f"seconds (times {format_value(factor)}); to set the unit yourself and silence this, add ",
+            hint("time_scale", factor), kind="time_unit_detected")))
+    return (scales["hand"] if scales["hand"] is not None else 1.0,
+            scales["eye"] if scales["eye"] is not None else 1.0)
+
+
+def _unclear_time_units(unclear, scales, paths):
+    """The error for files whose time unit cannot be told: why, and the flag to add with its values.
+
+    ``unclear`` maps roles to their :class:`~axxb_cv.association.io.TimeUnitGuess`,
+    ``scales`` roles to the time scale of each file (None while unknown), ``paths`` roles
+    to the files.  One flag, ``--time-scale``, when both files have the same choices; the
+    unit of the other file, when it is one of the choices, is offered first.
+    """
+    same = set(unclear) == {"hand", "eye"} and unclear["hand"].candidates == unclear["eye"].candidates
+    if len(unclear) == 1:
+        (role, guess), = unclear.items()
+        parts = [f"the time unit of {paths[role]} cannot be told from its timestamps: {guess.evidence}; add "]
+    else:
+        parts = [f"the time unit of neither file can be told from its timestamps: {paths['hand']}: "
+                 f"{unclear['hand'].evidence}; {paths['eye']}: {unclear['eye'].evidence}; add "]
+    for k, role in enumerate([None] if same else list(unclear)):
+        choices = list(unclear[role or "hand"].candidates)
+        other = None if role is None else scales["eye" if role == "hand" else "hand"]
+        if other in choices:  # the other file's unit first: one session, one logger, often one unit
+            choices.remove(other)
+            choices.insert(0, other)
+        if k:
+            parts.append(", and ")
+        for j, scale in enumerate(choices):
+            like = f", as {paths['eye' if role == 'hand' else 'hand']}" if scale == other else ""
+            parts += [" or " if j else "", hint("time_scale", scale, stream=role), f" ({_unit_name(scale)}{like})"]
+    return hinted(*parts)
+
+
+def _scalar_first(stream: PoseStream) -> PoseStream:
+    """``stream`` with the four quaternion columns it was read from taken as ``qw, qx, qy, qz``.
+
+    Read as ``(qx, qy, qz, qw) = (a, b, c, d)``, a pose has the quaternion
+    ``(w, x, y, z) = (d, a, b, c)``; scalar-first it is ``(a, b, c, d)``.  The rotation's
+    quaternion is ``+-`` the one read, and so is its re-ordering: the same rotation.
+    """
+    q = geo.quat_from_matrix(stream.T[:, :3, :3])
+    return PoseStream.from_arrays(stream.t, stream.positions, q[:, [1, 2, 3, 0]], max_gap=stream.max_gap,
+                                  name=stream.name)
+
+
+def _offset_score(hand, eye, max_offset):
+    """The time-offset score of two streams (both invariant channels, one offset), or None if none."""
+    try:
+        return estimate_time_offset(hand, eye, max_offset=max_offset).score
+    except HandEyeError:
+        return None
+
+
+def _quaternion_order_note(args, hand, eye, r, realign_options):
+    """A warning when the quaternions of a file are probably scalar-first: read so, X fits; else None.
+
+    Tried only on a fit the cross-check does not confirm, for pose files (a bag's messages
+    name their fields): the eye file re-read scalar-first, the hand file, both.  The motion
+    invariants tell the orders apart at the cost of a time-offset search each: the rotation
+    angles survive a re-ordered quaternion, the translations along the rotation axes do
+    not, so the screw channel of the score drops when a file is read in the wrong order,
+    while a wrong eye convention leaves the score alone.  Only an order that scores
+    :data:`_ORDER_SCORE_GAIN` higher is calibrated and cross-checked; it is reported when
+    the cross-check then agrees and X fits its pairs better, with the ``--columns`` value
+    that reads it (``--hand-columns`` / ``--eye-columns`` for one file, or when one was
+    given).
+    """
+    files = [role for role, path in (("hand", args.hand), ("eye", args.eye)) if not is_bag(path)]
+    trials = [(role,) for role in reversed(files)] + ([tuple(files)] if len(files) == 2 else [])
+    if not trials:
+        return None
+    flipped = {"hand": _scalar_first(hand) if "hand" in files else None,
+               "eye": _scalar_first(eye) if "eye" in files else None}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the trials' own warnings are not the run's
+        to = r.time_offset
+        plain = to is not None and to.model == "offset" and tuple(to.channels) == CHANNELS
+        base = to.score if plain else _offset_score(hand, eye, args.max_offset)
+        if base is None or base > 1.0 - _ORDER_SCORE_GAIN:
+            return None  # the invariants already match: the quaternions are read right
+        scored = []
+        for roles in trials:
+            h = flipped["hand"] if "hand" in roles else hand
+            e = flipped["eye"] if "eye" in roles else eye
+            score = _offset_score(h, e, args.max_offset)
+            if score is not None and score > base + _ORDER_SCORE_GAIN:
+                scored.append((score, roles, h, e))
+        if not scored:
+            return None
+        _, roles, h, e = max(scored, key=lambda item: item[0])
+        try:
+            alt = realign(h, e, **realign_options)
+            agree = crosscheck(alt).agree
+        except HandEyeError:
+            return None
+    before, after = r.result.rms_rotation_deg, alt.result.rms_rotation_deg
+    if not (agree and after < before):
+        return None
+    values = {}
+    for role in roles:
+        given = getattr(args, f"{role}_columns") or args.columns
+        order = list(column_order(getattr(args, role), format=args.format, columns=given))
+        order[4:] = order[5:] + order[4:5]  # qx, qy, qz from the columns after the one read as qx
+        values[role] = ",".join(str(c) for c in order)
+    per_file = any(getattr(args, f"{role}_columns") for role in roles)
+    both = len(roles) == 2 and values["hand"] == values["eye"] and not per_file
+    fixes = ([hint("columns", values["hand"])] if both else
+             [hint("columns", values[role], stream=role) for role in roles])
+    which = " and ".join(f"{FLAGS[role]} ({getattr(args, role)})" for role in roles)
+    parts = [f"the quaternions of {which} are probably scalar-first, (qw, qx, qy, qz), while they are read as "
+             f"(qx, qy, qz, qw): read scalar-first, X fits its pairs with an RMS rotation residual of {after:.3g} deg "
+             f"instead of {before:.3g} deg, the time offset is {alt.delta:+.6f} s and the cross-check agrees (this, "
+             "not the cross-check's likely causes, explains its verdict); add "]
+    for k, fix in enumerate(fixes):
+        parts += [" and " if k else "", fix]
+    return cli_text(hinted(*parts, kind="quaternion_order"))
+
+
 def _run_steps(args, outputs, progress) -> int:
     hand_scale, eye_scale = time_scales(args)
     file_warnings, checks, later = [], [], []
@@ -722,16 +922,18 @@ def _run_steps(args, outputs, progress) -> int:
             hand = _read(args.hand, "hand", args, hand_scale, file_warnings)
             progress.step("reading EYE")
             eye = _read(args.eye, "eye", args, eye_scale, file_warnings)
+            hand_scale, eye_scale = _time_units(args, file_warnings, hand_scale, eye_scale)
             # Checked here, with the time scales actually used, rather than taken from
             # realign (which assumes time_scale=1): the hints then give the right value, and
             # they are known when realign fails (files in different units do not overlap).
             checks = stream_warnings(hand, eye, hand_time_scale=hand_scale, eye_time_scale=eye_scale)
             progress.step("time offset, pairs, X")
-            r = realign(hand, eye, delta=args.delta, max_offset=args.max_offset,
-                        eye_convention=args.eye_convention, subsample=args.subsample,
-                        max_pairs=args.max_pairs or None, method=method_of(args), setup=args.setup,
-                        estimate_scale=args.estimate_scale,
-                        clock_model="offset+drift" if args.clock_drift else "offset")
+            realign_options = dict(delta=args.delta, max_offset=args.max_offset,
+                                   eye_convention=args.eye_convention, subsample=args.subsample,
+                                   max_pairs=args.max_pairs or None, method=method_of(args), setup=args.setup,
+                                   estimate_scale=args.estimate_scale,
+                                   clock_model="offset+drift" if args.clock_drift else "offset")
+            r = realign(hand, eye, **realign_options)
             progress.step("residuals")
             r.result.rms_rotation_deg  # noqa: B018 - computes and caches the residuals
             progress.step("cross-check")
@@ -743,12 +945,14 @@ def _run_steps(args, outputs, progress) -> int:
                 if check["drift"] is not None and c.drift.warning is not None:
                     check["drift"]["warning"] = cli_text(c.drift.warning)
                 crosscheck_notes = [(getattr(w, "kind", None), f"cross-check: {cli_text(w)}") for w in c.warnings]
+                figures = c.figures()
             except HandEyeError as exc:
                 # The calibration stands; only the check could not be made: a loud result, not a crash.
                 check = {"agree": False, "rotation_deviation_deg": None, "translation_deviation": None,
                          "verdict": cli_text(hinted("CANNOT CROSS-CHECK: ", message_of(exc))),
                          "likely_causes": ["data"], "batch_error": cli_text(exc), "drift": None, "warnings": []}
                 crosscheck_notes = []
+                figures = None
 
             frame = "cam2gripper" if args.setup == "eye_in_hand" else "cam2base"
             result = r.to_dict()
@@ -779,6 +983,11 @@ def _run_steps(args, outputs, progress) -> int:
             later += [(None, f"calibration: {cli_text(d)}") for d in r.result.diagnostics
                       if getattr(d, "kind", None) not in WARNING_KINDS]
             later += crosscheck_notes
+            if not check["agree"]:
+                # Only a fit that already failed pays for re-reading the quaternions.
+                order_note = _quaternion_order_note(args, hand, eye, r, realign_options)
+                if order_note is not None:
+                    later.append(("quaternion_order", order_note))
             ok = True
         finally:
             notes = _notes(file_warnings, checks, caught, later)
@@ -793,7 +1002,10 @@ def _run_steps(args, outputs, progress) -> int:
     disagree = not check["agree"]
     if disagree and args.strict:
         progress.close()
-        _loud_disagreement(check, stdout=False)
+        for kind, note in notes:
+            if kind == "quaternion_order":  # the reason for the disagreement, and its fix
+                print(f"WARNING: {note}", file=sys.stderr, flush=True)
+        _loud_disagreement(check)
         _error("--strict: the cross-check disagrees; no output written")
         return EXIT_FAILURE
 
@@ -819,27 +1031,60 @@ def _run_steps(args, outputs, progress) -> int:
 
     loud = [note for kind, note in notes if kind in _LOUD_KINDS]
     quiet = [note for kind, note in notes if kind not in _LOUD_KINDS]
-    print("\n".join(_summary(args, r, check, hand, eye, result, outputs, quiet, bool(loud))))
+    # Flushed before the warnings: with stdout and stderr merged (2>&1) they follow the summary.
+    print("\n".join(_summary(args, r, check, hand, eye, result, outputs, quiet, bool(loud), figures)), flush=True)
+    # Warnings go to stderr only, each once: the summary on stdout does not repeat them.
     for note in loud:
-        print(f"WARNING: {note}", flush=True)
         print(f"WARNING: {note}", file=sys.stderr, flush=True)
     if disagree:
-        _loud_disagreement(check, stdout=True)
+        _loud_disagreement(check)
     return EXIT_OK
 
 
-def _loud_disagreement(check, stdout):
-    """The verdict on a line of its own that no one can miss, on stderr (and stdout)."""
+def _loud_disagreement(check):
+    """The verdict on a line of its own that no one can miss, on stderr (only: once, also in ``2>&1``)."""
     verdict = check["verdict"]
     head = ("WARNING: cross-check could not confirm X: " if verdict.startswith("CANNOT")
             else "WARNING: cross-check DISAGREES: ")
     for prefix in ("DISAGREE: ", "CANNOT CROSS-CHECK: "):
         if verdict.startswith(prefix):
             verdict = verdict[len(prefix):]
-    line = head + verdict
-    if stdout:
-        print(line, flush=True)
-    print(line, file=sys.stderr, flush=True)
+    print(head + verdict, file=sys.stderr, flush=True)
+
+
+def _resolve_inputs(parser, args) -> None:
+    """``args.list`` as the bag to list, ``args.eye`` filled in for one bag that holds both streams.
+
+    ``BAG --list`` lists ``BAG``; ``BAG --hand-topic A --eye-topic B`` reads both streams from
+    ``BAG``.  The command-line errors (argparse's exit 2): ``--list`` without a bag or with two;
+    one input that is no bag; one bag read the same way for HAND and EYE.
+    """
+    hand, eye = FLAGS["hand"], FLAGS["eye"]
+    if args.list is _LIST_HAND:
+        if args.hand is None or args.eye is not None:
+            parser.error("--list prints one bag: --list BAG or BAG --list"
+                         + ("" if args.hand is None else f", got {args.hand} and {args.eye}"))
+        args.list = args.hand
+        return
+    if args.list is not None:
+        if args.hand is not None:
+            parser.error(f"--list prints one bag: --list BAG or BAG --list, got {args.list} and {args.hand}")
+        return
+    if args.hand is None:
+        parser.error(f"{hand} and {eye} are required (or one ROS bag holding both streams, or --list BAG, "
+                     "or --batch MANIFEST)")
+    if args.eye is None:
+        if not is_bag(args.hand):
+            parser.error(f"{eye} is required: {args.hand} is not a ROS bag, and only a bag holds both streams")
+        args.eye = args.hand
+    same_file = os.path.abspath(args.hand) == os.path.abspath(args.eye)
+    if same_file and is_bag(args.hand) and (args.hand_topic, args.hand_frames) == (args.eye_topic, args.eye_frames):
+        given = args.hand_topic or args.hand_frames
+        what = (f"{hand} and {eye} would be the same stream ({given} for both)" if given
+                else f"the bag is read for both {hand} and {eye}")
+        choices = {s: f"{bag_flag('topic', s)} TOPIC or {bag_flag('frames', s)} PARENT,CHILD" for s in ("hand", "eye")}
+        parser.error(f"{args.hand}: {what}; say which stream is which with {choices['hand']} and {choices['eye']} "
+                     f"(axxb-realign --list {shlex.quote(args.hand)} shows the bag's topics and tf frames)")
 
 
 def main(argv=None) -> int:
@@ -857,13 +1102,12 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        if args.list is None and (args.hand is None or args.eye is None):
-            parser.error(f"{FLAGS['hand']} and {FLAGS['eye']} are required (or --list BAG, or --batch MANIFEST)")
+        _resolve_inputs(parser, args)
     except SystemExit as exc:  # argparse has printed the usage and the error
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     def run():
         if args.list is not None:
-            print(list_bag(args.list))
+            print(list_bag(args.list).text(flags=True))
             return EXIT_OK
         return _run(args)
 

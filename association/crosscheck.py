@@ -196,6 +196,30 @@ class CrossCheck:
             "warnings": [str(w) for w in self.warnings],
         }
 
+    def figures(self) -> str:
+        """The check's numbers in one line, without the verdict's explanation.
+
+        For a report that gives the verdict's figures where the verdict itself is printed
+        elsewhere (``axxb-realign`` prints a disagreement once, as a warning on stderr, and
+        these figures in its summary on stdout).
+
+        Returns
+        -------
+        str
+            ``"X from the pairs and from the batch method 0.572 deg and 0.000431 apart
+            (tolerances 2 deg, 0.00786); paired angles r = 1.000, 0.18 deg RMS apart, X
+            residual 0.31 deg RMS"``, or ``"the batch method found no X; paired angles ..."``
+            when it failed.
+        """
+        if self.X_batch is None:
+            batch = "the batch method found no X"
+        else:
+            batch = (f"X from the pairs and from the batch method {self.rotation_deviation_deg:.3g} deg and "
+                     f"{_fmt_len(self.translation_deviation)} apart (tolerances {self.rotation_tolerance_deg:.3g} "
+                     f"deg, {_fmt_len(self.translation_tolerance)})")
+        return (f"{batch}; paired angles r = {self.pair_angle_correlation:.3f}, {self.pair_angle_rms_deg:.2g} deg "
+                f"RMS apart, X residual {self.pair_fit_rms_deg:.2g} deg RMS")
+
     def __repr__(self) -> str:
         dev = ("batch failed" if self.X_batch is None else
                f"{self.rotation_deviation_deg:.3g} deg / {self.translation_deviation:.3g}")

@@ -8,10 +8,23 @@ and on an existing Dask cluster when given its address (``scheduler="tcp://host:
 Manifests
 ---------
 A CSV file
-    A header line, then one recording per line.  Required columns: ``name`` (the recording's
-    name, also the stem of its JSON: no path separators, not starting with a dot, unique
-    ignoring case), ``hand`` and ``eye`` (the two pose files, as ``axxb-realign HAND EYE``
-    takes them; a relative path is relative to the manifest's folder).  Optional columns set
+    A header line, then one recording per line.  Required columns: ``hand`` and ``eye`` (the
+    two pose files, as ``axxb-realign HAND EYE`` takes them; a relative path is relative to
+    the manifest's folder; an empty ``eye`` cell when ``hand`` is a ROS bag that holds both
+    streams, whose ``hand_topic`` or ``hand_frames`` and ``eye_topic`` or ``eye_frames``
+    cells then tell the streams apart).  An optional ``name`` column names the recordings (also the stems of their
+    JSON files: no path separators, not starting with a dot, unique ignoring case); without
+    it, the names come from the hand files (:func:`derive_names`):
+
+    1. the hand file's stem (``runs/arm_01.csv`` is ``arm_01``; a ROS 2 bag folder's name);
+    2. where two recordings' stems are equal ignoring case, each of them takes instead the
+       name of the folder that holds its hand file (``day1/hand.csv`` and ``day2/hand.csv``
+       are ``day1`` and ``day2``);
+    3. where a name is still not unique, the recordings concerned take the stem followed by
+       ``_line`` and their line in the manifest (``hand_line4``), which no other recording
+       can have.
+
+    Optional columns set
     an option of ``axxb-realign`` for that recording, named by its keyword
     (:data:`RECORDING_OPTIONS`: ``method``, ``max_offset``, ``eye_convention``,
     ``hand_time_scale``, ``estimate_scale``, ``clock_model`` (``--clock-drift``),
@@ -106,18 +119,22 @@ from dataclasses import dataclass, field
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.optional_dependencies import has_extra, require_extra
 
+from .bags import BAG_FLAGS, bag_flag, is_bag
 from .io import _current_umask, _publish, _read_utf8, _temp_file_beside
 from .options import FLAGS, STREAM_FLAGS, SWITCHES, hinted
 
 __all__ = [
     "run_batch", "read_manifest", "run_recording", "write_summary", "default_output_dir", "option_flag",
     "Recording", "RecordingResult", "BatchReport",
-    "ManifestError", "MissingColumnError", "UnknownOptionError", "DuplicateNameError",
-    "RECORDING_OPTIONS", "SWITCH_OPTIONS", "REQUIRED_COLUMNS", "SUMMARY_COLUMNS", "SUMMARY_NAME", "FOLDER_FILES",
+    "ManifestError", "MissingColumnError", "UnknownOptionError", "DuplicateNameError", "derive_names",
+    "RECORDING_OPTIONS", "SWITCH_OPTIONS", "REQUIRED_COLUMNS", "NAME_COLUMN", "SUMMARY_COLUMNS", "SUMMARY_NAME",
+    "FOLDER_FILES",
 ]
 
 #: The manifest's required columns.
-REQUIRED_COLUMNS = ("name", "hand", "eye")
+REQUIRED_COLUMNS = ("hand", "eye")
+#: The optional column that names the recordings; without it, :func:`derive_names` does.
+NAME_COLUMN = "name"
 #: The options of ``axxb-realign`` a manifest column (or a default of :func:`run_batch`) may
 #: set, by keyword, in the order they are passed to the command.  The outputs (``--json``,
 #: ``-o``, ``--plot``) and ``--progress`` are the batch's own.
@@ -129,11 +146,11 @@ RECORDING_OPTIONS = ("format", "eye_convention", "setup", "method", "max_offset"
 #: ``clock_model`` is ``--clock-drift``).  ``strict`` and ``receive_time`` are switches of the
 #: command without a library keyword, so FLAGS does not list them.
 SWITCH_OPTIONS = frozenset(SWITCHES) | {"strict", "receive_time"}
-# The command's flags for bags (a topic, or "PARENT,CHILD" tf frames: quote the cell) and
-# the switches above.
-_EXTRA_FLAGS = {"strict": "--strict", "receive_time": "--receive-time",
-                "hand_topic": "--hand-topic", "eye_topic": "--eye-topic",
-                "hand_frames": "--hand-frames", "eye_frames": "--eye-frames"}
+# The command's flags for bags (a topic, or "PARENT,CHILD" tf frames: quote the cell), from
+# the bag reader's table, and the switches above.
+_EXTRA_FLAGS = {"strict": "--strict", "receive_time": BAG_FLAGS["use_receive_time"],
+                **{f"{stream}_{keyword}": bag_flag(keyword, stream)
+                   for stream in ("hand", "eye") for keyword in ("topic", "frames")}}
 #: The summary CSV written to the output folder.
 SUMMARY_NAME = "summary.csv"
 #: Columns of the summary CSV.  ``tx, ty, tz`` is X's translation (the input length unit),
@@ -490,6 +507,54 @@ def _options_of(cells: dict, defaults: dict, checker, path, line) -> tuple:
     return tuple((k, chosen[k]) for k in RECORDING_OPTIONS if chosen.get(k) is not None)
 
 
+def _stem(path: str) -> str:
+    """A hand file's name without its extension (a folder, e.g. a ROS 2 bag: its whole name)."""
+    base = os.path.basename(os.path.normpath(path))
+    return base if os.path.isdir(path) else (os.path.splitext(base)[0] or base)
+
+
+def derive_names(hands, lines) -> list:
+    """Unique names for recordings of a manifest without a ``name`` column (module notes).
+
+    Parameters
+    ----------
+    hands : sequence of str
+        The recordings' hand files (paths as resolved from the manifest).
+    lines : sequence of int
+        Their lines in the manifest (distinct).
+
+    Returns
+    -------
+    list of str
+        One name per recording, unique ignoring case: the hand file's stem; for stems that
+        repeat, the folder holding the hand file; for names that still repeat, the stem
+        followed by ``_line<N>`` (``N`` the line).  Leading dots are dropped (a name is the
+        stem of a visible file).
+    """
+    def visible(name):
+        return name.lstrip(".")
+
+    stems = [visible(_stem(h)) for h in hands]
+    last = [f"{stem or 'recording'}_line{n}" for stem, n in zip(stems, lines)]
+    count = {}
+    for stem in stems:
+        count[stem.casefold()] = count.get(stem.casefold(), 0) + 1
+    names = [stem if stem and count[stem.casefold()] == 1 else visible(os.path.basename(os.path.dirname(
+        os.path.normpath(h)))) for stem, h in zip(stems, hands)]
+    # The _line<N> names differ from each other (N does); any other repeated (or empty)
+    # name moves to its own, until none is repeated.
+    while True:
+        count = {}
+        for name in names:
+            count[name.casefold()] = count.get(name.casefold(), 0) + 1
+        moved = False
+        for k, name in enumerate(names):
+            if (not name or count[name.casefold()] > 1) and name != last[k]:
+                names[k], moved = last[k], True
+        if not moved:
+            return names
+
+
 def _read_csv_manifest(path: str, defaults: dict, checker) -> list:
     folder = os.path.dirname(os.path.abspath(path))
     text = _read_utf8(path, lambda message: ManifestError(path, None, message), "manifest")
@@ -503,46 +568,65 @@ def _read_csv_manifest(path: str, defaults: dict, checker) -> list:
             header, header_line = cells, reader.line_num
         else:
             rows.append((reader.line_num, cells))
+    columns = f"{', '.join(REQUIRED_COLUMNS)}, and optionally {NAME_COLUMN} and options"
     if header is None:
-        raise ManifestError(path, None, "empty manifest: expected a header line "
-                                        f"({', '.join(REQUIRED_COLUMNS)}, options...) and a line per recording")
+        raise ManifestError(path, None, f"empty manifest: expected a header line ({columns}) and a line per "
+                                        "recording")
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
         hint = ("; the manifest must be comma-separated" if len(header) == 1 and ";" in header[0] else "")
         raise MissingColumnError(path, header_line, f"the header lacks the column{'s' * (len(missing) > 1)} "
                                                     f"{', '.join(missing)} (it has: {', '.join(header)}){hint}")
+    named = NAME_COLUMN in header
+    fixed = REQUIRED_COLUMNS + (NAME_COLUMN,)
     seen = set()
     for column in header:
         if column in seen:
             raise ManifestError(path, header_line, f"column {column!r} appears twice")
         seen.add(column)
-        if column not in REQUIRED_COLUMNS and column not in RECORDING_OPTIONS:
+        if column not in fixed and column not in RECORDING_OPTIONS:
             raise UnknownOptionError(path, header_line, f"column {column!r} is not an option of a recording; "
-                                                        f"expected {', '.join(REQUIRED_COLUMNS)} and any of "
+                                                        f"expected {', '.join(fixed)} and any of "
                                                         + ", ".join(RECORDING_OPTIONS))
     if not rows:
         raise ManifestError(path, None, "no recordings: the manifest has a header and no line after it")
-    recordings, names = [], {}
+    parsed = []
     for line, cells in rows:
         if len(cells) != len(header):
             raise ManifestError(path, line, f"{len(cells)} cells; the header has {len(header)} "
                                             f"({', '.join(header)})")
         row = dict(zip(header, cells))
-        for column in REQUIRED_COLUMNS:
-            if not row[column]:
-                raise MissingColumnError(path, line, f"the {column} cell is empty")
-        name = row["name"]
+        if not row["hand"]:
+            raise MissingColumnError(path, line, "the hand cell is empty")
+        hand = os.path.normpath(os.path.join(folder, os.path.expanduser(row["hand"])))
+        if row["eye"]:
+            eye = os.path.normpath(os.path.join(folder, os.path.expanduser(row["eye"])))
+        elif is_bag(hand):
+            eye = hand  # one bag that holds both streams, as axxb-realign BAG takes it
+        else:
+            raise MissingColumnError(path, line, "the eye cell is empty (it may be only when hand is a ROS bag "
+                                                 "that holds both streams)")
+        if named and not row[NAME_COLUMN]:
+            raise MissingColumnError(path, line, f"the {NAME_COLUMN} cell is empty (without a {NAME_COLUMN} "
+                                                 "column, every recording is named after its hand file)")
+        parsed.append((line, row, hand, eye))
+    if named:
+        names = [row[NAME_COLUMN] for _, row, _, _ in parsed]
+    else:
+        names = derive_names([hand for _, _, hand, _ in parsed], [line for line, _, _, _ in parsed])
+    recordings, seen_names = [], {}
+    for name, (line, row, hand, eye) in zip(names, parsed):
         why = _check_name(name)
         if why:
-            raise ManifestError(path, line, why)
+            raise ManifestError(path, line, why if named else f"{why} (derived from the hand file; add a "
+                                                              f"{NAME_COLUMN} column)")
         key = name.casefold()
-        if key in names:
-            raise DuplicateNameError(path, line, f"duplicate name {name!r} (also on line {names[key]}; names "
+        if key in seen_names:
+            raise DuplicateNameError(path, line, f"duplicate name {name!r} (also on line {seen_names[key]}; names "
                                                  "must differ even ignoring case: they name the JSON files)")
-        names[key] = line
-        cells_of_options = {k: v for k, v in row.items() if k not in REQUIRED_COLUMNS}
+        seen_names[key] = line
+        cells_of_options = {k: v for k, v in row.items() if k not in fixed}
         options = _options_of(cells_of_options, defaults, checker, path, line)
-        hand, eye = (os.path.normpath(os.path.join(folder, os.path.expanduser(row[c]))) for c in ("hand", "eye"))
         rec = Recording(name, hand, eye, options, source=f"{path}:{line}")
         _check_whole(rec, checker, path, line)
         recordings.append(rec)
@@ -554,6 +638,12 @@ def _check_whole(rec: Recording, checker, path, line):
     message = checker.error(rec.argv("RESULT.json"))
     if message is not None:
         raise ManifestError(path, line, message)
+    options = dict(rec.options)
+    selection = {s: [options.get(f"{s}_{k}") for k in ("topic", "frames")] for s in ("hand", "eye")}
+    if rec.hand == rec.eye and is_bag(rec.hand) and selection["hand"] == selection["eye"]:
+        raise ManifestError(path, line, f"{rec.hand} is read for both hand and eye the same way; the columns "
+                                        "hand_topic or hand_frames and eye_topic or eye_frames (or the batch's "
+                                        "defaults) must say which stream is which")
 
 
 def _read_folder_manifest(path: str, defaults: dict, checker, output_dir) -> list:

@@ -8,9 +8,10 @@ Usage::
                  [--delta SECONDS] [--subsample N] [--max-pairs N] [--time-scale S]
                  [--hand-time-scale S] [--eye-time-scale S] [--estimate-scale] [--strict]
 
-``MANIFEST`` is a CSV file (``name,hand,eye`` and optional option columns) or a folder of
-recordings (a subfolder each, with ``hand.csv`` and ``eye.csv``):
-:mod:`axxb_cv.association.fleet` describes both.  The per-recording flags are the defaults
+``MANIFEST`` is a CSV file (``hand,eye``, an optional ``name`` and optional option columns;
+without ``name`` the recordings are named after their hand files) or a folder of recordings
+(a subfolder each, with ``hand.csv`` and ``eye.csv``): :mod:`axxb_cv.association.fleet`
+describes both, and the rule that names the recordings.  The per-recording flags are the defaults
 of every recording whose manifest cell is empty; they mean what they mean for
 ``axxb-realign HAND EYE``.
 
@@ -50,7 +51,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from axxb_cv.__main__ import EXIT_BAD_INPUT, EXIT_FAILURE
+from axxb_cv.exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE
 from axxb_cv.errors import InvalidInputError
 
 from .fleet import RECORDING_OPTIONS, SWITCH_OPTIONS, default_output_dir, option_flag, run_batch
@@ -67,13 +68,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         usage=f"{PROG} --batch MANIFEST [--output-dir DIR] [--scheduler ADDRESS | --workers N] "
               "[--progress | --no-progress] [defaults of every recording: --method M, --max-offset S, ...]",
-        description="Realign and calibrate every recording of a manifest (a CSV of name,hand,eye[,options] or a "
-                    "folder of recordings), in parallel; one JSON per recording and a summary CSV.",
+        description="Realign and calibrate every recording of a manifest (a CSV of hand,eye[,name][,options] or a "
+                    "folder of recordings), in parallel; one JSON per recording and a summary CSV. Without a name "
+                    "column a recording is named after its hand file's stem (its folder when stems repeat, "
+                    "the stem and _line<N> when those repeat too).",
         epilog="Exit codes: 0 every recording succeeded, 1 some failed, 2 bad input (a bad manifest: nothing runs).",
     )
     # nargs="?": "--batch --help" shows this help instead of a missing-value error.
     p.add_argument("--batch", metavar="MANIFEST", nargs="?", default=None,
-                   help="a CSV manifest (name,hand,eye and option columns) or a folder of recordings")
+                   help="a CSV manifest (hand,eye, optionally name, and option columns) or a folder of recordings")
     p.add_argument("--output-dir", metavar="DIR", default=None,
                    help="where the JSON files and summary.csv go (default: <manifest>-results beside it)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,

@@ -4,8 +4,9 @@ Formats
 -------
 ``"csv"``
     One pose per line, ``t,x,y,z,qx,qy,qz,qw``, separated by commas with optional spaces
-    (the ETH hand_eye_calibration layout is comma + space, no header).  An optional
-    header line of names may come first; when its names are recognised (``t``/``time``/
+    (the ETH hand_eye_calibration layout is comma + space, no header), or by semicolons
+    or tabs (spreadsheet exports).  An optional header line of names may come first;
+    when its names are recognised (``t``/``time``/
     ``timestamp``, ``x``/``tx``/``px``/``p_x``/``position_x``, ..., ``qx``/``q_x``/
     ``quat_x``/``orientation_x``, ...) the columns may be in any order, otherwise the
     standard order is assumed.  A header of more than 8 names (exports of other tools
@@ -16,13 +17,32 @@ Formats
     The TUM RGB-D trajectory format: ``timestamp tx ty tz qx qy qz qw`` separated by
     whitespace, no header.
 ``"auto"``
-    TUM when the first data line has no comma, CSV otherwise.
+    The separator of the first line that is not a comment decides: a semicolon makes a
+    semicolon-separated CSV, else tabs between 8 or more fields a tab-separated one, else
+    a comma a comma-separated one, else whitespace separates the fields (TUM, or a
+    whitespace-separated table when that line is a header of names).  A line whose fields
+    are separated by anything else (``|``, ``:``) is refused with the separator found and
+    the ones accepted.  ``"csv"`` decides the same way among comma, semicolon and tab.
 
-In both, blank lines and lines starting with ``#`` are skipped; quaternions are Hamilton,
+In all, blank lines and lines starting with ``#`` are skipped; quaternions are Hamilton,
 scalar last ``(qx, qy, qz, qw)`` in the file (converted to the library's
 scalar-first order at this boundary), normalised on reading with a
-:class:`PoseFileWarning` when one is far from unit norm.  Timestamps are seconds
-(``time_scale`` converts other units).
+:class:`PoseFileWarning` when one is far from unit norm.  Semicolon-, tab- and
+whitespace-separated files may write decimal commas (``0,25``, as spreadsheets in many
+locales do); comma-separated ones cannot.
+
+Time unit
+---------
+``time_scale`` gives the seconds per unit of the time column.  Without it the unit is
+read off the stamps (:func:`guess_time_unit`): Unix epoch stamps name it by their size
+(1.7e9 in seconds, 1.7e12 in milliseconds, 1.7e15 in microseconds, 1.7e18 in nanoseconds
+in 2024), and since a pose stream runs at about 2-2000 Hz (:data:`POSE_RATE_HZ`), so does
+the median spacing of the stamps (up to 0.5 in seconds, 0.5 to 500 in milliseconds, 500
+to 5e5 in microseconds, 5e5 to 5e8 in nanoseconds).  Stamps in another unit than seconds
+are converted with one :class:`TimeUnitWarning` that says which unit, the factor and the
+``time_scale`` that sets it explicitly; stamps whose unit cannot be told (a spacing
+within a factor 1.4 of the border between two units, not epoch time) are read as seconds
+with a :class:`TimeUnitWarning` naming both candidates.
 
 Timestamp order
 ---------------
@@ -45,6 +65,7 @@ comma-separated numbers (t, x, y, z, qx, qy, qz, qw), got 7"``.
 from __future__ import annotations
 
 import contextlib
+import datetime
 import difflib
 import functools
 import io as _io
@@ -57,13 +78,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from axxb_cv import geometry as geo
-from axxb_cv.errors import InvalidInputError
+from axxb_cv.errors import HandEyeWarning, InvalidInputError
 
-from .options import FLAGS, hint, hinted
+from .options import FLAGS, format_value, hint, hinted
 from axxb_cv.streams import PoseStream
 
-__all__ = ["PoseFileError", "PoseFileWarning", "read_poses", "write_poses", "FORMATS", "COLUMNS",
-           "MAX_DISORDER_PERIODS", "StampOrder", "order_stamps"]
+__all__ = ["PoseFileError", "PoseFileWarning", "TimeUnitWarning", "read_poses", "write_poses", "FORMATS", "COLUMNS",
+           "MAX_DISORDER_PERIODS", "StampOrder", "order_stamps", "TimeUnitGuess", "guess_time_unit", "TIME_UNITS",
+           "POSE_RATE_HZ", "DELIMITERS", "column_order"]
 
 #: File formats read and written.
 FORMATS = ("csv", "tum")
@@ -74,9 +96,6 @@ QUATERNION_NORM_WARNING = 1e-3
 # Below this norm a quaternion is no rotation at all (numbers written with 6 decimals keep
 # unit quaternions within 1e-6 of norm 1).
 _QUATERNION_NORM_MIN = 1e-6
-# |t| beyond this (seconds, about 30,000 years) means the file holds another unit.
-_IMPLAUSIBLE_SECONDS = 1e12
-
 _ALIASES = {
     "t": ("t", "time", "timestamp", "stamp", "times", "sec", "secs", "seconds", "time_s", "timestamp_s"),
     "x": ("x", "tx", "px", "p_x", "pos_x", "position_x", "t_x", "trans_x"),
@@ -114,6 +133,29 @@ class PoseFileError(InvalidInputError):
 
 class PoseFileWarning(UserWarning):
     """Something in a pose file was repaired on reading (e.g. non-unit quaternions)."""
+
+
+class TimeUnitWarning(PoseFileWarning, HandEyeWarning):
+    """The time unit of a pose file was read off its stamps, or could not be.
+
+    Its message is a :class:`~axxb_cv.association.options.HintedText` of kind
+    ``"time_unit_detected"`` (the stamps were converted) or ``"time_unit_ambiguous"``
+    (they were read as seconds, but may be another unit) that names the ``time_scale`` to
+    pass.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    guess : TimeUnitGuess
+        What the stamps gave away: the time scale applied (``guess.time_scale``, None
+        when ambiguous) and the candidates.
+    """
+
+    def __init__(self, message, path: str = "", guess: "TimeUnitGuess | None" = None):
+        super().__init__(message)
+        self.path = path
+        self.guess = guess
 
 
 # ----------------------------------------------------------------------------------
@@ -245,10 +287,213 @@ def too_late_rule(stamp, lead_stamp, lead_where: str, lag: float, period: float,
 
 
 # ----------------------------------------------------------------------------------
+# time unit (shared with the command line)
+# ----------------------------------------------------------------------------------
+#: Seconds per unit -> name, for the units a time column is read in.
+TIME_UNITS = {1.0: "seconds", 1e-3: "milliseconds", 1e-6: "microseconds", 1e-9: "nanoseconds"}
+#: Median rates (Hz) of the pose streams of robots, cameras and trackers: from a slow
+#: tracker to a fast robot controller (1 kHz robots log in milliseconds, 500 Hz ones in
+#: nanoseconds).  A spacing is a rate of this band in exactly one unit (its ends are 1000
+#: apart); faster than its top is still seconds (no smaller unit is read).
+POSE_RATE_HZ = (2.0, 2000.0)
+# A spacing within this factor of a border of the band is ambiguous between two units
+# (1.4-2.8 Hz in seconds or 1.4-2.8 kHz in milliseconds).
+_UNIT_MARGIN = 2.0 ** 0.5
+# Fewer stamps do not show a rate (a hand-written file of a few poses): only an epoch size
+# names their unit.
+_MIN_STAMPS_FOR_RATE = 10
+# Unix epoch seconds from 2000-01-01 to 2100-01-01: a first stamp in this range, in one of
+# TIME_UNITS, is epoch time in that unit (the ranges of two units are 1000 apart, never
+# overlapping).
+_EPOCH_SECONDS = (946_684_800.0, 4_102_444_800.0)
+# An epoch size names the unit only when its rate is one a stream could have (wider than
+# POSE_RATE_HZ: epoch stamps are strong evidence).  Nanoseconds since boot reach 3.6e12 in an
+# hour, which looks like epoch milliseconds, but at 1e-4 Hz.
+_EPOCH_RATE_HZ = (0.01, 1e5)
+# |t| beyond this (seconds, about 30,000 years) means the file holds another unit.
+_IMPLAUSIBLE_SECONDS = 1e12
+
+
+def _unit_name(time_scale: float) -> str:
+    for value, name in TIME_UNITS.items():
+        if np.isclose(time_scale, value, rtol=1e-9, atol=0.0):
+            return name
+    return f"units of {time_scale:g} s"
+
+
+@dataclass(frozen=True)
+class TimeUnitGuess:
+    """What a time column's stamps say about their unit (see :func:`guess_time_unit`).
+
+    Attributes
+    ----------
+    time_scale : float or None
+        Seconds per unit of the stamps when their unit is clear (1.0 for seconds), None
+        when it cannot be told (``candidates`` has the choices) or the stamps give nothing
+        away (``candidates`` is empty).
+    candidates : tuple of float
+        The time scales the stamps allow, in the order of :data:`TIME_UNITS`: one when
+        clear, two when ambiguous, none when no unit fits.
+    spacing : float
+        The median spacing of the distinct stamps, in the file's unit (NaN with fewer than
+        2 distinct stamps).
+    epoch_scale : float or None
+        The time scale that makes the first stamp Unix epoch time between 2000 and 2100,
+        if one does.
+    evidence : str
+        Why, in words: the rates the spacing gives in each candidate unit, the epoch date.
+    """
+
+    time_scale: float | None
+    candidates: tuple
+    spacing: float
+    epoch_scale: float | None
+    evidence: str
+
+    @property
+    def unit(self) -> str | None:
+        """The name of the unit when clear (``"milliseconds"``), else None."""
+        return None if self.time_scale is None else _unit_name(self.time_scale)
+
+    @property
+    def ambiguous(self) -> bool:
+        """Whether two units fit the stamps equally well."""
+        return self.time_scale is None and len(self.candidates) > 1
+
+
+def _rate_units(spacing: float) -> tuple:
+    """The time scales that give ``spacing`` a pose stream's rate (within the margin of the band)."""
+    lo, hi = POSE_RATE_HZ[0] / _UNIT_MARGIN, POSE_RATE_HZ[1] * _UNIT_MARGIN
+    out = []
+    for scale in TIME_UNITS:
+        rate = 1.0 / (spacing * scale)
+        if rate >= lo and (rate <= hi or scale == 1.0):
+            out.append(scale)
+    return tuple(out)
+
+
+def _epoch_unit(first: float):
+    """The time scale that makes ``first`` Unix epoch time between 2000 and 2100, or None."""
+    for scale in TIME_UNITS:
+        if _EPOCH_SECONDS[0] <= abs(first) * scale <= _EPOCH_SECONDS[1]:
+            return scale
+    return None
+
+
+def _rate_text(spacing: float, scale: float) -> str:
+    return f"{1.0 / (spacing * scale):.4g} Hz in {_unit_name(scale)}"
+
+
+def _epoch_text(first: float, scale: float) -> str:
+    date = datetime.datetime.fromtimestamp(first * scale, tz=datetime.timezone.utc).date().isoformat()
+    return f"the first stamp, {first:.4g}, is Unix epoch time in {_unit_name(scale)} ({date})"
+
+
+def guess_time_unit(t) -> TimeUnitGuess:
+    """The unit of a time column, from the spacing and the size of its stamps.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        The stamps as written in the file (any order).
+
+    Returns
+    -------
+    TimeUnitGuess
+
+    Notes
+    -----
+    A first stamp that is Unix epoch time (2000 to 2100) in one unit names that unit, if
+    the spacing (the median of the distinct stamps' differences) is then a rate a stream
+    could have, 0.01 Hz to 100 kHz: nanoseconds since boot reach 3.6e12 in an hour, which
+    looks like epoch milliseconds, but at 1e-4 Hz.  Otherwise the spacing names the units
+    in which it is a rate of :data:`POSE_RATE_HZ`, widened by a factor 1.4 at both ends:
+    one unit when it lies well inside the band of one, two near the border of two (a
+    spacing of 0.5 is 2 Hz in seconds and 2 kHz in milliseconds).  Fewer than 10 stamps do
+    not show a rate: only an epoch size names their unit.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    d = np.diff(np.unique(t))
+    spacing = float(np.median(d)) if d.size else float("nan")
+    first = float(t[0]) if t.size else float("nan")
+    epoch = _epoch_unit(first) if np.isfinite(first) else None
+    enough = t.size >= _MIN_STAMPS_FOR_RATE and spacing > 0
+    rate_units = _rate_units(spacing) if enough else ()
+    if epoch is not None and spacing > 0:
+        epoch_rate = 1.0 / (spacing * epoch)
+        if not _EPOCH_RATE_HZ[0] <= epoch_rate <= _EPOCH_RATE_HZ[1]:
+            epoch = None  # an epoch size at a rate no stream has: not epoch time
+    if epoch is not None:
+        text = _epoch_text(first, epoch)
+        if enough:
+            text += f", and the median spacing, {spacing:.4g}, is {_rate_text(spacing, epoch)}"
+        return TimeUnitGuess(epoch, (epoch,), spacing, epoch, text)
+    if len(rate_units) == 1:
+        (scale,) = rate_units
+        text = f"the median spacing of the stamps, {spacing:.4g}, is {_rate_text(spacing, scale)}"
+        if scale != 1.0:
+            text += f" ({1.0 / spacing:.4g} Hz if they were seconds)"
+        return TimeUnitGuess(scale, rate_units, spacing, None, text)
+    if len(rate_units) > 1:
+        rates = " or ".join(_rate_text(spacing, s) for s in rate_units)
+        return TimeUnitGuess(None, rate_units, spacing, None,
+                             f"the median spacing of the stamps, {spacing:.4g}, is {rates}, and they are not Unix "
+                             "epoch time in either")
+    return TimeUnitGuess(None, (), spacing, None, "")
+
+
+def _time_unit_warning(path: str, guess: TimeUnitGuess):
+    """The :class:`TimeUnitWarning` for a file read with ``guess``, or None when it is seconds."""
+    if guess.time_scale is not None:
+        if guess.time_scale == 1.0:
+            return None
+        factor = guess.time_scale
+        return TimeUnitWarning(hinted(
+            f"{path}: the timestamps are in {guess.unit}, not seconds: {guess.evidence}; converted to seconds "
+            f"(times {format_value(factor)}); to set the unit yourself and silence this, pass ",
+            hint("time_scale", factor),
+            kind="time_unit_detected"), path, guess)
+    if guess.ambiguous:
+        parts = [f"{path}: the unit of the timestamps cannot be told: {guess.evidence}; read as seconds. Pass "]
+        for k, scale in enumerate(guess.candidates):
+            if k:
+                parts.append(" or ")
+            parts += [hint("time_scale", scale), f" ({_unit_name(scale)})"]
+        return TimeUnitWarning(hinted(*parts, kind="time_unit_ambiguous"), path, guess)
+    return None
+
+
+# ----------------------------------------------------------------------------------
 # reading
 # ----------------------------------------------------------------------------------
-def _split(line: str, fmt: str):
-    return [f.strip() for f in line.split(",")] if fmt == "csv" else line.split()
+#: The field separators read, by the name messages give them (None: any whitespace).
+DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab", None: "whitespace"}
+# Characters that separate fields in other tools' exports but not here: named when found.
+_OTHER_SEPARATORS = "|:/!^~"
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+([eE][+-]?\d+)?$")
+
+
+def _split(line: str, delimiter):
+    """The fields of ``line``: split at ``delimiter`` and stripped, or at whitespace (None)."""
+    return [f.strip() for f in line.split(delimiter)] if delimiter is not None else line.split()
+
+
+def _separated(delimiter) -> str:
+    return f"{DELIMITERS[delimiter]}-separated"
+
+
+def _choose_delimiter(line: str, fmt: str):
+    """The separator of a file whose first line is ``line``, for ``format`` ``fmt``."""
+    if fmt == "tum":
+        return None
+    if ";" in line:
+        return ";"  # never inside a number, while a comma may be a decimal comma
+    tab_fields = [f.strip() for f in line.split("\t")]
+    if len(tab_fields) >= 8 and not any(f.startswith(",") or f.endswith(",") for f in tab_fields):
+        return "\t"  # commas, if any, inside the fields: decimal commas
+    if "," in line:
+        return ","
+    return "," if fmt == "csv" else None
 
 
 def _iter_lines(text: str):
@@ -434,19 +679,24 @@ def _resolve_columns(path, lineno, header, first, wanted):
     return order, n_fields
 
 
-def _diagnose(path, fmt, lines, n_fields=8, order=tuple(range(8)), header=False):
+def _diagnose(path, delimiter, lines, n_fields=8, order=tuple(range(8)), header=False, decimal_comma=False):
     """Find the first malformed data line and raise for it (the fast parser only said 'bad')."""
-    sep = "comma-separated" if fmt == "csv" else "whitespace-separated"
+    sep = _separated(delimiter)
     standard = n_fields == 8
     holds = {f: k for k, f in enumerate(order)}  # file field -> index into COLUMNS
     for lineno, line in lines:  # (line number, text without comment)
-        fields = _split(line, fmt)
+        fields = _split(line, delimiter)
         if len(fields) != n_fields:
             why = ""
-            if fmt == "csv" and "," not in line and len(line.split()) == n_fields:
+            if delimiter == "," and "," not in line and len(line.split()) == n_fields:
                 why = hinted(" (the line is whitespace-separated: a TUM file? pass ", hint("format", "tum"), ")")
-            elif fmt == "tum" and "," in line:
+            elif delimiter is not None and delimiter not in line and len(line.split()) == n_fields:
+                why = f" (the line is whitespace-separated, while the first line is {sep})"
+            elif delimiter is None and "," in line:
                 why = hinted(" (the line has commas: a CSV file? pass ", hint("format", "csv"), ")")
+            elif delimiter == "," and len(fields) > 8 and all(f.lstrip("+-").isdigit() for f in fields):
+                why = (" (if the numbers have decimal commas: they are read in files whose fields are separated "
+                       "by semicolons, tabs or spaces, not by commas)")
             elif standard and not header and len(fields) > 8:
                 why = hinted(" (to read 8 of its columns, pass ", _columns_hint(), f": {_COLUMNS_HELP})")
             if standard:
@@ -460,7 +710,7 @@ def _diagnose(path, fmt, lines, n_fields=8, order=tuple(range(8)), header=False)
                 continue  # a column the stream does not use: anything goes
             if f == "":
                 raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[holds[k]]}) is empty; expected a number")
-            if not _is_number(f):
+            if not _is_number(f.replace(",", ".") if decimal_comma else f):
                 raise PoseFileError(path, lineno, f"field {k + 1} ({COLUMNS[holds[k]]}) is {f!r}, not a number")
     raise PoseFileError(path, None, "the file could not be parsed, but no line breaks a rule (please report)")
 
@@ -482,15 +732,117 @@ def _read_utf8(path: str, error, what: str) -> str:
         raise error(f"not a UTF-8 text file (byte {exc.start} is 0x{raw[exc.start]:02x})") from None
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """How a pose file is laid out, from its first lines (see :func:`_layout`)."""
+
+    delimiter: str | None    # a key of DELIMITERS
+    header: list | None      # the header's fields, None without a header
+    skip: int                # lines up to and including the header
+    order: list              # the file column of each of COLUMNS
+    n_fields: int            # fields per line
+    decimal_comma: bool      # numbers written with a decimal comma
+    first_lineno: int        # the line of the header or the first data line
+
+
+def _non_comment_lines(text: str):
+    """``(line number, text)`` of the lines of ``text`` that are not blank or comments, one at a time."""
+    for k, line in enumerate(_iter_lines(text)):
+        stripped = line.split("#", 1)[0].strip()
+        if stripped:
+            yield k + 1, stripped
+
+
+def _other_separator(line: str):
+    """``(character, count)`` of a separator this reader does not take that splits ``line``, or None."""
+    counts = [(line.count(c), c) for c in _OTHER_SEPARATORS]
+    n, c = max(counts)
+    return (c, n) if n >= 7 else None  # 8 fields have 7 separators
+
+
+def _layout(p: str, text: str, format: str, wanted) -> _Layout:
+    """The layout of the file ``p`` (text ``text``) read as ``format`` with ``columns`` ``wanted``."""
+    lines = _non_comment_lines(text)
+    first_lineno, first_text = next(lines, (None, None))
+    if first_text is None:
+        raise PoseFileError(p, None, f"no pose lines: expected lines of 8 numbers {_COLUMN_TEXT}")
+    delimiter = _choose_delimiter(first_text, format)
+    first = _split(first_text, delimiter)
+    if len(first) < 8:
+        other = _other_separator(first_text)
+        if other is not None:
+            raise PoseFileError(p, first_lineno, f"the fields seem to be separated by {other[0]!r} ({other[1]} in "
+                                                 "the line); accepted separators are comma, semicolon, tab and "
+                                                 "whitespace")
+
+    def number(field):
+        # A decimal comma is a number where the fields are not separated by commas.
+        return _is_number(field) or (delimiter != "," and bool(_DECIMAL_COMMA.match(field)))
+
+    header = None
+    skip = 0
+    # A header has no number at all; a line mixing numbers and words is a bad data line,
+    # reported as such below rather than skipped.
+    if not any(number(f) for f in first):
+        if format == "tum":
+            separator = _choose_delimiter(first_text, "auto")
+            why = ("" if separator is None else
+                   hinted(f" (the line is {_separated(separator)}: a CSV file? pass ", hint("format", "csv"), ")"))
+            raise PoseFileError(p, first_lineno, hinted("the TUM format has no header; expected 8 whitespace-separated "
+                                                        f"numbers {_COLUMN_TEXT} (comment lines start with '#')", why))
+        header = first
+        skip = first_lineno
+    data_line = first_text if header is None else next(lines, (None, ""))[1]
+    decimal_comma = delimiter != "," and any(_DECIMAL_COMMA.match(f) for f in _split(data_line, delimiter))
+    order, n_fields = _resolve_columns(p, first_lineno, header, first, wanted)
+    return _Layout(delimiter, header, skip, order, n_fields, decimal_comma, first_lineno)
+
+
+def column_order(path: str | os.PathLike, format: str = "auto", columns=None) -> tuple:
+    """The 0-based file column of each of ``t, x, y, z, qx, qy, qz, qw`` as :func:`read_poses` reads them.
+
+    Parameters
+    ----------
+    path, format, columns
+        As for :func:`read_poses`.
+
+    Returns
+    -------
+    tuple of 8 int
+        Header names resolved; ``(0, 1, ..., 7)`` for the standard layout.
+
+    Raises
+    ------
+    PoseFileError, InvalidInputError
+        As :func:`read_poses` does for the file's first lines and for ``columns``.
+    """
+    p = os.fspath(path)
+    text = _read_utf8(p, lambda message: PoseFileError(p, None, message), "file")
+    return tuple(_layout(p, text, format, _parse_columns(columns)).order)
+
+
+def _check_time_scale(time_scale):
+    """``time_scale`` as a positive float, or None (read it off the stamps)."""
+    if time_scale is None:
+        return None
+    value = float(time_scale)
+    if not (np.isfinite(value) and value > 0):
+        raise InvalidInputError(hinted(hint("time_scale", time_scale), "; expected a positive number of seconds "
+                                       "per unit"))
+    return value
+
+
 def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, max_gap: float | None = None,
-               time_scale: float = 1.0, name: str | None = None) -> PoseStream:
+               time_scale: float | None = None, name: str | None = None) -> PoseStream:
     """Read a pose stream from a CSV or TUM file.
 
     Parameters
     ----------
     path : str or os.PathLike
     format : {"auto", "csv", "tum"}
-        See the module notes; ``"auto"`` decides from the first data line.
+        See the module notes; ``"auto"`` decides from the first line that is not a
+        comment.  ``"csv"`` separates the fields by commas, semicolons or tabs (the first
+        line says which), ``"tum"`` by whitespace.
     columns : sequence of 8 str or int, or str, optional
         Which columns hold ``t, x, y, z, qx, qy, qz, qw``, in that order: header names
         (compared as written, else without case and unit suffix such as ``[m]``) or
@@ -498,10 +850,16 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         (``"stamp,px,py,pz,qx,qy,qz,qw"``, ``"0,4,5,6,7,8,9,10"``).  Names need a
         header line.  Other columns may hold anything (joint angles, flags, text).
         Default: the standard layout, or the names of the header (see the module notes).
+        A file with the scalar first, ``t, x, y, z, qw, qx, qy, qz``, and no header naming
+        its columns is read with ``columns="0,1,2,3,5,6,7,4"``.
     max_gap : float, optional
         Passed to :class:`PoseStream` (seconds; default 5 median periods).
-    time_scale : float
-        Seconds per unit of the file's time column (1e-9 for nanoseconds).
+    time_scale : float, optional
+        Seconds per unit of the file's time column (1e-9 for nanoseconds).  Default: read
+        off the stamps (module notes, :func:`guess_time_unit`), with a
+        :class:`TimeUnitWarning` when they are not seconds or their unit cannot be told;
+        a value given is used as it is (only stamps that as seconds would lie 30,000 years
+        away are still reported).
     name : str, optional
         The stream's name in later messages; default the file name.
 
@@ -515,11 +873,12 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
     Raises
     ------
     PoseFileError
-        With the file, the line and the rule: unreadable or non-UTF-8 file, no data, a
-        header that is fewer than 8 names or more names without the 8 columns among
-        them, a ``columns`` entry not in the header (naming the nearest names) or
-        beyond the last column, or naming a column of a file without header, a line
-        without as many fields as the header (8 numbers without header), an empty or
+        With the file, the line and the rule: unreadable or non-UTF-8 file, no data,
+        fields separated by a character that is not a comma, semicolon, tab or
+        whitespace, a header that is fewer than 8 names or more names without the 8
+        columns among them, a ``columns`` entry not in the header (naming the nearest
+        names) or beyond the last column, or naming a column of a file without header, a
+        line without as many fields as the header (8 numbers without header), an empty or
         non-numeric field in a column read, a NaN or infinite value, a timestamp 3
         sample periods or more before an earlier one, a zero quaternion, fewer than 2
         distinct timestamps.
@@ -529,44 +888,26 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
 
     Warns
     -----
+    TimeUnitWarning
+        Without ``time_scale``: when the stamps are converted from another unit than
+        seconds, or read as seconds though they may be another unit.
     PoseFileWarning
         When quaternions are normalised from a norm differing from 1 by more than 1e-3,
         when timestamps out of order are sorted or repeated ones dropped (with their
-        counts), and when the timestamps look like they are not seconds.
+        counts), and when the stamps, read as seconds (``time_scale=1``, or no unit fits
+        them), reach beyond 30,000 years.
     """
     p = os.fspath(path)
     if format not in ("auto",) + FORMATS:
         raise InvalidInputError(f"format={format!r}; expected 'auto', 'csv' or 'tum'")
-    time_scale = float(time_scale)
-    if not (np.isfinite(time_scale) and time_scale > 0):
-        raise InvalidInputError(hinted(hint("time_scale", time_scale), "; expected a positive number of seconds "
-                                       "per unit"))
+    time_scale = _check_time_scale(time_scale)
     wanted = _parse_columns(columns)
     text = _read_utf8(p, lambda message: PoseFileError(p, None, message), "file")
 
-    # The first line that carries data or a header decides the format and the header; the
-    # rest is parsed by numpy in one pass.  Line numbers are only worked out for messages.
-    first_lineno, first_text = None, None
-    for k, line in enumerate(_iter_lines(text)):
-        stripped = line.split("#", 1)[0].strip()
-        if stripped:
-            first_lineno, first_text = k + 1, stripped
-            break
-    if first_text is None:
-        raise PoseFileError(p, None, f"no pose lines: expected lines of 8 numbers {_COLUMN_TEXT}")
-    fmt = format if format != "auto" else ("csv" if "," in first_text else "tum")
-    first = _split(first_text, fmt)
-    header = None
-    skip = 0
-    # A header has no number at all; a line mixing numbers and words is a bad data line,
-    # reported as such below rather than skipped.
-    if not any(_is_number(f) for f in first):
-        if fmt == "tum":
-            raise PoseFileError(p, first_lineno, "the TUM format has no header; expected 8 whitespace-separated "
-                                                 f"numbers {_COLUMN_TEXT} (comment lines start with '#')")
-        header = first
-        skip = first_lineno
-    order, n_fields = _resolve_columns(p, first_lineno, header, first, wanted)
+    # The first lines decide the layout (separator, header, columns); the rest is parsed by
+    # numpy in one pass.  Line numbers are only worked out for messages.
+    lay = _layout(p, text, format, wanted)
+    header, skip, order, n_fields, delimiter = lay.header, lay.skip, lay.order, lay.n_fields, lay.delimiter
 
     @functools.cache
     def data_lines():
@@ -574,23 +915,24 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         return [(k + 1, t) for k, t in enumerate(ln.split("#", 1)[0].strip() for ln in text.splitlines())
                 if k + 1 > skip and t]
 
-    delimiter = "," if fmt == "csv" else None
+    def diagnose(lines):
+        _diagnose(p, delimiter, lines, n_fields, order, header is not None, lay.decimal_comma)
+
     wide = n_fields != 8
     if wide:
         # numpy reads only the chosen columns and would not notice a line that lost or
         # gained a field (shifting the columns after it), so the counts are checked first.
-        if fmt == "csv":
-            counts = np.fromiter((t.count(",") + 1 for _, t in data_lines()), dtype=np.int64)
-        else:
-            counts = np.fromiter((len(t.split()) for _, t in data_lines()), dtype=np.int64)
+        counts = np.fromiter((len(_split(t, delimiter)) for _, t in data_lines()), dtype=np.int64)
         bad = np.flatnonzero(counts != n_fields)
         if bad.size:
-            _diagnose(p, fmt, data_lines()[int(bad[0]):], n_fields, order, header is not None)
+            diagnose(data_lines()[int(bad[0]):])
     data = None
     for attempt in (0, 1):
         # First on the text as it is (fast); then, if numpy stumbled on something the format
         # allows (whitespace-only lines in a CSV), on the data lines alone; else diagnose.
         source = text if attempt == 0 else "\n".join(t for _, t in data_lines())
+        if lay.decimal_comma:
+            source = source.replace(",", ".")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # numpy's messages are replaced by ours
@@ -603,7 +945,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         except ValueError:
             data = None
     if data is None:
-        _diagnose(p, fmt, data_lines(), n_fields, order, header is not None)
+        diagnose(data_lines())
     if len(data) < 2:
         raise PoseFileError(p, None, f"{len(data)} pose line(s); a stream needs at least 2")
     if not wide:
@@ -618,7 +960,14 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         col = int(np.flatnonzero(~np.isfinite(data[row]))[0])
         raise PoseFileError(p, lineno(row), f"field {order[col] + 1} ({COLUMNS[col]}) is {data[row, col]}; "
                                             "values must be finite")
-    t = data[:, 0] * time_scale
+    guess = None
+    if time_scale is None:
+        guess = guess_time_unit(data[:, 0])
+        note = _time_unit_warning(p, guess)
+        if note is not None:
+            warnings.warn(note, stacklevel=2)
+    scale = time_scale if time_scale is not None else (guess.time_scale or 1.0)
+    t = data[:, 0] * scale
     q_xyzw = data[:, 4:8]
     norm = np.linalg.norm(q_xyzw, axis=1)
     bad = np.flatnonzero(norm < _QUATERNION_NORM_MIN)
@@ -654,11 +1003,17 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
             warnings.warn(f"{p}:{lineno(int(d.min()))}: {duplicate_message(d.size, n_diff)}", PoseFileWarning,
                           stacklevel=2)
         t, positions, q_wxyz = t[so.keep], positions[so.keep], q_wxyz[so.keep]
-    if time_scale == 1.0 and np.max(np.abs(t)) > _IMPLAUSIBLE_SECONDS:
-        # kind "time_unit": the command line replaces this by its comparison of both files
-        # (association.checks), which can also say which file is the odd one.
-        warnings.warn(hinted(f"{p}: timestamps reach {np.max(np.abs(t)):.3g}, which as seconds is beyond 30,000 "
-                             "years; if they are nanoseconds, pass ", hint("time_scale", 1e-9), kind="time_unit"),
+    unread = time_scale == 1.0 or (guess is not None and not guess.candidates)
+    if unread and np.max(np.abs(t)) > _IMPLAUSIBLE_SECONDS:
+        # Seconds given (or no unit fits the stamps), and as seconds they are absurd: the
+        # unit their size suggests (1.7e12 is milliseconds, 1.7e18 nanoseconds).  Kind
+        # "time_unit": the command line replaces this by its comparison of both files
+        # (association.checks).
+        top = float(np.max(np.abs(t)))
+        k = int(np.clip(np.floor((np.log10(top) - 9.0) / 3.0), 1, 3))
+        suggested = 10.0 ** (-3 * k)
+        warnings.warn(hinted(f"{p}: timestamps reach {top:.3g}, which as seconds is beyond 30,000 years; if they "
+                             f"are {_unit_name(suggested)}, pass ", hint("time_scale", suggested), kind="time_unit"),
                       PoseFileWarning, stacklevel=2)
     return PoseStream.from_arrays(t, positions, q_wxyz, max_gap=max_gap,
                                   name=name if name is not None else os.path.basename(p))

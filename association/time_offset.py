@@ -737,10 +737,9 @@ def _estimate_offset(hand, eye, *, max_offset, window, grid_step, min_overlap, x
             f"{scores[k]:.3f} at {coarse:+.3f} s): the motion may repeat; lower ", hint("max_offset"),
             " to exclude the wrong one, or give the offset (", hint("delta"), ") if it is known",
             kind="rival_offset"))
-    if k <= 1 or k >= len(scores) - 2:  # the peak within a grid step of +-max_offset
-        warnings.append(hinted(
-            f"the best offset {coarse:+.3f} s lies at the edge of the search range +-{max_offset:g} s: "
-            "the true offset may be beyond it; raise ", hint("max_offset"), kind="range_edge"))
+    beyond = abs(ref.delta) > max_offset
+    if k <= 1 or k >= len(scores) - 2 or beyond:  # within a grid step of +-max_offset, or refined past it
+        warnings.append(_range_edge_warning(ref.delta, coarse, max_offset, h, len(scores)))
     warnings += _refinement_warnings(ref, max_offset)
     return TimeOffset(delta=ref.delta, score=ref.score, offsets=offsets, scores=scores, coarse_delta=coarse,
                       std_error=ref.std_error, peak_curvature=ref.curvature, second_score=second_score,
@@ -748,6 +747,26 @@ def _estimate_offset(hand, eye, *, max_offset, window, grid_step, min_overlap, x
                       channel_scores=ref.channel_scores, warnings=warnings, channels=channels,
                       broad_curvature=ref.broad_curvature, t_center=ref.t_center,
                       effective_windows=ref.effective_windows, max_offset=max_offset)
+
+
+def _range_edge_warning(delta, coarse, max_offset, h, n_offsets):
+    """The warning for a peak at (or refined beyond) the edge of ``[-max_offset, max_offset]``.
+
+    It names ``delta``, the offset returned (the refined one), so that it agrees with what
+    is printed beside it; the coarse peak, when the refinement moved by more than half a
+    grid step, and a grid too coarse for the range (a stream at a tenth of a hertz or
+    slower: stamps in another unit than seconds) are said too.
+    """
+    where = "beyond" if abs(delta) > max_offset else "at"
+    text = f"the best offset {delta:+.3f} s lies {where} the edge of the search range +-{max_offset:g} s"
+    if abs(delta - coarse) > 0.5 * h:
+        text += f" (refined from the coarse peak at {coarse:+.3f} s)"
+    coarse_grid = ""
+    if n_offsets < 10:
+        coarse_grid = (f"; but the coarse search had only {n_offsets} candidate offsets, {h:.3g} s apart (half the "
+                       "slower stream's sample period): are the timestamps in seconds?")
+    return hinted(text, ": the true offset may be beyond it; raise ", hint("max_offset"), coarse_grid,
+                  kind="range_edge")
 
 
 def _refine_at(hand, eye, center, window, h, xtol, channels, max_motions=MAX_REFINE_MOTIONS) -> _Refined:

@@ -3,8 +3,8 @@
 On ``sample_data/`` (streams written by ``sample_data/make_streams.py`` with a known offset
 and X), on malformed files (exit 2, the file and the line named, no output left behind), on
 a failed calibration (exit 1, no output), with the wrong eye convention (exit 0 and a loud
-warning; exit 1 with ``--strict``), and on the real ETH recording when
-``../shared/datasets`` is present.
+warning; exit 1 with ``--strict``), and on the real ETH recording
+(``tests/data/ethz_robot_arm_real_streams``).
 """
 from __future__ import annotations
 
@@ -177,10 +177,11 @@ def test_wrong_eye_convention_warns_loudly_and_exits_0(tmp_path):
     proc = run_module(HAND, EYE, "--eye-convention", "cam2target", "--json", tmp_path / "r.json")
     # Documented choice: a disagreeing cross-check is a result (exit 0), reported loudly.
     assert proc.returncode == 0, proc.stderr
-    for stream in (proc.stdout, proc.stderr):
-        warning = [ln for ln in stream.splitlines() if ln.startswith("WARNING: cross-check DISAGREES")]
-        assert len(warning) == 1
-        assert "target2cam" in warning[0]  # names the convention to try
+    # The warning once, on stderr (so once in 2>&1 too); the summary on stdout gives the figures.
+    warning = [ln for ln in proc.stderr.splitlines() if ln.startswith("WARNING: cross-check DISAGREES")]
+    assert len(warning) == 1
+    assert "target2cam" in warning[0]  # names the convention to try
+    assert "WARNING" not in proc.stdout and "cross-check  DISAGREES: " in proc.stdout
     c = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))["crosscheck"]
     assert c["agree"] is False and c["likely_causes"][0] == "eye_convention"
 

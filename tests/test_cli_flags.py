@@ -143,7 +143,8 @@ class TestCommandLineSpeaksInFlags:
         proc = run(HAND, EYE, "--eye-convention", "cam2target", "--json", tmp_path / "r.json")
         assert proc.returncode == 0, proc.stderr
         text = (tmp_path / "r.json").read_text(encoding="utf-8")
-        assert "try --eye-convention target2cam" in proc.stdout and "try --eye-convention target2cam" in proc.stderr
+        # The cross-check's warning is printed once, on stderr.
+        assert "try --eye-convention target2cam" in proc.stderr and "try --eye-convention" not in proc.stdout
         assert "--setup eye_to_hand" in proc.stdout  # axxb_cv's own diagnostic, translated
         assert _library_spellings(proc.stdout, proc.stderr, text) == []
         assert "--eye-convention target2cam" in json.loads(text)["crosscheck"]["verdict"]
@@ -179,15 +180,19 @@ class TestCommandLineSpeaksInFlags:
 # a time scale per file
 # ----------------------------------------------------------------------------------
 class TestTimeScales:
-    def test_nanosecond_eye_with_seconds_hand_names_the_flag_to_add(self, eye_ns, tmp_path):
+    def test_nanosecond_eye_with_seconds_hand_is_converted_with_one_warning(self, eye_ns, tmp_path,
+                                                                           sample_json):
+        # Epoch nanoseconds say their unit by their size: converted, said once, with the flag.
         proc = run(HAND, eye_ns, "--json", tmp_path / "r.json")
-        assert proc.returncode == 2
-        hint_line = next(ln for ln in proc.stderr.splitlines() if "--eye-time-scale 1e-9" in ln)
-        assert "epoch time in nanoseconds" in hint_line and "epoch seconds" in hint_line
-        assert "eye_ns.csv" in hint_line
-        assert "--time-scale 1e-9" not in proc.stderr.replace("--eye-time-scale", "")  # not for both files
+        assert proc.returncode == 0, proc.stderr
+        both = proc.stdout + proc.stderr
+        hint_lines = [ln for ln in both.splitlines() if "--eye-time-scale 1e-9" in ln]
+        assert len(hint_lines) == 1 and "nanoseconds" in hint_lines[0] and "eye_ns.csv" in hint_lines[0]
+        assert "--time-scale 1e-9" not in both.replace("--eye-time-scale", "")  # not for both files
         assert _library_spellings(proc.stderr) == []
-        assert not (tmp_path / "r.json").exists()
+        d = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+        assert abs(d["time_offset_s"] - sample_json["time_offset_s"]) < 1e-5
+        np.testing.assert_allclose(d["X"], sample_json["X"], atol=1e-5)
 
     def test_eye_time_scale_fixes_it(self, eye_ns, tmp_path, sample_json):
         proc = run(HAND, eye_ns, "--eye-time-scale", "1e-9", "--json", tmp_path / "r.json")
@@ -210,9 +215,10 @@ class TestTimeScales:
         hand = _rewrite_times(HAND, tmp_path / "hand_ns.csv", _epoch_ns)
         eye = _rewrite_times(EYE, tmp_path / "eye_ns.csv", _epoch_ns)
         proc = run(hand, eye)
-        assert proc.returncode == 2
-        assert "add --time-scale 1e-9" in proc.stderr
-        assert "--hand-time-scale" not in proc.stderr and "--eye-time-scale" not in proc.stderr
+        assert proc.returncode == 0, proc.stderr
+        both = proc.stdout + proc.stderr
+        assert both.count("add --time-scale 1e-9") == 1        # one warning for both files
+        assert "--hand-time-scale" not in both and "--eye-time-scale" not in both
 
     def test_relative_milliseconds_are_told_by_the_rate(self, tmp_path):
         # Milliseconds since the start: no epoch to recognise, but 0.1 Hz is no robot's rate.
@@ -284,12 +290,31 @@ def test_a_figure_matplotlib_fails_to_write_exits_1_and_writes_nothing(tmp_path,
 
 
 # ----------------------------------------------------------------------------------
-# one exit-code rule for both commands
+# one exit-code rule for every command
 # ----------------------------------------------------------------------------------
-def test_both_commands_share_the_exit_codes():
+def test_every_command_shares_the_exit_codes():
     import axxb_cv.__main__ as axxb_main
-    assert (cli.EXIT_OK, cli.EXIT_FAILURE, cli.EXIT_BAD_INPUT) == (0, 1, 2)
-    assert (axxb_main.EXIT_OK, axxb_main.EXIT_FAILURE, axxb_main.EXIT_BAD_INPUT) == (0, 1, 2)
+    from axxb_cv import exit_codes
+    from axxb_cv.association import calibrate_cli
+    assert (exit_codes.EXIT_OK, exit_codes.EXIT_FAILURE, exit_codes.EXIT_BAD_INPUT) == (0, 1, 2)
+    for module in (axxb_main, cli, calibrate_cli):
+        for name in ("EXIT_OK", "EXIT_BAD_INPUT"):
+            assert getattr(module, name) == getattr(exit_codes, name), (module.__name__, name)
+    for module in (axxb_main, cli):  # the names they re-export
+        assert (module.EXIT_OK, module.EXIT_FAILURE, module.EXIT_BAD_INPUT) == (0, 1, 2), module.__name__
+        assert {"EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"} <= set(module.__all__), module.__name__
+
+
+def test_the_exit_codes_module_depends_on_no_other_module():
+    import ast
+
+    from axxb_cv import exit_codes
+    tree = ast.parse(Path(exit_codes.__file__).read_text(encoding="utf-8"))
+    imported = [node for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom))]
+    assert [getattr(node, "module", None) for node in imported] == ["__future__"]
+    assert exit_codes.__all__ == ["EXIT_OK", "EXIT_FAILURE", "EXIT_BAD_INPUT"]
+    for name in exit_codes.__all__:  # the module notes document every code
+        assert f"``{name}`` = {getattr(exit_codes, name)}" in exit_codes.__doc__
 
 
 def _recording(tmp_path, **changes):
@@ -387,14 +412,14 @@ def test_default_method_is_the_library_realign_default_and_help_says_why():
 # ----------------------------------------------------------------------------------
 # swapped files
 # ----------------------------------------------------------------------------------
-def test_swapped_files_warn_on_stderr_stdout_and_json(tmp_path):
+def test_swapped_files_warn_on_stderr_and_json(tmp_path):
     proc = run(EYE, HAND, "--json", tmp_path / "r.json")
     assert proc.returncode == 0, proc.stderr  # a warning: the hand may really be the slower one
-    for stream in (proc.stdout, proc.stderr):
-        lines = [ln for ln in stream.splitlines() if ln.startswith("WARNING: ")]
-        assert len(lines) == 1, stream
-        assert "probably swapped" in lines[0] and "HAND" in lines[0] and "EYE" in lines[0]
-        assert "29.97 Hz" in lines[0] and "99.45 Hz" in lines[0]
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("WARNING: ")]
+    assert len(lines) == 1, proc.stderr
+    assert "probably swapped" in lines[0] and "HAND" in lines[0] and "EYE" in lines[0]
+    assert "29.97 Hz" in lines[0] and "99.45 Hz" in lines[0]
+    assert "probably swapped" not in proc.stdout  # once, on stderr: not repeated in 2>&1
     # Both rates in the summary's stream lines.
     hand_line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("hand "))
     eye_line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("eye "))

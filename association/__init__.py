@@ -57,13 +57,13 @@ from .clock import ClockModel, DriftCheck, check_drift, fit_clock_drift
 from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
 from .invariants import screw_invariants
 from .image_stamps import match_images
-from .io import PoseFileError, PoseFileWarning, read_poses, write_poses
+from .io import PoseFileError, PoseFileWarning, TimeUnitWarning, read_poses, write_poses
 from .realign import Realignment, realign
 from axxb_cv.streams import PoseStream
 from .time_offset import TimeOffset, estimate_time_offset
 
 __all__ = [
-    "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning",
+    "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning", "TimeUnitWarning",
     "screw_invariants", "estimate_time_offset", "TimeOffset",
     "realign", "Realignment", "crosscheck", "crosscheck_streams", "CrossCheck",
     "ClockModel", "fit_clock_drift", "check_drift", "DriftCheck",

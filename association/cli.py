@@ -315,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the bag's topics (types, counts, rates) and tf frames (with their parents) and exit; "
                         "BAG --list works too")
     p.add_argument(FLAGS["format"], choices=("auto",) + FORMATS, default="auto",
-                   help="file format of both inputs (default: auto, TUM when the first data line has no comma)")
+                   help="file format of both inputs (default: auto: CSV with comma, semicolon or tab separators, TUM when whitespace separates the fields)")
     p.add_argument(FLAGS["eye_convention"], choices=EYE_CONVENTIONS, default="target2cam",
                    help="what EYE holds: target2cam (the target's pose in the camera frame, cv2.solvePnP) or "
                         "cam2target (the camera's pose in the target frame) (default: target2cam)")

@@ -12,9 +12,9 @@ Usage, from the repository root::
 
 Then::
 
-    axxb-realign --list sample_data/streams.bag
-    axxb-realign sample_data/streams.bag sample_data/streams.bag \\
-        --hand-frames base_link,tool0 --eye-frames camera_optical_frame,target
+    axxb-realign sample_data/streams.bag --list
+    axxb-realign sample_data/streams.bag --hand-frames base_link,tool0 \\
+        --eye-frames camera_optical_frame,target
 """
 from __future__ import annotations
 

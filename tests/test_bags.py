@@ -549,6 +549,7 @@ def _sample_bag(tmp_path, fmt):
     return write_bag(tmp_path / f"sample_{fmt}", fmt, out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_realign_on_a_bag_equals_the_csv_path(tmp_path, fmt):
     import json

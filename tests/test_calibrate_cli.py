@@ -108,6 +108,7 @@ def no_outputs(folder):
 # ----------------------------------------------------------------------------------
 # success
 # ----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_estimated_intrinsics_json_and_plot(sample, tmp_path):
     images, robot, _, X_true, board = sample
     out, fig = tmp_path / "out.json", tmp_path / "out.png"
@@ -290,6 +291,7 @@ def write_video(folder, seed=4, duration=12.0, eye_rate=10.0):
     return s, DELTA
 
 
+@pytest.mark.slow
 def test_time_offset_auto_on_video(tmp_path):
     s, delta = write_video(tmp_path)
     out = tmp_path / "out.json"

@@ -251,6 +251,7 @@ class TestTimeScales:
 # ----------------------------------------------------------------------------------
 # --plot formats
 # ----------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("ext, magic", [("pdf", b"%PDF"), ("svg", b"<?xml"), ("eps", b"%!PS"),
                                         ("jpg", b"\xff\xd8\xff")])
 def test_plot_writes_the_format_of_its_extension(tmp_path, ext, magic):

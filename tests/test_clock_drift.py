@@ -93,6 +93,7 @@ class TestDriftModel:
         assert _time_error(drifting, single.delta_at) > 0.1
         assert single.model == "offset" and single.clock is None and single.rate == 0.0
 
+    @pytest.mark.slow
     def test_the_line_is_within_2ms_everywhere(self, drifting, single, with_drift):
         _, eye, truth = drifting
         c = with_drift.clock
@@ -113,6 +114,7 @@ class TestDriftModel:
         assert c.birge_ratio < 3 and not with_drift.warnings
         assert with_drift.score > single.score  # the drift-corrected stamps fit better
 
+    @pytest.mark.slow
     def test_the_entry_point_gives_the_same_fit(self, drifting, with_drift):
         hand, eye, _ = drifting
         direct = estimate_time_offset(hand, eye, model="offset+drift")
@@ -157,6 +159,7 @@ def realigned_drift(drifting):
 
 
 class TestRealign:
+    @pytest.mark.slow
     def test_pairs_use_the_line(self, drifting, realigned_drift):
         hand, eye, truth = drifting
         r = realigned_drift

@@ -158,6 +158,7 @@ def test_a_recordings_json_is_the_one_axxb_realign_writes_for_it_alone(in_proces
 # ----------------------------------------------------------------------------------
 # the same batch elsewhere
 # ----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_dask_cluster_gives_the_results_of_this_process(in_process, recordings, tmp_path):
     distributed = pytest.importorskip("distributed", reason="needs the [dask] extra (dask[distributed])")
     report0, out0 = in_process
@@ -181,6 +182,7 @@ def test_a_dask_cluster_gives_the_results_of_this_process(in_process, recordings
         assert _json(tmp_path / f"{r.name}.json") == _json(out0 / f"{r.name}.json"), r.name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["dask", "process_pool"])
 def test_the_default_local_run(backend, in_process, recordings, tmp_path, monkeypatch):
     # Two recordings (one ok, the broken one): what is tested is the local start-up of each backend.

@@ -108,6 +108,7 @@ def stills(seed=1, *, n_stations=40, move=2.0, rest=1.0):
 # ----------------------------------------------------------------------------------
 # 10 Hz over 30 s: over 20 s the estimate warns that it rests on too few independent windows
 # (about 15) to tell its own precision.
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, eye_rate, duration, setup", [(0, 15.0, 20.0, "eye_in_hand"),
                                                              (1, 10.0, 30.0, "eye_in_hand"),
                                                              (2, 20.0, 20.0, "eye_to_hand")])
@@ -131,6 +132,7 @@ def test_offset_recovered_and_x_from_the_full_path(seed, eye_rate, duration, set
     assert [d.source for d in result.detections] == [d.source for d in paired]  # no second detection
 
 
+@pytest.mark.slow
 def test_a_wrong_offset_spoils_x():
     # Why the offset matters: the same frames paired a tenth of a second off give a worse X.
     s, robot, dets, stamps = free_running(0)

@@ -68,6 +68,7 @@ def _symmetric(rng, count):
         yield 0.5 * (S + S.T)
 
 
+@pytest.mark.slow
 def test_eigenvalue_ratio_bounds_never_exceed_lapacks_ratios():
     rng = np.random.default_rng(11)
     for S in _symmetric(rng, 20000):

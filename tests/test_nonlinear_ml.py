@@ -176,6 +176,7 @@ ROBUST_RATIO = {("nonlinear", "cauchy"): 0.5, ("nonlinear", "huber"): 0.8,
                 ("maximum_likelihood", "cauchy"): 0.35, ("maximum_likelihood", "huber"): 0.75}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1000, 1001, 1002, 1003])
 def test_robust_loss_limits_an_outlier_pose(seed):
     shifts = _outlier_shifts_deg(seed)

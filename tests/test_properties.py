@@ -655,6 +655,7 @@ def test_base_scenes_are_solvable_by_every_method():
             _valid_X(X)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", sorted(CV2_CORRUPTIONS))
 @_settings(60)
 @given(data=st.data())
@@ -989,6 +990,7 @@ def _random_argument():
     )
 
 
+@pytest.mark.slow
 @_settings(200)
 @given(data=st.data(), where=st.sampled_from(["all"] + list(CV2_ARGS)), method=st.sampled_from(METHODS))
 def test_random_arrays_of_random_shapes(data, where, method):
@@ -1165,6 +1167,7 @@ OTHER_METHODS = [m for m in available_methods() if m not in METHODS]
     seed=st.integers(0, 2**32 - 1),
     random_numbers=st.booleans(),
 )
+@pytest.mark.slow
 def test_other_methods_give_valid_answers_or_degenerate_motion(method, n, setup, noise, seed, random_numbers):
     if random_numbers:
         rng = np.random.default_rng(seed)

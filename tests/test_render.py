@@ -115,6 +115,7 @@ def test_chessboard_corners_where_the_truth_is(seed):
         assert rms < 0.10 and worst < 0.25, (rms, worst)
 
 
+@pytest.mark.slow
 def test_marker_chessboard_order_is_the_same_in_every_view():
     """OpenCV's marker numbering (marker_corner_order) holds upright, tilted and turned by
     90, 180 and 270 deg in the plane; it is a mirror image of object_points()."""

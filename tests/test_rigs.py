@@ -426,6 +426,7 @@ def test_rig_scenes_record_the_identifiable_transforms():
 
 # ----------------------------------------------------------------------------- heavy tails
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["robot", "camera"])
 def test_student_t_tails_keep_the_covariance_and_raise_the_kurtosis(which):
     kw = (dict(camera_noise="none", robot_noise="twist") if which == "robot"

@@ -59,6 +59,7 @@ def test_images_give_X_within_its_standard_error(scene):
     assert 0.003 < r.robot_noise[0] < 0.03
 
 
+@pytest.mark.slow
 def test_a_robot_file_in_another_unit_is_named(scene):
     # The board is in millimetres, the robot poses in metres: the camera's lengths are the
     # board's, so the note asks for the robot's translations in the board's unit.
@@ -71,6 +72,7 @@ def test_a_robot_file_in_another_unit_is_named(scene):
     assert "estimate_scale" not in unit[0]      # nothing to estimate: the board's scale is known
 
 
+@pytest.mark.slow
 def test_views_without_the_target_are_left_out_with_their_reasons(scene, tmp_path):
     images = list(scene.images)
     images[2] = np.full_like(images[2], 200)               # the target out of view
@@ -85,6 +87,7 @@ def test_views_without_the_target_are_left_out_with_their_reasons(scene, tmp_pat
     assert rot < 0.05 and trans < 0.3
 
 
+@pytest.mark.slow
 def test_robot_world_from_images_is_the_same_model_in_opencvs_frames():
     sc = image_scene(SPEC, 10, image_size=(960, 540), random_state=103)
     with warnings.catch_warnings():
@@ -98,6 +101,7 @@ def test_robot_world_from_images_is_the_same_model_in_opencvs_frames():
     assert rw.rms_rotation_deg < 0.1
 
 
+@pytest.mark.slow
 def test_a_bent_board_is_reported_and_modelled():
     sc = image_scene(SPEC, 10, image_size=(960, 540), shape=[2.5, -1.5, 0.0], random_state=104)
     flat, notes = _calibrate(sc, board_shape=False, robot_noise="exact")
@@ -108,6 +112,7 @@ def test_a_bent_board_is_reported_and_modelled():
     assert _error(sc.X, auto.X)[1] < 0.5 * _error(sc.X, flat.X)[1]
 
 
+@pytest.mark.slow
 def test_bad_input_is_refused_by_name(scene, tmp_path):
     with pytest.raises(InvalidInputError, match="10 images but 9 robot poses"):
         axxb_cv.calibrate_hand_eye_from_images(scene.images, scene.T_gripper2base[:9], SPEC,
@@ -125,6 +130,7 @@ def test_bad_input_is_refused_by_name(scene, tmp_path):
                                                camera_matrix=scene.camera_matrix, workers=0)
 
 
+@pytest.mark.slow
 def test_match_by_file_number(scene, tmp_path):
     cv2 = pytest.importorskip("cv2")
     # Unpadded numbers: view_10 sorts before view_2 as text; the numbers give the robot order.
@@ -140,6 +146,7 @@ def test_match_by_file_number(scene, tmp_path):
     assert np.allclose(folder.X, r.X, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_marker_board_whose_markers_cannot_be_read_is_numbered_from_the_motions(monkeypatch):
     """Markers in a layout OpenCV's marker detector does not read: the corners are found
     without them, each view numbered from either end, and the robot's motions make the

@@ -13,7 +13,7 @@ from . import geometry as geo
 from .validation import as_pairs, as_transform_batch, check_pose_count
 from .consistency import explain_misfit, solve_in_turned_frame, half_turn_singularity_note
 from .registry import Kind, get_method, method_name
-from .diagnostics import failure_notes, motion_diagnostics, probable_cause
+from .diagnostics import failure_notes, motion_diagnostics, probable_cause, translation_notes
 from .input_mistakes import INCONSISTENT_PREFIX
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
 from .motions import PoseMotions
@@ -465,8 +465,14 @@ def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
     """motion_diagnostics, with the misfit line replaced by its probable cause."""
     # The diagnostics' fit check fills the result's residual cache instead of its own copy.
     notes = motion_diagnostics(result._motions, result.X, name, residuals=result._ensure_residuals)
+    if not any(line.startswith(("unit mismatch", "X does not fit", INCONSISTENT_PREFIX))
+               for line in notes):
+        # Rotations that fit, units that agree: do the translations close? (motion_diagnostics
+        # has run the unit test.)
+        notes += translation_notes(PoseMotions(G, C), G[:, :3, 3], C[:, :3, 3], result.X,
+                                   units=False)
     for k, line in enumerate(notes):
-        if line.startswith(("X does not fit the motions", INCONSISTENT_PREFIX)):
+        if line.startswith(("X does not fit the motions:", INCONSISTENT_PREFIX)):
             cause = probable_cause(G, C, result.X, name, api="pythonic", setup=setup)
             if cause is not None:
                 notes[k] = cause

@@ -35,10 +35,17 @@ UNIT_Z = 5.0
 # The cv2 façades run the unit test (the costliest check at 10 poses) only when the
 # translations do not close: the RMS change of the target's position in the base frame,
 # t_Y = R_G (R_X t_C + t_X) + t_G, over the check motions, beyond this fraction of the robot's
-# RMS translation.  Measured with each method's own X: at most 0.06 on four real recordings
-# and 0.01 on 180 simulated rigs; at least 0.125 with the camera's lengths 1000, 100, 1/100
-# or 1/1000 times the robot's.
+# RMS translation (translation_closure_ratio).  Measured with each method's own X: at most
+# 0.06 on four real recordings in their own setup and 0.01 on 180 simulated rigs; at least
+# 0.125 with the camera's lengths 1000, 100, 1/100 or 1/1000 times the robot's.  A false
+# alarm only costs the unit test's time.
 UNIT_SUSPECT_RATIO = 0.1
+# Beyond this robust closure ratio, with no unit mismatch to explain it, X does not fit the
+# motions' translations.  Measured with Park's X: at most 0.125 on the real recordings (the
+# noisiest: camodocal's AR tag taken as the sensor on the gripper) and 0.013 on 60 simulated
+# rigs; 0.61 to 1.23 on 10 scenes whose camera translations are the camera's position in the
+# target frame (-R^T t) instead of target2cam's.
+TRANSLATION_MISFIT_RATIO = 0.4
 # Above this relative standard error the screw invariants do not determine the scale (no
 # motion translates along its axis), and the RMS comparison of UNIT_RATIO is used instead.
 _SCALE_DETERMINED = 0.25
@@ -374,12 +381,15 @@ def probable_cause(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
 
 
 def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC: np.ndarray,
-                              X: np.ndarray, pairs) -> float:
+                              X: np.ndarray, pairs, robust: bool = True) -> tuple[float, float]:
     """How far the target's position in the base frame moves, relative to the robot's moves.
 
     With ``G_i X C_i = Y`` the position ``t_Y = R_G (R_X t_C + t_X) + t_G`` is the same at
-    every station; its RMS change over the motions ``pairs``, divided by the RMS change of
-    ``t_G``.  Noise gives a few per cent; lengths in different units make it order one.
+    every station.  Over the motions ``pairs``, the change of ``t_Y`` against the change of
+    ``t_G``: as the ratio of their RMS, and robustly, as the square root of the ratio of the
+    medians of their squares (which a bad pose or two does not move).  Noise gives a few per
+    cent; lengths in different units, or translations that are not the poses' own, make it
+    order one.
 
     Parameters
     ----------
@@ -388,10 +398,12 @@ def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC
         The poses as the solver took them, input unit.
     X : ndarray, shape (4, 4)
     pairs : tuple of two (m,) int arrays
+    robust : bool, default True
+        False skips the medians (``robust`` is then NaN): the cheap first look.
 
     Returns
     -------
-    float
+    rms, robust : float
         ``inf`` when the robot does not translate.
     """
     i, j = pairs
@@ -399,8 +411,14 @@ def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC
     tY = np.matmul(RG, (tC.dot(RX.T) + tX)[:, :, None])[:, :, 0] + tG
     dY = tY[i] - tY[j]
     dG = tG[i] - tG[j]
-    moved = float(np.vdot(dG, dG))
-    return math.sqrt(float(np.vdot(dY, dY)) / moved) if moved > 0 else math.inf
+    sY = (dY * dY).sum(axis=1)
+    sG = (dG * dG).sum(axis=1)
+    moved = float(sG.sum())
+    rms = math.sqrt(float(sY.sum()) / moved) if moved > 0 else math.inf
+    if not robust:
+        return rms, math.nan
+    typical = median(sG)
+    return rms, (math.sqrt(median(sY) / typical) if typical > 0 else math.inf)
 
 
 def quick_diagnostics(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray,
@@ -439,10 +457,49 @@ def quick_diagnostics(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: n
         largest = _largest_rotation_deg(motions)
     notes.extend(_small_rotation_notes(largest))
     notes.extend(_parallel_axes_notes(motions.axis_scatter()[0]))
-    if fit.consistent and translation_closure_ratio(motions.RG, tG, motions.RC, tC, X, pairs) \
-            > UNIT_SUSPECT_RATIO:
-        notes.extend(_unit_notes(motions, max(motions.n_motions, 1)))
+    if fit.consistent and fit.fits:
+        notes.extend(translation_notes(motions, tG, tC, X))
     return notes
+
+
+def translation_notes(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray, *,
+                      units: bool = True) -> list[str]:
+    """Notes on translations that do not close: a unit mismatch, or else a translation misfit.
+
+    :func:`translation_closure_ratio` on the check motions; beyond :data:`UNIT_SUSPECT_RATIO`
+    (RMS) the unit test (:func:`_unit_notes`) runs, and beyond :data:`TRANSLATION_MISFIT_RATIO`
+    (robust) without a unit mismatch the misfit is said, with its usual causes.
+
+    Parameters
+    ----------
+    motions : PoseMotions
+        The poses as the solver took them.
+    tG, tC : ndarray, shape (n, 3)
+        Their translations, in one unit (the camera's divided by an estimated scale).
+    X : ndarray, shape (4, 4)
+    units : bool, default True
+        False when the caller has run the unit test already.
+
+    Returns
+    -------
+    list of str
+    """
+    pairs = _check_pair_indices(motions.n_poses)
+    ratio, _ = translation_closure_ratio(motions.RG, tG, motions.RC, tC, X, pairs, robust=False)
+    if not ratio > UNIT_SUSPECT_RATIO:
+        return []
+    _, robust = translation_closure_ratio(motions.RG, tG, motions.RC, tC, X, pairs)
+    unit = _unit_notes(motions, max(motions.n_motions, 1)) if units else []
+    if unit or not robust > TRANSLATION_MISFIT_RATIO:
+        return unit
+    return [
+        f"X does not fit the motions' translations: the target's position G_i X C_i, the same at "
+        f"every station for the right X, moves by {robust:.0%} of the robot's translation "
+        "between stations (median), where noise gives a few per cent - check that the camera's "
+        "translation is target2cam's (the target's origin in the camera frame, not the camera's "
+        "position in the target frame, -R^T t), that robot and camera translations use one "
+        "unit, and that each robot pose is paired with the camera pose of its station"
+    ]
 
 
 def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray,

@@ -89,36 +89,59 @@ def _agrees(gaps, limit) -> bool:
     return gap < GAP_MAX_DEG and relative < limit
 
 
-def _readings(vectors: np.ndarray | None, R: np.ndarray):
-    """``(description, rotations)`` for each other reading of one argument's rotations."""
+def _readings(vectors: np.ndarray | None):
+    """``(key, rotations)`` for each other reading of one argument's rotation vectors.
+
+    ``key`` is ``("degrees",)`` for rotation vectors in degrees and ``("euler", seq, unit)``
+    for Euler angles.
+    """
     if vectors is None:
         return
     # scipy's rotations import numpy.ma: only here, after the angles have disagreed.
     from scipy.spatial.transform import Rotation
 
-    yield "rotation vectors in degrees", Rotation.from_rotvec(vectors, degrees=True).as_matrix()
+    yield ("degrees",), Rotation.from_rotvec(vectors, degrees=True).as_matrix()
     for degrees in (False, True):
-        unit = "degrees" if degrees else "radians"
         for seq in EULER_SEQUENCES:
-            yield (f"Euler angles ({seq!r}, {unit}; scipy's Rotation.from_euler)",
+            yield (("euler", seq, "degrees" if degrees else "radians"),
                    Rotation.from_euler(seq, vectors, degrees=degrees).as_matrix())
 
 
-def _best_reading(RG, RC, vectors, names, limit):
-    """The one change of reading (of either argument, or both alike) that makes the angles agree."""
-    best = None
-    G_readings = list(_readings(vectors[0], RG))
-    C_readings = list(_readings(vectors[1], RC))
-    candidates = [((names[0], what), None, R, RC) for what, R in G_readings]
-    candidates += [(None, (names[1], what), RG, R) for what, R in C_readings]
-    C_by_what = dict(C_readings)
-    candidates += [((names[0], what), (names[1], what), R, C_by_what[what])
-                   for what, R in G_readings if what in C_by_what]
-    for g, c, R_G, R_C in candidates:
+def _describe(keys) -> str:
+    """Words for readings of one kind: ``rotation vectors in degrees``, or the Euler angles
+    of every sequence that explains the data equally (the angle test cannot tell apart
+    sequences whose rotations differ by a fixed change of axes)."""
+    if keys[0] == ("degrees",):
+        return "rotation vectors in degrees"
+    seqs = " or ".join(repr(k[1]) for k in keys)
+    return f"Euler angles ({seqs}, {keys[0][2]}; scipy's Rotation.from_euler)"
+
+
+def _best_reading(RG, RC, vectors, limit):
+    """The change of reading (of one argument or both alike) that makes the angles agree.
+
+    Returns None, or ``(gap, sides, keys)``: ``sides`` among ``"robot"``, ``"camera"`` and
+    ``"both"``, ``keys`` the readings of the best one's kind that explain the data as well
+    (within a factor 3 of its relative gap).
+    """
+    G_readings = list(_readings(vectors[0]))
+    C_readings = list(_readings(vectors[1]))
+    candidates = [("robot", key, R, RC) for key, R in G_readings]
+    candidates += [("camera", key, RG, R) for key, R in C_readings]
+    C_by_key = dict(C_readings)
+    candidates += [("both", key, R, C_by_key[key]) for key, R in G_readings if key in C_by_key]
+    agreeing = []
+    for sides, key, R_G, R_C in candidates:
         gaps = _gaps(R_G, R_C)
-        if _agrees(gaps, limit) and (best is None or gaps[1] < best[3]):
-            best = (gaps[0], g, c, gaps[1])
-    return best
+        if _agrees(gaps, limit):
+            agreeing.append((gaps[1], gaps[0], sides, key))
+    if not agreeing:
+        return None
+    agreeing.sort(key=lambda c: c[0])
+    relative, gap, sides, key = agreeing[0]
+    keys = [k for r, _, s, k in agreeing if s == sides and k[0] == key[0] and k[-1] == key[-1]
+            and r <= 3.0 * relative + 1e-12]
+    return gap, sides, keys
 
 
 def _best_shift(RG, RC, limit):
@@ -167,16 +190,17 @@ def inconsistency_note(RG: np.ndarray, RC: np.ndarray, fit: Fit, *, api: str = "
     m = n_motions if n_motions is not None else len(_check_pair_indices(n)[0])
     seen = inconsistency_statement(fit.gap_quartile_deg, m)
     limit = min(RELATIVE_GAP_MAX, _BETTER * _relative(fit))
-    reading = _best_reading(RG, RC, rotation_vectors, names, limit)
+    reading = _best_reading(RG, RC, rotation_vectors, limit)
     if reading is not None:
-        gap, g, c, _ = reading
-        which = " and ".join(f"{name} as {what}" for name, what in (g, c) if name is not None) \
-            if g is None or c is None else f"{g[0]} and {c[0]} as {g[1]}"
+        gap, sides, keys = reading
+        arguments = {"robot": names[0], "camera": names[1],
+                     "both": f"{names[0]} and {names[1]}"}[sides]
         fix = ("convert them to rotation vectors in radians (cv2.Rodrigues takes matrices and "
                "vectors; scipy: Rotation.from_euler(seq, angles).as_rotvec())")
-        if "degrees" in which and "Euler" not in which:
+        if keys[0] == ("degrees",):
             fix = "convert them to radians (np.radians)"
-        return f"{seen}; read {which}, they agree (a quarter differ by {gap:.2g} deg or more): {fix}"
+        return (f"{seen}; read {arguments} as {_describe(keys)}, they agree (a quarter differ "
+                f"by {gap:.2g} deg or more): {fix}")
     shift = _best_shift(RG, RC, limit)
     if shift is not None:
         gap, k, _ = shift

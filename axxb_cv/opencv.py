@@ -124,7 +124,7 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
         notes = check_answer(motions, tG, tC, X, name, api="cv2", rotation_arguments=rotations)
     if note:
         # Tsai's singular point explains a misfit better than the general causes do.
-        notes = [line for line in notes if not line.startswith("X does not fit")] + [note]
+        notes = [line for line in notes if not line.startswith("X does not fit the motions:")] + [note]
     for line in notes:
         warnings.warn(line, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])

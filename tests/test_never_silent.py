@@ -85,6 +85,16 @@ def _arguments(mistake, robot, camera, seed):
         cR, ct = cR[p], ct[p]
     elif mistake == "shifted":      # a camera frame missing at the start
         rR, rt, cR, ct = rR[:-1], rt[:-1], cR[1:], ct[1:]
+    elif mistake == "shifted_by_two":
+        rR, rt, cR, ct = rR[2:], rt[2:], cR[:-2], ct[:-2]
+    elif mistake == "reversed":
+        cR, ct = cR[::-1], ct[::-1]
+    elif mistake == "camera_in_cm":
+        ct = 100 * ct
+    elif mistake == "robot_in_degrees":
+        rR = np.degrees(rR)
+    elif mistake == "camera_position":     # -R^T t, the camera's origin in the target frame
+        ct = -np.einsum("nba,nb->na", camera[:, :3, :3], ct)
     return rR, rt, cR, ct
 
 
@@ -139,6 +149,11 @@ EXPECTED = {
     "euler": ("Euler angles",),
     "shuffled": (INCONSISTENT_PREFIX,),
     "shifted": ("paired out of order",),
+    "shifted_by_two": ("paired out of order",),
+    "reversed": ("in reverse order",),
+    "camera_in_cm": ("unit mismatch",),
+    "robot_in_degrees": ("in degrees",),
+    "camera_position": ("X does not fit the motions' translations",),
     # Tsai's method refuses motions below its informative range with its own error.
     "small_rotations": ("small rotations", "include larger rotations"),
     "near_parallel_axes": ("near-parallel rotation axes",),
@@ -152,7 +167,7 @@ def test_a_mistake_is_named(entry, method, mistake, seed):
     G, C = _data(mistake, seed)
     messages, error = _call(entry, method, mistake, G, C, seed)
     expected = EXPECTED[mistake]
-    if mistake in ("degrees", "euler") and entry in PYTHONIC_ENTRIES:
+    if mistake in ("degrees", "euler", "robot_in_degrees") and entry in PYTHONIC_ENTRIES:
         # A matrix built from the wrong vector: only the disagreeing angles show.
         expected = (INCONSISTENT_PREFIX,)
     said = messages + ([error] if error else [])

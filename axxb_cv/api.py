@@ -473,7 +473,9 @@ def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
                                    units=False)
     for k, line in enumerate(notes):
         if line.startswith(("X does not fit the motions:", INCONSISTENT_PREFIX)):
-            cause = probable_cause(G, C, result.X, name, api="pythonic", setup=setup)
+            cause = probable_cause(G, C, result.X, name, api="pythonic", setup=setup,
+                                   names=("T_gripper2base", "T_target2cam"),
+                                   robot_inverted=setup == "eye_to_hand")
             if cause is not None:
                 notes[k] = cause
     # What the solver itself found worth saying (e.g. starts that end in different minima).

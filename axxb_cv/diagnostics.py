@@ -6,9 +6,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import geometry as geo
 from .consistency import (FIT_MIN_DEG, FIT_RATIO, GAP_MAX_DEG, Fit, _check_pair_indices,
                           explain_misfit, rotation_fit)
-from .input_mistakes import inconsistency_note, inconsistency_statement
+from .input_mistakes import inconsistency_note, inconsistency_statement, quaternion_order_readings
 from .errors import HandEyeError
 from .invariants import relative_invariants
 from .motions import PoseMotions
@@ -337,7 +338,8 @@ def _inconsistency_notes(gap: np.ndarray) -> list[str]:
 def probable_cause(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
                    api: str = "pythonic", setup: str = "eye_in_hand",
                    rotation_vectors=(None, None), names=("R_gripper2base", "R_target2cam"),
-                   fit: Fit | None = None, misfit_note=None) -> str | None:
+                   fit: Fit | None = None, misfit_note=None,
+                   robot_inverted: bool = False) -> str | None:
     """What is wrong when X does not explain the motions, with its probable cause; None if it does.
 
     Motions whose rotation angles disagree (no X can fit them) are explained by
@@ -361,6 +363,9 @@ def probable_cause(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
         Returns the explanation of consistent motions that X does not fit (str or None), for
         an entry point with other unknowns (robot-world's X and Z); default
         :func:`~axxb_cv.consistency.explain_misfit`.
+    robot_inverted : bool, default False
+        Whether the caller's robot poses are the inverse of ``G`` (the pythonic entry's
+        eye-to-hand, robot-world's base2gripper), so that their quaternions are re-read there.
 
     Returns
     -------
@@ -375,9 +380,52 @@ def probable_cause(G: np.ndarray, C: np.ndarray, X: np.ndarray, method: str, *,
                                   rotation_vectors=rotation_vectors, names=names)
     if fit.fits:
         return None
+    order = _quaternion_order_note(G, C, fit, names, robot_inverted)
+    if order is not None:
+        return order
     if misfit_note is not None:
         return misfit_note()
     return explain_misfit(G, C, X, method, api=api, setup=setup)
+
+
+def _quaternion_order_note(G, C, fit: Fit, names, robot_inverted: bool = False) -> str | None:
+    """The misfit explained by one side's quaternions read in the wrong order, if it is.
+
+    Each side's rotations re-read in the other orders (:func:`axxb_cv.input_mistakes.
+    quaternion_order_readings`); the reading explains the data when Park's X then fits the
+    rotations and the translations close (:func:`translation_closure_ratio`).
+    """
+    from .solvers import solve    # the solvers' registry is filled lazily
+
+    pairs = _check_pair_indices(len(G))
+    for side, name in ((0, names[0]), (1, names[1])):
+        # The rotations as the caller gave them: their quaternions are the ones misread.
+        inverted = side == 0 and robot_inverted
+        T = (geo.se3_inverse(G) if inverted else G) if side == 0 else C
+        for what, R in quaternion_order_readings(T[:, :3, :3]):
+            T2 = T.copy()
+            T2[:, :3, :3] = R
+            if inverted:
+                T2 = geo.se3_inverse(T2)
+            G2, C2 = (T2, C) if side == 0 else (G, T2)
+            try:
+                X2 = solve(PoseMotions(G2, C2, np.stack(pairs, axis=1)), "park")
+            except HandEyeError:
+                continue
+            alt = rotation_fit(G2[:, :3, :3], C2[:, :3, :3], X2[:3, :3], pairs)
+            if not alt.fits:
+                continue
+            _, robust = translation_closure_ratio(G2[:, :3, :3], G2[:, :3, 3], C2[:, :3, :3],
+                                                  C2[:, :3, 3], X2, pairs)
+            if robust < TRANSLATION_MISFIT_RATIO:
+                return (f"X does not fit the motions: RMS rotation residual "
+                        f"{fit.rms_residual_deg:.3g} deg, while the motions' own angle consistency "
+                        f"is {fit.angle_consistency_deg:.2g} deg RMS; with the rotations of {name} "
+                        f"taken as {what} it does (RMS rotation residual "
+                        f"{alt.rms_residual_deg:.2g} deg), and the translations close: reorder "
+                        "those quaternions (scipy's Rotation.from_quat takes (x, y, z, w), and "
+                        "(w, x, y, z) with scalar_first=True)")
+    return None
 
 
 def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC: np.ndarray,
@@ -505,7 +553,8 @@ def translation_notes(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: n
 def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray,
                  method: str, *, api: str = "cv2", setup: str = "eye_in_hand",
                  rotation_arguments=(None, None), names=("R_gripper2base", "R_target2cam"),
-                 data_notes: bool = True, misfit_note=None) -> list[str]:
+                 data_notes: bool = True, misfit_note=None,
+                 robot_inverted: bool = False) -> list[str]:
     """Everything a cv2 façade can tell is wrong with its answer X, at little cost.
 
     :func:`quick_diagnostics` (small rotations, near-parallel axes, units), then, when X does
@@ -532,7 +581,8 @@ def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.nda
         False leaves out the small-rotation and parallel-axis notes (for a method that has
         raised on them already).
     misfit_note : callable, optional
-        As :func:`probable_cause` takes it.
+    robot_inverted : bool, default False
+        As :func:`probable_cause` takes them.
 
     Returns
     -------
@@ -554,7 +604,8 @@ def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.nda
     C = np.zeros_like(G)
     C[:, :3, :3], C[:, :3, 3], C[:, 3, 3] = motions.RC, tC, 1.0
     cause = probable_cause(G, C, X, method, api=api, setup=setup, rotation_vectors=vectors,
-                           names=names, fit=fit, misfit_note=misfit_note)
+                           names=names, fit=fit, misfit_note=misfit_note,
+                           robot_inverted=robot_inverted)
     return notes + ([cause] if cause else [])
 
 

@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import geometry as geo
 from .consistency import GAP_MAX_DEG, Fit, _check_pair_indices, rotation_fit
 
 __all__ = ["INCONSISTENT_PREFIX", "inconsistency_note", "inconsistency_statement",
-           "rotation_vectors_of"]
+           "quaternion_order_readings", "rotation_vectors_of"]
 
 #: How every message about motions with disagreeing angles begins.
 INCONSISTENT_PREFIX = "the robot's and the camera's motions do not turn by the same angles"
@@ -224,3 +225,28 @@ def inconsistency_note(RG: np.ndarray, RC: np.ndarray, fit: Fit, *, api: str = "
         causes = ("rotations built from degrees as if radians, Euler angles read as rotation "
                   "vectors (or a quaternion's order: scalar first vs last)")
     return f"{seen} - likely causes: {causes}; {order}"
+
+
+#: The two ways a quaternion's order is mistaken, as the permutation of the library's
+#: scalar-first ``(w, x, y, z)`` that undoes it: a file's scalar-first quaternions read as
+#: scalar-last give ``(z, w, x, y)``, whose true order is ``q[[1, 2, 3, 0]]``; scalar-last ones
+#: read as scalar-first give ``(x, y, z, w)``, undone by ``q[[3, 0, 1, 2]]``.
+QUATERNION_ORDERS = (
+    ("quaternions written scalar-first (w, x, y, z) and read as scalar-last (x, y, z, w)",
+     np.array([1, 2, 3, 0])),
+    ("quaternions written scalar-last (x, y, z, w) and read as scalar-first (w, x, y, z)",
+     np.array([3, 0, 1, 2])),
+)
+
+
+def quaternion_order_readings(R: np.ndarray):
+    """``(description, rotations)``: ``R (n, 3, 3)`` as the other quaternion orders give it.
+
+    A permutation of a quaternion's components keeps every inner product ``|q_i . q_j|``, so
+    the motions' rotation angles still agree and only the fit of X shows the mistake; it acts
+    on the rotations like an inversion with fixed factors, which the translations (kept as
+    they are) tell apart from really inverted poses.
+    """
+    q = geo.quat_from_matrix(R)
+    for what, order in QUATERNION_ORDERS:
+        yield what, geo.matrix_from_quat(q[:, order])

@@ -610,7 +610,7 @@ def _answer_notes(A, B, Z, name: str, api: str, rotations=(None, None)) -> list[
     motions, tG, tC = _as_hand_eye(A, B)
     return check_answer(motions, tG, tC, geo.se3_inverse(Z), name, api=api,
                         rotation_arguments=rotations, names=_argument_names(api),
-                        misfit_note=lambda: _misfit_note(A, B, Z, api))
+                        misfit_note=lambda: _misfit_note(A, B, Z, api), robot_inverted=True)
 
 
 def _failure_notes(A, B, api: str, rotations=(None, None)) -> list[str]:

@@ -93,6 +93,12 @@ def _arguments(mistake, robot, camera, seed):
         ct = 100 * ct
     elif mistake == "robot_in_degrees":
         rR = np.degrees(rR)
+    elif mistake in ("robot_quaternion_order", "camera_quaternion_order"):
+        # Quaternions stored (w, x, y, z) and read as scipy's (x, y, z, w).
+        rot = rR if mistake.startswith("robot") else cR
+        q = Rotation.from_rotvec(rot).as_quat(scalar_first=True)
+        rot = Rotation.from_quat(q).as_rotvec()
+        rR, cR = (rot, cR) if mistake.startswith("robot") else (rR, rot)
     elif mistake == "camera_position":     # -R^T t, the camera's origin in the target frame
         ct = -np.einsum("nba,nb->na", camera[:, :3, :3], ct)
     return rR, rt, cR, ct
@@ -154,6 +160,8 @@ EXPECTED = {
     "camera_in_cm": ("unit mismatch",),
     "robot_in_degrees": ("in degrees",),
     "camera_position": ("X does not fit the motions' translations",),
+    "robot_quaternion_order": ("quaternions written scalar-first (w, x, y, z) and read as scalar-last",),
+    "camera_quaternion_order": ("quaternions written scalar-first (w, x, y, z) and read as scalar-last",),
     # Tsai's method refuses motions below its informative range with its own error.
     "small_rotations": ("small rotations", "include larger rotations"),
     "near_parallel_axes": ("near-parallel rotation axes",),

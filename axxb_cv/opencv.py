@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 
+from . import geometry as geo
 from .validation import as_pose_arguments, check_pose_count
 from .consistency import half_turn_singularity_note
 from .diagnostics import check_answer, failure_notes
@@ -116,6 +117,8 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
             # Wrong units or inconsistent data break some closed forms (cv2 returns NaN or an
             # error about a determinant there): say why if known.
             notes = failure_notes(motions, tG, tC, api="cv2", rotation_arguments=rotations)
+            hint = _restricted_hint(RG, tG, RC, tC, motions)
+            notes += [hint] if hint else []
             if not notes:
                 raise
             raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
@@ -130,6 +133,17 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     R = np.ascontiguousarray(X[:3, :3])
     t = np.ascontiguousarray(X[:3, 3:4])
     return _fill(R_cam2gripper, R), _fill(t_cam2gripper, t)
+
+
+def _restricted_hint(RG, tG, RC, tC, motions: PoseMotions) -> str | None:
+    """Where to go when the robot rotates about one axis only or only translates."""
+    from .restricted_motions import restricted_motion_hint
+
+    ij = motions.pairs.index_pairs()
+    i, j = ij[:, 0], ij[:, 1]
+    G = geo.make_transform(RG, tG)
+    C = geo.make_transform(RC, tC)
+    return restricted_motion_hint(geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i]))
 
 
 def _fill(out, value):

@@ -256,3 +256,16 @@ def test_python_m_axxb_cv_prints_each_diagnostic_once(mistake, tmp_path, capsys)
     else:
         expected = EXPECTED[mistake][0]
         assert len([line for line in lines if expected in line]) == 1, lines
+
+
+@pytest.mark.parametrize("kind", ["single_axis", "translation_only"])
+def test_the_facade_names_a_scara_or_gantry_and_where_to_go(kind):
+    from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene
+
+    make = parallel_axis_scene if kind == "single_axis" else pure_translation_scene
+    scene = make(10, rotation_noise=1e-3, translation_noise=1e-3, random_state=1006)
+    with pytest.raises(DegenerateMotionError) as info:
+        axxb_cv.calibrateHandEye(*scene.cv2_args(), method="park")
+    text = str(info.value)
+    assert "X_prior" in text and "calibrate_hand_eye" in text
+    assert ("one axis only" if kind == "single_axis" else "only translates") in text

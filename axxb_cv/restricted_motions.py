@@ -1,0 +1,905 @@
+"""Hand-eye calibration from motions that cannot determine all of X.
+
+A SCARA robot, a palletising or a pick-and-place arm turns its tool about one axis only, and
+a Cartesian gantry only translates.  The general solvers refuse such motions
+(:class:`~axxb_cv.errors.DegenerateMotionError`), yet most of X is determined (Ulrich &
+Steger 2016, "Hand-eye calibration of SCARA robots"):
+
+- rotations about one axis ``a`` (gripper frame) and ``b = R_X^T a`` (camera frame): X's
+  whole rotation and its translation perpendicular to ``a`` follow from the rotational and
+  translational parts of the motions together; only the translation of X along ``a`` is
+  undetermined, since ``(R_A - I) a = 0`` for every motion;
+- pure translations: ``t_A = R_X t_B``, so X's rotation is determined (by two or more
+  non-parallel translations) and its translation is not.
+
+This module classifies motions (:func:`motion_class`), solves for the determined components
+in closed form and fills the undetermined ones by a stated convention
+(:func:`solve_restricted`), and refines the determined components by maximum likelihood with
+their covariance (:func:`restricted_maximum_likelihood`).
+
+Conventions (the README's)
+--------------------------
+Motions ``A_k`` (robot side) and ``B_k`` (camera side), ``(m, 4, 4)``, satisfy
+``A_k X = X B_k``: ``R_A R_X = R_X R_B`` and ``(R_A - I) t_X = R_X t_B - t_A``.  Eye-in-hand,
+``A_ij = inv(G_j) G_i`` from gripper2base poses, ``B_ij = C_j inv(C_i)`` from target2cam poses,
+and X is cam2gripper.  Eye-to-hand, the same equations hold with base2gripper poses in place
+of gripper2base (:func:`axxb_cv.calibrate_hand_eye` inverts them itself); X is then cam2base
+and the robot's axis, and the undetermined direction, are in the base frame.
+
+Perturbations of X are right-multiplicative, ``X exp(xi)`` with the twist
+``xi = [omega, v]`` (rotation first): ``omega`` a rotation vector in radians in the camera
+frame, ``v`` in the input's length unit, ``t_X -> t_X + R_X v`` to first order.  The
+undetermined directions (``null_directions``) are unit twists of this form: ``[0, R_X^T a]``
+for one axis, ``[0, e_1]``, ``[0, e_2]``, ``[0, e_3]`` for pure translations.
+
+Lengths keep the unit of the input translations; they are divided internally by the RMS
+translation of the motions, so that every threshold below is unit-free.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import geometry as geo
+from .errors import DegenerateMotionError, InvalidInputError
+
+__all__ = [
+    "MotionClass",
+    "RestrictedSolution",
+    "RestrictedEstimate",
+    "motion_class",
+    "solve_restricted",
+    "restricted_maximum_likelihood",
+]
+
+_KINDS = ("general", "single_axis", "translation_only")
+_SETUPS = ("eye_in_hand", "eye_to_hand")
+_I3 = np.eye(3)
+
+# Noise-relative thresholds.  The rotation angle of a motion is the same on both sides for
+# exact data (A = X B X^-1), and so is the length of a pure translation; the RMS of the
+# differences, theta_A - theta_B and |t_A| - |t_B|, is the noise level of one component of
+# the camera's rotation (rad) and translation (normalised unit).  A quantity counts as
+# "present" only above _NOISE_FACTOR times what noise of that level gives it.
+# At 1 mrad camera noise the pure translations of a gantry show camera rotations of about
+# 2.4 mrad (two poses, three components: sqrt(6) mrad) and at most about 2 times that over
+# tens of motions, where the angle differences have an RMS near 2.4 mrad: the threshold,
+# 5 times that, is 12 mrad (0.7 deg).
+_NOISE_FACTOR = 5.0
+# Differences above these are not noise but disagreement (rotations that do not correspond,
+# a wrong setup): the noise-derived thresholds are capped here, so that such data are not
+# declared pure translations or single-axis.
+_MAX_NOISE_ANGLE = math.radians(2.0)
+_MAX_NOISE_SPREAD = math.radians(5.0)
+# phi (the rotation of X about the axis) counts as undetermined when the camera's
+# translations across the axis are explained, to this relative level (rounding, not noise),
+# by the rotations alone: a robot that rotates about one fixed line without translating.
+_PHI_DEGENERATE = 1e-10
+# Residual levels never go below these (rad, normalised length): noise-free data.
+_NOISE_FLOOR = 1e-13
+# A direction has a component along a null direction when its projection exceeds this.
+_NULL_TOL = 1e-9
+
+
+# ----------------------------------------------------------------------------------
+# result types
+# ----------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class MotionClass:
+    """What the motions can determine of X.
+
+    Attributes
+    ----------
+    kind : {"general", "single_axis", "translation_only"}
+        ``"single_axis"``: every rotating motion turns about one axis (within
+        ``axis_threshold_deg``); ``"translation_only"``: no motion rotates by more than
+        ``rotation_threshold_deg``; ``"general"`` otherwise (the general solvers apply).
+    a : ndarray, shape (3,), or None
+        ``single_axis`` only: the unit rotation axis of the robot-side motions A, in the
+        gripper frame (the base frame for eye-to-hand), signed so that its largest component
+        is positive.
+    b : ndarray, shape (3,), or None
+        ``single_axis`` only: the unit rotation axis of the camera motions B, in the camera
+        frame, signed so that the motions turn the same way about ``a`` and ``b``
+        (``a = R_X b``).
+    axis_spread_deg : float
+        RMS angle (deg) by which the rotation axes of the rotating motions leave their
+        dominant axis, the larger of the two sides: ``sqrt(l2 / l1)`` of the eigenvalues
+        ``l1 >= l2`` of ``sum sin^2(theta/2) n n^T``.  NaN when no motion rotates.
+    max_rotation_deg : float
+        The largest rotation angle of any motion, either side (deg).
+    translation_spread_deg : float
+        ``translation_only``: RMS angle (deg) by which the translations leave their dominant
+        direction, the smaller of the two sides (as ``axis_spread_deg``, of
+        ``sum t t^T``); below ``translation_threshold_deg`` the rotation of X about that
+        direction is undetermined.  NaN for the other kinds.
+    n_motions, n_rotating : int
+        Number of motions, and of those that rotate by more than ``rotation_threshold_deg``.
+    angle_noise_deg : float
+        RMS of ``theta_A - theta_B`` over the motions (deg): the noise-like level of the
+        rotation angles (0 for exact data).
+    rotation_threshold_deg, axis_threshold_deg, translation_threshold_deg : float
+        The thresholds used: the given tolerances, raised to noise-like levels (Notes of
+        :func:`motion_class`).
+    """
+
+    kind: str
+    a: np.ndarray | None
+    b: np.ndarray | None
+    axis_spread_deg: float
+    max_rotation_deg: float
+    translation_spread_deg: float
+    n_motions: int
+    n_rotating: int
+    angle_noise_deg: float
+    rotation_threshold_deg: float
+    axis_threshold_deg: float
+    translation_threshold_deg: float
+
+
+@dataclass(frozen=True, eq=False)
+class RestrictedSolution:
+    """X with its determined components solved and its undetermined ones filled by convention.
+
+    Attributes
+    ----------
+    X : ndarray, shape (4, 4)
+        cam2gripper (eye-in-hand) or cam2base (eye-to-hand), in the input's length unit.
+    kind : {"single_axis", "translation_only"}
+    undetermined : list of str
+        The components the motions cannot determine, in plain language (e.g. "translation
+        along the gripper's z axis (the robot's rotation axis), (0.00, 0.00, 1.00) in the
+        gripper frame").
+    null_directions : ndarray, shape (k, 6)
+        Orthonormal unit twists ``[omega, v]`` of the right perturbation ``X exp(xi)`` that
+        leave every motion equation unchanged: ``[0, R_X^T a]`` (k = 1) for one axis ``a``,
+        ``[0, e_i]`` (k = 3) for pure translations.  Unitless directions; ``v`` is in the
+        camera frame.
+    convention : str
+        How the undetermined components were filled.
+    """
+
+    X: np.ndarray
+    kind: str
+    undetermined: list
+    null_directions: np.ndarray
+    convention: str
+
+
+@dataclass(frozen=True, eq=False)
+class RestrictedEstimate:
+    """The maximum-likelihood refinement of a :class:`RestrictedSolution`.
+
+    Attributes
+    ----------
+    X : ndarray, shape (4, 4)
+        The refined X; its undetermined components are those of the solution it started from.
+    covariance : ndarray, shape (6, 6)
+        Covariance of the right perturbation ``xi = [omega (rad), v (length unit)]``, as the
+        limit under a vanishing prior on the undetermined directions: ``S + P * inf`` with
+        ``S = basis @ subspace_covariance @ basis.T`` and ``P`` the projector onto the null
+        directions.  An entry is ``+inf`` or ``-inf`` (the sign of ``P``'s entry) wherever
+        ``P`` is non-zero, so every coordinate of ``xi`` with a component along a null
+        direction has an infinite variance; the other entries are finite.  For one axis,
+        ``P = [0, b] [0, b]^T`` touches the three ``v`` coordinates (unless ``b`` is a
+        coordinate axis): the determined translation across the axis is then in
+        ``subspace_covariance``, not in this matrix.
+    information : ndarray, shape (6, 6)
+        The Fisher information of ``xi`` on the determined subspace (finite, symmetric
+        positive semi-definite, exactly zero along the null directions).
+    basis : ndarray, shape (6, d)
+        Orthonormal basis of the determined subspace, the complement of ``null_directions``
+        (``d = 5`` for one axis, 3 for pure translations): the first three columns are the
+        rotations ``[e_i, 0]``, the others unit translations ``[0, w]`` (camera frame) across
+        the null directions.
+    subspace_covariance : ndarray, shape (d, d)
+        Covariance of ``p = basis.T @ xi``, the inverse Fisher information of the determined
+        components with the undetermined ones held at their stated values: rows and columns
+        ``omega`` (rad), then the translations across (length unit).
+    null_directions : ndarray, shape (k, 6)
+        The undetermined unit twists at the refined X.
+    noise : tuple of float
+        ``(rotation_noise (rad), translation_noise (length unit))`` used for whitening: as
+        given, or estimated from the residuals.
+    n_iterations : int
+        Gauss-Newton iterations taken (all variance-component rounds together).
+    """
+
+    X: np.ndarray
+    covariance: np.ndarray
+    information: np.ndarray
+    basis: np.ndarray
+    subspace_covariance: np.ndarray
+    null_directions: np.ndarray
+    noise: tuple
+    n_iterations: int
+
+    def variance(self, direction) -> float:
+        """Variance of ``direction @ xi``: finite on the determined subspace, else ``inf``.
+
+        Parameters
+        ----------
+        direction : array_like, shape (6,)
+            Coefficients of ``[omega (rad), v (length unit)]``.
+
+        Returns
+        -------
+        float
+            ``u^T S u`` when ``u`` has no component along a null direction (relative size
+            1e-9), ``inf`` otherwise.
+        """
+        u = np.asarray(direction, dtype=float).reshape(6)
+        along = self.null_directions @ u
+        if np.linalg.norm(along) > _NULL_TOL * max(np.linalg.norm(u), 1e-300):
+            return math.inf
+        p = self.basis.T @ u
+        return float(p @ self.subspace_covariance @ p)
+
+
+# ----------------------------------------------------------------------------------
+# input and small kernels
+# ----------------------------------------------------------------------------------
+def _motions(A, B):
+    """``(R_A, t_A, R_B, t_B, length_scale)`` with the translations divided by the scale."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    for name, T in (("A", A), ("B", B)):
+        if T.ndim != 3 or T.shape[1:] != (4, 4):
+            raise InvalidInputError(f"Expected `{name}` to have shape (m, 4, 4), got {T.shape}.")
+        if not np.all(np.isfinite(T)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(T), axis=(1, 2)))[0])
+            raise InvalidInputError(f"`{name}[{bad}]` is not finite")
+        err = geo.orthonormality_error(T[:, :3, :3])
+        det = np.linalg.det(T[:, :3, :3])
+        bad = np.flatnonzero((err > 1e-6) | (det < 0))
+        if len(bad):
+            raise InvalidInputError(
+                f"`{name}[{int(bad[0])}]` has no rotation block (orthonormality error "
+                f"{err[bad[0]]:.2g}, det {det[bad[0]]:.3g})")
+    if len(A) != len(B):
+        raise InvalidInputError(f"A and B must hold the same number of motions, got {len(A)} "
+                                f"and {len(B)}")
+    if len(A) == 0:
+        raise DegenerateMotionError("no motions: X cannot be determined")
+    tA, tB = A[:, :3, 3], B[:, :3, 3]
+    scale = float(np.sqrt(0.5 * np.mean(np.sum(tA * tA, axis=1) + np.sum(tB * tB, axis=1))))
+    if not (scale > 0 and np.isfinite(scale)):
+        scale = 1.0
+    return A[:, :3, :3], tA / scale, B[:, :3, :3], tB / scale, scale
+
+
+def _check_setup(setup):
+    if setup not in _SETUPS:
+        raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
+    return "gripper" if setup == "eye_in_hand" else "base"
+
+
+def _spread(S):
+    """``(sqrt(l2 / l1), dominant unit eigenvector)`` of symmetric PSD matrices ``(..., 3, 3)``."""
+    w, V = np.linalg.eigh(S)
+    l1 = w[..., 2]
+    ratio = np.where(l1 > 0, np.maximum(w[..., 1], 0.0) / np.where(l1 > 0, l1, 1.0), np.nan)
+    return np.sqrt(ratio), V[..., :, 2]
+
+
+def _canonical_sign(v):
+    """``v`` signed so that its largest-magnitude component is positive."""
+    return v if v[np.argmax(np.abs(v))] >= 0 else -v
+
+
+def _rotation_about(axis, phi):
+    """``Rot(axis, phi) = cos(phi) (I - a a^T) + sin(phi) [a]x + a a^T`` (3, 3)."""
+    aa = np.outer(axis, axis)
+    return math.cos(phi) * (_I3 - aa) + math.sin(phi) * geo.hat(axis) + aa
+
+
+def _aligning_rotation(b, a):
+    """A rotation ``R0`` with ``R0 b = a`` (unit vectors), the smallest one."""
+    c = float(a @ b)
+    if c > -1.0 + 1e-12:
+        W = geo.hat(np.cross(b, a))
+        return _I3 + W + (W @ W) / (1.0 + c)
+    # a = -b: a half turn about any axis perpendicular to b
+    n = np.cross(b, _I3[np.argmin(np.abs(b))])
+    n /= np.linalg.norm(n)
+    return 2.0 * np.outer(n, n) - _I3
+
+
+def _plane_basis(a):
+    """``Q`` (3, 2): orthonormal columns spanning the plane perpendicular to ``a``."""
+    e1 = np.cross(a, _I3[np.argmin(np.abs(a))])
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(a, e1)], axis=1)
+
+
+# ----------------------------------------------------------------------------------
+# classification
+# ----------------------------------------------------------------------------------
+def motion_class(A, B, *, axis_tol_deg: float = 1.0, rotation_tol_deg: float = 0.05) -> MotionClass:
+    """Classify motions by what they can determine of X.
+
+    Parameters
+    ----------
+    A, B : array_like, shape (m, 4, 4)
+        Corresponding robot-side and camera motions, ``A_k X = X B_k`` (module notes).
+    axis_tol_deg : float, default 1.0
+        Rotation axes within this RMS spread (deg) count as one axis; translations within it
+        count as one direction (``translation_spread_deg``).
+    rotation_tol_deg : float, default 0.05
+        Motions that rotate by less (deg, either side) count as pure translations: about 1
+        mrad, above the repeatability of a robot's joints.
+
+    Returns
+    -------
+    MotionClass
+
+    Notes
+    -----
+    The thresholds are the tolerances raised to noise-like levels measured in the data, so
+    that camera noise does not masquerade as rotation or as axis spread:
+
+    - angles: ``s = RMS(theta_A - theta_B)`` (rad) is about the camera's rotation noise per
+      component; a motion rotates if its larger angle exceeds
+      ``max(rotation_tol, min(5 s, 2 deg))``;
+    - axes: noise of ``s`` per component tilts the vector ``sin(theta/2) n`` by about ``s / 2``
+      across the axis, so the expected spread from noise is
+      ``s / (2 RMS(sin(theta_k/2)))`` over the rotating motions; the axes are one if their
+      spread is below ``max(axis_tol, min(5 times that, 5 deg))``;
+    - translation directions (pure translations): as the axes, with
+      ``RMS(|t_A| - |t_B|) / RMS(|t|)``.
+
+    The caps (2 deg, 5 deg) keep data whose two sides disagree (rotations that do not
+    correspond, a wrong setup) from being declared pure translations or single-axis.  Small
+    rotations weigh little in the axis scatter (``sin^2(theta/2)``), and motions below the
+    angle threshold are left out of it.
+    """
+    for name, value in (("axis_tol_deg", axis_tol_deg), ("rotation_tol_deg", rotation_tol_deg)):
+        if not (np.isfinite(value) and value > 0):
+            raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
+    RA, tA, RB, tB, _ = _motions(A, B)
+    m = len(RA)
+    R = np.concatenate([RA, RB])
+    theta = geo.rotation_angle(R).reshape(2, m)                     # rad, [A; B]
+    angle_noise = float(np.sqrt(np.mean((theta[0] - theta[1]) ** 2)))
+    rot_thr = max(math.radians(rotation_tol_deg), min(_NOISE_FACTOR * angle_noise, _MAX_NOISE_ANGLE))
+    biggest = theta.max(axis=0)
+    rotating = biggest > rot_thr
+    n_rot = int(np.count_nonzero(rotating))
+    common = dict(max_rotation_deg=math.degrees(float(biggest.max())), n_motions=m, n_rotating=n_rot,
+                  angle_noise_deg=math.degrees(angle_noise),
+                  rotation_threshold_deg=math.degrees(rot_thr))
+
+    if n_rot == 0:
+        spread, trans_thr = _translation_spread(tA, tB, axis_tol_deg)
+        return MotionClass(kind="translation_only", a=None, b=None, axis_spread_deg=math.nan,
+                           translation_spread_deg=math.degrees(spread), axis_threshold_deg=math.nan,
+                           translation_threshold_deg=math.degrees(trans_thr), **common)
+
+    # quaternion vector parts sin(theta/2) n of the rotating motions, both sides
+    q = geo.quat_from_matrix(R).reshape(2, m, 4)[:, rotating, 1:]
+    S = np.einsum("smi,smj->sij", q, q)
+    spreads, axes = _spread(S)
+    spread = float(np.max(spreads))
+    half = np.sin(0.5 * theta[:, rotating])
+    noise_spread = angle_noise / (2.0 * float(np.sqrt(np.mean(half * half))))
+    axis_thr = max(math.radians(axis_tol_deg), min(_NOISE_FACTOR * noise_spread, _MAX_NOISE_SPREAD))
+    if not spread < axis_thr:
+        return MotionClass(kind="general", a=None, b=None, axis_spread_deg=math.degrees(spread),
+                           translation_spread_deg=math.nan, axis_threshold_deg=math.degrees(axis_thr),
+                           translation_threshold_deg=math.nan, **common)
+    a = _canonical_sign(axes[0])
+    b = axes[1]
+    # Signed turns about a and b: the skew parts sin(theta) n of both sides (these vanish at
+    # half turns, whose axis sign is arbitrary in the logarithm).
+    skew_A = 0.5 * geo.vee(RA - np.swapaxes(RA, 1, 2))
+    skew_B = 0.5 * geo.vee(RB - np.swapaxes(RB, 1, 2))
+    if float(np.sum((skew_A @ a) * (skew_B @ b))) < 0:
+        b = -b
+    return MotionClass(kind="single_axis", a=a, b=b, axis_spread_deg=math.degrees(spread),
+                       translation_spread_deg=math.nan, axis_threshold_deg=math.degrees(axis_thr),
+                       translation_threshold_deg=math.nan, **common)
+
+
+def _translation_spread(tA, tB, tol_deg):
+    """``(spread, threshold)`` (rad) of the translation directions of pure translations.
+
+    The spread is the smaller of the two sides' ``sqrt(l2 / l1)`` of ``sum t t^T`` (the
+    direction with less spread decides whether the rotation about it is determined); the
+    threshold is ``tol_deg`` raised to 5 times the spread that the length differences
+    ``|t_A| - |t_B|`` (noise) would give, capped at 5 deg.
+    """
+    S = np.stack([tA.T @ tA, tB.T @ tB])
+    spreads, _ = _spread(S)
+    spread = float(np.min(np.nan_to_num(spreads, nan=0.0)))
+    la, lb = np.linalg.norm(tA, axis=1), np.linalg.norm(tB, axis=1)
+    rms = float(np.sqrt(np.mean(0.5 * (la * la + lb * lb))))
+    noise = float(np.sqrt(np.mean((la - lb) ** 2))) / rms if rms > 0 else 0.0
+    return spread, max(math.radians(tol_deg), min(_NOISE_FACTOR * noise, _MAX_NOISE_SPREAD))
+
+
+# ----------------------------------------------------------------------------------
+# closed forms
+# ----------------------------------------------------------------------------------
+def solve_restricted(A, B, motion_class: MotionClass, *, X_prior=None,
+                     setup: str = "eye_in_hand") -> RestrictedSolution:
+    """Solve the determined components of X in closed form; fill the others by convention.
+
+    Parameters
+    ----------
+    A, B : array_like, shape (m, 4, 4)
+        Corresponding robot-side and camera motions, ``A_k X = X B_k`` (module notes).
+    motion_class : MotionClass
+        Of these motions (:func:`motion_class`); its axes ``a``, ``b`` are used as given.
+    X_prior : array_like, shape (4, 4), optional
+        A transform whose translation fills the undetermined translation (a CAD value, a
+        measurement): its component along the axis (single axis) or all of it (pure
+        translations), in the gripper frame (the base frame for eye-to-hand), X's frame.  Its
+        rotation is not used: the motions determine X's rotation.
+    setup : {"eye_in_hand", "eye_to_hand"}, default "eye_in_hand"
+        Only names the robot-side frame in ``undetermined`` and ``convention`` (gripper or
+        base).
+
+    Returns
+    -------
+    RestrictedSolution
+
+    Raises
+    ------
+    InvalidInputError
+        For ``kind == "general"`` (the motions determine all of X: use the general solvers,
+        :func:`axxb_cv.calibrate_hand_eye` or :func:`axxb_cv.solve_axxb`), malformed motions
+        or ``X_prior``.
+    DegenerateMotionError
+        When even the restricted components are undetermined: pure translations along one
+        direction only (the rotation of X about it); a single-axis robot that rotates about
+        one fixed line without translating across it (the rotation of X about the axis).
+
+    Notes
+    -----
+    Single axis.  ``R_X = Rot(a, phi) R0`` with ``R0 b = a`` (the smallest such rotation),
+    so the rotation equations hold for every ``phi``.  With ``u_k = R0 t_Bk`` and
+    ``Rot(a, phi) = c (I - a a^T) + s [a]x + a a^T``, the translation equations
+    ``(R_A - I) t_X + t_A - R_X t_B = 0`` are linear in ``(t_X, c, s)``:
+    ``(R_A - I) t_X - c (I - a a^T) u - s (a x u) = a (a . u) - t_A``.  ``t_X = Q tau + alpha a``
+    with ``Q`` a basis of the plane across ``a`` and ``alpha`` fixed by the convention (the
+    columns ``(R_A - I) a`` vanish); ``tau`` is eliminated in closed form (least squares), which
+    leaves ``|F q - g|^2`` over the unit vector ``q = (c, s)``, a trigonometric polynomial in
+    ``phi`` whose stationary points are the roots of a quartic (the eigenvalues of its 4x4
+    companion matrix).  Motions without rotation (pairs with the same angle) enter the same
+    system with ``R_A = I``.  Both signs of ``b`` are solved and the one whose motions fit
+    better kept (only half turns leave the sign to the translations).  Exact on noise-free
+    data; unweighted least squares otherwise (refine with
+    :func:`restricted_maximum_likelihood`).
+
+    Pure translations.  ``R_X`` minimises ``sum |t_A - R_X t_B|^2`` (orthogonal Procrustes:
+    the SVD of ``sum t_A t_B^T``, with the sign that makes it a proper rotation); the
+    rotation equations hold trivially (``R_A = R_B = I``).
+    """
+    frame = _check_setup(setup)
+    if not isinstance(motion_class, MotionClass) or motion_class.kind not in _KINDS:
+        raise InvalidInputError(f"motion_class must be a MotionClass, got {motion_class!r}")
+    if motion_class.kind == "general":
+        raise InvalidInputError(
+            "the motions determine all of X (their rotation axes are not parallel): use the "
+            "general solvers (calibrate_hand_eye, solve_axxb); solve_restricted is for "
+            "single-axis and translation-only motions")
+    RA, tA, RB, tB, scale = _motions(A, B)
+    t_prior = None
+    if X_prior is not None:
+        Xp = np.asarray(X_prior, dtype=float)
+        if Xp.shape != (4, 4) or not np.all(np.isfinite(Xp)):
+            raise InvalidInputError(f"X_prior must be a finite (4, 4) transform, got shape {Xp.shape}")
+        t_prior = Xp[:3, 3] / scale
+    if motion_class.kind == "translation_only":
+        return _solve_translation_only(RA, tA, RB, tB, scale, t_prior, frame, motion_class)
+    return _solve_single_axis(RA, tA, RB, tB, scale, t_prior, frame, motion_class)
+
+
+def _solve_translation_only(RA, tA, RB, tB, scale, t_prior, frame, mc):
+    spread, threshold = _translation_spread(tA, tB, 1.0)
+    if np.isfinite(mc.translation_threshold_deg):
+        threshold = math.radians(mc.translation_threshold_deg)
+    if not np.any(np.linalg.norm(tA, axis=1) > 0):
+        raise DegenerateMotionError(
+            "the robot does not move (every motion is the identity): X cannot be determined; "
+            "translate the robot along at least two directions")
+    if not spread >= threshold:
+        raise DegenerateMotionError(
+            f"the robot only translates, and along one direction only (translation spread "
+            f"{math.degrees(spread):.2g} deg, below {math.degrees(threshold):.2g} deg): the rotation "
+            "of X about that direction and all of X's translation are undetermined; translate "
+            "along at least two directions, 30 deg or more apart")
+    U, _, Vt = np.linalg.svd(tA.T @ tB)
+    d = 1.0 if np.linalg.det(U @ Vt) > 0 else -1.0
+    R_X = U @ np.diag([1.0, 1.0, d]) @ Vt
+    if t_prior is None:
+        t_X = np.zeros(3)
+        convention = (f"t_X = 0: the camera's origin is put at the {frame}'s origin (the motions say "
+                      "nothing about X's translation)")
+    else:
+        t_X = t_prior.copy()
+        coords = ", ".join(f"{round(x * scale, 6) + 0.0:g}" for x in t_X)
+        convention = f"t_X taken from X_prior: ({coords}) in the {frame} frame"
+    null = np.concatenate([np.zeros((3, 3)), _I3], axis=1)
+    return RestrictedSolution(X=geo.make_transform(R_X, t_X * scale), kind="translation_only",
+                              undetermined=["translation of X (the robot only translates)"],
+                              null_directions=null, convention=convention)
+
+
+def _solve_single_axis(RA, tA, RB, tB, scale, t_prior, frame, mc):
+    a = np.asarray(mc.a, dtype=float).reshape(3)
+    b = np.asarray(mc.b, dtype=float).reshape(3)
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    alpha = 0.0 if t_prior is None else float(a @ t_prior)
+    best = None
+    for sign in (1.0, -1.0):
+        candidate = _single_axis_candidate(RA, tA, RB, tB, a, sign * b, alpha)
+        if best is None or candidate[2] < best[2]:
+            best = candidate
+    R_X, t_X, _ = best
+    words = _axis_words(a, frame)
+    if t_prior is None:
+        convention = (f"zero translation along the rotation axis (a . t_X = 0): the camera's origin "
+                      f"is put in the plane through the {frame}'s origin perpendicular to the axis")
+    else:
+        convention = (f"translation along the rotation axis taken from X_prior (a . t_X = "
+                      f"{alpha * scale:.6g})")
+    null = np.concatenate([np.zeros(3), R_X.T @ a])[None, :]
+    return RestrictedSolution(X=geo.make_transform(R_X, t_X * scale), kind="single_axis",
+                              undetermined=[words], null_directions=null, convention=convention)
+
+
+def _axis_words(a, frame):
+    """"translation along the gripper's z axis (the robot's rotation axis), (0.00, 0.00, 1.00) in ..."""
+    k = int(np.argmax(np.abs(a)))
+    coords = ", ".join(f"{round(float(x), 2) + 0.0:.2f}" for x in a)
+    if abs(a[k]) >= math.cos(math.radians(1.0)):
+        name = f"the {frame}'s {'-' if a[k] < 0 else ''}{'xyz'[k]} axis (the robot's rotation axis)"
+    else:
+        name = "the robot's rotation axis"
+    return f"translation along {name}, ({coords}) in the {frame} frame"
+
+
+def _single_axis_candidate(RA, tA, RB, tB, a, b, alpha):
+    """``(R_X, t_X, cost)`` of the single-axis closed form for one sign of ``b``."""
+    m = len(RA)
+    R0 = _aligning_rotation(b, a)
+    Q = _plane_basis(a)
+    u = tB @ R0.T                                                    # R0 t_B, (m, 3)
+    au = u @ a
+    D = RA - _I3                                                     # R_A - I, (m, 3, 3)
+    M_tau = (D @ Q).reshape(3 * m, 2)
+    M_cs = np.stack([-(u - au[:, None] * a), -np.cross(a, u)], axis=-1).reshape(3 * m, 2)
+    rhs = (au[:, None] * a - tA - alpha * (D @ a)).reshape(3 * m)
+    sv = np.linalg.svd(M_tau, compute_uv=False)
+    if not sv[-1] > 1e-12 * max(sv[0], 1.0) or sv[0] == 0:
+        raise DegenerateMotionError(
+            "no motion rotates enough to determine X's translation across the rotation axis")
+    coef = np.linalg.lstsq(M_tau, np.column_stack([M_cs, rhs]), rcond=None)[0]   # (2, 3)
+    F = M_cs - M_tau @ coef[:, :2]
+    g = rhs - M_tau @ coef[:, 2]
+    lam = np.linalg.eigvalsh(F.T @ F)
+    if not lam[0] > _PHI_DEGENERATE ** 2 * max(float(np.sum(M_cs * M_cs)), 1e-300):
+        raise DegenerateMotionError(
+            "the robot rotates about one fixed line without translating across it: the camera's "
+            "translations follow from the rotations alone, so the rotation of X about the axis "
+            "(and its translation across it) are undetermined; add motions that translate the "
+            "gripper across the axis")
+    phi = _minimum_on_circle(F, g)
+    q = np.array([math.cos(phi), math.sin(phi)])
+    tau = coef[:, 2] - coef[:, :2] @ q
+    R_X = _rotation_about(a, phi) @ R0
+    t_X = Q @ tau + alpha * a
+    # Fit of both equations (normalised units), to choose the sign of b.
+    rot = geo.so3_log(np.swapaxes(R_X, -1, -2) @ np.swapaxes(RA, 1, 2) @ R_X @ RB)
+    trans = np.einsum("mij,j->mi", D, t_X) + tA - tB @ R_X.T
+    return R_X, t_X, float(np.sum(rot * rot) + np.sum(trans * trans))
+
+
+def _minimum_on_circle(F, g):
+    """Global minimiser ``phi`` of ``|F q - g|^2``, ``q = (cos phi, sin phi)``.
+
+    With ``H = F^T F``, ``h = F^T g`` and ``D = H11 - H22`` the derivative is
+    ``f'(phi) = -D sin 2phi + 2 H12 cos 2phi + 2 h1 sin phi - 2 h2 cos phi``, which times
+    ``z^2`` is a quartic in ``z = exp(i phi)``.  The angles of its roots, the direction of
+    ``h`` and the eigenvectors of ``H`` are the candidates; the one with the smallest residual
+    (evaluated as ``|F q - g|``, which resolves ``phi`` to rounding where the expanded
+    quadratic form would resolve it only to ``sqrt(eps)``) is polished by Newton steps on
+    ``f'``.
+    """
+    # |F q - g| = |R (q, -1)| for the triangular factor R of [F, g]: every evaluation below is
+    # then on 3 rows, whatever the number of motions, and as accurate.
+    R = np.linalg.qr(np.column_stack([F, g]), mode="r")
+    F, g = R[:, :2], R[:, 2]
+    H = F.T @ F
+    h1, h2 = F.T @ g
+    D = H[0, 0] - H[1, 1]
+    H12 = H[0, 1]
+    coeffs = np.array([0.5j * D + H12, -1j * h1 - h2, 0.0, 1j * h1 - h2, -0.5j * D + H12])
+    candidates = [math.atan2(h2, h1)]
+    nz = np.flatnonzero(np.abs(coeffs) > 0)
+    if len(nz) and nz[-1] > nz[0]:
+        roots = np.roots(coeffs[nz[0]:])
+        candidates += [float(np.angle(z)) for z in roots if np.isfinite(z) and abs(z) > 0]
+    _, V = np.linalg.eigh(H)
+    for k in range(2):
+        base = math.atan2(V[1, k], V[0, k])
+        candidates += [base, base + math.pi]
+
+    def misfit(p):
+        r = F @ np.array([math.cos(p), math.sin(p)]) - g
+        return float(r @ r)
+
+    def slope(p):
+        d1 = (-D * math.sin(2 * p) + 2 * H12 * math.cos(2 * p) + 2 * h1 * math.sin(p)
+              - 2 * h2 * math.cos(p))
+        d2 = (-2 * D * math.cos(2 * p) - 4 * H12 * math.sin(2 * p) + 2 * h1 * math.cos(p)
+              + 2 * h2 * math.sin(p))
+        return d1, d2
+
+    phi = min(candidates, key=misfit)
+    d1, d2 = slope(phi)
+    for _ in range(6):
+        if not d2 > 0:
+            break
+        step = phi - d1 / d2
+        n1, n2 = slope(step)
+        if not abs(n1) < abs(d1):
+            break
+        phi, d1, d2 = step, n1, n2
+    return phi
+
+
+# ----------------------------------------------------------------------------------
+# maximum likelihood on the determined subspace
+# ----------------------------------------------------------------------------------
+def _residuals(RA, tA, RB, tB, R_X, t_X):
+    """Rotation ``(m, 3)`` and translation ``(m, 3)`` residuals of the motions."""
+    E = np.swapaxes(R_X, -1, -2) @ np.swapaxes(RA, 1, 2) @ R_X @ RB
+    r_w = geo.so3_log(E)
+    r_t = np.einsum("mij,j->mi", RA - _I3, t_X) + tA - tB @ R_X.T
+    return r_w, r_t
+
+
+def _jacobians(RA, RB, tB, R_X, r_w):
+    """Jacobians ``(m, 3, 6)`` of the rotation and translation residuals w.r.t. ``xi``."""
+    m = len(RA)
+    J_w = np.zeros((m, 3, 6))
+    J_w[:, :, :3] = (geo.so3_right_jacobian_inverse(r_w) @ np.swapaxes(RB, 1, 2)
+                     - geo.so3_right_jacobian_inverse(-r_w))
+    J_t = np.empty((m, 3, 6))
+    J_t[:, :, :3] = R_X @ geo.hat(tB)
+    J_t[:, :, 3:] = (RA - _I3) @ R_X
+    return J_w, J_t
+
+
+def restricted_maximum_likelihood(A, B, solution: RestrictedSolution, *, rotation_noise=None,
+                                  translation_noise=None,
+                                  max_iterations: int = 50) -> RestrictedEstimate:
+    """Refine the determined components of X by maximum likelihood, with their covariance.
+
+    Parameters
+    ----------
+    A, B : array_like, shape (m, 4, 4)
+        The motions the solution was computed from.
+    solution : RestrictedSolution
+        The start (:func:`solve_restricted`); its undetermined components are kept.
+    rotation_noise : float, optional
+        Standard deviation (rad) of each component of a camera motion's rotation noise
+        ``eta_w`` (Notes); default estimated from the residuals.  A motion between two camera
+        poses with independent errors of ``s`` per component has about ``sqrt(2) s``.
+    translation_noise : float, optional
+        Standard deviation (input length unit) of each component of a camera motion's
+        translation noise ``eta_v``; default estimated from the residuals.  From camera poses
+        with ``s`` per component, about ``sqrt(2) s``, plus the rotation noise times the
+        target's distance.
+    max_iterations : int, default 50
+        Gauss-Newton iterations per round of noise estimation.
+
+    Returns
+    -------
+    RestrictedEstimate
+
+    Notes
+    -----
+    Model: independent motions, the robot's exact, each camera motion measured as
+    ``B_k exp(eta_k)`` with ``eta_k ~ N(0, diag(s_w^2 I, s_t^2 I))``.  To first order the
+    residuals ``r_w = log(R_X^T R_A^T R_X R_B)`` (camera frame) and
+    ``r_t = (R_A - I) t_X + t_A - R_X t_B`` (robot-side frame) then have the isotropic noise
+    ``s_w`` and ``s_t`` (``-R_X R_B eta_v``): the estimate minimises
+    ``sum |r_w|^2 / s_w^2 + |r_t|^2 / s_t^2`` over ``X exp(xi)``, ``xi = basis @ p``,
+    the complement of the null directions (re-formed at each Gauss-Newton step, and the
+    translation along them reset at the end, so the undetermined components stay as the
+    solution stated them).
+
+    Unknown levels are estimated with the fit by variance components (Foerstner): each
+    level is its block's sum of squared residuals divided by its redundancy,
+    ``3 m - trace(N^-1 N_block)``, alternated with the fit until they settle.
+
+    Motions that share poses (all pairs ``i < j``, or consecutive pairs, of one recording)
+    have correlated errors, which this model ignores: its covariance is then too small
+    (increasingly with more poses on all pairs) though the estimate stays consistent.  Camera
+    pose noise also couples each motion's translation noise to its rotation noise (the lever
+    arm of the target's distance), which the isotropic levels average.
+    """
+    RA, tA, RB, tB, scale = _motions(A, B)
+    if not isinstance(solution, RestrictedSolution):
+        raise InvalidInputError(f"solution must be a RestrictedSolution, got {type(solution).__name__}")
+    null0 = np.asarray(solution.null_directions, dtype=float)
+    if null0.ndim != 2 or null0.shape[1] != 6 or np.abs(null0[:, :3]).max(initial=0.0) > 1e-12:
+        raise InvalidInputError("solution.null_directions must be (k, 6) pure-translation twists")
+    fixed = []
+    for name, value, unit in (("rotation_noise", rotation_noise, 1.0),
+                              ("translation_noise", translation_noise, scale)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
+        fixed.append(None if value is None else float(value) / unit)
+
+    X0 = np.asarray(solution.X, dtype=float)
+    R_X, t_X = X0[:3, :3].copy(), X0[:3, 3] / scale
+    # The undetermined translation directions in the robot-side frame (fixed there).
+    Dn = R_X @ null0[:, 3:].T                                      # (3, k)
+    t_fixed = Dn.T @ t_X
+    sigma = [fixed[0] if fixed[0] is not None else 1.0, fixed[1] if fixed[1] is not None else 1.0]
+    if fixed[0] is None or fixed[1] is None:
+        r_w, r_t = _residuals(RA, tA, RB, tB, R_X, t_X)
+        for k, r in ((0, r_w), (1, r_t)):
+            if fixed[k] is None:
+                sigma[k] = max(float(np.sqrt(np.mean(r * r))), _NOISE_FLOOR)
+
+    iterations = 0
+    for _ in range(20):
+        R_X, t_X, used = _gauss_newton(RA, tA, RB, tB, R_X, t_X, Dn, sigma, max_iterations)
+        iterations += used
+        if fixed[0] is not None and fixed[1] is not None:
+            break
+        new = _variance_components(RA, tA, RB, tB, R_X, t_X, Dn, sigma, fixed)
+        settled = all(abs(n - s) <= 1e-6 * s for n, s in zip(new, sigma))
+        sigma = new
+        if settled:
+            break
+    t_X = t_X + Dn @ (t_fixed - Dn.T @ t_X)
+
+    basis = _basis_at(R_X, Dn)
+    null = np.concatenate([np.zeros((Dn.shape[1], 3)), (R_X.T @ Dn).T], axis=1)
+    r_w, _ = _residuals(RA, tA, RB, tB, R_X, t_X)
+    N_w, N_t = _normal_blocks(RA, RB, tB, R_X, r_w, basis)
+    info_n = N_w / sigma[0] ** 2 + N_t / sigma[1] ** 2           # normalised lengths
+    # Back to the input's unit: xi = U xi_n, U = diag(1, 1, 1, L, L, L), maps the subspace onto
+    # itself, and on the block basis (rotations, then translations) it is K = diag(1, .., L, ..).
+    K = np.array([1.0] * 3 + [scale] * (basis.shape[1] - 3))
+    try:
+        sub_cov = np.linalg.inv(info_n) * K[:, None] * K
+    except np.linalg.LinAlgError:
+        raise DegenerateMotionError(
+            "the motions do not determine the components the restricted solution takes as "
+            "determined (singular information matrix)") from None
+    sub_cov = 0.5 * (sub_cov + sub_cov.T)
+    info = info_n / K[:, None] / K
+    S = basis @ sub_cov @ basis.T
+    information = basis @ (0.5 * (info + info.T)) @ basis.T
+    P = null.T @ null
+    covariance = np.where(np.abs(P) > _NULL_TOL, np.copysign(np.inf, P), S)
+    return RestrictedEstimate(X=geo.make_transform(R_X, t_X * scale), covariance=covariance,
+                              information=information, basis=basis, subspace_covariance=sub_cov,
+                              null_directions=null,
+                              noise=(float(rotation_noise) if rotation_noise is not None else sigma[0],
+                                     float(translation_noise) if translation_noise is not None
+                                     else sigma[1] * scale),
+                              n_iterations=iterations)
+
+
+def _basis_at(R_X, Dn):
+    """Orthonormal basis (6, d) of the twists that do not translate along ``Dn`` (3, k).
+
+    ``Dn`` are unit directions in the robot-side frame; the twists' ``v`` is in the camera
+    frame, where they are ``R_X^T Dn``.  The first three columns are the rotations
+    ``[e_i, 0]``, the others the unit translations ``[0, w]`` with ``w`` across
+    ``R_X^T Dn``.
+    """
+    k = Dn.shape[1]
+    _, _, Vt = np.linalg.svd((R_X.T @ Dn).T, full_matrices=True)
+    across = Vt[k:]                                                 # (3 - k, 3)
+    basis = np.zeros((6, 6 - k))
+    basis[:3, :3] = _I3
+    basis[3:, 3:] = across.T
+    return basis
+
+
+def _normal_blocks(RA, RB, tB, R_X, r_w, basis):
+    """``(N_w, N_t)``: ``sum J^T J`` of the two residual blocks on the basis, (d, d) each."""
+    J_w, J_t = _jacobians(RA, RB, tB, R_X, r_w)
+    Jw = (J_w @ basis).reshape(-1, basis.shape[1])
+    Jt = (J_t @ basis).reshape(-1, basis.shape[1])
+    return Jw.T @ Jw, Jt.T @ Jt
+
+
+def _cost(r_w, r_t, sigma):
+    return float(np.sum(r_w * r_w) / sigma[0] ** 2 + np.sum(r_t * r_t) / sigma[1] ** 2)
+
+
+def _gauss_newton(RA, tA, RB, tB, R_X, t_X, Dn, sigma, max_iterations):
+    """Weighted Gauss-Newton on the determined subspace; returns ``(R_X, t_X, iterations)``."""
+    r_w, r_t = _residuals(RA, tA, RB, tB, R_X, t_X)
+    cost = _cost(r_w, r_t, sigma)
+    used = 0
+    for used in range(1, max_iterations + 1):
+        basis = _basis_at(R_X, Dn)
+        J_w, J_t = _jacobians(RA, RB, tB, R_X, r_w)
+        Jw = (J_w @ basis).reshape(-1, basis.shape[1])
+        Jt = (J_t @ basis).reshape(-1, basis.shape[1])
+        N = Jw.T @ Jw / sigma[0] ** 2 + Jt.T @ Jt / sigma[1] ** 2
+        grad = Jw.T @ r_w.reshape(-1) / sigma[0] ** 2 + Jt.T @ r_t.reshape(-1) / sigma[1] ** 2
+        try:
+            dp = -np.linalg.solve(N, grad)
+        except np.linalg.LinAlgError:
+            dp = -np.linalg.lstsq(N, grad, rcond=None)[0]
+        # dp^T N dp: twice the decrease the quadratic model predicts; converged when it is at
+        # the rounding level of the cost
+        decrease = -float(grad @ dp)
+        if not decrease > 1e-13 * cost:
+            break
+        step = 1.0
+        accepted = False
+        for _ in range(30):
+            T = geo.make_transform(R_X, t_X) @ geo.se3_exp(basis @ (step * dp))
+            r_w_new, r_t_new = _residuals(RA, tA, RB, tB, T[:3, :3], T[:3, 3])
+            new = _cost(r_w_new, r_t_new, sigma)
+            if new <= cost:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            break
+        R_X, t_X, r_w, r_t = geo.project_to_so3(T[:3, :3]), T[:3, 3], r_w_new, r_t_new
+        cost = new
+    return R_X, t_X, used
+
+
+def _variance_components(RA, tA, RB, tB, R_X, t_X, Dn, sigma, fixed):
+    """New noise levels: each block's sum of squares over its redundancy (fixed ones kept)."""
+    r_w, r_t = _residuals(RA, tA, RB, tB, R_X, t_X)
+    basis = _basis_at(R_X, Dn)
+    N_w, N_t = _normal_blocks(RA, RB, tB, R_X, r_w, basis)
+    Nw, Nt = N_w / sigma[0] ** 2, N_t / sigma[1] ** 2
+    Ninv = np.linalg.pinv(Nw + Nt)
+    out = []
+    for k, (r, Nk) in enumerate(((r_w, Nw), (r_t, Nt))):
+        if fixed[k] is not None:
+            out.append(fixed[k])
+            continue
+        redundancy = max(r.size - float(np.trace(Ninv @ Nk)), 0.5)
+        out.append(max(float(np.sqrt(np.sum(r * r) / redundancy)), _NOISE_FLOOR))
+    return out
+
+
+def restricted_motion_hint(A, B) -> str | None:
+    """For an error about degenerate motions: the motion class and where to go, or None.
+
+    Parameters
+    ----------
+    A, B : array_like, shape (m, 4, 4)
+        The motions a general solver refused.
+
+    Returns
+    -------
+    str or None
+        None for motions of neither restricted class.
+    """
+    try:
+        kind = motion_class(A, B)
+    except (DegenerateMotionError, InvalidInputError):
+        return None
+    if kind.kind == "general":
+        return None
+    what = ("the robot rotates its tool about one axis only (a SCARA, palletising or "
+            "pick-and-place arm)" if kind.kind == "single_axis" else
+            "the robot only translates (a Cartesian gantry)")
+    return (f"{what}: these motions determine X except "
+            + ("its translation along that axis" if kind.kind == "single_axis"
+               else "its translation")
+            + "; calibrate_hand_eye(..., X_prior=nominal_X) solves what they determine and "
+            "takes the rest from a nominal X (cv2.calibrateHandEye cannot return a partial X)")

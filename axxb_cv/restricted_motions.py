@@ -901,5 +901,6 @@ def restricted_motion_hint(A, B) -> str | None:
     return (f"{what}: these motions determine X except "
             + ("its translation along that axis" if kind.kind == "single_axis"
                else "its translation")
-            + "; calibrate_hand_eye(..., X_prior=nominal_X) solves what they determine and "
-            "takes the rest from a nominal X (cv2.calibrateHandEye cannot return a partial X)")
+            + "; axxb_cv.restricted_motions solves what they determine (motion_class, then "
+            "solve_restricted(A, B, kind, X_prior=nominal_X) and restricted_maximum_likelihood) "
+            "and takes the rest from a nominal X (cv2.calibrateHandEye cannot return a partial X)")

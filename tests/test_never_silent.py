@@ -267,5 +267,5 @@ def test_the_facade_names_a_scara_or_gantry_and_where_to_go(kind):
     with pytest.raises(DegenerateMotionError) as info:
         axxb_cv.calibrateHandEye(*scene.cv2_args(), method="park")
     text = str(info.value)
-    assert "X_prior" in text and "calibrate_hand_eye" in text
+    assert "X_prior" in text and "solve_restricted" in text
     assert ("one axis only" if kind == "single_axis" else "only translates") in text

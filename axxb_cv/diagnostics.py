@@ -728,8 +728,9 @@ def _outlier_notes(motions: PoseMotions, gap: np.ndarray) -> list[str]:
     order = np.argsort(counts)[::-1]
     worst = [int(p) for p in order[:3] if counts[p] >= max(2, 0.5 * counts[order[0]])]
     involved = np.flatnonzero(counts)
-    if not worst and len(involved) <= 6:
-        worst = [int(p) for p in involved]      # a few motions: name their poses
+    if not worst and (len(involved) <= 8 or bad.sum() <= 0.05 * len(gap)):
+        # A few motions (or a small share of them): name their poses.
+        worst = [int(p) for p in involved[np.argsort(counts[involved])[::-1]][:8]]
     seen = (f"suspected outliers: {int(bad.sum())} of {len(gap)} motions rotate the gripper and "
             f"the camera by angles that differ by more than {bound:.2g} deg (median {med:.2g} "
             "deg), which no X can explain")

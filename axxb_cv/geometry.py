@@ -25,6 +25,9 @@ Conventions
 """
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 from .errors import InvalidInputError
@@ -49,6 +52,7 @@ __all__ = [
     "quat_to_rotvec",
     "quat_from_rotvec",
     "dualquat_from_transform",
+    "dualquat_from_quat",
     "transform_from_dualquat",
     "dualquat_multiply",
     "dualquat_conjugate",
@@ -436,11 +440,49 @@ def orthonormality_error(R):
     -------
     ndarray, shape (...)
         ``max_ij |(R R^T - I)_ij|`` (dimensionless); about 1e-16 for rotations built
-        in float64.  The determinant is not checked: reflections score 0 here.
+        in float64.  The determinant is not checked: reflections score 0 here.  NaN or
+        inf for matrices with non-finite entries, and for entries so large that
+        ``R R^T`` overflows (silently): test with ``not err <= tol``, which refuses
+        them too.
+
+    Notes
+    -----
+    Input validation (:mod:`axxb_cv.validation`) checks rotations with it.  Below 64
+    matrices it is one stacked product ``R R^T``; from 64 on, the six distinct entries of
+    ``R R^T`` as products of rows, several times faster there (stacked 3x3 products cost
+    about 0.3 us per matrix).
     """
     R = _as_float_array(R, "R", (3, 3))
-    E = R @ np.swapaxes(R, -1, -2) - np.eye(3)
-    return np.max(np.abs(E), axis=(-2, -1))
+    if R.ndim != 3:
+        batch = R.shape[:-2]
+        return orthonormality_error(R.reshape((-1, 3, 3))).reshape(batch)[()]
+    k = len(R)
+    if k < _STACKED_PRODUCTS_BELOW:
+        with np.errstate(over="ignore", invalid="ignore"):
+            G = R @ R.transpose(0, 2, 1)
+        G -= _I3
+        return np.abs(G.reshape(k, 9)).max(axis=1)
+    # (einsum, unlike matmul, does not warn when the products overflow)
+    r0, r1, r2 = R[:, 0], R[:, 1], R[:, 2]
+    err = np.abs(_rows_dot(r0, r0) - 1.0)
+    np.maximum(err, np.abs(_rows_dot(r1, r1) - 1.0), out=err)
+    np.maximum(err, np.abs(_rows_dot(r2, r2) - 1.0), out=err)
+    np.maximum(err, np.abs(_rows_dot(r0, r1)), out=err)
+    np.maximum(err, np.abs(_rows_dot(r0, r2)), out=err)
+    np.maximum(err, np.abs(_rows_dot(r1, r2)), out=err)
+    return err
+
+
+# Below this many matrices one stacked product (``R R^T``) is cheaper than the six row
+# products (fewer numpy calls); above it the row products are (3.4 ms for 10,000 matrices
+# against 0.5 ms, measured).
+_STACKED_PRODUCTS_BELOW = 64
+_I3 = np.eye(3)
+
+
+def _rows_dot(p, q):
+    """Dot products of the rows of two ``(k, 3)`` arrays."""
+    return np.einsum("ij,ij->i", p, q)
 
 
 # ----------------------------------------------------------------------------------
@@ -640,26 +682,57 @@ def quat_from_matrix(R):
     the row with the largest diagonal ``4 q_k^2`` (Shepperd, 1978) divides by a
     number at least 1/4 of ``|q|^2``; taking always ``w`` would cancel for
     rotations near pi, where ``1 + trace -> 0``.  The row is normalised, which also
-    absorbs small departures of ``R`` from orthonormality.
+    absorbs small departures of ``R`` from orthonormality.  ``K`` is one matrix
+    product of the flattened ``R`` with a constant (sixteen stacked expressions cost
+    five times as much for the few rotations of a recording).
     """
     R = _as_float_array(R, "R", (3, 3))
-    r00, r01, r02 = R[..., 0, 0], R[..., 0, 1], R[..., 0, 2]
-    r10, r11, r12 = R[..., 1, 0], R[..., 1, 1], R[..., 1, 2]
-    r20, r21, r22 = R[..., 2, 0], R[..., 2, 1], R[..., 2, 2]
-    tr = r00 + r11 + r22
-    K = np.stack(
-        [
-            np.stack([1.0 + tr, r21 - r12, r02 - r20, r10 - r01], axis=-1),
-            np.stack([r21 - r12, 1.0 + 2.0 * r00 - tr, r01 + r10, r02 + r20], axis=-1),
-            np.stack([r02 - r20, r01 + r10, 1.0 + 2.0 * r11 - tr, r12 + r21], axis=-1),
-            np.stack([r10 - r01, r02 + r20, r12 + r21, 1.0 + 2.0 * r22 - tr], axis=-1),
-        ],
-        axis=-2,
-    )
-    k = np.argmax(np.diagonal(K, axis1=-2, axis2=-1), axis=-1)
-    row = np.take_along_axis(K, k[..., None, None], axis=-2)[..., 0, :]
-    q = _normalized(row)
-    return np.where(q[..., :1] < 0.0, -q, q)
+    batch = R.shape[:-2]
+    k = math.prod(batch)
+    K = R.reshape(k, 9).dot(_SHEPPERD)
+    K += _SHEPPERD_ONE
+    # Row argmax of each diagonal (entries 0, 5, 10, 15 of the flattened 4x4), taken from
+    # the (4 k, 4) rows by one flat index: fancy indexing on two axes costs twice as much.
+    index = K[:, ::5].argmax(axis=1)
+    index += _row_offsets(k) if k <= 256 else np.arange(0, 4 * k, 4)
+    row = K.reshape(4 * k, 4).take(index, axis=0)
+    # |row|, with the sign that makes w >= 0
+    norm = np.sqrt((row * row).sum(axis=1))
+    np.copysign(norm, row[:, 0], out=norm)
+    row /= norm[:, None]
+    return row.reshape(batch + (4,))
+
+
+def _shepperd_tables():
+    """``P (9, 16)`` and ``c (16,)`` with ``K = vec(R) P + c`` (``vec`` row-major here)."""
+    P = np.zeros((9, 4, 4))
+    c = np.eye(4)
+    r = {(a, b): 3 * a + b for a in range(3) for b in range(3)}
+    for k, signs in enumerate([(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]):
+        for a, sign in enumerate(signs):
+            P[r[a, a], k, k] = sign
+    for (k, l), (plus, minus) in {(0, 1): ((2, 1), (1, 2)), (0, 2): ((0, 2), (2, 0)),
+                                  (0, 3): ((1, 0), (0, 1))}.items():
+        P[r[plus], k, l] = P[r[plus], l, k] = 1.0
+        P[r[minus], k, l] = P[r[minus], l, k] = -1.0
+    for (k, l), (a, b) in {(1, 2): ((0, 1), (1, 0)), (1, 3): ((0, 2), (2, 0)),
+                           (2, 3): ((1, 2), (2, 1))}.items():
+        P[r[a], k, l] = P[r[a], l, k] = 1.0
+        P[r[b], k, l] = P[r[b], l, k] = 1.0
+    P, c = P.reshape(9, 16), c.reshape(16)
+    P.flags.writeable = c.flags.writeable = False
+    return P, c
+
+
+_SHEPPERD, _SHEPPERD_ONE = _shepperd_tables()
+
+
+@functools.lru_cache(maxsize=64)
+def _row_offsets(k: int) -> np.ndarray:
+    """``4 i`` for ``i < k``: the first flat row of each 4x4 block (read-only; for small k)."""
+    offsets = np.arange(0, 4 * k, 4)
+    offsets.flags.writeable = False
+    return offsets
 
 
 def matrix_from_quat(q):
@@ -668,22 +741,47 @@ def matrix_from_quat(q):
     Parameters
     ----------
     q : array_like, shape (..., 4)
-        Scalar-first quaternions ``(w, x, y, z)``, any non-zero norm (they are
-        normalised first); ``q`` and ``-q`` give the same matrix.
+        Scalar-first quaternions ``(w, x, y, z)``, any non-zero norm; ``q`` and ``-q``
+        give the same matrix.
 
     Returns
     -------
     ndarray, shape (..., 3, 3)
+        ``I + s (w hat(v) + hat(v)^2)`` with ``v = (x, y, z)`` and ``s = 2 / |q|^2``,
+        which normalises ``q``.
+
+    Notes
+    -----
+    One quaternion (a list of four floats or a float64 array ``(4,)``, what the
+    closed-form solvers end with) is computed in Python floats, with the same
+    arithmetic as the batch: for it the stacked expressions cost six times as much.
     """
-    q = _normalized(_as_float_array(q, "q", (4,)))
+    kind = type(q)
+    if kind is np.ndarray and q.shape == (4,) and q.dtype == np.float64:
+        one = q.tolist()
+    elif kind is list and len(q) == 4 and all(type(c) is float for c in q):
+        one = q
+    else:
+        one = None
+    if one is not None:
+        w, x, y, z = one
+        n2 = w * w + x * x + y * y + z * z
+        if 0.0 < n2 < math.inf:  # (else the batched path's NaN)
+            s = 2.0 / n2
+            return np.array([
+                [1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+                [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
+                [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)]])
+    q = _as_float_array(q, "q", (4,))
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    s = 2.0 / (w * w + x * x + y * y + z * z)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
     rows = (
-        np.stack([1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)], axis=-1),
-        np.stack([2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)], axis=-1),
-        np.stack([2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)], axis=-1),
+        np.stack([1.0 - s * (yy + zz), s * (xy - wz), s * (xz + wy)], axis=-1),
+        np.stack([s * (xy + wz), 1.0 - s * (xx + zz), s * (yz - wx)], axis=-1),
+        np.stack([s * (xz - wy), s * (yz + wx), 1.0 - s * (xx + yy)], axis=-1),
     )
     return np.stack(rows, axis=-2)
 
@@ -710,6 +808,13 @@ def quat_multiply(p, q):
     w = pw * qw - _dot(pv, qv)[..., None]
     v = pw * qv + qw * pv + np.cross(pv, qv)
     return np.concatenate([w, v], axis=-1)
+
+
+# (0, t) q / 2 = (t (x) q) @ _HALF_PURE_PRODUCT for the (12,) outer product t (x) q of t (3,)
+# and q (4,): the coefficients of quat_multiply with a pure first factor, halved.
+_HALF_PURE_PRODUCT = 0.5 * quat_multiply(np.eye(4)[1:, None, :], np.eye(4)[None, :, :])
+_HALF_PURE_PRODUCT = _HALF_PURE_PRODUCT.reshape(12, 4)
+_HALF_PURE_PRODUCT.flags.writeable = False
 
 
 def quat_conjugate(q):
@@ -789,14 +894,49 @@ def dualquat_from_transform(T):
     -------
     ndarray, shape (..., 8)
         ``[r, d]`` with ``r = quat_from_matrix(R)`` (so ``r_w >= 0``) and
-        ``d = 0.5 * (0, t) * r`` (Hamilton product), which satisfies ``r . d = 0``.
+        ``d = 0.5 * (0, t) * r`` (Hamilton product), which satisfies ``r . d = 0``:
+        :func:`dualquat_from_quat` of ``r`` and ``t``.
     """
     T = _as_float_array(T, "T", (4, 4))
-    r = quat_from_matrix(T[..., :3, :3])
-    t = T[..., :3, 3]
-    pure = np.concatenate([np.zeros(t.shape[:-1] + (1,)), t], axis=-1)
-    d = 0.5 * quat_multiply(pure, r)
-    return np.concatenate([r, d], axis=-1)
+    return dualquat_from_quat(quat_from_matrix(T[..., :3, :3]), T[..., :3, 3])
+
+
+def dualquat_from_quat(q, t):
+    """Dual quaternions of rigid transforms given by rotation quaternions and translations.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Scalar-first quaternions of the rotations (unit for a unit dual quaternion).
+    t : array_like, shape (..., 3)
+        Translations.  Leading axes of ``q`` and ``t`` broadcast.
+
+    Returns
+    -------
+    ndarray, shape (..., 8)
+        ``[q, 0.5 * (0, t) * q]`` (Hamilton product): the dual quaternion of
+        ``[[matrix_from_quat(q), t], [0, 1]]``, with the sign of ``q``.
+
+    Notes
+    -----
+    The dual part is one matrix product of the outer products ``t_a q_b`` with the
+    constant coefficients of the product: the stacked product of :func:`quat_multiply`
+    costs several times more for the few poses of a recording.
+    """
+    q = _as_float_array(q, "q", (4,))
+    t = _as_float_array(t, "t", (3,))
+    batch = q.shape[:-1]
+    if t.shape[:-1] != batch:
+        batch = np.broadcast_shapes(batch, t.shape[:-1])
+        q = np.broadcast_to(q, batch + (4,))
+        t = np.broadcast_to(t, batch + (3,))
+    n = math.prod(batch)
+    q = q.reshape(n, 4)
+    d = np.empty((n, 8))
+    d[:, :4] = q
+    np.matmul((t.reshape(n, 3, 1) * q[:, None, :]).reshape(n, 12), _HALF_PURE_PRODUCT,
+              out=d[:, 4:])
+    return d.reshape(batch + (8,))
 
 
 def transform_from_dualquat(dq):

@@ -14,7 +14,6 @@ therefore identical, up to rounding, whether the user measured in metres or mill
 """
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -27,29 +26,17 @@ from .pairs import Bilinear, DeferredBilinear, PairSet
 __all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "matrix_of_quaternion", "translation_rms"]
 
 
-def _hamilton_tensor() -> np.ndarray:
-    # H[k, a, b]: (p q)_k = sum_ab H[k, a, b] p_a q_b for scalar-first quaternions.
-    H = np.zeros((4, 4, 4))
-    table = {  # (a, b) -> (k, sign)
-        (0, 0): (0, 1), (1, 1): (0, -1), (2, 2): (0, -1), (3, 3): (0, -1),
-        (0, 1): (1, 1), (1, 0): (1, 1), (2, 3): (1, 1), (3, 2): (1, -1),
-        (0, 2): (2, 1), (2, 0): (2, 1), (3, 1): (2, 1), (1, 3): (2, -1),
-        (0, 3): (3, 1), (3, 0): (3, 1), (1, 2): (3, 1), (2, 1): (3, -1),
-    }
-    for (a, b), (k, s) in table.items():
-        H[k, a, b] = s
-    return H
-
-
-HAMILTON = _hamilton_tensor()
-_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
-_I3 = np.eye(3)
-
-
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
 
+
+# H[k, a, b]: (p q)_k = sum_ab H[k, a, b] p_a q_b for scalar-first quaternions: geometry's
+# Hamilton product of the basis quaternions.
+HAMILTON = _read_only(geo.quat_multiply(np.eye(4)[:, None, :], np.eye(4)[None, :, :])
+                      .transpose(2, 0, 1).copy())
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+_I3 = np.eye(3)
 
 # The coefficient tensors of the bilinear quantities are constants; built once here (each
 # einsum costs as much as a small pair sum) and shared read-only by every PoseMotions.
@@ -68,77 +55,9 @@ _E_QUAT_B = _read_only(HAMILTON * _CONJ[None, None, :])
 _E_ONES = _read_only(np.ones((1, 1, 1)))
 # [t_G; u] (2, n, 3) to [t_G; -u]
 _SIDE_SIGNS = _read_only(np.array([1.0, -1.0]).reshape(2, 1, 1))
-# (0, t) q / 2 = (t (x) q) @ _HALF_PURE_PRODUCT, t (x) q the (12,) outer product of t (3,), q (4,)
-_HALF_PURE_PRODUCT = _read_only(0.5 * HAMILTON[:, 1:, :].transpose(1, 2, 0).reshape(12, 4))
 
-# Shepperd's matrix K = 4 q q^T as a linear function of vec(R) (row-major): K = vec(R) P + c.
-_SHEPPERD = np.zeros((9, 4, 4))
-_SHEPPERD_ONE = np.zeros((4, 4))
-
-
-def _shepperd_tables():
-    r = {(a, b): 3 * a + b for a in range(3) for b in range(3)}
-    P = _SHEPPERD
-    for k, signs in enumerate([(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]):
-        for a, sign in enumerate(signs):
-            P[r[a, a], k, k] = sign
-        _SHEPPERD_ONE[k, k] = 1.0
-    for (k, l), (plus, minus) in {(0, 1): ((2, 1), (1, 2)), (0, 2): ((0, 2), (2, 0)),
-                                  (0, 3): ((1, 0), (0, 1))}.items():
-        P[r[plus], k, l] = P[r[plus], l, k] = 1.0
-        P[r[minus], k, l] = P[r[minus], l, k] = -1.0
-    for (k, l), (a, b) in {(1, 2): ((0, 1), (1, 0)), (1, 3): ((0, 2), (2, 0)),
-                           (2, 3): ((1, 2), (2, 1))}.items():
-        P[r[a], k, l] = P[r[a], l, k] = 1.0
-        P[r[b], k, l] = P[r[b], l, k] = 1.0
-
-
-_shepperd_tables()
-_SHEPPERD = _read_only(_SHEPPERD.reshape(9, 16))
-_SHEPPERD_ONE = _read_only(_SHEPPERD_ONE.reshape(16))
-
-
-def matrix_of_quaternion(q) -> np.ndarray:
-    """The rotation matrix (3, 3) of one quaternion ``(w, x, y, z)`` of any non-zero norm.
-
-    What :func:`axxb_cv.geometry.matrix_from_quat` gives for one quaternion (to rounding),
-    in Python floats: the closed forms end with one quaternion, and for it the batched
-    function's fixed cost (its stacks) is six times the arithmetic.
-    """
-    w, x, y, z = q if type(q) is list else np.asarray(q, dtype=float).tolist()
-    s = 2.0 / (w * w + x * x + y * y + z * z)
-    return np.array([[1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
-                     [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
-                     [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)]])
-
-
-def _quaternions(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions ``(k, 4)``, ``w >= 0``, of rotations ``(k, 3, 3)``: Shepperd's method.
-
-    The method of :func:`axxb_cv.geometry.quat_from_matrix` (the row of ``K = 4 q q^T``
-    with the largest diagonal, normalised), with ``K`` formed by one matrix product instead
-    of sixteen stacked expressions: the same quaternions to rounding, in a fifth of the time
-    for the few poses of a typical recording.
-    """
-    k = len(R)
-    K = R.reshape(k, 9).dot(_SHEPPERD)
-    K += _SHEPPERD_ONE
-    # Row argmax of each diagonal (entries 0, 5, 10, 15 of the flattened 4x4), taken from
-    # the (4 k, 4) rows by one flat index: fancy indexing on two axes costs twice as much.
-    index = K[:, ::5].argmax(axis=1)
-    index += _row_offsets(k)
-    row = K.reshape(4 * k, 4).take(index, axis=0)
-    # |row|, with the sign that makes w >= 0
-    norm = np.sqrt((row * row).sum(axis=1))
-    np.copysign(norm, row[:, 0], out=norm)
-    row /= norm[:, None]
-    return row
-
-
-@functools.lru_cache(maxsize=64)
-def _row_offsets(k: int) -> np.ndarray:
-    """``4 i`` for ``i < k``: the first flat row of each pose's 4x4 block (read-only)."""
-    return _read_only(np.arange(0, 4 * k, 4))
+#: :func:`axxb_cv.geometry.matrix_from_quat`, under the name the closed-form solvers import.
+matrix_of_quaternion = geo.matrix_from_quat
 
 
 def translation_rms(*translations: np.ndarray) -> float:
@@ -247,7 +166,7 @@ class PoseMotions:
         self._tu = tu
         self.tG = tu[0]
         self.u = tu[1]
-        q = _quaternions(R)
+        q = geo.quat_from_matrix(R)
         self.qG = q[:n]
         self.qC = q[n:]
 
@@ -552,11 +471,11 @@ class PoseMotions:
         return _E_QUAT_B, self.qC, self.qC
 
     def _features_dualquat_A(self):
-        d = _dual_quaternions(self.qG, self.tG)
+        d = geo.dualquat_from_quat(self.qG, self.tG)
         return _E_DUAL_A, d, d
 
     def _features_dualquat_B(self):
-        d = _dual_quaternions(self.qC, self.tC)
+        d = geo.dualquat_from_quat(self.qC, self.tC)
         return _E_DUAL_B, d, d
 
     def ones(self) -> Bilinear:
@@ -724,18 +643,3 @@ _E_QUAT_AB[:4, :4, :4] = _E_QUAT_A
 _E_QUAT_AB[4:, 4:, 4:] = _E_QUAT_B
 _read_only(_E_QUAT_AB)
 _E_QUAT_AB_LEFT = _read_only(_E_QUAT_AB.transpose(1, 0, 2).reshape(8, 64).copy())
-
-
-def _dual_quaternions(q: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Unit dual quaternions ``(n, 8)`` ``[q, (0, t) q / 2]`` of poses with quaternions ``q``.
-
-    What :func:`axxb_cv.geometry.dualquat_from_transform` gives for ``[[R(q), t], [0, 1]]``,
-    from the quaternions already at hand (``w >= 0``, as there) instead of the matrices.
-    """
-    n = len(q)
-    d = np.empty((n, 8))
-    d[:, :4] = q
-    # one product with the constant of the quaternion product: small einsums cost several
-    # times more than the arithmetic
-    np.matmul((t[:, :, None] * q[:, None, :]).reshape(n, 12), _HALF_PURE_PRODUCT, out=d[:, 4:])
-    return d

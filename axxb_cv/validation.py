@@ -96,7 +96,6 @@ BOTTOM_ROW_TOL = 1e-9
 # where three iterations reach machine precision; larger errors go through an SVD.
 _NEWTON_MAX_ERROR = 1e-3
 _ONE_AND_A_HALF_I = 1.5 * np.eye(3)
-_I3 = np.eye(3)
 
 _MATRIX_SHAPES = frozenset({(3, 3), (3, 3, 1)})
 _VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3), (3, 1, 1), (1, 3, 1), (1, 1, 3)})
@@ -396,75 +395,14 @@ def _rodrigues(v: np.ndarray) -> np.ndarray:
     return R
 
 
-# Below this many matrices one stacked product (``R R^T``, ``det``) is cheaper than the six
-# row products (few numpy calls); above it the row products are (the stacked 3x3 products
-# cost per matrix: 3.4 ms for 10,000 matrices against 0.5 ms, measured).
-_STACKED_PRODUCTS_BELOW = 64
-
-
-def _orthonormality_error(R: np.ndarray) -> np.ndarray:
-    """``max |R R^T - I|`` per matrix of ``(k, 3, 3)``, from the six row products."""
-    if len(R) < _STACKED_PRODUCTS_BELOW:
-        # (matmul, unlike einsum, reports the overflow of huge entries; they are refused
-        # by the caller, with their own message)
-        with np.errstate(over="ignore", invalid="ignore"):
-            G = R @ R.transpose(0, 2, 1)
-        G -= _I3
-        return np.abs(G.reshape(len(R), 9)).max(axis=1)
-    r0, r1, r2 = R[:, 0], R[:, 1], R[:, 2]
-
-    def dot(p, q):
-        return np.einsum("ij,ij->i", p, q)
-
-    err = np.abs(dot(r0, r0) - 1.0)
-    np.maximum(err, np.abs(dot(r1, r1) - 1.0), out=err)
-    np.maximum(err, np.abs(dot(r2, r2) - 1.0), out=err)
-    np.maximum(err, np.abs(dot(r0, r1)), out=err)
-    np.maximum(err, np.abs(dot(r0, r2)), out=err)
-    np.maximum(err, np.abs(dot(r1, r2)), out=err)
-    return err
-
-
-def _product_columns():
-    """Column indices into ``R (k, 9)`` (a flattened 3x3 per row) for
-    :func:`_small_rotation_checks`: the factors of the six terms of the determinant (18
-    columns, three factors per term), and of the six entries ``(R R^T)[a, b]``, ``a <= b``
-    (18 + 18 columns, three products per entry); with the sums and signs that combine them."""
-    pairs = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
-    first = [3 * a + c for a, _ in pairs for c in range(3)]
-    second = [3 * b + c for _, b in pairs for c in range(3)]
-    perms = [(0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)]
-    det = [3 * row + col for p in perms for row, col in enumerate(p)]
-    sums = np.kron(np.eye(6), np.ones((3, 1)))            # (18, 6): three products per entry
-    identity = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # the entries of I
-    signs = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])
-    return np.array(det + first + second), sums, identity, signs
-
-
-_PRODUCT_COLUMNS, _GRAM_SUMS, _GRAM_IDENTITY, _DET_SIGNS = _product_columns()
-
-
-def _small_rotation_checks(R: np.ndarray):
-    """``max |R R^T - I|`` and ``det R`` per matrix of a few ``(k, 3, 3)``, or ``(None, None)``
-    when an entry exceeds 1.5 in size or is not finite (no rotation to any tolerance).
-
-    One gather of the factors and a few products: small stacked matmuls and LAPACK's
-    determinant cost several times more for the few matrices of a recording.  The size test
-    comes first so that no product can overflow.
-    """
-    k = len(R)
-    F = R.reshape(k, 9)
-    if not np.abs(F).max() <= 1.5:
-        return None, None
-    T = F.take(_PRODUCT_COLUMNS, axis=1)
-    det = T[:, :18].reshape(k, 6, 3).prod(axis=2).dot(_DET_SIGNS)
-    err = np.abs((T[:, 18:36] * T[:, 36:]).dot(_GRAM_SUMS) - _GRAM_IDENTITY).max(axis=1)
-    return err, det
+# Below this many matrices LAPACK's stacked determinant is cheaper than the cofactor
+# expansion's dozen array operations; above it the expansion is.
+_STACKED_DET_BELOW = 64
 
 
 def _det3(R: np.ndarray) -> np.ndarray:
-    """Determinants of ``(k, 3, 3)`` matrices, by the cofactor expansion."""
-    if len(R) < _STACKED_PRODUCTS_BELOW:
+    """Determinants of ``(k, 3, 3)`` matrices (by the cofactor expansion for many)."""
+    if len(R) < _STACKED_DET_BELOW:
         return np.linalg.det(R)
     return (R[:, 0, 0] * (R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
             - R[:, 0, 1] * (R[:, 1, 0] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 0])
@@ -556,13 +494,15 @@ def _check_rotations(name, idx, R, limits, suffix=""):
         return limit[idx if idx is not None else slice(None)]
 
     quiet, refuse = here(limits[0]), here(limits[1])
-    err = _orthonormality_error(R)
-    hit = _first_bad([(idx, err > refuse, None)])
+    err = geo.orthonormality_error(R)
+    # (NaN-safe: entries so large that R R^T overflows give NaN as well as inf)
+    hit = _first_bad([(idx, ~(err <= refuse), None)])
     if hit is not None:
         g, local, _ = hit
         t = refuse if np.ndim(refuse) == 0 else refuse[local]
+        shown = err[local] if err[local] == err[local] else math.inf
         raise InvalidInputError(
-            f"{label.format(g)}{suffix} is not a rotation: |R R^T - I| = {err[local]:.2g} "
+            f"{label.format(g)}{suffix} is not a rotation: |R R^T - I| = {shown:.2g} "
             f"(expected < {t:g})"
         )
     det = _det3(R)
@@ -691,15 +631,11 @@ def _fast_rotation_batch(value, tol):
 def _quiet_rotations(R, quiet):
     """Fresh float64 matrices ``R (k, 3, 3)``, those above the projection threshold projected,
     when every one is a rotation to ``quiet`` (passes without a word), else None."""
-    # NaN or inf make the error non-finite, so this one comparison also checks finiteness.
-    if len(R) < _STACKED_PRODUCTS_BELOW:
-        err, det = _small_rotation_checks(R)
-        if err is None:
-            return None
-    else:
-        err, det = _orthonormality_error(R), None
+    # NaN or inf make the error non-finite (as do entries whose products overflow), so
+    # this one comparison also checks finiteness.
+    err = geo.orthonormality_error(R)
     worst = float(err.max())
-    if not (worst <= quiet and (det if det is not None else _det3(R)).min() > 0):
+    if not (worst <= quiet and _det3(R).min() > 0):
         return None
     if worst > PROJECTION_THRESHOLD:
         _project_inexact(R, err)

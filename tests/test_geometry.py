@@ -9,6 +9,8 @@ Tolerances are stated with their reason.  The recurring ones:
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -395,6 +397,31 @@ def test_matrix_from_quat_matches_scipy_and_normalises(rng):
     np.testing.assert_allclose(g.matrix_from_quat(3.7 * q), R, atol=EXACT)
 
 
+def test_one_quaternion_in_floats_is_the_batch_arithmetic(rng):
+    # One quaternion (a list of floats or a float64 (4,) array) is computed in Python floats
+    # with the batch's arithmetic: the same matrix to the last bit.
+    q = rng.normal(size=(20, 4)) * rng.uniform(0.1, 10.0, size=(20, 1))
+    batch = g.matrix_from_quat(q)
+    for qi, Ri in zip(q, batch):
+        np.testing.assert_array_equal(g.matrix_from_quat(qi), Ri)
+        np.testing.assert_array_equal(g.matrix_from_quat(qi.tolist()), Ri)
+    # Lists of ints, nested lists and a zero quaternion take the batched path.
+    np.testing.assert_array_equal(g.matrix_from_quat([1, 0, 0, 0]), np.eye(3))
+    assert g.matrix_from_quat([[1.0, 0.0, 0.0, 0.0]] * 4).shape == (4, 3, 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        assert np.isnan(g.matrix_from_quat([0.0, 0.0, 0.0, 0.0])).all()
+
+
+def test_quat_from_matrix_of_a_long_batch_equals_its_items(rng):
+    R = random_rotations(rng, 600).reshape(2, 300, 3, 3)
+    q = g.quat_from_matrix(R)
+    assert q.shape == (2, 300, 4)
+    for i in (0, 1):
+        np.testing.assert_array_equal(q[i], g.quat_from_matrix(R[i]))
+    np.testing.assert_array_equal(q[1, 7], g.quat_from_matrix(R[1, 7]))
+    assert g.quat_from_matrix(np.zeros((0, 3, 3))).shape == (0, 4)
+
+
 def test_quaternion_double_cover(rng):
     q = rng.normal(size=(200, 4))
     np.testing.assert_allclose(g.matrix_from_quat(-q), g.matrix_from_quat(q), atol=EXACT)
@@ -469,6 +496,21 @@ def test_dualquat_round_trip_and_unit_constraint(rng):
     np.testing.assert_allclose(np.einsum("ni,ni->n", dq[:, :4], dq[:, 4:]), 0.0, atol=EXACT)
     # Translations of size ~3: a few ulps of 3.
     np.testing.assert_allclose(g.transform_from_dualquat(dq), T, atol=1e-13)
+
+
+def test_dualquat_from_quat_is_that_of_the_transform_and_broadcasts(rng):
+    T = random_transforms(rng, 30, scale=3.0)
+    q = g.quat_from_matrix(T[:, :3, :3])
+    dq = g.dualquat_from_quat(q, T[:, :3, 3])
+    np.testing.assert_array_equal(dq, g.dualquat_from_transform(T))
+    pure = np.concatenate([np.zeros((30, 1)), T[:, :3, 3]], axis=1)
+    np.testing.assert_allclose(dq[:, 4:], 0.5 * g.quat_multiply(pure, q), atol=EXACT * 3)
+    # One rotation, many translations; the sign of q is kept.
+    t = rng.normal(size=(4, 3))
+    both = g.dualquat_from_quat(-q[0], t)
+    assert both.shape == (4, 8)
+    np.testing.assert_array_equal(both[:, :4], np.tile(-q[0], (4, 1)))
+    np.testing.assert_allclose(both[2], g.dualquat_from_quat(-q[0], t[2]), atol=0)
 
 
 def test_dualquat_multiply_matches_transform_product(rng):
@@ -623,6 +665,28 @@ def test_orthonormality_error_values(rng):
     # diag(1, 1, 1.1): R R^T - I = diag(0, 0, 0.21).
     np.testing.assert_allclose(g.orthonormality_error(np.diag([1.0, 1.0, 1.1])), 0.21, rtol=1e-12)
     assert g.orthonormality_error(np.zeros((2, 5, 3, 3))).shape == (2, 5)
+    assert g.orthonormality_error(np.zeros((0, 3, 3))).shape == (0,)
+
+
+@pytest.mark.parametrize("n", [5, 63, 64, 300])
+def test_orthonormality_error_is_the_same_for_few_and_many_matrices(rng, n):
+    # Below 64 matrices one stacked product, from 64 on the row products: the same values.
+    M = random_rotations(rng, n) + rng.normal(size=(n, 3, 3)) * rng.uniform(0, 1e-3, (n, 1, 1))
+    expected = np.abs(np.einsum("nij,nkj->nik", M, M) - np.eye(3)).max(axis=(1, 2))
+    np.testing.assert_allclose(g.orthonormality_error(M), expected, rtol=1e-12, atol=EXACT)
+
+
+@pytest.mark.parametrize("n", [3, 70])
+def test_orthonormality_error_of_overflowing_or_nan_matrices_fails_every_tolerance(n):
+    # R R^T overflows (and its off-diagonal entries become inf - inf): no warning, and the
+    # result is no number <= any tolerance.
+    huge = np.tile(np.array([[1e200, -1e200, 0.0], [1e200, 1e200, 0.0], [0.0, 0.0, 1.0]]), (n, 1, 1))
+    nan = np.tile(np.eye(3), (n, 1, 1))
+    nan[:, 1, 2] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for M in (huge, nan):
+            assert not np.any(g.orthonormality_error(M) <= 1.0)
 
 
 # ----------------------------------------------------------------------------------
@@ -665,6 +729,7 @@ def _batch_cases(rng):
         (g.quat_to_rotvec, (q,)),
         (g.quat_from_rotvec, (w,)),
         (g.dualquat_from_transform, (T,)),
+        (g.dualquat_from_quat, (q, v)),
         (g.transform_from_dualquat, (dq,)),
         (g.dualquat_multiply, (dq, dq2)),
         (g.dualquat_conjugate, (dq,)),

@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from axxb_cv import geometry as geo
-from axxb_cv.motions import PoseMotions, _quaternions
+from axxb_cv.motions import HAMILTON, PoseMotions
 from axxb_cv.solvers._common import _stacked_translation, quaternion_translation
 from axxb_cv.synthetic import opencv_scene, random_scene
 
@@ -55,14 +55,28 @@ def test_dual_quaternions_over_a_small_pair_set_are_the_motions_dual_quaternions
         np.testing.assert_allclose(got * sign[:, None], expected, atol=ROUNDING)
 
 
-def test_pose_quaternions_match_geometry_including_half_turns():
+def test_pose_quaternions_are_geometry_quaternions_including_half_turns():
     R = np.concatenate([Rotation.random(50, random_state=4).as_matrix(),
                         np.diag([1.0, -1.0, -1.0])[None], np.diag([-1.0, 1.0, -1.0])[None],
                         np.diag([-1.0, -1.0, 1.0])[None], np.eye(3)[None]])
-    q = _quaternions(R)
-    np.testing.assert_allclose(q, geo.quat_from_matrix(R), atol=ROUNDING)
+    G = geo.make_transform(R, np.zeros(3))
+    motions = PoseMotions(G, G[::-1])
+    np.testing.assert_array_equal(motions.qG, geo.quat_from_matrix(R))
+    q = np.concatenate([motions.qG, motions.qC])
     assert np.all(q[:, 0] >= 0)
-    np.testing.assert_allclose(geo.matrix_from_quat(q), R, atol=ROUNDING)
+    # Shepperd's method against scipy's, sign for sign (w >= 0; scipy's half turns about a
+    # coordinate axis have w = 0 and a positive axis component, as Shepperd's row gives).
+    scipy_q = Rotation.from_matrix(R).as_quat(canonical=True)
+    np.testing.assert_allclose(motions.qG[:, [1, 2, 3, 0]], scipy_q, atol=ROUNDING)
+    np.testing.assert_allclose(geo.matrix_from_quat(motions.qG), R, atol=ROUNDING)
+
+
+def test_hamilton_tensor_is_the_quaternion_product():
+    rng = np.random.default_rng(7)
+    p, q = rng.normal(size=(2, 20, 4))
+    np.testing.assert_allclose(np.einsum("kab,na,nb->nk", HAMILTON, p, q), geo.quat_multiply(p, q),
+                               atol=ROUNDING)
+    assert not HAMILTON.flags.writeable
 
 
 @pytest.mark.parametrize("weighted", [False, True])

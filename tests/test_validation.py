@@ -516,6 +516,24 @@ def test_matrices_that_are_not_rotations_are_refused(case):
     assert str(info.value).startswith("T_gripper2base[4] rotation block " + message), str(info.value)
 
 
+@pytest.mark.parametrize("n", [5, 63, 64, 200])
+@pytest.mark.parametrize("form", ["list", "stack", "transforms"])
+def test_entries_whose_products_overflow_are_refused_for_any_batch_size(n, form):
+    # Finite entries so large that R R^T overflows (inf - inf in its off-diagonal entries):
+    # refused as no rotation, without a numpy warning, however many matrices are checked at
+    # once (few: one stacked product; many: the row products).
+    huge = np.array([[1e200, -1e200, 0.0], [1e200, 1e200, 0.0], [0.0, 0.0, 1.0]])
+    R = Rotation.random(n, random_state=3).as_matrix()
+    R[n // 2] = huge
+    value = {"list": list(R), "stack": R, "transforms": geo.make_transform(R, np.zeros(3))}[form]
+    check = as_transform_batch if form == "transforms" else as_rotation_batch
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InvalidInputError, match=rf"\[{n // 2}\].* is not a rotation: "
+                                                    r"\|R R\^T - I\| = inf"):
+            check(value, "R")
+
+
 @pytest.mark.parametrize("digits", [3, 4, 5, 6])
 def test_rounded_transforms_follow_the_same_rule(digits):
     T = np.tile(np.eye(4), (len(ROTATIONS), 1, 1))

@@ -1,10 +1,14 @@
-"""The OpenCV-compatible façade: ``calibrateHandEye`` and the ``cv2`` plugin.
+"""The OpenCV-compatible façade: ``calibrateHandEye``, ``calibrateRobotWorldHandEye`` and the
+``cv2`` plugin.
 
 ``calibrateHandEye`` has ``cv2.calibrateHandEye``'s signature, inputs, defaults and outputs,
 gives its answers (to 1e-9) for the five methods OpenCV ships, and raises a named error
-where OpenCV returns the identity or NaN.  ``patch_cv2()`` puts it, and
-:func:`axxb_cv.robot_world.calibrateRobotWorldHandEye`, into the ``cv2`` module for code that
-cannot be edited.
+where OpenCV returns the identity or NaN.  ``calibrateRobotWorldHandEye`` does the same for
+``cv2.calibrateRobotWorldHandEye`` (``A_i X = Z B_i``, :mod:`axxb_cv.robot_world`): Shah's
+answers are OpenCV's, Li's on exact data, and a named error where OpenCV returns zero matrices
+or an arbitrary answer.  ``patch_cv2()`` puts both into the ``cv2`` module for code that cannot
+be edited.  Both take the method constants of their problem's registry rows
+(:mod:`axxb_cv.registry`), OpenCV's values for OpenCV's methods.
 """
 from __future__ import annotations
 
@@ -17,13 +21,15 @@ from .validation import as_pose_arguments, check_pose_count
 from .consistency import half_turn_singularity_note
 from .diagnostics import check_answer, failure_notes
 from .constants import CALIB_HAND_EYE_TSAI
-from .registry import METHOD_NAMES, Kind, get_method, method_name
+from .registry import Kind, Problem, constant_name, get_method, method_name, methods
 from .errors import DegenerateMotionError, HandEyeWarning
 from .motions import PoseMotions
 from .optional_dependencies import require_extra
 from .pairs import single_threaded_blas
-from .robot_world import ROBOT_WORLD_METHOD_NAMES, calibrateRobotWorldHandEye
-from .solvers import solve
+from .robot_world_constants import CALIB_ROBOT_WORLD_HAND_EYE_SHAH, robot_world_method_name
+from .robot_world_diagnostics import answer_notes as robot_world_answer_notes
+from .robot_world_diagnostics import failure_notes as robot_world_failure_notes
+from .solvers import solve, solve_robot_world
 
 __all__ = ["calibrateHandEye", "calibrateRobotWorldHandEye", "patch_cv2", "unpatch_cv2"]
 
@@ -146,7 +152,89 @@ def _restricted_hint(RG, tG, RC, tC, motions: PoseMotions) -> str | None:
     return restricted_motion_hint(geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i]))
 
 
+def calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper, t_base2gripper,
+                               R_base2world=None, t_base2world=None, R_gripper2cam=None,
+                               t_gripper2cam=None, method=CALIB_ROBOT_WORLD_HAND_EYE_SHAH):
+    """Robot-world/hand-eye calibration with ``cv2.calibrateRobotWorldHandEye``'s interface.
+
+    Parameters
+    ----------
+    R_world2cam, t_world2cam : sequence or ndarray
+        Per pose ``i``, the rotation (3x3 matrix or rotation vector of shape (3,), (3, 1),
+        (1, 3)) and translation ((3,), (3, 1), (1, 3)) of world2cam ``A_i``: the target
+        (world) frame to the camera frame.  Lists, tuples or stacked arrays; any float dtype.
+    R_base2gripper, t_base2gripper : sequence or ndarray
+        The same for base2gripper ``B_i`` (robot base to gripper: the inverse of the robot's
+        gripper2base pose), in the same length unit.
+    R_base2world, t_base2world, R_gripper2cam, t_gripper2cam : ndarray, optional
+        Output arrays, as in OpenCV: when given as float64 arrays of shape (3, 3) and (3, 1)
+        they are filled in place and returned.
+    method : int or str
+        ``CALIB_ROBOT_WORLD_HAND_EYE_SHAH`` (default, as in OpenCV), ``_LI``,
+        ``_DORNAIKA_HORAUD``, ``_MAXIMUM_LIKELIHOOD``, or their lower-case names.
+
+    Returns
+    -------
+    R_base2world : ndarray, shape (3, 3), float64
+        Rotation of ``X`` (eq. 1), a proper rotation.
+    t_base2world : ndarray, shape (3, 1), float64
+        In the input's length unit.
+    R_gripper2cam : ndarray, shape (3, 3), float64
+        Rotation of ``Z``.
+    t_gripper2cam : ndarray, shape (3, 1), float64
+
+    Notes
+    -----
+    Shah's answers are OpenCV's (to rounding).  Li's are OpenCV's on exact data; on noisy data
+    ours weighs the rotation and translation equations by their residual levels in normalised
+    units instead of by the user's unit (module notes), so metres and millimetres give the
+    same rotations and 1000x the translations.
+
+    Raises
+    ------
+    InvalidInputError
+        Wrong shapes or lengths, NaN or inf, matrices that are not rotations, an unknown
+        method (OpenCV returns zero matrices).
+    DegenerateMotionError
+        Fewer than 3 poses (OpenCV: "At least 3 measurements are needed"), or poses that do not
+        determine X and Z: pure translations, parallel rotation axes (OpenCV returns an
+        arbitrary answer), a linear system that breaks down.
+
+    Warns
+    -----
+    HandEyeWarning
+        With the answer still returned, when the call can tell it is wrong or poorly
+        determined: the checks of ``calibrateHandEye`` on the hand-eye view of the poses
+        (``G = inv(B)``, ``C = A``, ``X_he = inv(Z)``): units, small rotations, near-parallel
+        axes, rotation angles that disagree (degrees, Euler angles, poses out of order), and
+        an X, Z that does not fit while the inverted robot poses would (gripper2base passed
+        for base2gripper, or cam2world for world2cam).
+    """
+    name = robot_world_method_name(method)
+    (RA, tA), (RB, tB) = as_pose_arguments(
+        (R_world2cam, R_base2gripper), (t_world2cam, t_base2gripper),
+        (("R_world2cam", "t_world2cam"), ("R_base2gripper", "t_base2gripper")))
+    check_pose_count({"R_world2cam": len(RA), "t_world2cam": len(tA),
+                      "R_base2gripper": len(RB), "t_base2gripper": len(tB)}, minimum=0)
+    A, B = geo.make_transform(RA, tA), geo.make_transform(RB, tB)
+    rotations = (R_base2gripper, R_world2cam)
+    try:
+        X, Z, _ = solve_robot_world(A, B, name)
+    except DegenerateMotionError as exc:
+        notes = robot_world_failure_notes(A, B, "cv2", rotations)
+        if not notes:
+            raise
+        raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
+    for note in robot_world_answer_notes(A, B, Z, name, "cv2", rotations):
+        warnings.warn(note, HandEyeWarning, stacklevel=2)
+    return (_fill(R_base2world, np.ascontiguousarray(X[:3, :3])),
+            _fill(t_base2world, np.ascontiguousarray(X[:3, 3:4])),
+            _fill(R_gripper2cam, np.ascontiguousarray(Z[:3, :3])),
+            _fill(t_gripper2cam, np.ascontiguousarray(Z[:3, 3:4])))
+
+
 def _fill(out, value):
+    """``out`` filled with ``value`` when it can hold it (cv2's output arrays), else ``value``."""
     if isinstance(out, np.ndarray) and out.shape == value.shape and out.dtype == np.float64 \
             and out.flags.writeable:
         out[...] = value
@@ -166,15 +254,14 @@ def _functions():
 
 
 def _constant_names():
-    for code, name in METHOD_NAMES.items():
-        yield "CALIB_HAND_EYE_" + name.upper(), code
-    for code, name in ROBOT_WORLD_METHOD_NAMES.items():
-        yield "CALIB_ROBOT_WORLD_HAND_EYE_" + name.upper(), code
+    for problem in Problem:
+        for method in methods(problem):
+            yield constant_name(method), method.code
 
 
 def patch_cv2():
     """Make ``cv2.calibrateHandEye`` run :func:`calibrateHandEye`, and
-    ``cv2.calibrateRobotWorldHandEye`` :func:`axxb_cv.robot_world.calibrateRobotWorldHandEye`.
+    ``cv2.calibrateRobotWorldHandEye`` :func:`calibrateRobotWorldHandEye`.
 
     Unchanged code that calls them then gets our answers and errors, and the new method
     constants (``cv2.CALIB_HAND_EYE_KRONECKER``, ``cv2.CALIB_ROBOT_WORLD_HAND_EYE_DORNAIKA_HORAUD``,

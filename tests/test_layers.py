@@ -113,3 +113,52 @@ def test_the_checks_see_the_whole_source():
     resolved = {t for _, t, _ in _imports(ROOT / "axxb_cv" / "solvers" / "park.py",
                                            "axxb_cv.solvers.park", "axxb_cv.solvers")}
     assert "axxb_cv.solvers._common" in resolved and "axxb_cv.motions" in resolved
+
+
+def _import_graph():
+    """``{module: modules it imports}`` over the package, lazy imports included.
+
+    ``from package import name`` counts as an import of the submodule ``name`` when it is
+    one (the package's ``__init__`` then only runs first), else of the package.
+    """
+    known = {m: (p, path) for m, p, path in MODULES}
+    graph = {}
+    for module, (package, path) in known.items():
+        edges = set()
+        for _, target, names in _imports(path, module, package):
+            submodules = [f"{target}.{n}" for n in names if f"{target}.{n}" in known]
+            if names and len(submodules) == len(names):
+                edges.update(submodules)
+            elif target in known:
+                edges.add(target)
+        graph[module] = edges
+    return graph
+
+
+def _reachable(graph, start):
+    seen, todo = set(), [start]
+    while todo:
+        for nxt in graph.get(todo.pop(), ()):
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen
+
+
+FACADE_AND_ROBOT_WORLD = ["axxb_cv.opencv", "axxb_cv.robot_world", "axxb_cv.robot_world_api",
+                          "axxb_cv.robot_world_constants", "axxb_cv.robot_world_diagnostics",
+                          "axxb_cv.robot_world_uncertainty", "axxb_cv.solvers",
+                          "axxb_cv.solvers.shah", "axxb_cv.solvers.li",
+                          "axxb_cv.solvers.dornaika_horaud",
+                          "axxb_cv.solvers.robot_world_likelihood",
+                          "axxb_cv.registry"]
+
+
+@pytest.mark.parametrize("module", FACADE_AND_ROBOT_WORLD)
+def test_no_import_cycle_runs_through_the_facades_or_robot_world(module):
+    # The cv2 façades and the robot-world modules import one way: robot_world gathers the
+    # names of the others, none of which imports it (nor, lazily, one another in a circle).
+    graph = _import_graph()
+    assert module in graph
+    assert module not in _reachable(graph, module), f"{module} imports itself through its imports"
+    assert "axxb_cv.robot_world" not in _reachable(graph, "axxb_cv.opencv")

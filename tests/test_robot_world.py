@@ -24,6 +24,8 @@ marked ``slow``.
 from __future__ import annotations
 
 import functools
+import subprocess
+import sys
 import warnings
 
 import cv2
@@ -32,6 +34,7 @@ import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
+from axxb_cv import registry
 from axxb_cv import robot_world as rw
 from axxb_cv.errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
 from axxb_cv.synthetic import opencv_robot_world_scene, parallel_axis_scene, pure_translation_scene
@@ -111,6 +114,30 @@ def test_constants_are_cv2s_and_ours_do_not_collide():
         assert rw.robot_world_method_name(code) == name
         assert rw.robot_world_method_name(name.upper()) == name
         assert rw.robot_world_method_name("CALIB_ROBOT_WORLD_HAND_EYE_" + name.upper()) == name
+
+
+def test_constants_derive_from_the_registry_rows():
+    # The robot-world methods are rows of the one registry, under problem="robot_world".
+    rows = registry.methods("robot_world")
+    assert [m.name for m in rows] == list(METHODS)
+    for m in rows:
+        constant = "CALIB_ROBOT_WORLD_HAND_EYE_" + m.name.upper()
+        assert getattr(axxb_cv, constant) == getattr(rw, constant) == m.code
+        assert axxb_cv.ROBOT_WORLD_METHOD_NAMES[m.code] == m.name
+    assert rw.solve_shah is registry.get_method("shah", "robot_world").load()
+
+
+def test_importing_the_package_loads_no_robot_world_solver(tmp_path):
+    # As for the hand-eye methods, the registry imports a solver's module on first use.
+    code = ("import sys, axxb_cv, axxb_cv.robot_world as rw; "
+            "names = ('shah', 'li', 'dornaika_horaud', 'robot_world_likelihood'); "
+            "loaded = [n for n in names if 'axxb_cv.solvers.' + n in sys.modules]; "
+            "rw.solve_li; "
+            "print(loaded, 'axxb_cv.solvers.li' in sys.modules)")
+    out = subprocess.run([sys.executable, "-I", "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[] True"
 
 
 # ----------------------------------------------------------------------------- parity with cv2
@@ -293,6 +320,25 @@ def test_degenerate_poses_are_refused(make, match, method):
     A, B = scene.T_target2cam, geo.se3_inverse(scene.T_gripper2base)
     with pytest.raises(DegenerateMotionError, match=match):
         rw.calibrate_robot_world_hand_eye(A, B, method=method)
+
+
+def test_refusals_name_the_robot_world_poses_and_unknowns():
+    # The determinacy test is the hand-eye one on G = inv(B), C = A; its message speaks of this
+    # problem's poses and of X and Z.
+    parallel = parallel_axis_scene(6, random_state=1006)
+    still = pure_translation_scene(6, random_state=1006)
+    good = opencv_robot_world_scene(6, random_state=3)
+    with pytest.raises(DegenerateMotionError) as info:
+        rw.solve_robot_world(parallel.T_target2cam, geo.se3_inverse(parallel.T_gripper2base), "shah")
+    assert str(info.value).startswith(
+        "X (base2world) and Z (gripper2cam) are undetermined: all robot (B_i = base2gripper) "
+        "rotation axes are parallel (axis spread ")
+    with pytest.raises(DegenerateMotionError) as info:
+        rw.solve_robot_world(still.T_target2cam, good.T_base2gripper, "li")
+    message = str(info.value)
+    assert message.startswith("X (base2world) and Z (gripper2cam) are undetermined: the camera "
+                              "(A_i = world2cam) motions are (almost) pure translations")
+    assert "the rotations cannot determine X and Z; add motions" in message
 
 
 def test_unknown_method_is_refused_where_cv2_returns_zeros():

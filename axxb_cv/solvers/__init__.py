@@ -1,13 +1,19 @@
 """Running a registered solver: normalisation, dispatch by kind, and the check of its answer.
 
-The solvers themselves are pure functions of the motions, one module each; which function
-serves which method, and what data it needs (its :class:`~axxb_cv.registry.Kind`), is declared
-in :mod:`axxb_cv.registry`.  Every solver works in the motions' *normalised* length unit
-(``motions.length_scale``) and returns ``(R (3, 3), t (3,))`` or ``(R, t, extras: dict)``;
-:func:`solve_full` rescales, checks the answer and passes ``extras`` (a covariance, a
-certificate, ...) on.  Extras that are lengths are returned by the solver in the input's unit;
-a solver that needs the scale for that (or for options that are lengths) is registered with
-``takes_length_scale=True`` and is given ``length_scale=``.
+The solvers themselves are pure functions of the motions (or, for robot-world calibration, of
+the poses), one module each; which function serves which method, and what data it needs (its
+:class:`~axxb_cv.registry.Kind`), is declared in :mod:`axxb_cv.registry`.  Every hand-eye
+solver works in the motions' *normalised* length unit (``motions.length_scale``) and returns
+``(R (3, 3), t (3,))`` or ``(R, t, extras: dict)``; :func:`solve_full` rescales, checks the
+answer and passes ``extras`` (a covariance, a certificate, ...) on.  Extras that are lengths are
+returned by the solver in the input's unit; a solver that needs the scale for that (or for
+options that are lengths) is registered with ``takes_length_scale=True`` and is given
+``length_scale=``.
+
+Robot-world solvers (``A_i X = Z B_i``, :mod:`axxb_cv.robot_world`) are run by
+:func:`solve_robot_world`, after the test that the poses determine X and Z: they take the
+poses in the input's unit and return ``(X, Z)`` or ``(X, Z, extras)`` in it.  Both dispatchers
+check the user's options against the solver's signature in one place (:func:`_call`).
 """
 from __future__ import annotations
 
@@ -21,10 +27,12 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
 from ..motions import PoseMotions, translation_rms
-from ..registry import Kind, Method, available_methods, get_method
+from ..registry import Kind, Method, Problem, available_methods, get_method, method_name
 
-__all__ = ["available_methods", "solve", "solve_full", "solve_sets", "Solution",
-           "MAX_MATERIALISED_MOTIONS"]
+__all__ = ["available_methods", "solve", "solve_full", "solve_sets", "solve_robot_world",
+           "Solution", "MAX_MATERIALISED_MOTIONS"]
+
+_BY_KEYWORD = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
 
 # Explicit motions materialised at most (two (m, 4, 4) float64 arrays: 256 MB).
 MAX_MATERIALISED_MOTIONS = 2_000_000
@@ -39,24 +47,34 @@ class Solution:
 
 
 @functools.lru_cache(maxsize=None)
-def _keywords(func) -> tuple[frozenset, bool, tuple]:
-    """The solver's keyword names, whether it takes ``**kwargs``, and its keyword-only options.
+def _keywords(func, n_data: int) -> tuple[frozenset, bool, tuple]:
+    """The solver's option names, whether it takes ``**kwargs``, and its keyword-only options.
 
-    Cached per function: rebuilding a signature costs more than a small closed form's solve.
+    The options are the parameters after the ``n_data`` data arguments that can be passed by
+    keyword.  Cached per function: rebuilding a signature costs more than a small closed
+    form's solve.
     """
-    params = inspect.signature(func).parameters
-    accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-    allowed = tuple(k for k, p in params.items() if p.kind is inspect.Parameter.KEYWORD_ONLY
-                    and k != "length_scale")
-    return frozenset(params), accepts_any, allowed
+    params = list(inspect.signature(func).parameters.values())
+    accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+    names = frozenset(p.name for p in params[n_data:] if p.kind in _BY_KEYWORD)
+    allowed = tuple(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY
+                    and p.name != "length_scale")
+    return names, accepts_any, allowed
 
 
-def _call(method: Method, args, options, length_scale):
+def _call(method: Method, args, options, length_scale=None):
+    """``method``'s solver on the data ``args`` and the user's ``options``, checked first.
+
+    An option the solver does not take raises :class:`InvalidInputError` naming those it does
+    (a solver taking ``**options`` checks them itself); ``length_scale`` is ours whenever the
+    registry passes it (``takes_length_scale``).
+    """
     func = method.load()
     if options:
-        names, accepts_any, allowed = _keywords(func)
-        # The user's options are checked against the solver's keywords (length_scale is ours).
-        unknown = [k for k in options if k == "length_scale" or (k not in names and not accepts_any)]
+        names, accepts_any, allowed = _keywords(func, len(args))
+        unknown = [k for k in options
+                   if (k == "length_scale" and (method.takes_length_scale or not accepts_any))
+                   or (k not in names and not accepts_any)]
         if unknown:
             raise InvalidInputError(
                 f"unknown option(s) {sorted(unknown)} for method {method.name!r}; it takes "
@@ -112,6 +130,77 @@ def solve_sets(A: np.ndarray, B: np.ndarray, method: str, **options) -> np.ndarr
 def solve(motions: PoseMotions, method: str, **options) -> np.ndarray:
     """:func:`solve_full`'s X alone."""
     return solve_full(motions, method, **options).X
+
+
+def solve_robot_world(A, B, method: str | int = "maximum_likelihood", **options):
+    """Solve ``A_i X = Z B_i`` with one method, after checking that the poses determine X and Z.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, 4, 4)
+        world2cam, validated rigid transforms.
+    B : ndarray, shape (n, 4, 4)
+        base2gripper, same length unit.
+    method : str or int
+        A name or constant (:data:`axxb_cv.registry.ROBOT_WORLD_METHOD_NAMES`).
+    **options
+        The method's options (``equilibrate`` for Li; maximum likelihood's, see
+        :func:`axxb_cv.solvers.robot_world_likelihood.solve_maximum_likelihood`); Shah and
+        Dornaika-Horaud take none.
+
+    Returns
+    -------
+    X, Z : ndarray, shape (4, 4)
+        base2world and gripper2cam, input unit; ``R`` proper rotations.
+    extras : dict
+
+    Raises
+    ------
+    DegenerateMotionError
+        Fewer than 3 poses, pure translations, parallel rotation axes, or a linear system that
+        breaks down (never an identity or NaN).
+    InvalidInputError
+        An unknown method or option.
+    """
+    name = method_name(method, Problem.ROBOT_WORLD)
+    spec = get_method(name, Problem.ROBOT_WORLD)
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    _require_determined(A, B)
+    if spec.kind is Kind.POSES:
+        out = _call(spec, (A, B), options)
+    else:
+        out = _call(spec, (A[:, :3, :3], A[:, :3, 3], B[:, :3, :3], B[:, :3, 3]), options)
+    X, Z = out[0], out[1]
+    extras = dict(out[2]) if len(out) > 2 else {}
+    for T, what in ((X, "X"), (Z, "Z")):
+        if not np.all(np.isfinite(T)):
+            raise DegenerateMotionError(f"the {name} method produced a non-finite {what}")
+    return X, Z, extras
+
+
+def _require_determined(A, B) -> None:
+    """Raise :class:`DegenerateMotionError` when robot-world poses cannot determine X and Z.
+
+    X and Z are determined exactly when the hand-eye X of the same poses is (``A_i X = Z B_i``
+    is the hand-eye loop with ``G_i = inv(B_i)``, ``C_i = A_i``, :mod:`axxb_cv.robot_world`):
+    at least 3 poses whose relative motions rotate about two different axes.
+    """
+    n = len(A)
+    if n < 3:
+        raise DegenerateMotionError(
+            f"at least 3 poses are needed to determine X and Z (two relative motions about "
+            f"different axes); got {n}")
+    try:
+        PoseMotions(geo.se3_inverse(B), A).require_informative_rotations()
+    except DegenerateMotionError as exc:
+        # The test's messages name the hand-eye sides and unknown; here the robot's motions are
+        # those of inv(B_i) and the camera's those of A_i.
+        text = (str(exc).replace("gripper (A)", "robot (B_i = base2gripper)")
+                .replace("camera (B)", "camera (A_i = world2cam)")
+                .replace("determine X", "determine X and Z"))
+        raise DegenerateMotionError(
+            "X (base2world) and Z (gripper2cam) are undetermined: " + text) from None
 
 
 def _checked_transform(R, t, length_scale, method) -> np.ndarray:

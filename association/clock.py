@@ -48,8 +48,8 @@ from axxb_cv.errors import DegenerateMotionError, InvalidInputError, HandEyeErro
 from axxb_cv.streams import PoseStream
 
 from .options import hint, hinted
-from .time_offset import (CHANNELS, TimeOffset, _check_channels, _estimate_offset, _refine_at,
-                          _refinement_warnings, default_window)
+from .offset_search import (CHANNELS, TimeOffset, _check_channels, _estimate_offset, _refine_at,
+                            _refinement_warnings, default_window)
 
 __all__ = ["ClockModel", "DriftCheck", "fit_clock_drift", "segment_offsets", "check_drift", "warp_eye_times",
            "SEGMENT_SECONDS", "SEGMENT_SEARCH", "MIN_SEGMENTS", "REJECT_SIGMAS", "DRIFT_SIGMAS",

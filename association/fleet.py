@@ -46,13 +46,18 @@ raises a :class:`ManifestError` naming the manifest line, and no recording runs.
 
 What runs
 ---------
-Each recording is one call of :func:`axxb_cv.association.cli.main` with
-``HAND EYE [options] --json OUTPUT_DIR/NAME.json --no-progress``: its JSON is therefore the
-one ``axxb-realign`` writes for that recording alone, byte for byte apart from the paths
-(the inputs are given as absolute paths), and complete or absent (the command writes it to
-a temporary file and renames it into place).  The summary fields are read back from that
-JSON.  A recording that fails leaves no JSON: a file of that name from an earlier batch is
-removed, so that the output folder always matches the summary.
+Each recording is one task, :func:`run_recording`: the library calls of ``axxb-realign HAND
+EYE [options] --json OUTPUT_DIR/NAME.json`` (:mod:`axxb_cv.association.recording`:
+:func:`~axxb_cv.association.recording.realign_recording`, then
+:func:`~axxb_cv.association.recording.write_outputs`), with the options of its manifest
+line read by the command's own parser.  Its JSON is therefore the one ``axxb-realign``
+writes for that recording alone, byte for byte apart from the paths (the inputs are given
+as absolute paths), and complete or absent (written to a temporary file and renamed into
+place).  The task returns a :class:`RecordingResult`: the status, the JSON's document (from
+memory, not read back), every warning as a :class:`~axxb_cv.association.recording.Note`,
+the error as a :class:`~axxb_cv.association.recording.RunError` (type, message, exit
+code), the time of each step.  A recording that fails leaves no JSON: a file of that name
+from an earlier batch is removed, so that the output folder always matches the summary.
 
 A task carries only the recording's paths and option strings (:class:`Recording`) and the
 path of its JSON; it reads its own files.  The inputs and the output folder must therefore
@@ -60,10 +65,10 @@ be visible to the workers under the same paths (the local machine, or a shared f
 for a cluster), and the workers need ``axxb-cv`` installed.
 
 A recording runs with numpy's BLAS on one thread: the parallelism is across recordings, and
-a recording then computes the same numbers wherever it runs.  One recording at a time runs
-in a process (the command swaps ``sys.stdout`` and the warning filters, which are
-process-wide), so on an existing cluster, workers with one thread each
-(``dask worker --nthreads 1 --nworkers N``) use every core; more threads wait.
+a recording then computes the same numbers wherever it runs.  A recording records the
+library's warnings through Python's warning filters, which belong to the whole process, so
+recordings in threads of one process take turns: on an existing cluster, workers with one
+thread each (``dask worker --nthreads 1 --nworkers N``) use every core; more threads wait.
 
 dask starts the workers of a nanny with ``MALLOC_TRIM_THRESHOLD_`` set low, which makes
 the C library hand freed memory back to the system at once; a recording allocates and
@@ -99,29 +104,33 @@ Example::
     from axxb_cv.association.fleet import run_batch
     report = run_batch("fleet.csv", output_dir="results", workers=4, method="park")
     report.exit_code, [r.name for r in report.failed]
+    [(r.name, r.error.type, r.error.exit_code, str(r.error)) for r in report.failed]
+    ok = report.ok[0]
+    ok.delta_s, ok.document["crosscheck"]["verdict"], [str(w) for w in ok.warnings], ok.timings
 """
 from __future__ import annotations
 
 import contextlib
 import csv
 import io
-import json
 import logging
 import math
 import numbers
 import os
 import sys
-import threading
 import time
 import uuid
 from dataclasses import dataclass, field
 
 from axxb_cv.errors import InvalidInputError
+from axxb_cv.exit_codes import EXIT_BAD_INPUT
 from axxb_cv.optional_dependencies import has_extra, require_extra
 
 from .bags import BAG_FLAGS, bag_flag, is_bag
 from .io import _current_umask, _publish, _read_utf8, _temp_file_beside
 from .options import FLAGS, STREAM_FLAGS, SWITCHES, hinted
+from .recording import (EXIT_INTERRUPTED, OptionsError, RecordingOptions, RunError, check_outputs,
+                        options_from_flags, realign_recording, write_outputs)
 
 __all__ = [
     "run_batch", "read_manifest", "run_recording", "write_summary", "default_output_dir", "option_flag",
@@ -164,10 +173,6 @@ SUMMARY_COLUMNS = ("name", "status", "exit_code", "delta_s", "n_pairs", "method"
 FOLDER_FILES = {"hand": ("hand.csv", "hand.tum", "hand.txt"), "eye": ("eye.csv", "eye.tum", "eye.txt")}
 _TRUE = frozenset({"1", "true", "yes", "on"})
 _FALSE = frozenset({"0", "false", "no", "off"})
-# The modules of the [dask] extra: scheduler= needs them; the default local run uses them
-# when present.
-# The command's code for an interrupted run (cli.main catches KeyboardInterrupt itself).
-_INTERRUPTED = 130
 
 
 # ----------------------------------------------------------------------------------
@@ -248,65 +253,91 @@ class Recording:
     source: str | None = None
     problem: str | None = None
 
+    def flags(self) -> list:
+        """The ``axxb-realign`` flags of this recording's options (``["--method=tsai", "--strict"]``)."""
+        # ``--flag=value``: a value starting with "-" (a negative delta) stays a value.
+        return [option_flag(k) if k in SWITCH_OPTIONS else f"{option_flag(k)}={v}" for k, v in self.options]
+
     def argv(self, json_path: str) -> list:
-        """The ``axxb-realign`` arguments of this recording, writing its JSON to ``json_path``."""
-        out = [self.hand, self.eye]
-        for keyword, value in self.options:
-            flag = option_flag(keyword)
-            # ``--flag=value``: a value starting with "-" (a negative delta) stays a value.
-            out.append(flag if keyword in SWITCH_OPTIONS else f"{flag}={value}")
-        return out + ["--json", json_path, "--no-progress"]
+        """The ``axxb-realign`` command line of this recording alone, writing its JSON to ``json_path``."""
+        return [self.hand, self.eye, *self.flags(), "--json", json_path, "--no-progress"]
+
+    def realign_options(self) -> RecordingOptions:
+        """The options of :func:`~axxb_cv.association.recording.realign_recording` for this
+        recording, read from :meth:`flags` by the command's parser.
+
+        Raises :class:`~axxb_cv.association.recording.OptionsError` for a value the command
+        refuses (not for the recordings of :func:`read_manifest`, which checked them all).
+        """
+        return options_from_flags(self.flags())
 
 
 @dataclass(frozen=True)
 class RecordingResult:
-    """What one recording gave: the status, the error, or the fields of its JSON.
+    """What one recording gave: its status, its error or its JSON's document, its warnings.
 
     Attributes
     ----------
     name : str
     status : {"ok", "failed"}
-        ``"ok"`` when ``axxb-realign`` exited 0 (a cross-check that disagrees is a result,
-        reported in ``crosscheck_agree``; ``strict`` makes it a failure).
+        ``"ok"`` when the recording succeeded, as ``axxb-realign`` exits 0 (a cross-check
+        that disagrees is a result, reported in ``crosscheck_agree``; ``strict`` makes it a
+        failure).
     exit_code : int or None
-        The recording's exit code (0, 1, 2); None when the run itself broke.
-    error : str or None
-        The command's error message for a failed recording (without the
-        ``axxb-realign: error:`` prefix), else None.
+        The recording's exit code (0, 1, 2; 130 interrupted); None when the run itself broke
+        (an internal error, a worker lost).
+    error : RunError or None
+        Why the recording failed (:class:`~axxb_cv.association.recording.RunError`: the
+        exception's type, its message, the exit code; ``str(error)`` is the command's error
+        message without the ``axxb-realign: error:`` prefix), else None.
     json : str or None
         Path of the recording's JSON; None when it failed.
-    delta_s, n_pairs, method, X, translation, rotation_vector_rad, rms_rotation_deg, rms_translation, scale
-        From the JSON (``time_offset_s``, ...); None when the recording failed.  ``X`` is
-        4 rows of 4 numbers.
-    crosscheck_agree : bool or None
-    crosscheck_verdict : str or None
-    warnings : tuple of str
-        Every warning of the run, in the command's spelling (flags).
+    document : dict or None
+        What the JSON holds (:meth:`axxb_cv.association.recording.RecordingRun.to_dict`):
+        the realignment, X, the residuals, the cross-check, the clock model, the inputs and
+        the warnings; None when the recording failed.
+    warnings : tuple of Note
+        Every warning of the run (:class:`~axxb_cv.association.recording.Note`; ``str(note)``
+        is the command's spelling, with flags), also of a run that failed.
     seconds : float
-        Wall-clock time of the recording's run, where it ran.
+        Wall-clock time of the recording's task, where it ran.
+    timings : dict
+        Seconds per step of the run (:data:`axxb_cv.association.recording.STEPS`), and
+        ``"write outputs"``.
     source : str or None
         Where the recording was defined (:attr:`Recording.source`).
+
+    The document's figures are also attributes, None when the recording failed:
+    ``delta_s`` (``time_offset_s``), ``n_pairs``, ``method``, ``X`` (4 rows of 4 numbers),
+    ``translation``, ``rotation_vector_rad``, ``rms_rotation_deg``, ``rms_translation``,
+    ``scale``, ``crosscheck_agree`` and ``crosscheck_verdict``.
     """
 
     name: str
     status: str
     exit_code: int | None = None
-    error: str | None = None
+    error: RunError | None = None
     json: str | None = None
-    delta_s: float | None = None
-    n_pairs: int | None = None
-    method: str | None = None
-    X: tuple | None = None
-    translation: tuple | None = None
-    rotation_vector_rad: tuple | None = None
-    rms_rotation_deg: float | None = None
-    rms_translation: float | None = None
-    scale: float | None = None
-    crosscheck_agree: bool | None = None
-    crosscheck_verdict: str | None = None
+    document: dict | None = field(default=None, repr=False, hash=False)
     warnings: tuple = ()
     seconds: float = 0.0
+    timings: dict = field(default_factory=dict, repr=False, compare=False)
     source: str | None = None
+
+    delta_s = property(lambda self: self._field("time_offset_s"))
+    n_pairs = property(lambda self: self._field("n_pairs"))
+    method = property(lambda self: self._field("method"))
+    X = property(lambda self: None if self._field("X") is None else tuple(_floats(row) for row in self._field("X")))
+    translation = property(lambda self: _floats(self._field("translation")))
+    rotation_vector_rad = property(lambda self: _floats(self._field("rotation_vector_rad")))
+    rms_rotation_deg = property(lambda self: self._field("rms_rotation_deg"))
+    rms_translation = property(lambda self: self._field("rms_translation"))
+    scale = property(lambda self: self._field("scale"))
+    crosscheck_agree = property(lambda self: (self._field("crosscheck") or {}).get("agree"))
+    crosscheck_verdict = property(lambda self: (self._field("crosscheck") or {}).get("verdict"))
+
+    def _field(self, key):
+        return None if self.document is None else self.document.get(key)
 
     @property
     def ok(self) -> bool:
@@ -323,7 +354,7 @@ class RecordingResult:
             "rms_translation": self.rms_translation, "scale": self.scale,
             "crosscheck_agree": self.crosscheck_agree, "crosscheck_verdict": self.crosscheck_verdict,
             "json": os.path.basename(self.json) if self.json else None,
-            "warnings": " | ".join(self.warnings), "error": self.error,
+            "warnings": " | ".join(str(w) for w in self.warnings), "error": self.error,
         }
         return {k: _cell(values[k]) for k in SUMMARY_COLUMNS}
 
@@ -386,7 +417,7 @@ def _cell(value) -> str:
         return "true" if value else "false"
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else ""
-    return str(value)
+    return str(value)  # a RunError: its message
 
 
 # ----------------------------------------------------------------------------------
@@ -403,71 +434,57 @@ def default_output_dir(manifest) -> str:
     return stem + "-results"
 
 
-class _OptionChecker:
-    """Option values checked, one at a time, by ``axxb-realign``'s own parser.
+def _refusal(flags) -> str | None:
+    """Why ``axxb-realign``'s parser refuses ``flags`` (its message), or None if it takes them.
 
     The parser is the single place that knows what a flag accepts (choices, positive
     numbers, the methods installed), so a manifest is refused for exactly the values the
     command would refuse, before an hour of computing stops at the one recording that has it.
     """
+    try:
+        options_from_flags(flags)
+    except OptionsError as exc:
+        return str(exc)
+    return None
 
-    def __init__(self):
-        from .cli import build_parser
 
-        self._parser = build_parser()
+def _option_text(keyword, raw):
+    """The text of option ``keyword`` for ``raw`` (a cell or a Python value), or None when unset.
 
-    def error(self, argv) -> str | None:
-        """argparse's message for ``argv`` (without the ``prog: error:`` prefix), or None if it parses."""
-        sink = io.StringIO()
-        try:
-            with contextlib.redirect_stderr(sink):
-                self._parser.parse_args(argv)
-        except SystemExit as exc:
-            if exc.code in (0, None):
-                return None
-            lines = [ln for ln in sink.getvalue().splitlines() if ln.strip()]
-            text = lines[-1] if lines else f"refused (exit {exc.code})"
-            prefix = f"{self._parser.prog}: error: "
-            return text[len(prefix):] if text.startswith(prefix) else text
+    Raises ValueError with the reason when the value is not one the flag accepts.
+    """
+    if raw is None:
         return None
-
-    def value(self, keyword, raw):
-        """The text of option ``keyword`` for ``raw`` (a cell or a Python value), or None when unset.
-
-        Raises ValueError with the reason when the value is not one the flag accepts.
-        """
-        if raw is None:
-            return None
-        if keyword in SWITCH_OPTIONS:
-            if isinstance(raw, bool):
-                on = raw
-            else:
-                text = str(raw).strip().lower()
-                if text == "":
-                    return None
-                if text not in _TRUE | _FALSE:
-                    raise ValueError(f"{raw!r} is not a switch value; expected true or false (or 1 / 0, yes / no)")
-                on = text in _TRUE
-            return "true" if on else None
+    if keyword in SWITCH_OPTIONS:
         if isinstance(raw, bool):
-            raise ValueError(f"{raw!r} is a boolean; {keyword} takes a value")
-        if isinstance(raw, numbers.Integral):
-            text = str(int(raw))
-        elif isinstance(raw, numbers.Real):
-            text = repr(float(raw))  # every digit: the command reads the number the caller gave
+            on = raw
         else:
-            text = str(raw).strip()
+            text = str(raw).strip().lower()
             if text == "":
                 return None
-        flag = option_flag(keyword)
-        message = self.error(["HAND", "EYE", f"{flag}={text}"])
-        if message is not None:
-            head = f"argument {flag}: "
-            raise ValueError(message[len(head):] if message.startswith(head) else message)
-        return text
+            if text not in _TRUE | _FALSE:
+                raise ValueError(f"{raw!r} is not a switch value; expected true or false (or 1 / 0, yes / no)")
+            on = text in _TRUE
+        return "true" if on else None
+    if isinstance(raw, bool):
+        raise ValueError(f"{raw!r} is a boolean; {keyword} takes a value")
+    if isinstance(raw, numbers.Integral):
+        text = str(int(raw))
+    elif isinstance(raw, numbers.Real):
+        text = repr(float(raw))  # every digit: the command reads the number the caller gave
+    else:
+        text = str(raw).strip()
+        if text == "":
+            return None
+    flag = option_flag(keyword)
+    message = _refusal([f"{flag}={text}"])
+    if message is not None:
+        head = f"argument {flag}: "
+        raise ValueError(message[len(head):] if message.startswith(head) else message)
+    return text
 
 
-def _check_defaults(defaults: dict, checker: _OptionChecker) -> dict:
+def _check_defaults(defaults: dict) -> dict:
     """The batch-wide defaults as option texts; unknown keywords and bad values raise."""
     out = {}
     for keyword, raw in defaults.items():
@@ -475,7 +492,7 @@ def _check_defaults(defaults: dict, checker: _OptionChecker) -> dict:
             raise UnknownOptionError(None, None, f"{keyword!r} is not an option of a recording; expected one of "
                                                  + ", ".join(RECORDING_OPTIONS))
         try:
-            out[keyword] = checker.value(keyword, raw)
+            out[keyword] = _option_text(keyword, raw)
         except ValueError as exc:
             raise ManifestError(None, None, hinted(f"{keyword}={raw!r}: {exc}")) from None
     return out
@@ -494,12 +511,12 @@ def _check_name(name: str) -> str | None:
     return None
 
 
-def _options_of(cells: dict, defaults: dict, checker, path, line) -> tuple:
+def _options_of(cells: dict, defaults: dict, path, line) -> tuple:
     """``(keyword, text)`` pairs of one recording: its own cells over the defaults, checked."""
     chosen = dict(defaults)
     for keyword, raw in cells.items():
         try:
-            text = checker.value(keyword, raw)
+            text = _option_text(keyword, raw)
         except ValueError as exc:
             raise ManifestError(path, line, f"column {keyword}: {exc}") from None
         if str(raw).strip() != "":
@@ -555,7 +572,7 @@ def derive_names(hands, lines) -> list:
             return names
 
 
-def _read_csv_manifest(path: str, defaults: dict, checker) -> list:
+def _read_csv_manifest(path: str, defaults: dict) -> list:
     folder = os.path.dirname(os.path.abspath(path))
     text = _read_utf8(path, lambda message: ManifestError(path, None, message), "manifest")
     reader = csv.reader(io.StringIO(text, newline=""))
@@ -626,16 +643,16 @@ def _read_csv_manifest(path: str, defaults: dict, checker) -> list:
                                                  "must differ even ignoring case: they name the JSON files)")
         seen_names[key] = line
         cells_of_options = {k: v for k, v in row.items() if k not in fixed}
-        options = _options_of(cells_of_options, defaults, checker, path, line)
+        options = _options_of(cells_of_options, defaults, path, line)
         rec = Recording(name, hand, eye, options, source=f"{path}:{line}")
-        _check_whole(rec, checker, path, line)
+        _check_whole(rec, path, line)
         recordings.append(rec)
     return recordings
 
 
-def _check_whole(rec: Recording, checker, path, line):
+def _check_whole(rec: Recording, path, line):
     # Each option was checked alone; this catches what only a combination breaks.
-    message = checker.error(rec.argv("RESULT.json"))
+    message = _refusal(rec.flags())
     if message is not None:
         raise ManifestError(path, line, message)
     options = dict(rec.options)
@@ -646,7 +663,7 @@ def _check_whole(rec: Recording, checker, path, line):
                                         "defaults) must say which stream is which")
 
 
-def _read_folder_manifest(path: str, defaults: dict, checker, output_dir) -> list:
+def _read_folder_manifest(path: str, defaults: dict, output_dir) -> list:
     root = os.path.abspath(path)
     skip = os.path.abspath(output_dir) if output_dir is not None else None
     try:
@@ -682,7 +699,7 @@ def _read_folder_manifest(path: str, defaults: dict, checker, output_dir) -> lis
                 problems.append(f"{len(found)} {role} files in {sub} ({', '.join(found)}); keep one")
         rec = Recording(entry, files["hand"], files["eye"], options, source=sub,
                         problem="; ".join(problems) or None)
-        _check_whole(rec, checker, path, None)
+        _check_whole(rec, path, None)
         recordings.append(rec)
     if not recordings:
         raise ManifestError(path, None, "no recordings: the folder has no subfolder (each recording is a subfolder "
@@ -717,23 +734,17 @@ def read_manifest(manifest, *, output_dir=None, **defaults) -> list:
         :class:`DuplicateNameError` for those cases.
     """
     path = os.fspath(manifest)
-    checker = _OptionChecker()
-    checked = _check_defaults(defaults, checker)
+    checked = _check_defaults(defaults)
     if os.path.isdir(path):
-        return _read_folder_manifest(path, checked, checker, output_dir)
+        return _read_folder_manifest(path, checked, output_dir)
     if not os.path.exists(path):
         raise ManifestError(path, None, "no such file or folder; expected a CSV manifest or a folder of recordings")
-    return _read_csv_manifest(path, checked, checker)
+    return _read_csv_manifest(path, checked)
 
 
 # ----------------------------------------------------------------------------------
 # one recording (the task)
 # ----------------------------------------------------------------------------------
-# The command swaps sys.stdout / sys.stderr and the warning filters, which are process-wide:
-# recordings in one process take turns.
-_ONE_AT_A_TIME = threading.Lock()
-
-
 @contextlib.contextmanager
 def _one_blas_thread():
     try:
@@ -745,19 +756,9 @@ def _one_blas_thread():
         yield
 
 
-def _messages(stderr: str, prog: str):
-    """``(errors, warnings)``: the command's ``prog: error:`` and ``prog: warning:`` lines."""
-    errors, notes = [], []
-    for line in stderr.splitlines():
-        for prefix, sink in ((f"{prog}: error: ", errors), (f"{prog}: warning: ", notes)):
-            if line.startswith(prefix):
-                sink.append(line[len(prefix):])
-    return errors, notes
-
-
-def _failed(rec, code, error, warnings_=(), seconds=0.0) -> RecordingResult:
-    return RecordingResult(rec.name, "failed", exit_code=code, error=error, warnings=tuple(warnings_),
-                           seconds=seconds, source=rec.source)
+def _failed(rec, error: RunError, warnings_=(), seconds=0.0, timings=None) -> RecordingResult:
+    return RecordingResult(rec.name, "failed", exit_code=error.exit_code, error=error, warnings=tuple(warnings_),
+                           seconds=seconds, timings=dict(timings or {}), source=rec.source)
 
 
 def _floats(values):
@@ -765,7 +766,7 @@ def _floats(values):
 
 
 def run_recording(recording: Recording, json_path: str) -> RecordingResult:
-    """Run one recording through ``axxb-realign`` and return its result (the batch's task).
+    """Realign, calibrate and cross-check one recording and write its JSON (the batch's task).
 
     Parameters
     ----------
@@ -778,50 +779,35 @@ def run_recording(recording: Recording, json_path: str) -> RecordingResult:
     RecordingResult
         Never raises for the recording's own problems: a missing or malformed file, a
         calibration that fails or an error inside the library is a failed result with its
-        message.  A JSON left at ``json_path`` by an earlier run is removed when this run fails.
+        error (an interrupt too, with exit code 130).  A JSON left at ``json_path`` by an
+        earlier run is removed when this run fails.
     """
-    from . import cli
-
     t0 = time.perf_counter()
+    run, timings = None, {}
     if recording.problem is not None:
-        _remove_stale(json_path)
-        return _failed(recording, 2, recording.problem)
-    out, err = io.StringIO(), io.StringIO()
-    code, crash = None, None
-    with _ONE_AT_A_TIME, _one_blas_thread(), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        error = RunError("InvalidInputError", recording.problem, EXIT_BAD_INPUT, recording.problem)
+    else:
         try:
-            code = cli.main(recording.argv(json_path))
-        except Exception as exc:  # noqa: BLE001 - one recording's crash must not stop the batch
-            crash = f"internal error: {type(exc).__name__}: {exc}"
+            with _one_blas_thread():
+                check_outputs(recording.hand, recording.eye, {"json": json_path})
+                run = realign_recording(recording.hand, recording.eye, recording.realign_options())
+                timings = dict(run.timings)
+                error = run.error
+                if error is None:
+                    t_write = time.perf_counter()
+                    document = write_outputs(run, {"json": json_path})
+                    timings["write outputs"] = time.perf_counter() - t_write
+        except KeyboardInterrupt:
+            error = RunError("KeyboardInterrupt", "interrupted", EXIT_INTERRUPTED, "interrupted")
+        except Exception as exc:  # noqa: BLE001 - one recording's failure must not stop the batch
+            error = RunError.from_exception(exc) or RunError.internal(exc)
     seconds = time.perf_counter() - t0
-    errors, notes = _messages(err.getvalue(), cli.PROG)
-    if crash is not None or code != 0:
+    notes = run.warnings if run is not None else ()
+    if error is not None:
         _remove_stale(json_path)
-        if code == _INTERRUPTED:
-            error = "interrupted"
-        else:
-            error = crash or " | ".join(errors) or _last_line(err.getvalue()) or f"exit code {code}"
-        return _failed(recording, code, error, notes, seconds)
-    try:
-        with open(json_path, encoding="utf-8") as fh:
-            result = json.load(fh)
-    except (OSError, ValueError) as exc:
-        return _failed(recording, None, f"cannot read back the JSON {json_path}: {exc}", notes, seconds)
-    check = result.get("crosscheck") or {}
-    return RecordingResult(
-        recording.name, "ok", exit_code=0, json=json_path,
-        delta_s=result.get("time_offset_s"), n_pairs=result.get("n_pairs"), method=result.get("method"),
-        X=tuple(_floats(row) for row in result["X"]) if result.get("X") is not None else None,
-        translation=_floats(result.get("translation")),
-        rotation_vector_rad=_floats(result.get("rotation_vector_rad")),
-        rms_rotation_deg=result.get("rms_rotation_deg"), rms_translation=result.get("rms_translation"),
-        scale=result.get("scale"), crosscheck_agree=check.get("agree"), crosscheck_verdict=check.get("verdict"),
-        warnings=tuple(result.get("warnings") or ()), seconds=seconds, source=recording.source)
-
-
-def _last_line(text: str) -> str:
-    lines = [ln for ln in text.splitlines() if ln.strip()]
-    return lines[-1] if lines else ""
+        return _failed(recording, error, notes, seconds, timings)
+    return RecordingResult(recording.name, "ok", exit_code=0, json=json_path, document=document, warnings=notes,
+                           seconds=seconds, timings=timings, source=recording.source)
 
 
 def _remove_stale(json_path: str):
@@ -936,7 +922,7 @@ def _worker_environment():
 def _in_process(tasks, done):
     for rec, json_path in tasks:
         result = run_recording(rec, json_path)
-        if result.exit_code == _INTERRUPTED:
+        if result.exit_code == EXIT_INTERRUPTED:
             raise KeyboardInterrupt
         done(result)
 
@@ -957,7 +943,7 @@ def _on_dask(client, tasks, done):
             try:
                 result = future.result()
             except Exception as exc:  # noqa: BLE001 - a worker lost or the package missing there
-                result = _failed(rec, None, f"the task failed on the cluster: {type(exc).__name__}: {exc}")
+                result = _failed(rec, RunError.internal(exc, "the task failed on the cluster"))
             done(result)
     finally:
         # Releases what the cluster still holds of this batch (all of it after an interruption).
@@ -977,7 +963,7 @@ def _on_pool(n_workers, tasks, done):
                 try:
                     result = future.result()
                 except Exception as exc:  # noqa: BLE001 - a worker process that died
-                    result = _failed(futures[future], None, f"the worker process failed: {type(exc).__name__}: {exc}")
+                    result = _failed(futures[future], RunError.internal(exc, "the worker process failed"))
                 done(result)
         except BaseException:
             for future in futures:

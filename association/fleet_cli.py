@@ -56,10 +56,9 @@ from axxb_cv.errors import InvalidInputError
 
 from .fleet import RECORDING_OPTIONS, SWITCH_OPTIONS, default_output_dir, option_flag, run_batch
 from .options import _workers, cli_text
+from .recording import EXIT_INTERRUPTED, PROG
 
 __all__ = ["main", "build_parser"]
-
-PROG = "axxb-realign"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -150,7 +149,7 @@ def main(argv=None) -> int:
         return EXIT_FAILURE
     except KeyboardInterrupt:
         _error("interrupted; the recordings finished so far have their JSON, no summary was written")
-        return 130
+        return EXIT_INTERRUPTED
     print("\n".join(_table(report)), flush=True)
     for r in report.failed:
         _error(f"{r.name}: {r.error}")

@@ -40,8 +40,8 @@ from .checks import stream_warnings
 from .clock import fit_clock_drift
 from .options import hint, hinted
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream, check_eye_convention, eye_to_target2cam
-from .time_offset import (_RIVAL_FRACTION, TimeOffset, _check_stream, check_clock_model,
-                          estimate_time_offset, refine_near)
+from .offset_search import _RIVAL_FRACTION, TimeOffset, _check_stream, refine_near
+from .time_offset import check_clock_model, estimate_time_offset
 
 __all__ = ["Realignment", "realign", "EYE_CONVENTIONS", "DEFAULT_MAX_PAIRS"]
 

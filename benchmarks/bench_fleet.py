@@ -14,7 +14,8 @@ other), each into a fresh output folder: starting the workers, reading, realigni
 calibrating, cross-checking and writing every recording's JSON and the summary.  Printed
 per worker count: the wall time, the throughput in recordings per minute, the speed-up over
 the first row, the median time of one recording in its worker, the failures, and the
-largest error of the time offset against the simulation's truth.
+largest error of the time offset against the simulation's truth; then, for the last worker
+count, the median time of each step of a recording (``RecordingResult.timings``).
 
 Run from the repository root: ``python benchmarks/bench_fleet.py`` (``--help`` for options;
 ``--n 40 --minutes 5`` for a quick run).
@@ -98,7 +99,7 @@ def main(argv=None):
                 f"{'median 1 rec [s]':>16}  {'failed':>6}  {'max |delta err| [ms]':>20}")
         print(head)
         print("-" * len(head))
-        first = None
+        first = report = None
         for w in counts:
             out = tempfile.mkdtemp(prefix=f"out_w{w}_", dir=folder)
             t = time.perf_counter()
@@ -112,6 +113,13 @@ def main(argv=None):
             print(f"{w:>7}  {report.where:<40}  {wall:8.1f}  {rate:8.1f}  {rate / first:8.2f}  {med:16.2f}  "
                   f"{len(report.failed):>6}  {worst:>20}", flush=True)
             shutil.rmtree(out)
+        steps = {}
+        for r in report.results:
+            for step, seconds in r.timings.items():
+                steps.setdefault(step, []).append(seconds)
+        print()
+        print("median seconds per step of a recording (last row): "
+              + ", ".join(f"{step} {statistics.median(v):.3f}" for step, v in steps.items()))
     finally:
         if args.data is None:
             shutil.rmtree(folder, ignore_errors=True)

@@ -22,7 +22,7 @@ import pytest
 
 from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.association import read_poses
-from axxb_cv.association import cli
+from axxb_cv.association import cli, recording
 
 from axxb_datasets import dataset_path, require
 from axxb_testing import ETH_REFERENCE, assert_transform_close
@@ -329,8 +329,8 @@ def test_a_failure_while_writing_leaves_no_output(tmp_path, capsys, monkeypatch)
             raise OSError(28, "No space left on device")
         return real_write(path, stream, **kw)
 
-    real_write = cli.write_poses
-    monkeypatch.setattr(cli, "write_poses", failing_write)
+    real_write = recording.write_poses  # the writer the command shares with the batch runner
+    monkeypatch.setattr(recording, "write_poses", failing_write)
     assert cli.main([str(HAND), str(EYE), "--no-progress", *map(str, _outputs(tmp_path))]) == 1
     assert "No space left on device" in capsys.readouterr().err
     assert len(calls) == 2 and list(tmp_path.iterdir()) == []

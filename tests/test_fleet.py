@@ -6,6 +6,10 @@ in nanoseconds) and one broken file runs in this process and on a two-worker Das
 ``LocalCluster`` on the loopback interface: the results must be identical, the broken
 recording failed with its message, the others ok, exit code 1.  Bad manifests are refused
 before anything runs, naming the line.
+
+The results are library objects: :func:`run_batch` returns them from library calls (no
+command run inside, no output captured, no JSON read back), and the tests read them
+directly; the files are read where the files are what is tested.
 """
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ import csv
 import io
 import json
 import os
+import pickle
 import shutil
 
 import pytest
@@ -23,6 +28,8 @@ from axxb_cv.association import fleet
 from axxb_cv.association.fleet import (SUMMARY_COLUMNS, DuplicateNameError, ManifestError, MissingColumnError,
                                        UnknownOptionError, read_manifest, run_batch)
 from axxb_cv.association import cli, fleet_cli
+from axxb_cv.association.fleet import Recording, run_recording
+from axxb_cv.association.recording import STEPS, Note, RecordingOptions, RunError
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.synthetic import simulate_streams
 
@@ -106,8 +113,9 @@ def test_the_broken_recording_fails_with_its_message_and_the_others_succeed(in_p
     assert [r.name for r in report.results] == ["plain", "cam2target", "narrow", BROKEN, "tsai", "nanoseconds"]
     assert [r.name for r in report.failed] == [BROKEN]
     bad = report[BROKEN]
-    assert bad.exit_code == 2 and bad.json is None
-    assert f"{folder / BROKEN / 'eye.csv'}:3:" in bad.error  # the file and the line
+    assert bad.exit_code == 2 and bad.json is None and bad.document is None
+    assert isinstance(bad.error, RunError) and (bad.error.type, bad.error.exit_code) == ("PoseFileError", 2)
+    assert f"{folder / BROKEN / 'eye.csv'}:3:" in str(bad.error)  # the file and the line
     assert not (out / f"{BROKEN}.json").exists()  # the stale one is gone: the folder matches the summary
     for name, truth in truths.items():
         r = report[name]
@@ -117,11 +125,81 @@ def test_the_broken_recording_fails_with_its_message_and_the_others_succeed(in_p
 
 
 def test_the_manifest_columns_reach_the_recordings(in_process):
-    _, out = in_process
-    assert _json(out / "cam2target.json")["eye_convention"] == "cam2target"
-    assert _json(out / "tsai.json")["method"] == "tsai"
-    assert _json(out / "plain.json")["method"] == cli.DEFAULT_METHOD
-    assert _json(out / "nanoseconds.json")["inputs"]["hand"]["time_scale"] == 1e-9
+    report, _ = in_process
+    assert report["cam2target"].document["eye_convention"] == "cam2target"
+    assert report["tsai"].method == "tsai"
+    assert report["plain"].method == cli.DEFAULT_METHOD
+    assert report["nanoseconds"].document["inputs"]["hand"]["time_scale"] == 1e-9
+
+
+def test_the_results_are_the_library_objects(in_process):
+    report, out = in_process
+    for r in report.ok:
+        d = r.document
+        assert r.error is None and r.json == str(out / f"{r.name}.json")
+        assert r.delta_s == d["time_offset_s"] and r.n_pairs == d["n_pairs"] and r.X == tuple(map(tuple, d["X"]))
+        assert r.crosscheck_agree is d["crosscheck"]["agree"] is True
+        assert all(isinstance(w, Note) for w in r.warnings)
+        assert [str(w) for w in r.warnings] == d["warnings"]
+        assert set(STEPS) | {"write outputs"} == set(r.timings) and all(t >= 0 for t in r.timings.values())
+        assert r.seconds >= sum(r.timings.values())
+        # What the JSON holds is the document, as the writer shared with axxb-realign wrote it.
+        assert (out / f"{r.name}.json").read_text(encoding="utf-8") == json.dumps(d, indent=2) + "\n"
+    # The results travel between processes (the worker pool, a cluster) unchanged.
+    assert pickle.loads(pickle.dumps(report.results)) == report.results
+
+
+def test_a_batch_is_library_calls_only(recordings, tmp_path, monkeypatch):
+    # No command runs inside a recording's task, and nothing is read back from a file it wrote.
+    def refuse(*args, **kwargs):
+        raise AssertionError("a batch must not call this")
+
+    monkeypatch.setattr(cli, "main", refuse)
+    monkeypatch.setattr(json, "load", refuse)
+    monkeypatch.setattr(json, "loads", refuse)
+    folder = recordings[0]
+    manifest = tmp_path / "two.csv"
+    _write_manifest(manifest, [["plain", folder / "plain/hand.csv", folder / "plain/eye.csv"],
+                               [BROKEN, folder / BROKEN / "hand.csv", folder / BROKEN / "eye.csv"]],
+                    columns=("name", "hand", "eye"))
+    report = run_batch(manifest, output_dir=tmp_path / "out", workers=0, progress=False)
+    assert [r.status for r in report.results] == ["ok", "failed"], [str(r.error) for r in report.results]
+    assert report[BROKEN].error.type == "PoseFileError"
+
+
+def test_an_interrupt_stops_the_batch_and_the_command_says_so(recordings, tmp_path, monkeypatch, capsys):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fleet, "realign_recording", interrupted)
+    folder = recordings[0]
+    manifest = tmp_path / "one.csv"
+    _write_manifest(manifest, [["plain", folder / "plain/hand.csv", folder / "plain/eye.csv"]],
+                    columns=("name", "hand", "eye"))
+    rec, = read_manifest(manifest)
+    r = run_recording(rec, str(tmp_path / "plain.json"))
+    assert (r.status, r.exit_code, str(r.error)) == ("failed", 130, "interrupted")
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(manifest, output_dir=tmp_path / "out", workers=0, progress=False)
+    assert fleet_cli.main(["--batch", str(manifest), "--output-dir", str(tmp_path / "out"), "--workers", "0",
+                           "--no-progress"]) == 130
+    assert "interrupted; the recordings finished so far have their JSON" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "summary.csv").exists()
+
+
+def test_a_strict_recording_that_disagrees_fails_with_its_warnings(recordings, tmp_path):
+    folder = recordings[0]
+    json_path = tmp_path / "strict.json"
+    json_path.write_text("{}\n")  # an earlier run's
+    rec = Recording("strict", str(folder / "plain/hand.csv"), str(folder / "plain/eye.csv"),
+                    (("eye_convention", "cam2target"), ("strict", "true")))
+    assert rec.realign_options() == RecordingOptions(eye_convention="cam2target", strict=True)
+    r = run_recording(rec, str(json_path))
+    assert r.status == "failed" and r.exit_code == 1 and r.document is None and r.json is None
+    assert r.error == RunError("strict", r.error.message, 1, "--strict: the cross-check disagrees; no output written")
+    assert str(r.error.message) == "strict=True: the cross-check disagrees; no output written"
+    assert r.warnings and all(isinstance(w, Note) for w in r.warnings)  # why it disagrees
+    assert not json_path.exists()
 
 
 def test_the_summary_has_a_row_per_recording_in_manifest_order(in_process):
@@ -132,10 +210,10 @@ def test_the_summary_has_a_row_per_recording_in_manifest_order(in_process):
     assert [r["name"] for r in rows] == [r.name for r in report.results]
     by_name = {r["name"]: r for r in rows}
     bad = by_name[BROKEN]
-    assert bad["status"] == "failed" and bad["exit_code"] == "2" and bad["error"] == report[BROKEN].error
+    assert bad["status"] == "failed" and bad["exit_code"] == "2" and bad["error"] == str(report[BROKEN].error)
     assert bad["json"] == "" and bad["delta_s"] == ""
     ok = by_name["plain"]
-    data = _json(out / "plain.json")
+    data = report["plain"].document
     assert ok["status"] == "ok" and ok["error"] == "" and ok["json"] == "plain.json"
     assert float(ok["delta_s"]) == data["time_offset_s"]  # exactly: numbers are written in full
     assert [float(ok[c]) for c in ("tx", "ty", "tz")] == data["translation"]
@@ -301,6 +379,10 @@ def test_options_resolve_cells_over_defaults(tmp_path):
     assert b.argv("r.json") == [str(elsewhere), str(manifest.parent / "e.csv"), "--method=andreff",
                                 "--max-offset=7.5", "--delta=-0.25", "--estimate-scale", "--json", "r.json",
                                 "--no-progress"]
+    # The options a recording runs with: the command's parser reads the texts.
+    assert b.realign_options() == RecordingOptions(method="andreff", max_offset=7.5, delta=-0.25,
+                                                   estimate_scale=True)
+    assert a.realign_options() == RecordingOptions(method="andreff", max_offset=2.0)
 
 
 def test_the_sample_manifest_of_the_readme_runs(tmp_path):
@@ -312,9 +394,9 @@ def test_the_sample_manifest_of_the_readme_runs(tmp_path):
     assert [r.name for r in report.results] == ["streams", "streams_park_drift", "bag"]
     assert report.exit_code == 0, [r.error for r in report.results]
     assert all(abs(r.delta_s - 1.234) < 2e-3 for r in report.results)
-    drift = json.loads((tmp_path / "streams_park_drift.json").read_text())
+    drift = report["streams_park_drift"].document
     assert drift["method"] == "park" and drift["clock_model"]["model"] == "offset+drift"
-    assert json.loads((tmp_path / "streams.json").read_text())["clock_model"]["model"] == "offset"
+    assert report["streams"].document["clock_model"]["model"] == "offset"
 
 
 def test_bag_and_drift_options_are_manifest_columns():
@@ -326,3 +408,5 @@ def test_bag_and_drift_options_are_manifest_columns():
     assert rec.argv("/o.json") == ["/a.bag", "/a.bag", "--clock-drift", "--hand-frames=base_link,tool0",
                                    "--receive-time", "--eye-columns=t,x,y,z,qx,qy,qz,qw",
                                    "--json", "/o.json", "--no-progress"]
+    assert rec.realign_options() == RecordingOptions(clock_drift=True, hand_frames="base_link,tool0",
+                                                     receive_time=True, eye_columns="t,x,y,z,qx,qy,qz,qw")

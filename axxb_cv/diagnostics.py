@@ -9,7 +9,8 @@ import numpy as np
 from . import geometry as geo
 from .consistency import (FIT_MIN_DEG, FIT_RATIO, GAP_MAX_DEG, Fit, _check_pair_indices,
                           explain_misfit, rotation_fit)
-from .input_mistakes import inconsistency_note, inconsistency_statement, quaternion_order_readings
+from .input_mistakes import (inconsistency_note, inconsistency_statement,
+                             quaternion_order_readings, rotation_vectors_of)
 from .errors import HandEyeError
 from .invariants import relative_invariants
 from .motions import PoseMotions
@@ -429,7 +430,7 @@ def _quaternion_order_note(G, C, fit: Fit, names, robot_inverted: bool = False) 
 
 
 def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC: np.ndarray,
-                              X: np.ndarray, pairs, robust: bool = True) -> tuple[float, float]:
+                              X: np.ndarray, pairs) -> tuple[float, float]:
     """How far the target's position in the base frame moves, relative to the robot's moves.
 
     With ``G_i X C_i = Y`` the position ``t_Y = R_G (R_X t_C + t_X) + t_G`` is the same at
@@ -446,27 +447,33 @@ def translation_closure_ratio(RG: np.ndarray, tG: np.ndarray, RC: np.ndarray, tC
         The poses as the solver took them, input unit.
     X : ndarray, shape (4, 4)
     pairs : tuple of two (m,) int arrays
-    robust : bool, default True
-        False skips the medians (``robust`` is then NaN): the cheap first look.
 
     Returns
     -------
     rms, robust : float
         ``inf`` when the robot does not translate.
     """
+    sY, sG = _closure_squares(RG, tG, RC, tC, X, pairs)
+    return _rms_ratio(sY, sG), _median_ratio(sY, sG)
+
+
+def _closure_squares(RG, tG, RC, tC, X, pairs):
+    """``|t_Yi - t_Yj|^2`` and ``|t_Gi - t_Gj|^2`` over the motions ``pairs`` (see above)."""
     i, j = pairs
-    RX, tX = X[:3, :3], X[:3, 3]
-    tY = np.matmul(RG, (tC.dot(RX.T) + tX)[:, :, None])[:, :, 0] + tG
+    tY = np.matmul(RG, (tC.dot(X[:3, :3].T) + X[:3, 3])[:, :, None])[:, :, 0] + tG
     dY = tY[i] - tY[j]
     dG = tG[i] - tG[j]
-    sY = (dY * dY).sum(axis=1)
-    sG = (dG * dG).sum(axis=1)
+    return (dY * dY).sum(axis=1), (dG * dG).sum(axis=1)
+
+
+def _rms_ratio(sY: np.ndarray, sG: np.ndarray) -> float:
     moved = float(sG.sum())
-    rms = math.sqrt(float(sY.sum()) / moved) if moved > 0 else math.inf
-    if not robust:
-        return rms, math.nan
+    return math.sqrt(float(sY.sum()) / moved) if moved > 0 else math.inf
+
+
+def _median_ratio(sY: np.ndarray, sG: np.ndarray) -> float:
     typical = median(sG)
-    return rms, (math.sqrt(median(sY) / typical) if typical > 0 else math.inf)
+    return math.sqrt(median(sY) / typical) if typical > 0 else math.inf
 
 
 def quick_diagnostics(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.ndarray,
@@ -532,11 +539,12 @@ def translation_notes(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: n
     -------
     list of str
     """
-    pairs = _check_pair_indices(motions.n_poses)
-    ratio, _ = translation_closure_ratio(motions.RG, tG, motions.RC, tC, X, pairs, robust=False)
+    sY, sG = _closure_squares(motions.RG, tG, motions.RC, tC, X,
+                              _check_pair_indices(motions.n_poses))
+    ratio = _rms_ratio(sY, sG)
     if not ratio > UNIT_SUSPECT_RATIO:
         return []
-    _, robust = translation_closure_ratio(motions.RG, tG, motions.RC, tC, X, pairs)
+    robust = _median_ratio(sY, sG)
     unit = _unit_notes(motions, max(motions.n_motions, 1)) if units else []
     if unit or not robust > TRANSLATION_MISFIT_RATIO:
         return unit
@@ -589,8 +597,6 @@ def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.nda
     list of str
         Empty for a right call.
     """
-    from .input_mistakes import rotation_vectors_of
-
     fit = rotation_fit(motions.RG, motions.RC, X[:3, :3], _check_pair_indices(motions.n_poses))
     notes = quick_diagnostics(motions, tG, tC, X, method, fit=fit)
     if not data_notes:
@@ -599,10 +605,8 @@ def check_answer(motions: PoseMotions, tG: np.ndarray, tC: np.ndarray, X: np.nda
         return notes
     vectors = ((rotation_vectors_of(rotation_arguments[0]), rotation_vectors_of(rotation_arguments[1]))
                if not fit.consistent else (None, None))
-    G = np.zeros((motions.n_poses, 4, 4))
-    G[:, :3, :3], G[:, :3, 3], G[:, 3, 3] = motions.RG, tG, 1.0
-    C = np.zeros_like(G)
-    C[:, :3, :3], C[:, :3, 3], C[:, 3, 3] = motions.RC, tC, 1.0
+    G = geo.make_transform(motions.RG, tG)
+    C = geo.make_transform(motions.RC, tC)
     cause = probable_cause(G, C, X, method, api=api, setup=setup, rotation_vectors=vectors,
                            names=names, fit=fit, misfit_note=misfit_note,
                            robot_inverted=robot_inverted)

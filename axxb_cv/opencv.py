@@ -18,7 +18,7 @@ import numpy as np
 
 from . import geometry as geo
 from .validation import as_pose_arguments, check_pose_count
-from .consistency import half_turn_singularity_note
+from .consistency import check_pairs, half_turn_singularity_note
 from .diagnostics import check_answer, failure_notes
 from .constants import CALIB_HAND_EYE_TSAI
 from .registry import Kind, Problem, constant_name, get_method, method_name, methods
@@ -123,7 +123,7 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
             # Wrong units or inconsistent data break some closed forms (cv2 returns NaN or an
             # error about a determinant there): say why if known.
             notes = failure_notes(motions, tG, tC, api="cv2", rotation_arguments=rotations)
-            hint = _restricted_hint(RG, tG, RC, tC, motions)
+            hint = _restricted_hint(RG, tG, RC, tC)
             notes += [hint] if hint else []
             if not notes:
                 raise
@@ -141,12 +141,16 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
     return _fill(R_cam2gripper, R), _fill(t_cam2gripper, t)
 
 
-def _restricted_hint(RG, tG, RC, tC, motions: PoseMotions) -> str | None:
-    """Where to go when the robot rotates about one axis only or only translates."""
+def _restricted_hint(RG, tG, RC, tC) -> str | None:
+    """Where to go when the robot rotates about one axis only or only translates.
+
+    Judged on the check motions (about ``1.5 n``, :func:`axxb_cv.consistency.check_pairs`):
+    forming all ``n (n - 1) / 2`` motions of a large recording on this error path would cost
+    memory quadratic in the poses.
+    """
     from .restricted_motions import restricted_motion_hint
 
-    ij = motions.pairs.index_pairs()
-    i, j = ij[:, 0], ij[:, 1]
+    i, j = check_pairs(len(RG)).T
     G = geo.make_transform(RG, tG)
     C = geo.make_transform(RC, tC)
     return restricted_motion_hint(geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i]))

@@ -277,22 +277,24 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         G = geo.se3_inverse(G)  # base2gripper, OpenCV's eye-to-hand rule
     pair_index = as_pairs(pairs, len(G))
     dense = isinstance(pairs, str) and pairs == "all"
+    # The poses become motions once: the selection, the solve, the unit conversion and the
+    # diagnostics take this object or one derived from it (PoseMotions.with_pairs, ...).
     motions = PoseMotions(G, C, None if dense else pair_index)
     if select is not None:
-        result = _calibrate_selected(G, C, motions, select, name, setup, options, random_state)
+        result = _calibrate_selected(motions, select, name, setup, options, random_state)
     else:
         try:
-            solution, note = _solve_regular(motions, G, C, None if dense else pair_index, name, options)
+            solution, note = _solve_regular(motions, name, options)
         except DegenerateMotionError as exc:
-            notes = failure_notes(motions, G[:, :3, 3], C[:, :3, 3], api="pythonic", setup=setup,
+            notes = failure_notes(motions, *motions.t_input, api="pythonic", setup=setup,
                                   names=("T_gripper2base", "T_target2cam"))
             if not notes:
                 raise
             raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
-        C_fit, motions = _in_robot_unit(G, C, motions, solution.extras, None if dense else pair_index)
+        motions = _in_robot_unit(motions, solution.extras)
         result = HandEyeResult(X=solution.X, method=name, setup=setup, n_motions=motions.n_motions,
                                extras=solution.extras, _motions=motions)
-        result.diagnostics = _diagnostics(result, G, C_fit, name, setup) + ([note] if note else [])
+        result.diagnostics = _diagnostics(result, motions, name, setup) + ([note] if note else [])
     for line in result.diagnostics:
         if not line.startswith("selection ("):
             warnings.warn(line, HandEyeWarning, stacklevel=2)
@@ -326,7 +328,7 @@ _EYE_LENGTH_OPTIONS = ("translation_noise",)
 _EYE_COVARIANCE_OPTIONS = ("camera_covariance", "pose_covariances")
 
 
-def _solve_scaled(motions: PoseMotions, G, C, pairs, name, options) -> Solution:
+def _solve_scaled(motions: PoseMotions, name, options) -> Solution:
     """:func:`solve_full` with ``estimate_scale=True``, on the camera's translations prescaled.
 
     The camera's translations are first divided by the scale the motions show
@@ -338,8 +340,6 @@ def _solve_scaled(motions: PoseMotions, G, C, pairs, name, options) -> Solution:
     way.
     """
     lam0 = _screw_prescale(motions)
-    C0 = C.copy()
-    C0[:, :3, 3] /= lam0
     opts = dict(options)
     for key in _EYE_LENGTH_OPTIONS:
         if opts.get(key) is not None:
@@ -348,7 +348,7 @@ def _solve_scaled(motions: PoseMotions, G, C, pairs, name, options) -> Solution:
     for key in _EYE_COVARIANCE_OPTIONS:
         if opts.get(key) is not None:
             opts[key] = np.asarray(opts[key], dtype=float) * D[:, None] * D
-    solution = solve_full(PoseMotions(G, C0, pairs), name, **opts)
+    solution = solve_full(motions.with_camera_scaled(lam0), name, **opts)
     extras = dict(solution.extras)
     for key in ("scale", "scale_std"):
         if key in extras:
@@ -379,19 +379,11 @@ def _screw_prescale(motions: PoseMotions) -> float:
     return rb / ra if ra > 0 and rb > 0 else 1.0
 
 
-def _in_robot_unit(G, C, motions: PoseMotions, extras: dict, pairs):
-    """The camera poses and motions with the camera's translations divided by an estimated
-    scale (``extras["scale"]``), so that X fits them; unchanged without one.
-
-    ``G`` are the robot poses in the solvers' form, ``pairs`` the motions' pair rows (None for
-    all pairs).
-    """
+def _in_robot_unit(motions: PoseMotions, extras: dict) -> PoseMotions:
+    """The motions with the camera's translations divided by an estimated scale
+    (``extras["scale"]``), so that X fits them; unchanged without one."""
     scale = extras.get("scale")
-    if scale is None:
-        return C, motions
-    C = C.copy()
-    C[:, :3, 3] /= float(scale)
-    return C, PoseMotions(G, C, pairs)
+    return motions if scale is None else motions.with_camera_scaled(scale)
 
 
 # Options with one entry per pose (first axis), which follow a selection of the poses.
@@ -412,7 +404,7 @@ def _options_of_poses(options: dict, used: np.ndarray, n: int) -> dict:
     return out
 
 
-def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
+def _solve_regular(motions: PoseMotions, name, options):
     """:func:`solve_full`, and for Tsai near its singular point a regular re-solve.
 
     Returns the solution and a diagnostic line (or None).  Tsai's parameterisation is
@@ -421,7 +413,7 @@ def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
     X is near the identity, and keeps that answer when it fits the motions better.
     """
     if options.get("estimate_scale"):
-        return _solve_scaled(motions, G, C, pairs, name, options), None
+        return _solve_scaled(motions, name, options), None
     if not get_method(name).singular_at_half_turn:
         return solve_full(motions, name, **options), None
     try:
@@ -432,18 +424,19 @@ def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
         start = solve_full(motions, "park").X[:3, :3]
         if half_turn_singularity_note(start, name) is None:
             raise
-        X_rot = solve_in_turned_frame(G, C, pairs, start, name)
+        X_rot = solve_in_turned_frame(motions, start, name)
         return Solution(X_rot, {}), (
             f"{name.title()}'s method is singular here (X rotates by 180 deg, where tan(theta/2) is "
             "infinite): solved in a camera frame turned by Park's estimate instead, where it is "
             "regular; cv2.calibrateHandEye and calibrateHandEye raise")
     near = half_turn_singularity_note(solution.X[:3, :3], name)
+    G, C = motions.T_gripper2base, motions.T_target2cam
     misfit = explain_misfit(G, C, solution.X, name) is not None
     if near is None and not misfit:
         return solution, None
     try:
         start = solve_full(motions, "park").X[:3, :3]
-        X_rot = solve_in_turned_frame(G, C, pairs, start, name)
+        X_rot = solve_in_turned_frame(motions, start, name)
     except HandEyeError:
         return solution, near
     before = motion_residuals(motions, solution.X)[0]
@@ -461,16 +454,20 @@ def _solve_regular(motions: PoseMotions, G, C, pairs, name, options):
         "calibrateHandEye return the direct answer")
 
 
-def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
-    """motion_diagnostics, with the misfit line replaced by its probable cause."""
+def _diagnostics(result: HandEyeResult, poses: PoseMotions, name, setup) -> list[str]:
+    """motion_diagnostics, with the misfit line replaced by its probable cause.
+
+    ``poses`` are the motions of the poses the solve used (the camera's translations in the
+    robot's unit), over any pairs: the translation and cause checks pick their own pairs.
+    """
+    G, C = poses.T_gripper2base, poses.T_target2cam
     # The diagnostics' fit check fills the result's residual cache instead of its own copy.
     notes = motion_diagnostics(result._motions, result.X, name, residuals=result._ensure_residuals)
     if not any(line.startswith(("unit mismatch", "X does not fit", INCONSISTENT_PREFIX))
                for line in notes):
         # Rotations that fit, units that agree: do the translations close? (motion_diagnostics
         # has run the unit test.)
-        notes += translation_notes(PoseMotions(G, C), G[:, :3, 3], C[:, :3, 3], result.X,
-                                   units=False)
+        notes += translation_notes(poses, *poses.t_input, result.X, units=False)
     for k, line in enumerate(notes):
         if line.startswith(("X does not fit the motions:", INCONSISTENT_PREFIX)):
             cause = probable_cause(G, C, result.X, name, api="pythonic", setup=setup,
@@ -482,12 +479,12 @@ def _diagnostics(result: HandEyeResult, G, C, name, setup) -> list[str]:
     return notes + [line for line in result.extras.get("notes", ()) if line not in notes]
 
 
-def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options,
+def _calibrate_selected(motions: PoseMotions, select, name, setup, options,
                         random_state=None) -> HandEyeResult:
     """``calibrate_hand_eye(select=...)``: choose motions, then calibrate on them alone.
 
-    ``G`` are the poses as the solvers take them (base2gripper for eye-to-hand), ``motions`` the
-    candidate pairs; see :func:`calibrate_hand_eye` for what is kept and reported.
+    ``motions`` are the candidate pairs of the poses as the solvers take them (base2gripper
+    for eye-to-hand); see :func:`calibrate_hand_eye` for what is kept and reported.
     """
     from .solvers import MAX_MATERIALISED_MOTIONS
 
@@ -515,7 +512,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
         # the outliers the selector is there to find).
         B[:, :3, 3] /= _screw_prescale(motions)
     candidates = motions.pairs.index_pairs()
-    m, n = len(candidates), len(G)
+    m, n = len(candidates), motions.n_poses
     estimator.fit(A, B)
     support = np.asarray(estimator.get_support(), dtype=bool).reshape(-1)
     if support.shape != (m,):
@@ -536,21 +533,20 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
             f"select={kind!r} kept {len(chosen)} of {m} motions; at least 2 motions with "
             "non-parallel rotation axes are needed to determine X")
 
-    report = PoseMotions(G, C, chosen)
+    report = motions.with_pairs(chosen)
     used = np.unique(chosen)
+    # The kept poses alone, over the kept pairs: the pair differences are those of `report`,
+    # so the normalised unit (and extras) are too.
+    kept = motions.of_poses(used, np.searchsorted(used, chosen))
     if get_method(name).kind is Kind.POSES:
         # Absolute-pose methods use every pose they are given: give them only the kept poses.
-        # The pair differences are the same, so the normalised unit (and extras) are too.
-        solving = PoseMotions(G[used], C[used], np.searchsorted(used, chosen))
+        solving = kept
+        options = _options_of_poses(options, used, n)
     else:
         solving = report
-    solving_G = G[used] if solving is not report else G
-    solving_C = C[used] if solving is not report else C
-    if solving is not report:
-        options = _options_of_poses(options, used, n)
-    solving_pairs = solving.pairs.index_pairs()
-    solution, note = _solve_regular(solving, solving_G, solving_C, solving_pairs, name, options)
-    C, report = _in_robot_unit(G, C, report, solution.extras, chosen)
+    solution, note = _solve_regular(solving, name, options)
+    report = _in_robot_unit(report, solution.extras)
+    kept = _in_robot_unit(kept, solution.extras)
     X = solution.X
     record = {"method": kind, "n_candidates": m, "inlier_pairs": chosen,
               "outlier_poses": [int(p) for p in outlier_poses], "used_poses": used,
@@ -569,7 +565,7 @@ def _calibrate_selected(G, C, motions: PoseMotions, select, name, setup, options
     extras = dict(solution.extras, selection=record)
     result = HandEyeResult(X=X, method=name, setup=setup, n_motions=len(chosen), extras=extras,
                            _motions=report)
-    result.diagnostics = (_diagnostics(result, G[used], C[used], name, setup) + ([note] if note else [])
+    result.diagnostics = (_diagnostics(result, kept, name, setup) + ([note] if note else [])
                           + [line])
     return result
 

@@ -226,13 +226,13 @@ def _park_fit(G, C, pairs) -> Fit | None:
 def _turned_fit(G, C, pairs, R_start, method) -> Fit | None:
     """``method`` in a camera frame turned so that X is near the identity (:func:`solve_in_turned_frame`)."""
     try:
-        X = solve_in_turned_frame(G, C, pairs, R_start, method)
+        X = solve_in_turned_frame(PoseMotions(G, C, pairs), R_start, method)
     except HandEyeError:
         return None
     return pose_fit(G, C, X, pairs)
 
 
-def solve_in_turned_frame(G, C, pairs, R_start, method) -> np.ndarray:
+def solve_in_turned_frame(motions: PoseMotions, R_start, method) -> np.ndarray:
     """``method`` on a camera frame turned by ``R_start^T``, then turned back.
 
     With ``Q = R_start^T`` (as a rotation-only transform), ``C'_i = Q^T C_i`` gives the motions
@@ -244,8 +244,7 @@ def solve_in_turned_frame(G, C, pairs, R_start, method) -> np.ndarray:
 
     Q = np.eye(4)
     Q[:3, :3] = np.asarray(R_start).T
-    C_rot = np.einsum("ba,nbc->nac", Q, C)     # Q^T C_i
-    X_rot = solve(PoseMotions(G, C_rot, pairs), method)
+    X_rot = solve(motions.with_camera_turned(R_start), method)
     return X_rot @ Q.T
 
 

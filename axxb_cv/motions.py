@@ -129,11 +129,17 @@ class PoseMotions:
                     t_gripper2base, t_target2cam, pairs)
         return self
 
-    def _setup(self, R: np.ndarray, t_G: np.ndarray, t_C: np.ndarray, pairs) -> None:
+    def _setup(self, R: np.ndarray, t_G: np.ndarray, t_C: np.ndarray, pairs,
+               q: np.ndarray | None = None) -> None:
         """Everything from both sides' rotations ``R (2n, 3, 3)`` (a fresh array, kept) and
-        the translations ``t_G, t_C (n, 3)``."""
+        the translations ``t_G, t_C (n, 3)``; ``q (2n, 4)`` are R's quaternions when known
+        (a derived set of motions, :meth:`with_pairs` and the others, reuses them)."""
         n = len(t_G)
         self.n_poses = n
+        self._R = R
+        # The translations as given (input unit, not centred): the 4x4 poses and the
+        # derived motion sets are built from them.
+        self._t_input = (t_G, t_C)
         #: True when built by :meth:`from_motions` (no absolute poses behind it).
         self.from_relative = False
         self.pairs = PairSet(n, pairs)
@@ -166,9 +172,72 @@ class PoseMotions:
         self._tu = tu
         self.tG = tu[0]
         self.u = tu[1]
-        q = geo.quat_from_matrix(R)
+        q = geo.quat_from_matrix(R) if q is None else q
+        self._q = q
         self.qG = q[:n]
         self.qC = q[n:]
+
+    # ------------------------------------------------------------ derived motion sets
+    # One call turns the poses into motions once; a selection, a unit conversion or a turned
+    # camera frame derives its motions from that object, reusing its rotations and
+    # quaternions (only the O(n) normalisation is redone).
+
+    def _derived(self, R, q, t_G, t_C, pairs) -> "PoseMotions":
+        new = type(self).__new__(type(self))
+        new._setup(R, t_G, t_C, pairs, q=q)
+        new.from_relative = self.from_relative
+        return new
+
+    def _pair_rows(self):
+        return None if self.pairs.dense else self.pairs.index_pairs()
+
+    @property
+    def T_gripper2base(self) -> np.ndarray:
+        """The robot poses ``(n, 4, 4)`` as this object was given them (input unit)."""
+        G = self.__dict__.get("_G")
+        if G is None:
+            G = self.__dict__["_G"] = geo.make_transform(self.RG, self._t_input[0])
+        return G
+
+    @property
+    def T_target2cam(self) -> np.ndarray:
+        """The camera poses ``(n, 4, 4)`` as this object was given them (input unit)."""
+        C = self.__dict__.get("_C")
+        if C is None:
+            C = self.__dict__["_C"] = geo.make_transform(self.RC, self._t_input[1])
+        return C
+
+    @property
+    def t_input(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's and the camera's translations ``(n, 3)`` as given (input unit)."""
+        return self._t_input
+
+    def with_pairs(self, pairs) -> "PoseMotions":
+        """The same poses over other pairs (rows ``(i, j)``, or None for all ``i < j``)."""
+        return self._derived(self._R, self._q, *self._t_input, pairs)
+
+    def of_poses(self, used: np.ndarray, pairs) -> "PoseMotions":
+        """The poses ``used`` (indices, increasing) alone, over ``pairs`` indexing them."""
+        used = np.asarray(used, dtype=np.intp)
+        both = np.concatenate([used, used + self.n_poses])
+        return self._derived(self._R[both], self._q[both], self._t_input[0][used],
+                             self._t_input[1][used], pairs)
+
+    def with_camera_scaled(self, factor: float) -> "PoseMotions":
+        """The camera's translations divided by ``factor`` (a length scale of the camera)."""
+        return self._derived(self._R, self._q, self._t_input[0],
+                             self._t_input[1] / float(factor), self._pair_rows())
+
+    def with_camera_turned(self, R_turn: np.ndarray) -> "PoseMotions":
+        """The camera poses ``Q^T C_i`` for the rotation ``Q = R_turn^T``: the motions
+        ``Q^T B Q``, whose X is ``X Q`` (see :func:`axxb_cv.consistency.solve_in_turned_frame`)."""
+        n = self.n_poses
+        Qt = np.asarray(R_turn, dtype=float)          # Q^T
+        R = self._R.copy()
+        R[n:] = Qt @ self.RC
+        q = self._q.copy()
+        q[n:] = geo.quat_from_matrix(R[n:])
+        return self._derived(R, q, self._t_input[0], self._t_input[1] @ Qt.T, self._pair_rows())
 
     @property
     def tC(self) -> np.ndarray:

@@ -21,7 +21,6 @@ from .. import geometry as geo
 from ..diagnostics import screw_scale
 from ..api import HandEyeResult, calibrate_hand_eye
 from ..errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
-from ..motions import PoseMotions
 from ..validation import as_transform_batch
 from .boards import Board, parse_board
 from .camera import distortion8
@@ -310,7 +309,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
                              "; pass board_shape=True (or 'auto') to model it"))
     notes += _view_notes(fit, views, fixed)
     X = fit.X
-    motions = PoseMotions(geo.se3_inverse(G) if setup == "eye_to_hand" else G, C)
+    motions = start._motions    # the views' motions, as the pose-based start formed them
     result = ImageCalibrationResult(
         X=X, method="reprojection", setup=setup, n_motions=motions.n_motions,
         extras={"Y": fit.Y, "pose_based_X": X0}, _motions=motions, _covariance=fit.covariance,
@@ -363,8 +362,7 @@ def _pose_based_start(G, C, setup, notes, board) -> HandEyeResult:
             notes.append(line)
             continue
         # No unknown scale to estimate here (the board's is known): the robot file is wrong.
-        G_solver = geo.se3_inverse(G) if setup == "eye_to_hand" else G
-        estimate = screw_scale(PoseMotions(G_solver, C))
+        estimate = screw_scale(start._motions)
         factor = f"{estimate.factor:.3g} times" if estimate is not None else "not"
         notes.append(f"unit mismatch? the camera's lengths, which are the board's ({board.spec}: "
                      f"squares of {board.square:g}), are {factor} the robot's: give the robot's "

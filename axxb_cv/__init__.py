@@ -37,7 +37,7 @@ from .robot_world import (  # noqa: F401  (A X = Z B; its constants are listed b
 )
 from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
 from .online import OnlineHandEye
-from .registry import available_methods, register_method
+from .registry import available_methods, register_method, unregister_method
 from . import metrics  # noqa: F401  (axxb_cv.metrics: the review's error metrics)
 from .vision import (Board, ImageCalibrationResult, calibrate_hand_eye_from_images,
                      calibrate_robot_world_hand_eye_from_images)
@@ -48,7 +48,7 @@ __all__ = [
     "calibrateHandEye", "patch_cv2", "unpatch_cv2",
     "calibrate_hand_eye", "solve_axxb", "HandEyeResult", "OnlineHandEye", "metrics",
     "HandEyeError", "InvalidInputError", "DegenerateMotionError", "HandEyeWarning", "METHOD_NAMES",
-    "available_methods", "register_method",
+    "available_methods", "register_method", "unregister_method",
     "calibrateRobotWorldHandEye", "calibrate_robot_world_hand_eye", "RobotWorldResult",
     "ROBOT_WORLD_METHOD_NAMES",
     "calibrate_hand_eye_from_images", "ImageCalibrationResult", "Board",

@@ -184,7 +184,7 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
                        setup: Literal["eye_in_hand", "eye_to_hand"] = "eye_in_hand",
                        pairs: str | ArrayLike = "all", select: str | Any | None = None,
                        random_state: int | np.random.Generator | None = None,
-                       **options: Any) -> HandEyeResult:
+                       estimate_scale: bool = False, **options: Any) -> HandEyeResult:
     """Calibrate from absolute poses and report residuals and diagnostics.
 
     Parameters
@@ -229,13 +229,15 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     random_state : None, int or numpy.random.Generator
         Seeds the stochastic steps: the selector that ``select="ransac"`` or ``"vq"`` makes
         (give a selector instance its own).  The methods themselves are deterministic.
+    estimate_scale : bool, default False
+        True (methods :data:`SCALE_METHODS`: ``"andreff"``, ``"maximum_likelihood"``)
+        estimates the camera's length scale with X, for a sensor whose translations are known
+        only up to a factor (monocular visual odometry, structure from motion:
+        ``t_eye = lambda t_true``); X is then in the robot's unit and ``result.scale``,
+        ``result.scale_std`` give ``lambda``.
     **options
-        The method's options (e.g. ``loss="huber"`` for ``"nonlinear"``); an unknown one raises.
-        ``estimate_scale=True`` (methods :data:`SCALE_METHODS`: ``"andreff"``,
-        ``"maximum_likelihood"``) estimates the camera's length scale with X, for a sensor
-        whose translations are known only up to a factor (monocular visual odometry,
-        structure from motion: ``t_eye = lambda t_true``); X is then in the robot's unit and
-        ``result.scale``, ``result.scale_std`` give ``lambda``.
+        The method's own options (e.g. ``loss="huber"`` for ``"nonlinear"``); an unknown one
+        raises.
 
     Returns
     -------
@@ -265,7 +267,8 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     the method then estimates the scale on the kept motions.
     """
     name = method_name(method)
-    options = _scale_option(name, options, poses=True)
+    options = _scale_option(name, dict(options, estimate_scale=True) if estimate_scale else options,
+                            poses=True)
     if setup not in _SETUPS:
         raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
     if get_method(name).takes_setup:
@@ -570,8 +573,8 @@ def _calibrate_selected(motions: PoseMotions, select, name, setup, options,
     return result
 
 
-def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", return_scale: bool = False,
-               **options: Any):
+def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park",
+               estimate_scale: bool = False, return_scale: bool = False, **options: Any):
     """Solve ``A_i X = X B_i`` for X from relative motions.
 
     Parameters
@@ -580,13 +583,15 @@ def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", return
         Corresponding motions (gripper and camera for eye-in-hand), at least 2 with
         non-parallel rotation axes.
     method : str or int
+    estimate_scale : bool, default False
+        True (``method="andreff"``, Andreff's scaled form; the other method that has it,
+        maximum likelihood, needs absolute poses) treats B's translations as ``lambda`` times
+        what the unit of A gives (a monocular sensor): X is then in A's unit, and ``lambda``
+        is what ``return_scale=True`` returns.
     return_scale : bool, default False
         With ``estimate_scale=True``: return ``(X, scale, scale_std)`` instead of X alone.
     **options
-        The method's options.  ``estimate_scale=True`` (``method="andreff"``, Andreff's scaled
-        form; the other method that has it, maximum likelihood, needs absolute poses) treats
-        B's translations as ``lambda`` times what the unit of A gives (a monocular sensor):
-        X is then in A's unit, and ``lambda`` is what ``return_scale=True`` returns.
+        The method's own options.
 
     Returns
     -------
@@ -609,7 +614,8 @@ def solve_axxb(A: ArrayLike, B: ArrayLike, *, method: str | int = "park", return
         When the motions cannot determine X (or the scale).
     """
     name = method_name(method)
-    options = _scale_option(name, options, poses=False)
+    options = _scale_option(name, dict(options, estimate_scale=True) if estimate_scale else options,
+                            poses=False)
     if return_scale and not options.get("estimate_scale"):
         raise InvalidInputError("return_scale=True needs estimate_scale=True (there is no scale to "
                                 "return otherwise)")

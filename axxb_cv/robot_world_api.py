@@ -103,7 +103,7 @@ class RobotWorldResult(ResidualSummary):
 
 def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: ArrayLike, *,
                                    method: str | int = "maximum_likelihood",
-                                   **options: Any) -> RobotWorldResult:
+                                   estimate_scale: bool = False, **options: Any) -> RobotWorldResult:
     """Calibrate ``A_i X = Z B_i`` from absolute poses and report residuals and covariance.
 
     Parameters
@@ -119,13 +119,14 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
         benchmark scenes, ``benchmarks/bench_robot_world.py``), or a closed form: ``"shah"``,
         ``"li"``, ``"dornaika_horaud"``; or their constants (or a method registered with
         ``problem="robot_world"``, :func:`axxb_cv.registry.register_method`).
+    estimate_scale : bool, default False
+        True (maximum likelihood): the camera measures ``lambda`` times the robot's lengths (a
+        monocular sensor); X and Z are then in the robot's unit, and
+        :attr:`RobotWorldResult.scale` is ``lambda``.
     **options
-        The method's options (:func:`axxb_cv.solvers.solve_robot_world`); e.g.
+        The method's own options (:func:`axxb_cv.solvers.solve_robot_world`); e.g.
         ``pose_covariances=`` (n, 6, 6) or ``robot_rotation_noise=`` for maximum likelihood.
         An unknown one raises.
-        ``estimate_scale=True`` (maximum likelihood): the camera measures ``lambda`` times the
-        robot's lengths (a monocular sensor); X and Z are then in the robot's unit, and
-        :attr:`RobotWorldResult.scale` is ``lambda``.
 
     Returns
     -------
@@ -144,6 +145,8 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
     A = as_transform_batch(T_world2cam, "T_world2cam")
     B = as_transform_batch(T_base2gripper, "T_base2gripper")
     n = check_pose_count({"T_world2cam": len(A), "T_base2gripper": len(B)}, minimum=0)
+    if estimate_scale:
+        options = dict(options, estimate_scale=True)
     try:
         X, Z, extras = solve_robot_world(A, B, name, **options)
     except DegenerateMotionError as exc:

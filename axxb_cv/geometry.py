@@ -449,8 +449,8 @@ def orthonormality_error(R):
     -----
     Input validation (:mod:`axxb_cv.validation`) checks rotations with it.  Below 64
     matrices it is one stacked product ``R R^T``; from 64 on, the six distinct entries of
-    ``R R^T`` as products of rows, several times faster there (stacked 3x3 products cost
-    about 0.3 us per matrix).
+    ``R R^T`` as products of rows, which is faster there (stacked 3x3 products have a fixed
+    cost per matrix; ``benchmarks/README.md``).
     """
     R = _as_float_array(R, "R", (3, 3))
     if R.ndim != 3:

@@ -375,8 +375,7 @@ class _BlasThreads:
 
     threadpoolctl's limiter sets a process-wide count: nested or concurrent uses could restore
     each other's settings in the wrong order, so only the outermost entry limits and the last
-    exit restores.  The controller (which lists the loaded libraries, ~2 ms) is built once;
-    entering costs about 10 us.
+    exit restores.  The controller (which lists the loaded libraries) is built once.
     """
 
     def __init__(self):

@@ -41,7 +41,7 @@ def _quaternion_angle(w: np.ndarray, v: np.ndarray) -> np.ndarray:
 
     As ``2 arcsin`` of the smaller part over the norm (``pi - 2 arcsin`` of the larger when
     ``v > w``), accurate to rounding like ``atan2`` (the argument never exceeds ``1 / sqrt 2``,
-    where ``arcsin`` is well conditioned) and four times faster than numpy's ``arctan2``.
+    where ``arcsin`` is well conditioned) and cheaper than numpy's ``arctan2``.
     """
     norm = np.sqrt(w * w + v * v)
     small = v <= w

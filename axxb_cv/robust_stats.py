@@ -1,7 +1,7 @@
 """Medians for the robust scales of the checks and diagnostics.
 
-:func:`numpy.median` checks for NaN through :mod:`numpy.ma`, whose import is about 10 ms: most
-of a first calibration's lazy imports.  The median here is :func:`numpy.partition`'s, with the
+:func:`numpy.median` checks for NaN through :mod:`numpy.ma`, whose import is most of a
+first calibration's lazy imports.  The median here is :func:`numpy.partition`'s, with the
 same value (the mean of the two middle values for an even count) and NaN for any NaN input.
 """
 from __future__ import annotations

@@ -35,8 +35,7 @@ sums over the poses paired with ``p`` of a few per-pose features (``R_C``, ``hat
 partner sums are prefix sums over the poses, over a pair list sparse adjacency products.  So
 the cost is O(n) in the number of poses and the memory O(n), where the motions themselves take
 O(n^2), plus one O(m) pass, in bounded blocks, for the sums of squared residuals
-(:func:`axxb_cv.residuals.residual_blocks`).  At 1,000 poses (499,500 motions) this is ~30 ms
-and a few MB, where the motions (200,000 of them, subsampled) took seconds and 0.6 GB.
+(:func:`axxb_cv.residuals.residual_blocks`), never forming the motions themselves.
 
 The estimator is idealised by its structure: rotation from the rotation residuals alone and
 then translation given the rotation, for the methods that solve in that order (Tsai, Park,

@@ -10,11 +10,10 @@ of a translation term ``R_X t_B - (R_A - I) t_X - t_A`` (weight ``lambda1``) and
 Every residual of eq. 34 is *linear* in ``z = [vec(R_X), t_X, 1]`` (13 numbers), so with the
 linear loss the cost is the quadratic form ``z^T Q z / 2`` of one 13x13 matrix ``Q = sum_k
 Z_k^T Z_k`` of moments of the motions (:class:`_Moments`): formed once in O(m), after which
-every Gauss-Newton step costs O(1) whatever the number of motions.  On the all-pairs motions
-of 1,000 poses (499,500) the whole solve takes ~0.25 s (the motions' logarithms, the moments
-and the final cost, each one pass over them; the iterations ~2 ms), where
-:func:`scipy.optimize.least_squares` took an SVD of their 2,997,000 x 6 Jacobian per step and
-Park's start on ``PoseMotions.from_motions`` another ten seconds.  Robust losses weight each
+every Gauss-Newton step costs O(1) whatever the number of motions (the motions' logarithms,
+the moments and the final cost are one pass over them each), where
+:func:`scipy.optimize.least_squares` would take an SVD of the (6 m x 6) Jacobian per step
+(``benchmarks/README.md`` has the figures).  Robust losses weight each
 residual by its size and stay with ``least_squares``.
 """
 from __future__ import annotations

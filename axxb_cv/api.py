@@ -60,6 +60,13 @@ class HandEyeResult(ResidualSummary):
     scale, scale_std : float or None
         With ``estimate_scale=True``: the camera's length scale and its standard error (see
         the properties); None otherwise.
+    undetermined : list of str
+        What the motions did not determine, in plain words, e.g. "translation along the
+        gripper's z axis (the robot's rotation axis)"; ``[]`` for a general robot.  For a
+        robot that rotates about one axis only or only translates, those components of X come
+        from ``X_prior`` (or a stated convention) and :attr:`covariance` gives them infinite
+        variance; ``extras["restricted"]`` holds the
+        :class:`~axxb_cv.restricted_motions.RestrictedCalibration`.
 
     Notes
     -----
@@ -73,6 +80,7 @@ class HandEyeResult(ResidualSummary):
     n_motions: int
     diagnostics: list = field(default_factory=list)
     extras: dict = field(default_factory=dict)
+    undetermined: list = field(default_factory=list)
     _motions: PoseMotions | None = field(default=None, repr=False)
     _residuals: tuple | None = field(default=None, repr=False)
     _covariance: np.ndarray | None = field(default=None, repr=False)
@@ -184,7 +192,8 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
                        setup: Literal["eye_in_hand", "eye_to_hand"] = "eye_in_hand",
                        pairs: str | ArrayLike = "all", select: str | Any | None = None,
                        random_state: int | np.random.Generator | None = None,
-                       estimate_scale: bool = False, **options: Any) -> HandEyeResult:
+                       estimate_scale: bool = False, X_prior: ArrayLike | None = None,
+                       **options: Any) -> HandEyeResult:
     """Calibrate from absolute poses and report residuals and diagnostics.
 
     Parameters
@@ -235,6 +244,16 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         only up to a factor (monocular visual odometry, structure from motion:
         ``t_eye = lambda t_true``); X is then in the robot's unit and ``result.scale``,
         ``result.scale_std`` give ``lambda``.
+    X_prior : array_like, shape (4, 4), optional
+        A nominal X (from CAD or a ruler), used only where the motions cannot determine X.  A
+        robot that rotates its tool about one axis only (SCARA, palletising and pick-and-place
+        arms) leaves X's translation along that axis undetermined, a gantry that only
+        translates all of X's translation: for such motions the general methods cannot
+        solve, and X's determined components are estimated by maximum likelihood on the
+        absolute poses (:func:`axxb_cv.restricted_motions.calibrate_restricted`), the
+        undetermined translation taken from ``X_prior`` (its rotation is not used), and
+        ``result.undetermined`` names what was not determined.  Without ``X_prior`` the
+        undetermined translation is zero, which a warning states.  General motions ignore it.
     **options
         The method's own options (e.g. ``loss="huber"`` for ``"nonlinear"``); an unknown one
         raises.
@@ -273,9 +292,11 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         raise InvalidInputError(f"setup={setup!r}; expected one of {_SETUPS}")
     if get_method(name).takes_setup:
         options = dict(options, setup=setup)
-    G = as_transform_batch(T_gripper2base, "T_gripper2base")
+    G = G_input = as_transform_batch(T_gripper2base, "T_gripper2base")
     C = as_transform_batch(T_target2cam, "T_target2cam")
     check_pose_count({"T_gripper2base": len(G), "T_target2cam": len(C)}, minimum=3)
+    if X_prior is not None:
+        X_prior = _as_single_transform(X_prior, "X_prior")
     if setup == "eye_to_hand":
         G = geo.se3_inverse(G)  # base2gripper, OpenCV's eye-to-hand rule
     pair_index = as_pairs(pairs, len(G))
@@ -289,6 +310,11 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         try:
             solution, note = _solve_regular(motions, name, options)
         except DegenerateMotionError as exc:
+            restricted = _restricted_result(G_input, C, motions, pairs, name, setup, X_prior)
+            if restricted is not None:
+                for line in restricted.diagnostics:
+                    warnings.warn(line, HandEyeWarning, stacklevel=2)
+                return restricted
             notes = failure_notes(motions, *motions.t_input, api="pythonic", setup=setup,
                                   names=("T_gripper2base", "T_target2cam"))
             if not notes:
@@ -301,6 +327,47 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
     for line in result.diagnostics:
         if not line.startswith("selection ("):
             warnings.warn(line, HandEyeWarning, stacklevel=2)
+    return result
+
+
+def _as_single_transform(T, name: str) -> np.ndarray:
+    """One validated (4, 4) rigid transform."""
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise InvalidInputError(f"{name} has shape {T.shape}; expected one (4, 4) transform")
+    return as_transform_batch(T[None], name)[0]
+
+
+def _restricted_result(G, C, motions: PoseMotions, pairs, name: str, setup: str,
+                       X_prior) -> HandEyeResult | None:
+    """X from a robot that rotates about one axis only or only translates, or None.
+
+    None when the motions are of neither class (the general solvers' error then stands).
+    ``G`` are the gripper2base poses as given, ``motions`` those the general solver refused.
+    """
+    from .restricted_motions import calibrate_restricted
+
+    try:
+        fit = calibrate_restricted(G, C, setup=setup, X_prior=X_prior, pairs=pairs)
+    except HandEyeError:
+        return None
+    what = "rotate about one axis only" if fit.kind == "single_axis" else "only translate"
+    notes = []
+    if name != "maximum_likelihood":
+        notes.append(f"the robot's motions {what}, which {name!r} cannot solve: X is the maximum-"
+                     "likelihood estimate of what they determine (axxb_cv.restricted_motions)")
+    if X_prior is None:
+        notes.append(f"the robot's motions {what}: {'; '.join(fit.undetermined)} "
+                     f"{'is' if len(fit.undetermined) == 1 else 'are'} not determined by them - "
+                     f"{fit.convention}; pass X_prior=... (a nominal X from CAD or a ruler) to "
+                     "take it from there")
+    notes += list(fit.weak)
+    extras = {"Y": fit.Y, "restricted": fit, "motion_class": fit.kind,
+              "null_directions": fit.null_directions}
+    result = HandEyeResult(X=fit.X, method=name, setup=setup, n_motions=motions.n_motions,
+                           extras=extras, undetermined=list(fit.undetermined), _motions=motions,
+                           _covariance=fit.covariance)
+    result.diagnostics = notes
     return result
 
 

@@ -15,7 +15,12 @@ Steger 2016, "Hand-eye calibration of SCARA robots"):
 This module classifies motions (:func:`motion_class`), solves for the determined components
 in closed form and fills the undetermined ones by a stated convention
 (:func:`solve_restricted`), and refines the determined components by maximum likelihood with
-their covariance (:func:`restricted_maximum_likelihood`).
+their covariance: from the motions, treated as independent (:func:`restricted_maximum_likelihood`),
+or, optimally, from the absolute poses, jointly with the other fixed transform
+(:func:`calibrate_restricted`, whose errors reach the Cramer-Rao bound of the reduced problem,
+:func:`restricted_cramer_rao_bound`, ``benchmarks/bench_restricted.py``).  Robot-world
+calibration ``A_i X = Z B_i`` of such robots is the same problem
+(:func:`calibrate_restricted_robot_world`).
 
 Conventions (the README's)
 --------------------------
@@ -52,6 +57,11 @@ __all__ = [
     "motion_class",
     "solve_restricted",
     "restricted_maximum_likelihood",
+    "RestrictedCalibration",
+    "calibrate_restricted",
+    "restricted_cramer_rao_bound",
+    "RestrictedRobotWorld",
+    "calibrate_restricted_robot_world",
 ]
 
 _KINDS = ("general", "single_axis", "translation_only")
@@ -721,7 +731,9 @@ def restricted_maximum_likelihood(A, B, solution: RestrictedSolution, *, rotatio
 
     Motions that share poses (all pairs ``i < j``, or consecutive pairs, of one recording)
     have correlated errors, which this model ignores: its covariance is then too small
-    (increasingly with more poses on all pairs) though the estimate stays consistent.  Camera
+    (increasingly with more poses on all pairs: about 8 times in variance at 15 poses, 16 at
+    30, ``benchmarks/bench_restricted.py``) though the estimate stays consistent.  From the
+    absolute poses, :func:`calibrate_restricted` has neither problem.  Camera
     pose noise also couples each motion's translation noise to its rotation noise (the lever
     arm of the target's distance), which the isotropic levels average.
     """
@@ -901,6 +913,701 @@ def restricted_motion_hint(A, B) -> str | None:
     return (f"{what}: these motions determine X except "
             + ("its translation along that axis" if kind.kind == "single_axis"
                else "its translation")
-            + "; axxb_cv.restricted_motions solves what they determine (motion_class, then "
-            "solve_restricted(A, B, kind, X_prior=nominal_X) and restricted_maximum_likelihood) "
-            "and takes the rest from a nominal X (cv2.calibrateHandEye cannot return a partial X)")
+            + "; axxb_cv.calibrate_hand_eye(T_gripper2base, T_target2cam, X_prior=nominal_X) "
+            "(axxb_cv.restricted_motions.calibrate_restricted, from the poses) solves what they "
+            "determine and takes the rest from a nominal X; from motions, "
+            "axxb_cv.restricted_motions.solve_restricted(A, B, motion_class(A, B), "
+            "X_prior=nominal_X) (cv2.calibrateHandEye cannot return a partial X)")
+
+
+# ----------------------------------------------------------------------------------
+# from the absolute poses: X and the other fixed transform, on the determined subspace
+# ----------------------------------------------------------------------------------
+# The motions that classify the recording and give the closed-form start: every pair i < j up
+# to this many, else consecutive pairs and a fixed pseudo-random sample (the start only has
+# to lie in the basin of the minimum; the fit itself uses every pose once).
+_CLASSIFY_PAIRS = 2048
+# A null direction counts as weakly determined (not undetermined) when the part of its
+# whitened Jacobian column that the determined parameters cannot reproduce exceeds this
+# fraction of the column: an exact single-axis or translation-only robot leaves rounding
+# (about 1e-15), an axis wobbling by 0.1 deg about 1e-3.
+_WEAK_TOL = 1e-9
+# Weak directions whose standard deviation exceeds this many times the recording's length
+# scale are "practically undetermined" in the wording.
+_PRACTICALLY_UNDETERMINED = 100.0
+
+
+@dataclass(frozen=True, eq=False)
+class RestrictedCalibration:
+    """Hand-eye calibration of a single-axis or translation-only robot from its absolute poses.
+
+    Attributes
+    ----------
+    X : ndarray, shape (4, 4)
+        cam2gripper (eye-in-hand) or cam2base (eye-to-hand), in the input's length unit; its
+        undetermined components are those of ``convention``.
+    Y : ndarray, shape (4, 4)
+        The other fixed transform of the loop ``H_i X C_i = Y``: target2base (eye-in-hand,
+        ``H_i`` gripper2base) or target2gripper (eye-to-hand, ``H_i`` base2gripper).  Its
+        undetermined translation follows X's (``convention``).
+    kind : {"single_axis", "translation_only"}
+    motion_class : MotionClass
+        The classification of the motions of ``pairs``.
+    covariance : ndarray, shape (6, 6)
+        Covariance of X's right perturbation ``X exp(xi)``, ``xi = [omega (rad), v (length
+        unit)]`` (camera frame), as :attr:`RestrictedEstimate.covariance`: ``+-inf`` wherever
+        the projector onto ``null_directions`` is non-zero, finite elsewhere; the finite part
+        ``basis @ subspace_covariance @ basis.T`` is the inverse Fisher information of the
+        determined components marginalised over Y.
+    information : ndarray, shape (6, 6)
+        ``basis @ inv(subspace_covariance) @ basis.T``: X's Fisher information on the
+        determined subspace, Y marginalised out; zero along the null directions.
+    basis : ndarray, shape (6, d)
+        Orthonormal basis of X's determined subspace (``d = 5`` one axis, 3 translations
+        only): rotations ``[e_i, 0]`` first, then unit translations across the null
+        directions (camera frame).
+    subspace_covariance : ndarray, shape (d, d)
+        Covariance of ``basis.T @ xi`` (rad, length unit): honest for independent camera-pose
+        errors (the model of the Notes).
+    null_directions : ndarray, shape (k, 6)
+        X's undetermined unit twists ``[0, R_X^T d]`` (``d`` the robot-side direction: the
+        axis ``a`` for one axis, k = 1; ``e_1, e_2, e_3`` for translations only, k = 3).
+    covariance_Y : ndarray, shape (6, 6)
+        Covariance of Y's right perturbation, the same representation: ``+-inf`` on the
+        coordinates touched by ``null_directions_Y``.
+    finite_covariance_Y : ndarray, shape (6, 6)
+        The finite part of ``covariance_Y``: for a ``u`` orthogonal to ``null_directions_Y``
+        the variance of ``u @ xi_Y`` is ``u @ finite_covariance_Y @ u`` (zero along them).
+    null_directions_Y : ndarray, shape (k, 6)
+        Y's undetermined unit twists.  One axis: ``[0, R_Y^T e]``, ``e = R_{H_i} a`` the axis
+        seen from Y's reference frame (base eye-in-hand, gripper eye-to-hand), paired with
+        ``null_directions``: ``X exp(s n_X)`` and ``Y exp(s n_Y)`` together (X moved by ``s a``,
+        Y by ``s e``) leave every loop unchanged.  Translations only: ``[0, e_i]``, every
+        translation of Y.
+    undetermined : list of str
+        The components of X the poses cannot determine, in plain language.
+    convention : str
+        How they were filled (from ``X_prior`` or the stated zero), and what that makes of Y.
+    weak : list of str
+        Null directions the poses determine only weakly (an axis that wobbles, a gantry that
+        turns a little), each with its standard deviation from the Fisher information with
+        nothing held fixed; empty when they are undetermined exactly.
+    weak_directions : ndarray, shape (j, 6)
+        Those directions as unit twists of X (``[0, v]``, camera frame).
+    weak_std : ndarray, shape (j,)
+        Their standard deviations (input length unit) from the poses alone.  The estimate
+        does not use this information: it holds them at ``convention``.
+    noise : tuple of float
+        ``(rotation (rad), translation (length unit))`` standard deviations per component of
+        the camera's pose noise: as given, or estimated from the residuals.
+    residual_rms : tuple of float
+        RMS per component of the pose residuals at the solution (rad, length unit).
+    n_poses : int
+    pairs : ndarray of int, shape (m, 2)
+        The pose pairs of the motions that classified the recording and started the fit.
+    setup : {"eye_in_hand", "eye_to_hand"}
+    n_iterations : int
+        Gauss-Newton iterations over all noise-estimation rounds.
+    """
+
+    X: np.ndarray
+    Y: np.ndarray
+    kind: str
+    motion_class: MotionClass
+    covariance: np.ndarray
+    information: np.ndarray
+    basis: np.ndarray
+    subspace_covariance: np.ndarray
+    null_directions: np.ndarray
+    covariance_Y: np.ndarray
+    finite_covariance_Y: np.ndarray
+    null_directions_Y: np.ndarray
+    undetermined: list
+    convention: str
+    weak: list
+    weak_directions: np.ndarray
+    weak_std: np.ndarray
+    noise: tuple
+    residual_rms: tuple
+    n_poses: int
+    pairs: np.ndarray
+    setup: str
+    n_iterations: int
+
+    def variance(self, direction) -> float:
+        """Variance of ``direction @ xi`` (X's twist): finite on the determined subspace, else inf.
+
+        Parameters
+        ----------
+        direction : array_like, shape (6,)
+            Coefficients of ``[omega (rad), v (length unit)]``.
+
+        Returns
+        -------
+        float
+        """
+        return _subspace_variance(direction, self.null_directions, self.basis,
+                                  self.subspace_covariance)
+
+    def std(self, direction) -> float:
+        """Standard deviation of ``direction @ xi`` (rad or length unit), ``inf`` off the subspace."""
+        return math.sqrt(self.variance(direction))
+
+
+def _subspace_variance(direction, null, basis, sub_cov) -> float:
+    u = np.asarray(direction, dtype=float).reshape(6)
+    along = null @ u
+    if np.linalg.norm(along) > _NULL_TOL * max(np.linalg.norm(u), 1e-300):
+        return math.inf
+    p = basis.T @ u
+    return float(p @ sub_cov @ p)
+
+
+def _classify_pairs(pairs, n):
+    """The pose pairs ``(m, 2)`` of the classifying motions (``None``: see _CLASSIFY_PAIRS)."""
+    from .validation import as_pairs
+
+    if pairs is not None:
+        return as_pairs(pairs, n)
+    if n * (n - 1) // 2 <= _CLASSIFY_PAIRS:
+        return as_pairs("all", n)
+    rng = np.random.default_rng(0)
+    i = rng.integers(0, n, size=_CLASSIFY_PAIRS)
+    j = (i + rng.integers(1, n, size=_CLASSIFY_PAIRS)) % n
+    chain = np.arange(n - 1)
+    return np.concatenate([np.stack([chain, chain + 1], axis=1),
+                           np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)])
+
+
+def _loop_mean(H, C, X):
+    """Y as the mean of the loops ``H_i X C_i`` (chordal mean of the rotations), (4, 4)."""
+    loops = H @ X @ C
+    return geo.make_transform(geo.project_to_so3(loops[:, :3, :3].mean(axis=0)),
+                              loops[:, :3, 3].mean(axis=0))
+
+
+def _pose_basis(R_X, Dn):
+    """Basis (12, d + 6) of ``p = [omega_X, v_X, omega_Y, v_Y]`` with ``v_X`` across ``R_X^T Dn``.
+
+    The translation of X along the robot-side directions ``Dn`` (3, k) is held (the gauge):
+    with ``t_X = t_X0 + R_X0 v_X`` it is unchanged by every ``p`` of this span, exactly.  The
+    first ``d`` columns are :func:`_basis_at`'s (X's determined subspace), the last six Y's
+    coordinates.
+    """
+    bx = _basis_at(R_X, Dn)
+    d = bx.shape[1]
+    basis = np.zeros((12, d + 6))
+    basis[:6, :d] = bx
+    basis[6:, d:] = np.eye(6)
+    return basis
+
+
+def _pose_step(X, Y, p):
+    """``(X', Y')`` for ``p = [omega_X, v_X, omega_Y, v_Y]`` (12,): ``R_X exp(omega_X)``,
+    ``t_X + R_X v_X`` and the same for Y (the right perturbations to first order)."""
+    Xn = geo.make_transform(geo.project_to_so3(X[:3, :3] @ geo.so3_exp(p[0:3])),
+                            X[:3, 3] + X[:3, :3] @ p[3:6])
+    Yn = geo.make_transform(geo.project_to_so3(Y[:3, :3] @ geo.so3_exp(p[6:9])),
+                            Y[:3, 3] + Y[:3, :3] @ p[9:12])
+    return Xn, Yn
+
+
+def _pose_residuals(H, C, X, Y, sigma):
+    """Whitened residuals (6 n,) of the loops (:func:`~axxb_cv.solvers.maximum_likelihood.
+    ml_residuals`: ``[log(R_hat R_C^T), t_hat - t_C]`` of the predicted ``X^-1 H^-1 Y``) and
+    the predicted poses ``R_hat (n, 3, 3)``, ``t_hat (n, 3)``."""
+    from .solvers.maximum_likelihood import ml_residuals
+
+    r, R_hat, t_hat = ml_residuals(H, C, X, Y)
+    w = np.array([1.0 / sigma[0]] * 3 + [1.0 / sigma[1]] * 3)
+    return (r * w).reshape(-1), r, R_hat, t_hat
+
+
+def _pose_jacobian(H, C, X, Y, sigma):
+    """Whitened residuals (6 n,) and Jacobian (6 n, 12) at ``(X, Y)`` w.r.t. ``p`` of :func:`_pose_step`.
+
+    With ``R_hat = R_X^T R_H^T R_Y`` and ``t_hat = R_X^T (R_H^T (t_Y - t_H) - t_X)``: ``R_X
+    exp(a)`` turns ``R_hat R_C^T`` into ``exp(-a) R_hat R_C^T`` and ``t_hat`` into ``exp(-a)
+    t_hat``; ``R_Y exp(b)`` turns ``R_hat`` into ``exp(R_hat b) R_hat``; ``t_X + R_X u`` moves
+    ``t_hat`` by ``-u``, ``t_Y + R_Y u`` by ``R_X^T R_H^T R_Y u``.  A left increment ``exp(c) E``
+    moves ``log(E)`` by ``J_l^-1(log E) c = J_r^-1(-log E) c``.
+    """
+    rw, r, R_hat, t_hat = _pose_residuals(H, C, X, Y, sigma)
+    n = len(H)
+    Jl_inv = geo.so3_right_jacobian_inverse(-r[:, :3])
+    J = np.zeros((n, 6, 12))
+    J[:, :3, 0:3] = -Jl_inv
+    J[:, :3, 6:9] = Jl_inv @ R_hat
+    J[:, 3:, 0:3] = geo.hat(t_hat)
+    J[:, 3:, 3:6] = -_I3
+    J[:, 3:, 9:12] = X[:3, :3].T @ np.swapaxes(H[:, :3, :3], 1, 2) @ Y[:3, :3]
+    w = np.array([1.0 / sigma[0]] * 3 + [1.0 / sigma[1]] * 3)
+    return rw, (J * w[None, :, None]).reshape(6 * n, 12)
+
+
+def _pose_gauss_newton(H, C, X, Y, Dn, sigma, max_iterations):
+    """Weighted Gauss-Newton of the pose loops on the gauge ``_pose_basis``: ``(X, Y, iterations)``.
+
+    Re-linearised at every accepted step; the steps never translate X along ``Dn``, so its
+    translation along them stays as it started, to rounding.
+    """
+    r, J = _pose_jacobian(H, C, X, Y, sigma)
+    cost = float(r @ r)
+    used = 0
+    for used in range(1, max_iterations + 1):
+        basis = _pose_basis(X[:3, :3], Dn)
+        Jq = J @ basis
+        N = Jq.T @ Jq
+        g = Jq.T @ r
+        try:
+            dq = -np.linalg.solve(N, g)
+        except np.linalg.LinAlgError:
+            dq = -np.linalg.lstsq(N, g, rcond=None)[0]
+        if not (-float(g @ dq) > 1e-14 * cost) or not np.max(np.abs(dq)) > 1e-13:
+            break
+        step = 1.0
+        for _ in range(30):
+            Xn, Yn = _pose_step(X, Y, basis @ (step * dq))
+            r_new = _pose_residuals(H, C, Xn, Yn, sigma)[0]
+            new = float(r_new @ r_new)
+            if new <= cost:
+                break
+            step *= 0.5
+        else:
+            break
+        X, Y, cost = Xn, Yn, new
+        r, J = _pose_jacobian(H, C, X, Y, sigma)
+    return X, Y, used
+
+
+def _pose_variance_components(H, C, X, Y, Dn, sigma, fixed):
+    """New levels ``[rotation, translation]``: each block's squares over its redundancy."""
+    r, J = _pose_jacobian(H, C, X, Y, sigma)
+    Jq = J @ _pose_basis(X[:3, :3], Dn)
+    n = len(H)
+    rows = np.arange(6 * n).reshape(n, 6)
+    Ninv = np.linalg.pinv(Jq.T @ Jq)
+    out = []
+    for k, block in enumerate((rows[:, :3].ravel(), rows[:, 3:].ravel())):
+        if fixed[k] is not None:
+            out.append(fixed[k])
+            continue
+        Jb = Jq[block]
+        redundancy = max(3 * n - float(np.trace(Ninv @ (Jb.T @ Jb))), 0.5)
+        # unwhitened squares: the whitened ones times the current level
+        ss = float(np.sum(r[block] ** 2)) * sigma[k] ** 2
+        out.append(max(math.sqrt(ss / redundancy), _NOISE_FLOOR))
+    return out
+
+
+def calibrate_restricted(T_gripper2base, T_target2cam, *, setup: str = "eye_in_hand",
+                         X_prior=None, pairs=None, rotation_noise=None, translation_noise=None,
+                         axis_tol_deg: float = 1.0,
+                         max_iterations: int = 50) -> RestrictedCalibration:
+    """Calibrate a single-axis or translation-only robot from its absolute poses.
+
+    Classifies the motions (:func:`motion_class`), solves the determined components in closed
+    form (:func:`solve_restricted`), then refines X's determined components jointly with the
+    other fixed transform Y by maximum likelihood on the absolute poses, the loops
+    ``H_i X C_i = Y`` (Ulrich & Steger 2016 for SCARA robots; the pose formulation of
+    :mod:`axxb_cv.solvers.maximum_likelihood`).  The poses have independent errors, so the
+    covariance is honest whatever pairs the motions used, where the motion-based
+    :func:`restricted_maximum_likelihood` on all pairs claims several times too small a
+    variance.
+
+    Parameters
+    ----------
+    T_gripper2base : array_like, shape (n, 4, 4)
+        Gripper-to-base poses ``G_i`` (always gripper2base, whatever the setup).
+    T_target2cam : array_like, shape (n, 4, 4)
+        Target-to-camera poses ``C_i``, same length unit.
+    setup : {"eye_in_hand", "eye_to_hand"}, default "eye_in_hand"
+        Eye-in-hand: ``H_i = G_i``, X = cam2gripper, Y = target2base.  Eye-to-hand (camera
+        fixed, target on the gripper): ``H_i = inv(G_i)``, X = cam2base, Y = target2gripper.
+    X_prior : array_like, shape (4, 4), optional
+        Nominal X (a CAD value, a measurement) whose translation fills X's undetermined
+        translation: along the robot's rotation axis (one axis) or all of it (translations
+        only), in X's robot-side frame (gripper eye-in-hand, base eye-to-hand).  Its rotation
+        is not used.  Without it: zero along the axis / zero translation (``convention``).
+    pairs : {"all", "consecutive"} or array_like of int, shape (m, 2), optional
+        The motions ``A = inv(H_j) H_i``, ``B = C_j inv(C_i)`` that classify the recording
+        and give the closed-form start.  Default: all ``i < j`` up to 2048 pairs, else
+        consecutive pairs and a fixed pseudo-random sample.  The fit uses every pose once.
+    rotation_noise, translation_noise : float, optional
+        Standard deviation per component of the camera's pose noise (rad; input length unit);
+        default estimated from the residuals (variance components).
+    axis_tol_deg : float, default 1.0
+        Rotation axes within this RMS spread (deg) count as one axis (:func:`motion_class`);
+        the translation along the axis of a robot whose axes spread less is held at
+        ``convention``, and how weakly the poses determine it is reported in ``weak``.
+    max_iterations : int, default 50
+        Gauss-Newton iterations per noise-estimation round.
+
+    Returns
+    -------
+    RestrictedCalibration
+
+    Raises
+    ------
+    InvalidInputError
+        Malformed poses, ``len(T_gripper2base) != len(T_target2cam)``, a bad ``setup``,
+        ``X_prior`` or noise level, or motions of the general class (their rotation axes
+        spread: :func:`axxb_cv.calibrate_hand_eye` determines all of X).
+    DegenerateMotionError
+        Fewer than 3 poses, or motions that do not determine even the restricted components
+        (:func:`solve_restricted`).
+
+    Notes
+    -----
+    Model: the robot's poses exact; each camera pose measured as ``R_C -> exp(w) R_C``,
+    ``t_C -> t_C + v``, with ``w``, ``v`` independent, isotropic and Gaussian per component
+    (the convention of :mod:`axxb_cv.synthetic`).  The residual of pose ``i`` is the camera-
+    frame error of the predicted pose ``X^-1 H_i^-1 Y`` (:func:`~axxb_cv.solvers.
+    maximum_likelihood.ml_residuals`), about ``-[w, v]``; the estimate minimises
+    ``sum |r_rot|^2 / s_w^2 + |r_t|^2 / s_v^2`` over X's determined components and all of Y.
+
+    Gauge.  With rotations about one axis, ``R_{H_i} a = e`` is the same for every pose, so
+    ``H_i T(s a) X C_i = T(s e) H_i X C_i``: moving X by ``s a`` (robot-side frame) and Y by
+    ``s e`` leaves every loop unchanged, for every ``s`` (the translation equation (3b) of
+    the review, ``(R_A - I) t_X = R_X t_B - t_A``, never sees ``t_X`` along ``a``).  With pure
+    translations ``R_{H_i}`` is constant and every translation of X moves Y likewise.  The fit
+    holds X's translation along these directions at the convention (``t_X = t_X0 + R_X0
+    v_X`` with ``v_X`` across them: exactly, not to first order) and estimates everything
+    else; the covariance is the inverse Fisher information on that subspace, whose X block
+    (rotation, translation across) does not depend on the gauge.
+
+    Weak directions.  An axis that wobbles (0.1 deg), or a gantry that turns a little, breaks
+    the exact invariance: the poses then carry some information on the translation along the
+    axis, ``1 / |(I - P) J z|^2`` in the whitened Jacobian ``J``, ``z`` the direction and
+    ``P`` the projector onto the fitted parameters' columns.  Its standard deviation is
+    reported (``weak``, ``weak_std``) rather than used: at 1 mm camera noise and 0.1 deg of
+    wobble it is of the order of a metre, and a fit that used it would give such answers.
+    """
+    frame = _check_setup(setup)
+    from .validation import as_transform_batch
+
+    G = as_transform_batch(T_gripper2base, "T_gripper2base")
+    C = as_transform_batch(T_target2cam, "T_target2cam")
+    n = len(G)
+    if len(C) != n:
+        raise InvalidInputError(f"T_gripper2base and T_target2cam must hold the same number of "
+                                f"poses, got {n} and {len(C)}")
+    if n < 3:
+        raise DegenerateMotionError(f"{n} poses: at least 3 are needed")
+    fixed = []
+    for name, value in (("rotation_noise", rotation_noise), ("translation_noise", translation_noise)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise InvalidInputError(f"{name} must be a positive number, got {value!r}")
+        fixed.append(None if value is None else float(value))
+    H = G if setup == "eye_in_hand" else geo.se3_inverse(G)
+    index = _classify_pairs(pairs, n)
+    A = geo.se3_inverse(H[index[:, 1]]) @ H[index[:, 0]]
+    B = C[index[:, 1]] @ geo.se3_inverse(C[index[:, 0]])
+    mc = motion_class(A, B, axis_tol_deg=axis_tol_deg)
+    if mc.kind == "general":
+        raise InvalidInputError(
+            f"the robot's rotation axes spread by {mc.axis_spread_deg:.3g} deg (more than "
+            f"{mc.axis_threshold_deg:.3g} deg): the motions determine all of X; use "
+            "axxb_cv.calibrate_hand_eye (calibrate_restricted is for robots that rotate about "
+            "one axis only or only translate)")
+    sol = solve_restricted(A, B, mc, X_prior=X_prior, setup=setup)
+
+    # Normalised lengths (the motions' RMS translation) for the fit.
+    s = _motions(A, B)[4]
+    Hn, Cn = H.copy(), C.copy()
+    Hn[:, :3, 3] /= s
+    Cn[:, :3, 3] /= s
+    X = sol.X.copy()
+    X[:3, 3] /= s
+    Y = _loop_mean(Hn, Cn, X)
+    Dn = (np.asarray(mc.a, dtype=float).reshape(3, 1) if sol.kind == "single_axis" else _I3.copy())
+    fixed_n = [fixed[0], None if fixed[1] is None else fixed[1] / s]
+    from .solvers.maximum_likelihood import ml_residuals
+
+    r0 = ml_residuals(Hn, Cn, X, Y)[0]
+    sigma = [fixed_n[k] if fixed_n[k] is not None else
+             max(float(np.sqrt(np.mean(r0[:, 3 * k:3 * k + 3] ** 2))), _NOISE_FLOOR) for k in range(2)]
+    iterations = 0
+    for _ in range(20):
+        X, Y, used = _pose_gauss_newton(Hn, Cn, X, Y, Dn, sigma, max_iterations)
+        iterations += used
+        if fixed_n[0] is not None and fixed_n[1] is not None:
+            break
+        new = _pose_variance_components(Hn, Cn, X, Y, Dn, sigma, fixed_n)
+        settled = all(abs(a - b) <= 1e-6 * b for a, b in zip(new, sigma))
+        sigma = new
+        if settled:
+            break
+
+    R_X, R_Y = X[:3, :3], Y[:3, :3]
+    r, J = _pose_jacobian(Hn, Cn, X, Y, sigma)
+    basis12 = _pose_basis(R_X, Dn)
+    Jq = J @ basis12
+    try:
+        cov_q = np.linalg.inv(Jq.T @ Jq)
+    except np.linalg.LinAlgError:
+        raise DegenerateMotionError(
+            "the poses do not determine the components the restricted solution takes as "
+            "determined (singular information matrix)") from None
+    d = basis12.shape[1] - 6
+    K = np.array([1.0] * 3 + [s] * (d - 3) + [1.0] * 3 + [s] * 3)
+    cov_q = cov_q * K[:, None] * K
+    cov_q = 0.5 * (cov_q + cov_q.T)
+    basis = basis12[:6, :d]
+    sub_cov = cov_q[:d, :d]
+    null = np.concatenate([np.zeros((Dn.shape[1], 3)), (R_X.T @ Dn).T], axis=1)
+    covariance = _with_infinite(basis @ sub_cov @ basis.T, null)
+    information = basis @ np.linalg.inv(sub_cov) @ basis.T
+    information = 0.5 * (information + information.T)
+    # Y's null directions: the robot-side directions seen from Y's reference frame.
+    E = np.einsum("nij,jk->nik", Hn[:, :3, :3], Dn).mean(axis=0)
+    if E.shape[1] == 1:
+        null_Y = np.concatenate([np.zeros(3), R_Y.T @ (E[:, 0] / np.linalg.norm(E))])[None, :]
+    else:
+        # every translation of Y: the unit twists [0, e_i]
+        null_Y = np.concatenate([np.zeros((3, 3)), _I3], axis=1)
+    PY = null_Y.T @ null_Y
+    SY = (np.eye(6) - PY) @ cov_q[d:, d:] @ (np.eye(6) - PY)
+    SY = 0.5 * (SY + SY.T)
+    covariance_Y = _with_infinite(SY, null_Y)
+
+    weak, weak_dirs, weak_std = _weak_directions(J, Jq, R_X, Dn, s, mc, frame, sol.convention)
+    raw = r.reshape(-1, 6) * np.array([sigma[0]] * 3 + [sigma[1]] * 3)
+    rms = (float(np.sqrt(np.mean(raw[:, :3] ** 2))), float(np.sqrt(np.mean(raw[:, 3:] ** 2))) * s)
+    X_out = geo.make_transform(R_X, X[:3, 3] * s)
+    Y_out = geo.make_transform(R_Y, Y[:3, 3] * s)
+    other = "target2base" if setup == "eye_in_hand" else "target2gripper"
+    other_frame = "base" if setup == "eye_in_hand" else "gripper"
+    convention = (sol.convention + f"; Y ({other}) follows: its translation along the same "
+                  f"direction seen from the {other_frame} frame is the one the poses give with "
+                  "that X")
+    return RestrictedCalibration(
+        X=X_out, Y=Y_out, kind=sol.kind, motion_class=mc, covariance=covariance,
+        information=information, basis=basis, subspace_covariance=sub_cov, null_directions=null,
+        covariance_Y=covariance_Y, finite_covariance_Y=SY, null_directions_Y=null_Y,
+        undetermined=list(sol.undetermined), convention=convention, weak=weak, weak_directions=weak_dirs, weak_std=weak_std,
+        noise=(fixed[0] if fixed[0] is not None else sigma[0],
+               fixed[1] if fixed[1] is not None else sigma[1] * s),
+        residual_rms=rms, n_poses=n, pairs=index, setup=setup, n_iterations=iterations)
+
+
+def _with_infinite(S, null):
+    """``S`` with ``+-inf`` (the sign of the projector's entry) where the projector onto ``null``
+    (k, 6) is non-zero (the representation of :attr:`RestrictedEstimate.covariance`)."""
+    P = null.T @ null
+    return np.where(np.abs(P) > _NULL_TOL, np.copysign(np.inf, P), S)
+
+
+def _weak_directions(J, Jq, R_X, Dn, scale, mc, frame, convention):
+    """``(words, twists (j, 6), std (j,))`` of the null directions the poses see a little.
+
+    ``J`` (6 n, 12) whitened at the solution, ``Jq = J @ basis``; the columns of X's
+    translation along ``Dn`` (3, k) are ``Jz = J[:, 3:6] @ R_X^T Dn``.  Their part that the
+    fitted parameters cannot reproduce, ``M = (I - P) Jz``, is the information the poses carry
+    on those directions with everything else estimated: ``Cov = (M^T M)^-1``.
+    """
+    Jz = J[:, 3:6] @ (R_X.T @ Dn)
+    coef = np.linalg.lstsq(Jq, Jz, rcond=None)[0]
+    M = Jz - Jq @ coef
+    _, sv, Vt = np.linalg.svd(M, full_matrices=False)
+    size = max(float(np.linalg.norm(Jz, 2)), 1e-300)
+    words, twists, stds = [], [], []
+    for k in np.flatnonzero(sv > _WEAK_TOL * size):
+        direction = _canonical_sign(Dn @ Vt[k])
+        std = scale / float(sv[k])
+        coords = ", ".join(f"{round(float(x), 2) + 0.0:.2f}" for x in direction)
+        if mc.kind == "single_axis":
+            what = (f"{_axis_words(direction, frame)} (the rotation axes spread by "
+                    f"{mc.axis_spread_deg:.2g} deg)")
+        else:
+            what = (f"translation of X along ({coords}) in the {frame} frame (the robot turns by "
+                    f"up to {mc.max_rotation_deg:.2g} deg)")
+        level = ("practically undetermined" if std > _PRACTICALLY_UNDETERMINED * scale
+                 else "only weakly determined")
+        words.append(f"{what}: {level} by the poses, standard deviation {std:.3g} (input length "
+                     f"unit, 1 sigma, from the Fisher information with nothing held fixed); so it "
+                     f"is not estimated: {convention}")
+        twists.append(np.concatenate([np.zeros(3), R_X.T @ direction]))
+        stds.append(std)
+    return words, np.array(twists).reshape(-1, 6), np.array(stds)
+
+
+def restricted_cramer_rao_bound(T_gripper2base, X, Y, *, setup: str = "eye_in_hand", axis=None,
+                                rotation_noise: float, translation_noise: float):
+    """Cramer-Rao bound of X's determined components from absolute poses (the reduced problem).
+
+    Parameters
+    ----------
+    T_gripper2base : array_like, shape (n, 4, 4)
+        Gripper-to-base poses (exact), whatever the setup.
+    X, Y : array_like, shape (4, 4)
+        The true X and Y of :class:`RestrictedCalibration` (same frames, same length unit).
+    setup : {"eye_in_hand", "eye_to_hand"}, default "eye_in_hand"
+    axis : array_like, shape (3,), optional
+        The robot's rotation axis in X's robot-side frame (gripper eye-in-hand, base
+        eye-to-hand): a single-axis robot.  None: a translation-only robot.
+    rotation_noise, translation_noise : float
+        Standard deviation per component of the camera's pose noise (rad; length unit).
+
+    Returns
+    -------
+    basis : ndarray, shape (6, d)
+        X's determined subspace at ``X`` (as :attr:`RestrictedCalibration.basis`).
+    bound : ndarray, shape (d, d)
+        The inverse Fisher information of ``basis.T @ xi`` (rad, length unit) with Y and the
+        determined components estimated, the undetermined ones known: the smallest
+        covariance an unbiased estimator of these components can have under the noise model
+        of :func:`calibrate_restricted`.
+    """
+    _check_setup(setup)
+    from .validation import as_transform_batch
+
+    G = as_transform_batch(T_gripper2base, "T_gripper2base")
+    X = np.asarray(X, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    H = G if setup == "eye_in_hand" else geo.se3_inverse(G)
+    C = geo.se3_inverse(X) @ geo.se3_inverse(H) @ Y
+    if axis is None:
+        Dn = _I3.copy()
+    else:
+        a = np.asarray(axis, dtype=float).reshape(3)
+        Dn = (a / np.linalg.norm(a)).reshape(3, 1)
+    _, J = _pose_jacobian(H, C, X, Y, (float(rotation_noise), float(translation_noise)))
+    basis12 = _pose_basis(X[:3, :3], Dn)
+    Jq = J @ basis12
+    cov = np.linalg.inv(Jq.T @ Jq)
+    d = basis12.shape[1] - 6
+    return basis12[:6, :d], 0.5 * (cov[:d, :d] + cov[:d, :d].T)
+
+
+# ----------------------------------------------------------------------------------
+# robot-world: A_i X = Z B_i
+# ----------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class RestrictedRobotWorld:
+    """Robot-world calibration ``A_i X = Z B_i`` of a single-axis or translation-only robot.
+
+    Attributes
+    ----------
+    X : ndarray, shape (4, 4)
+        base2world (the robot base in the target's frame), input length unit.
+    Z : ndarray, shape (4, 4)
+        gripper2cam (the gripper in the camera frame).
+    kind : {"single_axis", "translation_only"}
+    covariance_X, covariance_Z : ndarray, shape (6, 6)
+        Covariances of the right perturbations ``X exp(xi_X)``, ``Z exp(xi_Z)``, ``xi = [omega
+        (rad), v (length unit)]``, in the representation of
+        :attr:`RestrictedCalibration.covariance`: ``+-inf`` on the coordinates touched by
+        the null directions, finite elsewhere.
+    null_directions_X, null_directions_Z : ndarray, shape (k, 6)
+        Their undetermined unit twists ``[0, v]`` (``v`` in the base and the gripper frame).
+        One axis: ``Z exp(s n_Z)`` and ``X exp(s n_X)`` together leave every
+        ``A_i X = Z B_i`` unchanged, for every ``s``.
+    undetermined : list of str
+        What the poses cannot determine, in plain language.
+    convention : str
+        How it was filled (from ``Z_prior`` or zero).
+    weak : list of str
+        As :attr:`RestrictedCalibration.weak` (about ``inv(Z)``, the camera in the gripper frame).
+    weak_std : ndarray, shape (j,)
+        Their standard deviations (input length unit).
+    hand_eye : RestrictedCalibration
+        The same calibration as the eye-in-hand loop ``G_i inv(Z) A_i = inv(X)``
+        (``G_i = inv(B_i)``): its X is ``inv(Z)``, its Y is ``inv(X)``.
+    """
+
+    X: np.ndarray
+    Z: np.ndarray
+    kind: str
+    covariance_X: np.ndarray
+    covariance_Z: np.ndarray
+    null_directions_X: np.ndarray
+    null_directions_Z: np.ndarray
+    undetermined: list
+    convention: str
+    weak: list
+    weak_std: np.ndarray
+    hand_eye: RestrictedCalibration
+
+
+def _inverse_covariance(T, S, null):
+    """Covariance and null directions of ``inv(T)``'s right twist from ``T``'s.
+
+    ``inv(T exp(xi)) = inv(T) exp(-Ad(T) xi)``: the finite part maps as ``Ad S Ad^T`` (then
+    restricted to the complement of the new null directions, where its quadratic form is
+    the old one's), and a pure translation ``[0, v]`` to the pure translation ``[0, -R v]``,
+    listed as ``[0, R v]`` (a direction; the same sign for every transform keeps pairs of
+    directions that move together paired).
+    """
+    Ad = geo.se3_adjoint(T)
+    S_inv = Ad @ S @ Ad.T
+    null_inv = np.concatenate([np.zeros((len(null), 3)), null[:, 3:] @ T[:3, :3].T], axis=1)
+    P = null_inv.T @ null_inv
+    Q = np.eye(6) - P
+    return _with_infinite(0.5 * (Q @ (S_inv + S_inv.T) @ Q), null_inv), null_inv
+
+
+def calibrate_restricted_robot_world(T_world2cam, T_base2gripper, *, Z_prior=None, pairs=None,
+                                     rotation_noise=None, translation_noise=None,
+                                     axis_tol_deg: float = 1.0) -> RestrictedRobotWorld:
+    """Robot-world calibration ``A_i X = Z B_i`` of a robot that turns about one axis or only translates.
+
+    ``A_i X = Z B_i`` is the eye-in-hand loop ``G_i inv(Z) A_i = inv(X)`` with ``G_i =
+    inv(B_i)`` (gripper2base), ``inv(Z)`` = cam2gripper and ``inv(X)`` = world2base (target2base),
+    so :func:`calibrate_restricted` solves it, with the same noise model (on the camera's
+    ``A_i``) and the same optimality.  For a single-axis robot (axis ``a`` in the gripper
+    frame, ``e`` in the base frame) the camera's offset from the gripper along ``a`` and the
+    base's offset from the world along ``e`` are undetermined together; for pure translations
+    both translations are.
+
+    Parameters
+    ----------
+    T_world2cam : array_like, shape (n, 4, 4)
+        ``A_i``: the target (world) in the camera frame.
+    T_base2gripper : array_like, shape (n, 4, 4)
+        ``B_i``: the robot base in the gripper frame, same length unit.
+    Z_prior : array_like, shape (4, 4), optional
+        Nominal gripper2cam; ``inv(Z_prior)``'s translation (the camera in the gripper frame)
+        fills the undetermined part, as ``X_prior`` of :func:`calibrate_restricted`.
+    pairs, rotation_noise, translation_noise, axis_tol_deg
+        As :func:`calibrate_restricted`.
+
+    Returns
+    -------
+    RestrictedRobotWorld
+    """
+    from .validation import as_transform_batch
+
+    A = as_transform_batch(T_world2cam, "T_world2cam")
+    Bp = as_transform_batch(T_base2gripper, "T_base2gripper")
+    prior = None
+    if Z_prior is not None:
+        Zp = np.asarray(Z_prior, dtype=float)
+        if Zp.shape != (4, 4) or not np.all(np.isfinite(Zp)):
+            raise InvalidInputError(f"Z_prior must be a finite (4, 4) transform, got shape {Zp.shape}")
+        prior = geo.se3_inverse(Zp)
+    he = calibrate_restricted(geo.se3_inverse(Bp), A, setup="eye_in_hand", X_prior=prior,
+                              pairs=pairs, rotation_noise=rotation_noise,
+                              translation_noise=translation_noise, axis_tol_deg=axis_tol_deg)
+    cov_Z, null_Z = _inverse_covariance(he.X, he.basis @ he.subspace_covariance @ he.basis.T,
+                                        he.null_directions)
+    cov_X, null_X = _inverse_covariance(he.Y, he.finite_covariance_Y, he.null_directions_Y)
+    if he.kind == "single_axis":
+        words = _axis_words(he.motion_class.a, "gripper")
+        undetermined = [f"Z (gripper2cam): the camera's offset from the gripper, {words}",
+                        "X (base2world): the base's offset from the world along the robot's "
+                        "rotation axis, the same amount (they move together)"]
+    else:
+        undetermined = ["Z (gripper2cam): the camera's offset from the gripper (the robot only "
+                        "translates)",
+                        "X (base2world): the base's offset from the world, the same amount"]
+    convention = ("for inv(Z) (cam2gripper, the camera in the gripper frame): "
+                  + he.convention.split("; Y (")[0].replace("X_prior", "Z_prior")
+                  .replace("t_X", "t_inv(Z)") + "; X (base2world) follows")
+    return RestrictedRobotWorld(
+        X=geo.se3_inverse(he.Y), Z=geo.se3_inverse(he.X), kind=he.kind, covariance_X=cov_X,
+        covariance_Z=cov_Z, null_directions_X=null_X, null_directions_Z=null_Z,
+        undetermined=undetermined, convention=convention,
+        weak=[w.replace("X_prior", "Z_prior") for w in he.weak], weak_std=he.weak_std,
+        hand_eye=he)
+

@@ -20,6 +20,11 @@ reports, before any solver runs,
   a rigid map of two or more distinct points is determined; pure translations across ``n``
   do the same (Andreff et al., the review's section 3.5).  For rotations about one line (a
   spindle) ``phi`` is free too;
+* the motion class of :func:`axxb_cv.restricted_motions.motion_class`: general, one rotation
+  axis (a SCARA, palletising or pick-and-place robot; Ulrich & Steger 2016) or translations
+  only (a Cartesian gantry), with, for the two restricted classes, what is left undetermined
+  whatever the solver and the call that calibrates the rest
+  (``calibrate_hand_eye(..., X_prior=...)``);
 * suspected outliers, small rotations and unit mix-ups, as plain-language warnings with advice.
 
 The thresholds are those of :mod:`axxb_cv.diagnostics`, so that :func:`diagnose` and the
@@ -35,7 +40,8 @@ from numpy.typing import ArrayLike
 from axxb_cv.validation import as_pairs, as_transform_batch
 from axxb_cv.diagnostics import (OUTLIER_MADS, OUTLIER_MIN_DEG, PARALLEL_AXES_DEG, SMALL_ROTATION_DEG,
                                  UNIT_RATIO, axis_spread, format_axis)
-from axxb_cv.errors import InvalidInputError
+from axxb_cv.errors import HandEyeError, InvalidInputError
+from axxb_cv.restricted_motions import motion_class as _motion_class
 
 from axxb_cv.invariants import gaps_of, screw_parts
 from .ransac import outlier_poses as _pose_verdict
@@ -150,6 +156,15 @@ class MotionDiagnosis:
     advice : list of str
         The actions alone (e.g. ``"add motions about an axis at least 30 deg from
         (0.00, 0.00, 1.00) (gripper frame)"``).
+    motion_class : {"general", "single_axis", "translation_only"} or None
+        The class of :func:`axxb_cv.restricted_motions.motion_class`, whose thresholds follow
+        the noise in the data: ``"single_axis"`` when every rotating motion turns about one
+        axis, ``"translation_only"`` when none rotates beyond the noise; None when the
+        motions could not be classified (rotation blocks too far from orthonormal).  For the
+        two restricted classes a warning names the class and points to
+        ``calibrate_hand_eye(..., X_prior=nominal_X)``.
+    motion_class_axis : ndarray, shape (3,), or None
+        ``"single_axis"``: the robot's rotation axis (gripper frame, the motions' robot side).
     """
 
     n_motions: int
@@ -179,6 +194,8 @@ class MotionDiagnosis:
     pairs: np.ndarray | None = None
     warnings: list = field(default_factory=list)
     advice: list = field(default_factory=list)
+    motion_class: str | None = None
+    motion_class_axis: np.ndarray | None = None
 
     @property
     def outliers(self) -> np.ndarray:
@@ -211,6 +228,8 @@ class MotionDiagnosis:
                          + ("; planar motion" if self.planar else ""))
         lines.append("  undetermined: " + ("; ".join(self.undetermined) if self.undetermined
                                             else "nothing (rotation and translation of X determined)"))
+        if self.motion_class is not None:
+            lines.append(f"  motion class: {_CLASS_WORDS[self.motion_class]}")
         k = int(self.outlier_mask.sum())
         if k:
             shown = ", ".join(str(int(i)) for i in self.outliers[:10]) + (", ..." if k > 10 else "")
@@ -321,6 +340,7 @@ def diagnose(A: ArrayLike, B: ArrayLike, *, pairs: ArrayLike | None = None) -> M
     use_pitch = reliable & (not unit_hint)
     outlier_mask, outlier_poses = _outliers(angle_gap, pitch_gap, use_pitch, scale, pair_index,
                                             notes, advice)
+    kind, kind_axis = _restricted_class(A, B, notes, advice)
     return MotionDiagnosis(
         n_motions=m, angle_A_deg=angA, angle_B_deg=angB, translation_A=transA,
         translation_B=transB, pitch_A=dA, pitch_B=dB, angle_gap_deg=angle_gap,
@@ -330,7 +350,54 @@ def diagnose(A: ArrayLike, B: ArrayLike, *, pairs: ArrayLike | None = None) -> M
         max_axis_angle_deg=max_ang, undetermined=undetermined, planar=planar,
         line_spread=line_spread, small_rotation_mask=small,
         outlier_mask=outlier_mask, outlier_poses=outlier_poses, pairs=pair_index,
-        warnings=notes, advice=advice)
+        warnings=notes, advice=advice, motion_class=kind, motion_class_axis=kind_axis)
+
+
+_CLASS_WORDS = {
+    "general": "general (the rotation axes spread: the motions can determine all of X)",
+    "single_axis": "one rotation axis (a SCARA, palletising or pick-and-place robot)",
+    "translation_only": "translations only (a Cartesian gantry)",
+}
+
+
+def _restricted_class(A, B, notes, advice):
+    """``(kind, axis)`` of the motions, with a warning and advice for the restricted classes.
+
+    A robot that can turn its tool about one axis only cannot follow the advice to rotate about
+    another: what is undetermined then stays so whatever the solver (the translation of X along
+    the axis; all of it without rotation), and the rest is calibrated by
+    ``calibrate_hand_eye(..., X_prior=nominal_X)`` (:func:`axxb_cv.restricted_motions.
+    calibrate_restricted`), which takes the undetermined part from the nominal X.
+    """
+    try:
+        mc = _motion_class(A, B)
+    except HandEyeError:
+        return None, None
+    if mc.kind == "single_axis":
+        where = f"{format_axis(mc.a)} (gripper frame)"
+        notes.append(
+            f"motion class: one rotation axis - every rotating motion turns about {where} "
+            f"(axes spread {mc.axis_spread_deg:.2g} deg): a SCARA, palletising or pick-and-place "
+            "robot, or one joint moved.  X's rotation and its translation across the axis are "
+            "determined, its translation along the axis is not, whatever the solver.  If the robot "
+            "cannot rotate about another axis, calibrate with calibrate_hand_eye(..., "
+            "X_prior=nominal_X): it solves the rest and takes the translation along the axis from "
+            "the nominal X (e.g. its CAD value)")
+        advice.append("if the robot cannot rotate about another axis: calibrate_hand_eye(..., "
+                      "X_prior=nominal_X) (the translation along the axis from the nominal X)")
+        return mc.kind, np.asarray(mc.a, dtype=float)
+    if mc.kind == "translation_only":
+        notes.append(
+            f"motion class: translations only - no motion rotates beyond "
+            f"{mc.rotation_threshold_deg:.2g} deg: a Cartesian gantry.  X's rotation is determined "
+            "(by translations along two directions or more), its translation is not, whatever the "
+            "solver.  If the robot cannot rotate, calibrate with calibrate_hand_eye(..., "
+            "X_prior=nominal_X): it solves the rotation and takes the translation from the nominal "
+            "X (e.g. its CAD value)")
+        advice.append("if the robot cannot rotate: calibrate_hand_eye(..., X_prior=nominal_X) (the "
+                      "translation of X from the nominal X)")
+        return mc.kind, None
+    return mc.kind, None
 
 
 def _check_pairs(pairs, m: int):

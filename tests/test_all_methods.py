@@ -60,12 +60,21 @@ def test_noise_free_recovery_from_motions(method):
 @pytest.mark.parametrize("method", ALL)
 @pytest.mark.parametrize("make", [parallel_axis_scene, pure_translation_scene],
                          ids=["parallel_axes", "pure_translations"])
-def test_degenerate_recordings_raise(method, make):
+def test_degenerate_recordings_raise_from_motions_and_are_solved_in_part_from_poses(method, make):
     scene = make(8, random_state=3)
+    G, C = scene.T_gripper2base, scene.T_target2cam
+    if method != "maximum_likelihood":
+        # From motions alone the solvers refuse: X is not determined.
+        i, j = (np.arange(7), np.arange(1, 8)) if method == "batch" else np.triu_indices(8, 1)
+        with pytest.raises(axxb_cv.DegenerateMotionError):
+            axxb_cv.solve_axxb(geo.se3_inverse(G[j]) @ G[i], C[j] @ geo.se3_inverse(C[i]),
+                               method=method)
+    # From the poses, what the motions determine is solved, the rest named and stated.
     pairs = "consecutive" if method == "batch" else "all"
-    with pytest.raises(axxb_cv.DegenerateMotionError):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method,
-                                   pairs=pairs)
+    with pytest.warns(axxb_cv.HandEyeWarning, match="not determined"):
+        result = axxb_cv.calibrate_hand_eye(G, C, method=method, pairs=pairs)
+    assert result.undetermined
+    np.testing.assert_allclose(result.R, scene.X_true[:3, :3], atol=1e-9)
 
 
 @pytest.mark.parametrize("method", [m for m in ALL if m != "maximum_likelihood"])

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import cv2
+import warnings
+
 import numpy as np
 import pytest
 
@@ -146,12 +148,24 @@ def test_method_names_as_strings(name):
 
 @pytest.mark.parametrize("setup", ["eye_in_hand", "eye_to_hand"])
 @pytest.mark.parametrize("method", FIVE)
-def test_parallel_axes_raise(method, setup):
+def test_parallel_axes_raise_in_the_drop_in_and_are_solved_in_part_by_calibrate_hand_eye(method, setup):
     scene = parallel_axis_scene(8, setup=setup, random_state=1)
     with pytest.raises(axxb_cv.DegenerateMotionError, match="parallel"):
         axxb_cv.calibrateHandEye(*scene.cv2_args(), method=method)
-    with pytest.raises(axxb_cv.DegenerateMotionError, match="parallel"):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method, setup=setup)
+    # A robot that rotates about one axis determines X's rotation and its translation across
+    # the axis; the translation along it is named, and taken as zero with a warning.
+    with pytest.warns(axxb_cv.HandEyeWarning, match="not determined"):
+        result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
+                                            method=method, setup=setup)
+    frame = "gripper" if setup == "eye_in_hand" else "base"
+    assert len(result.undetermined) == 1 and f"in the {frame} frame" in result.undetermined[0]
+    np.testing.assert_allclose(result.R, scene.X_true[:3, :3], atol=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # a nominal X leaves nothing to warn about
+        result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
+                                            method="maximum_likelihood", setup=setup,
+                                            X_prior=scene.X_true)
+    np.testing.assert_allclose(result.X, scene.X_true, atol=1e-9)
 
 
 @pytest.mark.parametrize("method", FIVE)

@@ -158,6 +158,44 @@ def test_pure_translations():
     assert d.axis_spread_deg == 0.0 and d.axis_condition == np.inf
 
 
+@pytest.mark.parametrize("noise", [0.0, 1e-3], ids=["exact", "1mrad-1mm"])
+def test_one_rotation_axis_is_named_and_points_to_the_prior(noise):
+    # A SCARA: turns about z, translates in a box; it cannot follow the advice to rotate
+    # about another axis, so the diagnosis names its class and the call that calibrates it.
+    R, rng = _about_z(12)
+    G, C = _rig(R, rng.uniform(-0.3, 0.3, (12, 3)))
+    C = C.copy()
+    C[:, :3, :3] = geo.so3_exp(noise * rng.normal(size=(12, 3))) @ C[:, :3, :3]
+    C[:, :3, 3] += noise * rng.normal(size=(12, 3))
+    d = diagnose(*_motions(G, C)[:2])
+    assert d.motion_class == "single_axis"
+    np.testing.assert_allclose(d.motion_class_axis, [0.0, 0.0, 1.0], atol=1e-3)
+    note = [w for w in d.warnings if w.startswith("motion class: one rotation axis")]
+    assert len(note) == 1
+    assert "(0.00, 0.00, 1.00) (gripper frame)" in note[0] and "SCARA" in note[0]
+    assert "translation along the axis is not" in note[0]
+    assert "calibrate_hand_eye(..., X_prior=nominal_X)" in note[0]
+    assert any("X_prior=nominal_X" in a for a in d.advice)
+    assert "motion class: one rotation axis" in str(d)
+
+
+def test_translations_only_are_named_and_point_to_the_prior():
+    d = diagnose(*_scene_motions(pure_translation_scene(10, random_state=2))[:2])
+    assert d.motion_class == "translation_only" and d.motion_class_axis is None
+    note = [w for w in d.warnings if w.startswith("motion class: translations only")]
+    assert len(note) == 1 and "gantry" in note[0]
+    assert "X's rotation is determined" in note[0] and "calibrate_hand_eye(..., X_prior=" in note[0]
+    assert "motion class: translations only" in str(d)
+
+
+def test_general_motions_have_the_general_class_and_no_class_warning():
+    d = diagnose(*_scene_motions(random_scene(12, rotation_noise=1e-3, translation_noise=1e-3,
+                                              random_state=5))[:2])
+    assert d.motion_class == "general" and d.motion_class_axis is None
+    assert not any(w.startswith("motion class") for w in d.warnings)
+    assert "motion class: general" in str(d)
+
+
 def test_small_rotations():
     d = diagnose(*_scene_motions(random_scene(10, max_angle_deg=3.0, random_state=8))[:2])
     assert d.small_rotation_mask.all() and d.angle_A_deg.max() < 6.5

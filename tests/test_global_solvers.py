@@ -305,8 +305,11 @@ def test_polynomial_certificate_near_parallel_axes(noise):
 @pytest.mark.parametrize("method", METHODS)
 def test_degenerate_scenes_raise_through_every_entry_point(method, scene_factory):
     scene = scene_factory(10, random_state=0)
-    with pytest.raises(axxb_cv.DegenerateMotionError):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method)
+    # From absolute poses, calibrate_hand_eye solves what such motions determine and names
+    # the rest (tests/test_restricted_api.py); the motion-based entries refuse.
+    with pytest.warns(axxb_cv.HandEyeWarning, match="not determined"):
+        result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method)
+    assert result.undetermined
     with pytest.raises(axxb_cv.DegenerateMotionError):
         axxb_cv.calibrateHandEye(*scene.cv2_args(), method=CONSTANTS[method])
     A, B, _ = _normalised_motions(scene)

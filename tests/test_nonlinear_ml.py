@@ -200,11 +200,15 @@ def test_invalid_options_raise():
 @pytest.mark.parametrize("method", ["nonlinear", "maximum_likelihood"])
 @pytest.mark.parametrize("make", [parallel_axis_scene, pure_translation_scene])
 @pytest.mark.parametrize("setup", SETUPS)
-def test_degenerate_data_raises(method, make, setup):
+def test_degenerate_data_is_solved_for_what_it_determines(method, make, setup):
+    # The solver refuses (test_nonlinear_solver_itself_refuses_degenerate_motions);
+    # calibrate_hand_eye then solves what the motions determine and names the rest.
     scene = make(10, setup=setup, random_state=1)
-    with pytest.raises(axxb_cv.DegenerateMotionError, match="parallel|pure translation"):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method,
-                                   setup=setup)
+    with pytest.warns(axxb_cv.HandEyeWarning, match="not determined"):
+        result = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam,
+                                            method=method, setup=setup)
+    assert result.undetermined
+    np.testing.assert_allclose(result.R, scene.X_true[:3, :3], atol=1e-9)
 
 
 @pytest.mark.parametrize("make", [parallel_axis_scene, pure_translation_scene])

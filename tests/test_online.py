@@ -316,8 +316,6 @@ def test_degenerate_motions_raise(make):
     A, B = relative_motions(scene)
     with pytest.raises(DegenerateMotionError):
         axxb_cv.solve_axxb(A, B, method="gradient")
-    with pytest.raises(DegenerateMotionError):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method="gradient")
     for method in ("gradient", "kalman"):
         est = OnlineHandEye(method).update(A, B)
         with pytest.raises(DegenerateMotionError, match="parallel|pure translations"):
@@ -383,5 +381,5 @@ def test_the_estimator_contract():
     np.testing.assert_allclose(twin.update(A, B).X_, est.X_, atol=1e-12)
     est.set_params(method="gradient")
     assert est.method == "gradient"
-    with pytest.raises(InvalidInputError, match="unknown parameter"):
+    with pytest.raises(ValueError, match="Invalid parameter 'stepsize'"):   # scikit-learn's
         est.set_params(stepsize=1.0)

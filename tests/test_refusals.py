@@ -167,8 +167,9 @@ def test_daniilidis_refuses_motions_no_x_fits(monkeypatch, seed):
 
 def test_daniilidis_refuses_parallel_rotation_axes():
     scene = parallel_axis_scene(10, rotation_noise=1e-3, translation_noise=1e-3, random_state=0)
+    # The solver itself refuses (calibrate_hand_eye then solves what such motions determine).
     with pytest.raises(DegenerateMotionError):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method="daniilidis")
+        axxb_cv.calibrateHandEye(*scene.cv2_args(), method="daniilidis")
 
 
 # ------------------------------------------------------------------ Andreff
@@ -262,5 +263,6 @@ def test_andreff_on_wrist_rotations_is_unit_invariant():
 
 def test_andreff_still_refuses_parallel_rotation_axes():
     scene = parallel_axis_scene(10, rotation_noise=1e-3, translation_noise=1e-3, random_state=0)
+    # The solver itself refuses (calibrate_hand_eye then solves what such motions determine).
     with pytest.raises(DegenerateMotionError):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method="andreff")
+        axxb_cv.calibrateHandEye(*scene.cv2_args(), method="andreff")

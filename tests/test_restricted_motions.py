@@ -431,3 +431,287 @@ def test_errors_are_consistent_with_the_covariance(robot, dim, setup):
         d2.append(p @ np.linalg.solve(est.subspace_covariance, p))
     ratio = np.mean(d2) / dim
     assert 0.85 < ratio < 1.25, ratio
+
+
+# ------------------------------------------------------------------ from the absolute poses
+from axxb_cv.restricted_motions import (RestrictedCalibration, calibrate_restricted,  # noqa: E402
+                                        restricted_cramer_rao_bound)
+
+ROBOTS = {"scara": scara_poses, "gantry": gantry_poses}
+
+
+def pose_scene(seed, robot="scara", setup="eye_in_hand", n=15, noise=(0.0, 0.0), **kw):
+    """``(X, Y, G, C)``: true X and Y, gripper2base poses and (noisy) target2cam poses."""
+    rng = np.random.default_rng(seed)
+    G = ROBOTS[robot](rng, n, **kw)
+    X, H, C = recording(rng, G, setup, *noise)
+    rng = np.random.default_rng(seed)
+    G0 = ROBOTS[robot](rng, n, **kw)
+    _, H0, C0 = recording(rng, G0, setup)
+    Y = H0[0] @ X @ C0[0]
+    return X, Y, G, C
+
+
+def twist_error(X_true, X_est):
+    return geo.se3_log(geo.se3_inverse(X_true) @ X_est)
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+@pytest.mark.parametrize("robot", ["scara", "gantry"])
+@pytest.mark.parametrize("with_prior", [False, True])
+@pytest.mark.parametrize("seed", [61, 62])
+def test_calibration_from_poses_is_exact_on_noise_free_data(setup, robot, with_prior, seed):
+    X, Y, G, C = pose_scene(seed, robot, setup)
+    rng = np.random.default_rng(seed + 100)
+    prior = geo.make_transform(Rotation.random(random_state=rng).as_matrix(), rng.uniform(-1, 1, 3))
+    res = calibrate_restricted(G, C, setup=setup, X_prior=prior if with_prior else None)
+    assert isinstance(res, RestrictedCalibration)
+    assert res.kind == ("single_axis" if robot == "scara" else "translation_only")
+    assert res.n_poses == len(G) and res.setup == setup
+    assert rotation_error_rad(res.X[:3, :3], X[:3, :3]) < 1e-9
+    d = res.X[:3, 3] - X[:3, 3]
+    if robot == "scara":
+        a = res.motion_class.a
+        np.testing.assert_allclose(a, Z, atol=1e-12)
+        assert np.linalg.norm(d - a * (a @ d)) < 1e-9                 # across the axis: exact
+        assert abs(a @ res.X[:3, 3] - (a @ prior[:3, 3] if with_prior else 0.0)) < 1e-12
+    else:
+        np.testing.assert_allclose(res.X[:3, 3], prior[:3, 3] if with_prior else 0.0, atol=1e-12)
+    # Y closes every loop H_i X C_i = Y with the completed X; one axis: moving X and Y along
+    # their paired null directions keeps every loop closed.
+    H = G if setup == "eye_in_hand" else geo.se3_inverse(G)
+    assert np.abs(H @ res.X @ C - res.Y).max() < 1e-9
+    if robot == "scara":
+        for s in (-0.4, 0.3):
+            Xm = res.X @ geo.se3_exp(s * res.null_directions[0])
+            Ym = res.Y @ geo.se3_exp(s * res.null_directions_Y[0])
+            assert np.abs(H @ Xm @ C - Ym).max() < 1e-9
+    assert rotation_error_rad(res.Y[:3, :3], Y[:3, :3]) < 1e-9
+    assert res.weak == [] and res.weak_std.shape == (0,)
+    assert ("X_prior" in res.convention) == with_prior
+    assert max(res.residual_rms) < 1e-9
+
+
+@pytest.mark.parametrize("setup, frame, other", [("eye_in_hand", "gripper", "target2base"),
+                                                 ("eye_to_hand", "base", "target2gripper")])
+def test_calibration_names_what_is_undetermined_and_the_convention(setup, frame, other):
+    _, _, G, C = pose_scene(63, "scara", setup, noise=(1e-3, 1e-3))
+    res = calibrate_restricted(G, C, setup=setup)
+    assert res.undetermined == [f"translation along the {frame}'s z axis (the robot's rotation "
+                                f"axis), (0.00, 0.00, 1.00) in the {frame} frame"]
+    assert "zero translation along the rotation axis" in res.convention
+    assert f"Y ({other}) follows" in res.convention
+    _, _, G, C = pose_scene(63, "gantry", setup, noise=(1e-3, 1e-3))
+    res = calibrate_restricted(G, C, setup=setup)
+    assert res.undetermined == ["translation of X (the robot only translates)"]
+    assert "t_X = 0" in res.convention
+
+
+@pytest.mark.parametrize("robot, dim", [("scara", 5), ("gantry", 3)])
+@pytest.mark.parametrize("setup", SETUPS)
+def test_calibration_covariance_is_infinite_exactly_along_the_null_directions(robot, dim, setup):
+    _, _, G, C = pose_scene(64, robot, setup, n=20, noise=(1e-3, 1e-3))
+    res = calibrate_restricted(G, C, setup=setup)
+    k = 6 - dim
+    assert res.null_directions.shape == (k, 6) and res.null_directions_Y.shape == (k, 6)
+    assert res.basis.shape == (6, dim) and res.subspace_covariance.shape == (dim, dim)
+    np.testing.assert_allclose(res.null_directions @ res.basis, 0.0, atol=1e-12)
+    for n in res.null_directions:
+        assert res.variance(n) == math.inf and res.std(n) == math.inf
+        assert np.abs(res.information @ n).max() < 1e-9 * np.abs(res.information).max()
+    for cov, null in ((res.covariance, res.null_directions), (res.covariance_Y, res.null_directions_Y)):
+        touched = np.abs(null).max(axis=0) > 1e-9
+        assert np.all(np.isposinf(np.diag(cov)[touched]))
+        assert np.all(np.isfinite(np.diag(cov)[~touched]))
+        assert np.all(np.isfinite(cov[:3, :3]))
+    assert np.linalg.eigvalsh(res.subspace_covariance).min() > 0
+    for j in range(dim):
+        assert res.variance(res.basis[:, j]) == pytest.approx(res.subspace_covariance[j, j])
+    # Rotation standard deviations at the noise level: 1 mrad per pose over 20 poses.
+    assert 1e-4 < math.sqrt(res.subspace_covariance[0, 0]) < 2e-3
+
+
+def test_calibration_uses_the_poses_not_the_pairs():
+    # The pairs only classify and start; the fit is on the poses, so any pairs give its minimum.
+    _, _, G, C = pose_scene(65, "scara", n=15, noise=(1e-3, 1e-3))
+    full = calibrate_restricted(G, C)
+    chain = calibrate_restricted(G, C, pairs="consecutive")
+    assert np.abs(full.X - chain.X).max() < 1e-8
+    np.testing.assert_allclose(chain.subspace_covariance, full.subspace_covariance, rtol=1e-6)
+    assert len(chain.pairs) == 14 and len(full.pairs) == 105
+
+
+def test_calibration_covariance_follows_units_and_given_noise():
+    _, _, G, C = pose_scene(66, "scara", n=15, noise=(1e-3, 1e-3))
+    m = calibrate_restricted(G, C, rotation_noise=1e-3, translation_noise=1e-3)
+    assert m.noise == (1e-3, 1e-3)
+    G_mm, C_mm = G.copy(), C.copy()
+    G_mm[:, :3, 3] *= 1000.0
+    C_mm[:, :3, 3] *= 1000.0
+    mm = calibrate_restricted(G_mm, C_mm, rotation_noise=1e-3, translation_noise=1.0)
+    unit = np.array([1.0] * 3 + [1000.0] * 2)
+    np.testing.assert_allclose(mm.subspace_covariance, m.subspace_covariance * np.outer(unit, unit),
+                               rtol=1e-6)
+    np.testing.assert_allclose(mm.X[:3, 3], 1000.0 * m.X[:3, 3], rtol=1e-8, atol=1e-8)
+    est = calibrate_restricted(G, C)                    # levels estimated: near the truth
+    assert 0.6e-3 < est.noise[0] < 1.5e-3 and 0.6e-3 < est.noise[1] < 1.5e-3
+
+
+@pytest.mark.parametrize("robot", ["scara", "gantry"])
+@pytest.mark.parametrize("setup", SETUPS)
+def test_cramer_rao_bound_is_the_information_of_the_fit(robot, setup):
+    # On exact data with the true levels given, the fit ends at the truth, where its
+    # covariance is the bound.
+    X, Y, G, C = pose_scene(67, robot, setup, n=12)
+    res = calibrate_restricted(G, C, setup=setup, X_prior=X, rotation_noise=1e-3,
+                               translation_noise=1e-3)
+    basis, bound = restricted_cramer_rao_bound(G, X, Y, setup=setup,
+                                               axis=Z if robot == "scara" else None,
+                                               rotation_noise=1e-3, translation_noise=1e-3)
+    np.testing.assert_allclose(basis, res.basis, atol=1e-9)
+    np.testing.assert_allclose(bound, res.subspace_covariance, rtol=1e-6, atol=1e-18)
+
+
+def test_calibration_refuses_general_motions_and_bad_input():
+    rng = np.random.default_rng(68)
+    G = general_poses(rng, 10)
+    _, _, C = recording(rng, G)
+    with pytest.raises(InvalidInputError, match="calibrate_hand_eye"):
+        calibrate_restricted(G, C)
+    with pytest.raises(InvalidInputError, match="same number"):
+        calibrate_restricted(G, C[:-1])
+    with pytest.raises(DegenerateMotionError, match="at least 3"):
+        calibrate_restricted(G[:2], C[:2])
+    with pytest.raises(InvalidInputError, match="setup"):
+        calibrate_restricted(G, C, setup="eye_on_hand")
+    with pytest.raises(InvalidInputError, match="rotation_noise"):
+        calibrate_restricted(G, C, rotation_noise=-1.0)
+
+
+@pytest.mark.parametrize("setup", SETUPS)
+def test_a_wobbling_axis_is_reported_weak_with_its_standard_deviation(setup):
+    # A SCARA axis that wobbles by 0.1 deg: classed single-axis, so the translation along the
+    # axis is held at the prior (no wild answer), and the result says how weakly the poses
+    # determine it: at 1 mm camera noise over 20 poses, a standard deviation of a decimetre
+    # or so (a general fit's answer along the axis is off by that much).
+    for seed in range(70, 75):
+        X, _, G, C = pose_scene(seed, "scara", setup, n=20, noise=(1e-3, 1e-3), wobble_deg=0.1)
+        res = calibrate_restricted(G, C, setup=setup, X_prior=X)
+        assert res.kind == "single_axis"
+        a = res.motion_class.a
+        d = res.X[:3, 3] - X[:3, 3]
+        assert abs(a @ d) < 1e-12
+        assert np.linalg.norm(d) < 5e-3
+        assert rotation_error_rad(res.X[:3, :3], X[:3, :3]) < 5e-3
+        assert len(res.weak) == 1 and res.weak_std.shape == (1,)
+        assert 0.02 < res.weak_std[0] < 2.0
+        assert "only weakly determined" in res.weak[0] and "standard deviation" in res.weak[0]
+        assert "rotation axis" in res.weak[0] and "X_prior" in res.weak[0]
+        np.testing.assert_allclose(np.abs(res.weak_directions[0]), np.abs(res.null_directions[0]),
+                                   atol=1e-9)
+        # The exact robot (no wobble) has none.
+    X, _, G, C = pose_scene(70, "scara", setup, n=20, noise=(1e-3, 1e-3))
+    assert calibrate_restricted(G, C, setup=setup).weak == []
+
+
+# Seeds 20000-20199 were not used while writing calibrate_restricted (developed on seeds 0-199
+# and 200-259).  For an efficient estimator the errors p of the d determined components have
+# E[p^T CRB^-1 p] = d, whatever the geometry of each recording; the standard error of the mean
+# over 200 recordings is sqrt(2 d / 200): 4.5 % of d for d = 5, 5.8 % for d = 3.  Measured on
+# the development seeds (20 poses, levels estimated): 0.97-1.10.  The band [0.85, 1.2] leaves
+# about 3 standard errors on either side of 1; the motion-based refinement on all pairs of
+# the same poses reaches 1.2-1.3 for a gantry, and its own covariance claims several times too
+# little.  The fit's own covariance is tested the same way.
+@pytest.mark.slow
+@pytest.mark.parametrize("setup", SETUPS)
+@pytest.mark.parametrize("robot, dim", [("scara", 5), ("gantry", 3)])
+def test_calibration_from_poses_reaches_the_cramer_rao_bound(robot, dim, setup):
+    to_bound, to_own = [], []
+    for seed in range(20000, 20200):
+        X, Y, G, C = pose_scene(seed, robot, setup, n=20, noise=(1e-3, 1e-3))
+        res = calibrate_restricted(G, C, setup=setup, X_prior=X)
+        basis, bound = restricted_cramer_rao_bound(G, X, Y, setup=setup,
+                                                   axis=Z if robot == "scara" else None,
+                                                   rotation_noise=1e-3, translation_noise=1e-3)
+        p = basis.T @ twist_error(X, res.X)
+        to_bound.append(p @ np.linalg.solve(bound, p))
+        q = res.basis.T @ twist_error(X, res.X)
+        to_own.append(q @ np.linalg.solve(res.subspace_covariance, q))
+    assert 0.85 < np.mean(to_bound) / dim < 1.2, np.mean(to_bound) / dim
+    assert 0.85 < np.mean(to_own) / dim < 1.25, np.mean(to_own) / dim
+
+
+# ------------------------------------------------------------------ robot-world A_i X = Z B_i
+from axxb_cv.restricted_motions import (RestrictedRobotWorld,  # noqa: E402
+                                        calibrate_restricted_robot_world)
+
+
+def robot_world_scene(seed, robot, noise=(0.0, 0.0), n=15):
+    """``(X, Z, A, B)``: base2world, gripper2cam, world2cam and base2gripper poses.
+
+    ``A_i X = Z B_i`` is the eye-in-hand loop ``G_i inv(Z) A_i = inv(X)`` with
+    ``G_i = inv(B_i)``: the hand-eye scene read the robot-world way.
+    """
+    X_he, Y_he, G, C = pose_scene(seed, robot, "eye_in_hand", n=n, noise=noise)
+    return geo.se3_inverse(Y_he), geo.se3_inverse(X_he), C, geo.se3_inverse(G)
+
+
+@pytest.mark.parametrize("robot", ["scara", "gantry"])
+@pytest.mark.parametrize("with_prior", [False, True])
+def test_robot_world_noise_free_is_exact(robot, with_prior):
+    X, Z, A, B = robot_world_scene(81, robot)
+    rw = calibrate_restricted_robot_world(A, B, Z_prior=Z if with_prior else None)
+    assert isinstance(rw, RestrictedRobotWorld)
+    assert rw.kind == ("single_axis" if robot == "scara" else "translation_only")
+    # Every pose equation holds with the completed X and Z.
+    assert np.abs(A @ rw.X - rw.Z @ B).max() < 1e-9
+    assert rotation_error_rad(rw.Z[:3, :3], Z[:3, :3]) < 1e-9
+    assert rotation_error_rad(rw.X[:3, :3], X[:3, :3]) < 1e-9
+    if with_prior:
+        assert np.abs(rw.Z - Z).max() < 1e-9 and np.abs(rw.X - X).max() < 1e-9
+    assert ("Z_prior" in rw.convention) == with_prior
+    # One axis: moving Z and X together along their null directions keeps every equation.
+    if robot == "scara":
+        for s in (-0.4, 0.3):
+            Zm = rw.Z @ geo.se3_exp(s * rw.null_directions_Z[0])
+            Xm = rw.X @ geo.se3_exp(s * rw.null_directions_X[0])
+            assert np.abs(A @ Xm - Zm @ B).max() < 1e-9
+            assert np.abs(A @ Xm - rw.Z @ B).max() > 0.1 * abs(s)
+
+
+@pytest.mark.parametrize("robot, dim", [("scara", 5), ("gantry", 3)])
+def test_robot_world_covariance_is_the_hand_eye_one_mapped(robot, dim):
+    X, Z, A, B = robot_world_scene(82, robot, noise=(1e-3, 1e-3), n=20)
+    rw = calibrate_restricted_robot_world(A, B)
+    he = rw.hand_eye
+    assert np.abs(rw.Z - geo.se3_inverse(he.X)).max() < 1e-12
+    for cov, null in ((rw.covariance_Z, rw.null_directions_Z), (rw.covariance_X, rw.null_directions_X)):
+        assert null.shape == (6 - dim, 6)
+        touched = np.abs(null).max(axis=0) > 1e-9
+        assert np.all(np.isposinf(np.diag(cov)[touched]))
+        assert np.all(np.isfinite(np.diag(cov)[~touched]))
+    # The rotation of Z = inv(X_he): omega_Z = -R_Xhe omega_Xhe.
+    R = he.X[:3, :3]
+    S_he = he.basis @ he.subspace_covariance @ he.basis.T
+    np.testing.assert_allclose(rw.covariance_Z[:3, :3], R @ S_he[:3, :3] @ R.T, rtol=1e-9, atol=1e-20)
+    if robot == "scara":
+        assert "the camera's offset from the gripper" in rw.undetermined[0]
+        assert "gripper's z axis" in rw.undetermined[0]
+        assert "base's offset from the world" in rw.undetermined[1]
+
+
+def test_robot_world_refuses_general_motions():
+    rng = np.random.default_rng(83)
+    G = general_poses(rng, 10)
+    _, _, C = recording(rng, G)
+    with pytest.raises(InvalidInputError, match="calibrate_hand_eye"):
+        calibrate_restricted_robot_world(C, geo.se3_inverse(G))
+
+
+def test_long_recordings_classify_on_a_bounded_number_of_pairs():
+    # 80 poses have 3,160 pairs i < j: the classifying motions are the 79 consecutive pairs and
+    # 2,048 sampled ones; the fit still uses every pose once and stays exact.
+    X, _, G, C = pose_scene(84, "scara", n=80)
+    res = calibrate_restricted(G, C, X_prior=X)
+    assert len(res.pairs) == 79 + 2048
+    assert np.abs(res.X - X).max() < 1e-9

@@ -181,11 +181,9 @@ def test_units_do_not_change_the_answer(method):
 @pytest.mark.parametrize("setup", SETUPS)
 @pytest.mark.parametrize("make", [parallel_axis_scene, pure_translation_scene])
 @pytest.mark.parametrize("method", METHODS)
-def test_degenerate_scenes_raise(method, make, setup):
+def test_degenerate_scenes_raise_in_the_drop_in(method, make, setup):
+    # (calibrate_hand_eye solves what such motions determine: tests/test_restricted_api.py)
     scene = make(8, setup=setup, random_state=41)
-    with pytest.raises(DegenerateMotionError):
-        axxb_cv.calibrate_hand_eye(scene.T_gripper2base, scene.T_target2cam, method=method,
-                                   setup=setup)
     with pytest.raises(DegenerateMotionError):
         axxb_cv.calibrateHandEye(*scene.cv2_args(), method=CONSTANT[method])
 

@@ -536,8 +536,10 @@ def parallel_axis_scene(n_poses=10, *, setup="eye_in_hand", axis=None, rotation_
     translations ``d_i`` uniform in a 0.4 m box, so every relative motion
     ``A_ij = inv(G_j) G_i`` turns about `axis` (gripper frame), and the cv2
     eye-to-hand motions built from base2gripper all turn about ``R_nom @ axis``.
-    X's rotation about that axis and its translation along it cannot be
-    determined: solvers must raise ``DegenerateMotionError``.
+    The rotation equations leave X's rotation about that axis free, so the
+    general solvers raise ``DegenerateMotionError``; with the translations, X's
+    rotation and its translation across the axis are determined and only the
+    translation along it is not (:mod:`axxb_cv.restricted_motions`).
 
     Parameters
     ----------

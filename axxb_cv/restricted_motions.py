@@ -978,6 +978,10 @@ class RestrictedCalibration:
     finite_covariance_Y : ndarray, shape (6, 6)
         The finite part of ``covariance_Y``: for a ``u`` orthogonal to ``null_directions_Y``
         the variance of ``u @ xi_Y`` is ``u @ finite_covariance_Y @ u`` (zero along them).
+    finite_joint_covariance : ndarray, shape (12, 12)
+        The finite covariance of ``[xi_X, xi_Y]`` together, X's part on its determined
+        subspace (``basis``) and Y's off ``null_directions_Y``: its diagonal blocks are
+        ``basis @ subspace_covariance @ basis.T`` and ``finite_covariance_Y``.
     null_directions_Y : ndarray, shape (k, 6)
         Y's undetermined unit twists.  One axis: ``[0, R_Y^T e]``, ``e = R_{H_i} a`` the axis
         seen from Y's reference frame (base eye-in-hand, gripper eye-to-hand), paired with
@@ -1021,6 +1025,7 @@ class RestrictedCalibration:
     null_directions: np.ndarray
     covariance_Y: np.ndarray
     finite_covariance_Y: np.ndarray
+    finite_joint_covariance: np.ndarray
     null_directions_Y: np.ndarray
     undetermined: list
     convention: str
@@ -1370,6 +1375,10 @@ def calibrate_restricted(T_gripper2base, T_target2cam, *, setup: str = "eye_in_h
     SY = (np.eye(6) - PY) @ cov_q[d:, d:] @ (np.eye(6) - PY)
     SY = 0.5 * (SY + SY.T)
     covariance_Y = _with_infinite(SY, null_Y)
+    lift = np.zeros((12, d + 6))
+    lift[:6, :d] = basis
+    lift[6:, d:] = np.eye(6) - PY
+    joint = lift @ cov_q @ lift.T
 
     weak, weak_dirs, weak_std = _weak_directions(J, Jq, R_X, Dn, s, mc, frame, sol.convention)
     raw = r.reshape(-1, 6) * np.array([sigma[0]] * 3 + [sigma[1]] * 3)
@@ -1385,6 +1394,7 @@ def calibrate_restricted(T_gripper2base, T_target2cam, *, setup: str = "eye_in_h
         X=X_out, Y=Y_out, kind=sol.kind, motion_class=mc, covariance=covariance,
         information=information, basis=basis, subspace_covariance=sub_cov, null_directions=null,
         covariance_Y=covariance_Y, finite_covariance_Y=SY, null_directions_Y=null_Y,
+        finite_joint_covariance=0.5 * (joint + joint.T),
         undetermined=list(sol.undetermined), convention=convention, weak=weak, weak_directions=weak_dirs, weak_std=weak_std,
         noise=(fixed[0] if fixed[0] is not None else sigma[0],
                fixed[1] if fixed[1] is not None else sigma[1] * s),
@@ -1494,6 +1504,9 @@ class RestrictedRobotWorld:
     Z : ndarray, shape (4, 4)
         gripper2cam (the gripper in the camera frame).
     kind : {"single_axis", "translation_only"}
+    covariance : ndarray, shape (12, 12)
+        Of ``[xi_X, xi_Z]`` together (the order of :attr:`axxb_cv.RobotWorldResult.covariance`),
+        ``+-inf`` wherever the paired null directions ``[n_X, n_Z]`` enter.
     covariance_X, covariance_Z : ndarray, shape (6, 6)
         Covariances of the right perturbations ``X exp(xi_X)``, ``Z exp(xi_Z)``, ``xi = [omega
         (rad), v (length unit)]``, in the representation of
@@ -1519,6 +1532,7 @@ class RestrictedRobotWorld:
     X: np.ndarray
     Z: np.ndarray
     kind: str
+    covariance: np.ndarray
     covariance_X: np.ndarray
     covariance_Z: np.ndarray
     null_directions_X: np.ndarray
@@ -1592,6 +1606,14 @@ def calibrate_restricted_robot_world(T_world2cam, T_base2gripper, *, Z_prior=Non
     cov_Z, null_Z = _inverse_covariance(he.X, he.basis @ he.subspace_covariance @ he.basis.T,
                                         he.null_directions)
     cov_X, null_X = _inverse_covariance(he.Y, he.finite_covariance_Y, he.null_directions_Y)
+    # [xi_X, xi_Z] of X = inv(Y), Z = inv(X_he): xi = -Ad(T) xi_T for each (the sign cancels).
+    M = np.zeros((12, 12))
+    M[:6, 6:] = geo.se3_adjoint(he.Y)
+    M[6:, :6] = geo.se3_adjoint(he.X)
+    null = np.concatenate([null_X, null_Z], axis=1) / math.sqrt(2.0)
+    Q = np.eye(12) - null.T @ null
+    joint = Q @ M @ he.finite_joint_covariance @ M.T @ Q
+    covariance = _with_infinite(0.5 * (joint + joint.T), null)
     if he.kind == "single_axis":
         words = _axis_words(he.motion_class.a, "gripper")
         undetermined = [f"Z (gripper2cam): the camera's offset from the gripper, {words}",
@@ -1601,13 +1623,22 @@ def calibrate_restricted_robot_world(T_world2cam, T_base2gripper, *, Z_prior=Non
         undetermined = ["Z (gripper2cam): the camera's offset from the gripper (the robot only "
                         "translates)",
                         "X (base2world): the base's offset from the world, the same amount"]
-    convention = ("for inv(Z) (cam2gripper, the camera in the gripper frame): "
-                  + he.convention.split("; Y (")[0].replace("X_prior", "Z_prior")
-                  .replace("t_X", "t_inv(Z)") + "; X (base2world) follows")
+    # Worded here for X and Z (the hand-eye fit's words are about its X and Y).
+    what = ("along the robot's rotation axis" if he.kind == "single_axis"
+            else "(all of it: the robot only translates)")
+    source = ("taken from Z_prior" if Z_prior is not None
+              else "zero (pass Z_prior=..., a nominal gripper2cam, to take it from there)")
+    convention = (f"the camera's offset from the gripper (inv(Z)'s translation) {what}: {source}; "
+                  "X (base2world) follows")
+    weak = [f"the camera's offset from the gripper along ({', '.join(f'{x:.2f}' for x in d[3:])}) "
+            f"in the gripper frame: only weakly determined by the poses, standard deviation "
+            f"{std:.3g} (input length unit, 1 sigma); so it is not estimated: {source}"
+            for d, std in zip(he.weak_directions, he.weak_std)]
     return RestrictedRobotWorld(
-        X=geo.se3_inverse(he.Y), Z=geo.se3_inverse(he.X), kind=he.kind, covariance_X=cov_X,
+        X=geo.se3_inverse(he.Y), Z=geo.se3_inverse(he.X), kind=he.kind, covariance=covariance,
+        covariance_X=cov_X,
         covariance_Z=cov_Z, null_directions_X=null_X, null_directions_Z=null_Z,
         undetermined=undetermined, convention=convention,
-        weak=[w.replace("X_prior", "Z_prior") for w in he.weak], weak_std=he.weak_std,
+        weak=weak, weak_std=he.weak_std,
         hand_eye=he)
 

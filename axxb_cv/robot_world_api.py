@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import geometry as geo
-from .errors import DegenerateMotionError, HandEyeWarning
+from .errors import HandEyeError, DegenerateMotionError, HandEyeWarning
 from .motions import translation_rms
 from .residuals import ResidualSummary
 from .robot_world_constants import robot_world_method_name
@@ -60,6 +60,13 @@ class RobotWorldResult(ResidualSummary):
         solver); empty when nothing looks wrong.
     extras : dict
         What the method reported beside X and Z.
+    undetermined : list of str
+        What the poses did not determine, in plain words; ``[]`` for a general robot.  For a
+        robot that rotates about one axis only or only translates, the camera's offset from
+        the gripper along that axis (all of it for a gantry) and the base's offset from the
+        world by the same amount come from ``Z_prior`` (or zero), and :attr:`covariance` gives
+        them infinite variance; ``extras["restricted"]`` holds the
+        :class:`~axxb_cv.restricted_motions.RestrictedRobotWorld`.
     """
 
     X: np.ndarray
@@ -71,6 +78,7 @@ class RobotWorldResult(ResidualSummary):
     covariance: np.ndarray
     diagnostics: list = field(default_factory=list)
     extras: dict = field(default_factory=dict)
+    undetermined: list = field(default_factory=list)
 
     @property
     def scale(self) -> float | None:
@@ -103,7 +111,8 @@ class RobotWorldResult(ResidualSummary):
 
 def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: ArrayLike, *,
                                    method: str | int = "maximum_likelihood",
-                                   estimate_scale: bool = False, **options: Any) -> RobotWorldResult:
+                                   estimate_scale: bool = False, Z_prior: ArrayLike | None = None,
+                                   **options: Any) -> RobotWorldResult:
     """Calibrate ``A_i X = Z B_i`` from absolute poses and report residuals and covariance.
 
     Parameters
@@ -119,6 +128,14 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
         benchmark scenes, ``benchmarks/bench_robot_world.py``), or a closed form: ``"shah"``,
         ``"li"``, ``"dornaika_horaud"``; or their constants (or a method registered with
         ``problem="robot_world"``, :func:`axxb_cv.registry.register_method`).
+    Z_prior : array_like, shape (4, 4), optional
+        A nominal gripper2cam (from CAD or a ruler), used only where the poses cannot
+        determine X and Z: for a robot that rotates about one axis only (SCARA, palletising
+        arms) or only translates (a gantry) the camera's offset from the gripper along the axis
+        (all of it for a gantry) is taken from ``inv(Z_prior)``, the rest solved by maximum
+        likelihood (:func:`axxb_cv.restricted_motions.calibrate_restricted_robot_world`), and
+        ``result.undetermined`` says what was not determined.  Without it: zero, with a
+        warning.  General robots ignore it.
     estimate_scale : bool, default False
         True (maximum likelihood): the camera measures ``lambda`` times the robot's lengths (a
         monocular sensor); X and Z are then in the robot's unit, and
@@ -150,6 +167,11 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
     try:
         X, Z, extras = solve_robot_world(A, B, name, **options)
     except DegenerateMotionError as exc:
+        restricted = _restricted_result(A, B, name, Z_prior)
+        if restricted is not None:
+            for line in restricted.diagnostics:
+                warnings.warn(line, HandEyeWarning, stacklevel=2)
+            return restricted
         notes = failure_notes(A, B, "pythonic")
         if not notes:
             raise
@@ -178,3 +200,33 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
     for line in notes:
         warnings.warn(line, HandEyeWarning, stacklevel=2)
     return result
+
+
+def _restricted_result(A, B, name: str, Z_prior) -> RobotWorldResult | None:
+    """X and Z of a robot that rotates about one axis only or only translates, or None.
+
+    None when the poses are of neither class (the general solvers' error then stands).
+    """
+    from .restricted_motions import calibrate_restricted_robot_world
+
+    try:
+        fit = calibrate_restricted_robot_world(A, B, Z_prior=Z_prior)
+    except HandEyeError:
+        return None
+    what = "rotate about one axis only" if fit.kind == "single_axis" else "only translate"
+    notes = []
+    if name != "maximum_likelihood":
+        notes.append(f"the robot's motions {what}, which {name!r} cannot solve: X and Z are the "
+                     "maximum-likelihood estimate of what they determine (axxb_cv.restricted_motions)")
+    if Z_prior is None:
+        notes.append(f"the robot's motions {what}: {'; '.join(fit.undetermined)} - not "
+                     f"determined by them; {fit.convention}")
+    notes += list(fit.weak)
+    r, _ = pose_residuals(A, B, fit.X, fit.Z)
+    return RobotWorldResult(
+        X=fit.X, Z=fit.Z, method=name, n_poses=len(A),
+        rotation_residuals_deg=np.degrees(np.linalg.norm(r[:, :3], axis=1)),
+        translation_residuals=np.linalg.norm(r[:, 3:], axis=1),
+        covariance=fit.covariance, diagnostics=notes,
+        extras={"restricted": fit, "motion_class": fit.kind},
+        undetermined=list(fit.undetermined))

@@ -104,3 +104,34 @@ def test_the_drop_in_keeps_cv2s_behaviour_and_says_where_to_go():
     scene = parallel_axis_scene(8, random_state=29)
     with pytest.raises(axxb_cv.DegenerateMotionError, match="X_prior"):
         axxb_cv.calibrateHandEye(*scene.cv2_args(), method="park")
+
+
+# ------------------------------------------------------------------ robot-world (A X = Z B)
+def _robot_world_of(scene):
+    """world2cam A_i and base2gripper B_i of an eye-in-hand scene (target = world)."""
+    return scene.T_target2cam, geo.se3_inverse(scene.T_gripper2base)
+
+
+@pytest.mark.parametrize("kind", CLASSES)
+def test_robot_world_entry_solves_what_the_poses_determine(kind):
+    scene = CLASSES[kind](12, random_state=30)
+    A, B = _robot_world_of(scene)
+    Z_true = geo.se3_inverse(scene.X_true)            # gripper2cam
+    X_true = geo.se3_inverse(scene.Y_true)            # base2world
+    with pytest.raises(axxb_cv.DegenerateMotionError):
+        axxb_cv.calibrateRobotWorldHandEye(A[:, :3, :3], A[:, :3, 3], B[:, :3, :3], B[:, :3, 3])
+    with pytest.warns(axxb_cv.HandEyeWarning, match="Z_prior"):
+        partial = axxb_cv.calibrate_robot_world_hand_eye(A, B)
+    assert partial.undetermined
+    np.testing.assert_allclose(partial.Z[:3, :3], Z_true[:3, :3], atol=1e-9)
+    result = _quiet_call_rw(A, B, Z_prior=Z_true)
+    np.testing.assert_allclose(result.Z, Z_true, atol=1e-9)
+    np.testing.assert_allclose(result.X, X_true, atol=1e-9)
+    assert result.covariance.shape == (12, 12)
+    assert np.isinf(result.covariance).any() and np.isfinite(np.diag(result.covariance)[6:9]).all()
+
+
+def _quiet_call_rw(*args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return axxb_cv.calibrate_robot_world_hand_eye(*args, **kwargs)

@@ -669,7 +669,7 @@ def test_robot_world_noise_free_is_exact(robot, with_prior):
     assert rotation_error_rad(rw.X[:3, :3], X[:3, :3]) < 1e-9
     if with_prior:
         assert np.abs(rw.Z - Z).max() < 1e-9 and np.abs(rw.X - X).max() < 1e-9
-    assert ("Z_prior" in rw.convention) == with_prior
+    assert ("taken from Z_prior" in rw.convention) == with_prior
     # One axis: moving Z and X together along their null directions keeps every equation.
     if robot == "scara":
         for s in (-0.4, 0.3):

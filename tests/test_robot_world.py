@@ -315,11 +315,12 @@ def test_fewer_than_three_poses_cannot_determine_x_and_z(api):
                                          (pure_translation_scene, "pure translations")])
 def test_degenerate_poses_are_refused(make, match, method):
     # cv2's Shah returns an arbitrary rotation about the parallel axes and raises "determinant(R)
-    # is null" for pure translations; every method here names the cause.
+    # is null" for pure translations; every method here names the cause.  (The pythonic entry
+    # then solves what such poses determine: tests/test_restricted_api.py.)
     scene = make(6, random_state=1006)
     A, B = scene.T_target2cam, geo.se3_inverse(scene.T_gripper2base)
     with pytest.raises(DegenerateMotionError, match=match):
-        rw.calibrate_robot_world_hand_eye(A, B, method=method)
+        rw.solve_robot_world(A, B, method)
 
 
 def test_refusals_name_the_robot_world_poses_and_unknowns():

@@ -1,9 +1,9 @@
 """The small-recording kernels give what the motions formed one by one give.
 
 A small recording's motions are never formed pair by pair: their quaternions, translations and
-dual quaternions come from products over the poses, and the translation step of Tsai, Park
-and Horaud is written with the motions' quaternions.  Each must agree, to rounding, with the
-same quantity computed from the explicit motions ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)``.
+dual quaternions come from products over the poses, and Daniilidis' two-sided translation from
+pair sums.  Each must agree, to rounding, with the same quantity computed from the explicit
+motions ``A = inv(G_j) G_i``, ``B = C_j inv(C_i)``.
 """
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from scipy.spatial.transform import Rotation
 
 from axxb_cv import geometry as geo
 from axxb_cv.motions import HAMILTON, PoseMotions
-from axxb_cv.solvers._common import _stacked_translation, quaternion_translation
-from axxb_cv.synthetic import opencv_scene, random_scene
+from axxb_cv.pairs import pair_sums
+from axxb_cv.synthetic import opencv_scene
 
 # Rounding of products of a few unit-size numbers: 1e-13 leaves three orders of headroom and
 # still catches any wrong index or sign (errors of order 1).
@@ -79,30 +79,6 @@ def test_hamilton_tensor_is_the_quaternion_product():
     assert not HAMILTON.flags.writeable
 
 
-@pytest.mark.parametrize("weighted", [False, True])
-@pytest.mark.parametrize("angle_scale", [1.0, 1e-4], ids=["large rotations", "tiny rotations"])
-def test_quaternion_translation_solves_the_stacked_normal_equations(weighted, angle_scale):
-    scene = random_scene(12, rotation_noise=1e-3, translation_noise=1e-3, random_state=5)
-    motions = PoseMotions(scene.T_gripper2base, scene.T_target2cam)
-    RA, tA, RB, tB = motions.explicit_motions()
-    qA, _ = motions.explicit_quaternions()
-    if angle_scale != 1.0:
-        # the same axes, rotations shrunk: where I - R_A cancels and v v^T does not
-        rotvec = geo.quat_to_rotvec(qA) * angle_scale
-        qA = geo.quat_from_rotvec(rotvec)
-        RA = geo.matrix_from_quat(qA)
-    R = Rotation.random(random_state=6).as_matrix()
-    w = np.random.default_rng(7).uniform(0.1, 1.0, len(RA)) if weighted else None
-    expected = _stacked_translation(RA, tA, tB, R, w)
-    got = quaternion_translation(qA, tA, tB, R, w)
-    # tiny rotations make the system ill-conditioned (condition ~ 1 / angle^2): the two
-    # forms then agree to the conditioning times rounding
-    tol = ROUNDING if angle_scale == 1.0 else 1e-13 / angle_scale ** 2
-    np.testing.assert_allclose(got, expected, rtol=tol, atol=tol * np.abs(expected).max())
-    # and either sign of each quaternion serves
-    np.testing.assert_allclose(quaternion_translation(-qA, tA, tB, R, w), got, rtol=1e-12)
-
-
 def test_motions_from_rotations_and_translations_equal_those_from_the_poses():
     scene = opencv_scene(10, noise=True, random_state=3)
     G, C = scene.T_gripper2base, scene.T_target2cam
@@ -114,8 +90,7 @@ def test_motions_from_rotations_and_translations_equal_those_from_the_poses():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("kernel", ["_two_sided_blocks_explicit", "_two_sided_blocks"])
-def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed, kernel):
+def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed):
     from axxb_cv.solvers import daniilidis
 
     motions = _motions(seed)
@@ -126,11 +101,8 @@ def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed, ke
     CE = np.concatenate([np.eye(3) - RA, RA - R @ RB @ R.T], axis=2).reshape(3 * m, 6)
     d = (tA - tB @ R.T).reshape(3 * m)
     N, b = CE.T @ CE, d @ CE
-    # the six entries (00, 11, 22, 01, 02, 12) of N00, of the symmetric part of N0E, of NEE
-    rows, cols = [0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]
-    N0E = N[:3, 3:]
-    expected = [N[:3, :3][rows, cols], (0.5 * (N0E + N0E.T))[rows, cols], N[3:, 3:][rows, cols],
-                b[:3], b[3:]]
-    got = np.array(getattr(daniilidis, kernel)(motions, R))
-    for got_part, want in zip(np.split(got, [6, 12, 18, 21]), expected):
+    expected = [N[:3, :3], N[:3, 3:], N[3:, 3:], b[:3], b[3:]]
+    sums = pair_sums(motions.pairs, None, daniilidis._two_sided_sums(motions))
+    got = daniilidis._two_sided_blocks(sums, R)
+    for got_part, want in zip(got, expected):
         np.testing.assert_allclose(got_part, want, atol=ROUNDING * m * np.abs(want).max())

@@ -1,9 +1,6 @@
-"""Pieces shared by the solvers: pair weights, the translation steps, the rank and
-equilibration tests of their normal equations, the robust-loss options of the least-squares
-refiners, and the sign-consistent dual quaternions of the motions.
-
-``vec`` and ``unvec`` (the Kronecker ``vec`` of review eq. 29) live in :mod:`axxb_cv.geometry`;
-they are imported here for the solvers that use them with the rest.
+"""Pieces shared by the solvers: pair weights, the translation step (review eq. 12), Park's
+rotation (eq. 11), the rank and equilibration tests of their normal equations, the robust-loss
+options of the least-squares refiners, and the sign-consistent dual quaternions of the motions.
 """
 from __future__ import annotations
 
@@ -16,7 +13,7 @@ from ..errors import DegenerateMotionError, InvalidInputError
 from ..linalg3 import eigenvalue_ratio_bounds, solve_spd3
 from ..robust_stats import mad_sigma
 from ..motions import PoseMotions
-from ..pairs import explicit_weights, pair_sums
+from ..pairs import pair_sums
 
 #: The robust losses of :func:`scipy.optimize.least_squares`.
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
@@ -186,9 +183,11 @@ def equilibration_ratio(rot_sq: float, other_sq: float, rot_size: float, other_s
     """The factor to change the length unit by, or None when row equilibration is done.
 
     Andreff's and Daniilidis' joint systems mix unitless rotation rows with rows carrying
-    lengths; each solve is repeated in a length unit scaled by this factor, so that both
-    blocks of rows end up with residuals of the same RMS (each block weighted by an estimate
-    of its inverse noise, which no unit can change).
+    lengths, so OpenCV's answers change between metres and millimetres.  Ours normalise the
+    lengths, then repeat each solve in a length unit scaled by this factor, so that both
+    blocks of rows end up with residuals of the same RMS: each block weighted by an estimate
+    of its inverse noise, which no unit can change.  On noise-free data every weighting gives
+    the exact X.
 
     Parameters
     ----------
@@ -237,47 +236,91 @@ def half_angle_log_factor(w: np.ndarray) -> np.ndarray:
     ``g(w) = 2 sign(w) arccos|w| / sqrt(1 - w^2)``.  ``1 - w^2`` is formed as
     ``(1 - |w|)(1 + |w|)`` because ``1 - |w|`` is exact near ``|w| = 1`` (small rotations)
     where ``1 - w*w`` would lose half the digits; the series ``1 + (1 - x) / 3`` takes over
-    where the ratio is 1 to machine precision anyway.
+    where the ratio is 1 to machine precision anyway.  (Evaluated in place: over all pairs of
+    a large recording it is most of Park's time.)
     """
+    w = np.asarray(w, dtype=float)
     x = np.minimum(np.abs(w), 1.0)
     d = 1.0 - x
     small = d < 1e-10
-    safe_d = np.where(small, 1.0, d)
-    ratio = np.arccos(x) / np.sqrt(safe_d * (1.0 + x))
-    ratio = np.where(small, 1.0 + d / 3.0, ratio)
-    return 2.0 * canonical_sign(w) * ratio
+    root = 1.0 + x
+    root *= d
+    np.sqrt(root, out=root)
+    g = np.arccos(x, out=x)
+    np.divide(g, root, out=g, where=~small)
+    if small.any():
+        g[small] = 1.0 + d[small] / 3.0
+    g *= 2.0
+    np.negative(g, out=g, where=w < 0)   # canonical_sign(w): 0 counts as positive
+    return g
+
+
+def translation_sums(motions: PoseMotions, k=None) -> list:
+    """The pair-sum specs of the normal equations of review eq. 12 (:func:`translation_from_sums`).
+
+    ``sum 1``, ``sum R_A``, ``sum t_A``, ``sum t_B``, ``sum R_A t_A^T`` and ``sum R_A t_B^T``:
+    none depends on ``R_X``, so they can be summed in the same pass as a rotation step's sums.
+
+    Parameters
+    ----------
+    motions : PoseMotions
+    k : int, optional
+        Index of the pair weight to use, for a weight function returning a tuple
+        (:func:`axxb_cv.pairs.pair_sums`).
+
+    Returns
+    -------
+    list
+        Specs for :func:`axxb_cv.pairs.pair_sums`.
+    """
+    rotA, transA, transB = motions.rot_A(), motions.trans_A(), motions.trans_B()
+    specs = [(motions.ones(),), (rotA,), (transA,), (transB,), (rotA, transA), (rotA, transB)]
+    return specs if k is None else [spec + (k,) for spec in specs]
+
+
+def translation_normal_equations(sums, R: np.ndarray):
+    """``C^T C`` and ``C^T d`` of review eq. 12 from the sums of :func:`translation_sums`.
+
+    ``C^T C = sum (I - R_A)^T (I - R_A) = 2 K I - sum R_A - sum R_A^T`` for rotations, and
+    ``C^T d = sum (I - R_A^T)(t_A - R_X t_B) = sum t_A - R_X sum t_B - sum R_A^T t_A
+    + sum R_A^T R_X t_B``.
+
+    Returns
+    -------
+    N : ndarray (3, 3)
+    rhs : ndarray (3,)
+    """
+    count, s_RA, s_tA, s_tB, m_RA_tA, m_RA_tB = sums[:6]
+    s_RA = s_RA.reshape(3, 3)
+    N = 2.0 * float(count[0]) * _I3 - s_RA - s_RA.T
+    # m_RA_t[(a, b), c] = sum R_A[a, b] t[c]: sum R_A^T t_A is its trace over (a, c), and
+    # sum R_A^T R t_B its contraction with R[a, c]
+    rhs = (s_tA - R.dot(s_tB) - m_RA_tA.reshape(3, 3, 3).trace(axis1=0, axis2=2)
+           + m_RA_tB.reshape(3, 3, 3).transpose(1, 0, 2).reshape(3, 9).dot(R.reshape(9)))
+    return N, rhs
+
+
+def translation_from_sums(sums, R: np.ndarray) -> np.ndarray:
+    """``t_X`` of review eq. 12 from the sums of :func:`translation_sums` and ``R_X``.
+
+    Raises
+    ------
+    DegenerateMotionError
+        When ``C^T C`` is singular: the rotation axes do not span two directions.
+    """
+    return _solve_translation(*translation_normal_equations(sums, R), "")
 
 
 def translation_least_squares(motions: PoseMotions, R: np.ndarray, weight=None) -> np.ndarray:
     """Least-squares ``t_X`` of ``(I - R_A) t_X = t_A - R_X t_B`` over the (weighted) pairs.
 
-    This is the translation step of Tsai & Lenz (their eq. 15), Park & Martin and Horaud &
-    Dornaika as OpenCV implements them (an SVD least-squares solve of the stacked system);
-    here through its 3x3 normal equations, whose sums are pair sums.  Over a small (explicit)
-    pair set the motions' quaternions and translations are at hand and the normal equations
-    are summed directly from them (:func:`quaternion_translation`): one product instead of
-    the moments of the bilinear quantities.
+    Review eq. 12 (Tsai & Lenz's eq. 15), the translation step of Tsai, Park and Horaud as
+    OpenCV implements them, solved through its 3x3 normal equations, whose sums are pair sums
+    (:func:`translation_sums`, :func:`translation_from_sums`).
 
     Returns the translation in the normalised length unit of ``motions``.
     """
-    pairs = motions.pairs
-    if pairs.explicit:
-        qA = motions.explicit_quaternion_pairs()[:, :4]
-        tA, tB = motions.explicit_translations()
-        w = None if weight is None else explicit_weights(pairs, weight)[0]
-        return quaternion_translation(qA, tA, tB, R, w)
-    rotA, transA, transB = motions.rot_A(), motions.trans_A(), motions.trans_B()
-    count, s_RA, s_tA, s_tB, m_RA_tA, m_RA_tB = pair_sums(
-        pairs, weight, [motions.ones(), rotA, transA, transB, (rotA, transA), (rotA, transB)])
-    count = float(count[0])
-    s_RA = s_RA.reshape(3, 3)
-    m_RA_tA = m_RA_tA.reshape(3, 3, 3)
-    m_RA_tB = m_RA_tB.reshape(3, 3, 3)
-    N = 2.0 * count * np.eye(3) - s_RA - s_RA.T
-    # (I - R_A^T)(t_A - R t_B) = t_A - R t_B - R_A^T t_A + R_A^T R t_B
-    rhs = (s_tA - R @ s_tB - np.einsum("aba->b", m_RA_tA)
-           + np.einsum("abc,ac->b", m_RA_tB, R))
-    return _solve_translation(N, rhs, "")
+    return translation_from_sums(pair_sums(motions.pairs, weight, translation_sums(motions)), R)
 
 
 def _stacked_translation(RA, tA, tB, R, w=None, equation="") -> np.ndarray:
@@ -291,75 +334,6 @@ def _stacked_translation(RA, tA, tB, R, w=None, equation="") -> np.ndarray:
     d = (tA - tB @ R.T).reshape(3 * m)
     Cw = C if w is None else C * np.repeat(w, 3)[:, None]
     return _solve_translation(Cw.T @ C, d @ Cw, equation)
-
-
-def _quaternion_translation_map() -> np.ndarray:
-    """``K (48, 12)``: ``P.ravel() @ K = [rhs, N.ravel()]`` of :func:`quaternion_translation`,
-    for ``P (12, 4)`` the sums of the rows ``[s v, v (x) v]`` times ``[d, 1]``."""
-    K = np.zeros((12, 4, 12))
-    for a in range(3):
-        b, c = (a + 1) % 3, (a + 2) % 3
-        K[b, c, a] += 2.0                     # 2 (v x d)_a = 2 (s v_b d_c - s v_c d_b)
-        K[c, b, a] -= 2.0
-        for k in range(3):
-            K[3 + 3 * a + k, k, a] -= 2.0     # -2 sum_k v_a v_k d_k
-            K[3 + 4 * k, a, a] += 2.0         # +2 sum_k v_k v_k d_a
-            K[3 + 3 * a + k, 3, 3 + 3 * a + k] -= 4.0   # N = 4 (tr(vv) I - vv)
-            K[3 + 4 * k, 3, 3 + 4 * a] += 4.0
-    return K.reshape(48, 12)
-
-
-_QUATERNION_TRANSLATION = _quaternion_translation_map()
-_QUATERNION_TRANSLATION.flags.writeable = False
-
-
-def translation_rows(tA, tB, R) -> np.ndarray:
-    """``[d, 1] (m, 4)`` with ``d = t_A - R_X t_B``: the right-hand sides of the translation
-    equation (review eq. 12) and a column of ones, to be summed against per-motion features."""
-    d1 = np.empty((len(tA), 4))
-    np.subtract(tA, tB.dot(R.T), out=d1[:, :3])
-    d1[:, 3] = 1.0
-    return d1
-
-
-def quaternion_translation(qA, tA, tB, R, w=None, equation="") -> np.ndarray:
-    """:func:`_stacked_translation` from the motions' unit quaternions instead of ``R_A``.
-
-    With ``q_A = (s, v)``, ``R_A = (s^2 - |v|^2) I + 2 v v^T + 2 s [v]_x``, so
-    ``(I - R_A)^T (I - R_A) = 2 I - R_A - R_A^T = 4 (|v|^2 I - v v^T)`` and, for
-    ``d = t_A - R_X t_B``, ``(I - R_A)^T d = 2 s (v x d) - 2 v (v . d) + 2 |v|^2 d``.  Every
-    sum over the motions is then one product of the rows ``[s v, v (x) v]`` with ``[d, 1]``,
-    and the 3x3 algebra is in Python floats.  The terms are even in ``q_A`` (either sign
-    serves), and the normal matrix has no cancellation for small rotations, unlike
-    ``I - R_A``.
-
-    Parameters
-    ----------
-    qA : ndarray, shape (m, 4)
-        Unit quaternions (w, x, y, z) of the ``R_A``.
-    tA, tB : ndarray, shape (m, 3)
-    R : ndarray, shape (3, 3)
-        The rotation of X.
-    w : ndarray, shape (m,), optional
-        Weights of the motions.
-    equation : str
-        Appended to the rank error's message.
-
-    Returns
-    -------
-    ndarray, shape (3,)
-    """
-    m = len(qA)
-    v = qA[:, 1:]
-    U = np.empty((m, 12))
-    np.multiply(qA[:, :1], v, out=U[:, :3])
-    np.multiply(v[:, :, None], v[:, None, :], out=U[:, 3:].reshape(m, 3, 3))
-    if w is not None:
-        U *= w[:, None]
-    # sum s v_i d_j and sum v_i v_j [d_l, 1] (12, 4), mapped to [rhs, N] by constants
-    out = U.T.dot(translation_rows(tA, tB, R)).reshape(48).dot(_QUATERNION_TRANSLATION).tolist()
-    rhs, N = out[:3], (out[3:6], out[6:9], out[9:])
-    return _solve_translation(N, rhs, equation)
 
 
 def _solve_translation(N, rhs, equation) -> np.ndarray:
@@ -403,8 +377,7 @@ def stacked_translation_least_squares(A, B, R):
 
 # OpenBLAS runs a matrix product on several threads only when M N K >= 2^18, and a threaded
 # product of tall, thin matrices stalls whenever another process holds one of the cores
-# (measured on 2 shared cores: 600 ms instead of 12 ms for a (16 x 500,000) @ (500,000 x 6)
-# moment, 180 ms instead of 11 ms for (500,000 x 16) @ (16 x 3)).  The helpers below split such
+# (tens of times the single-threaded time on 2 shared cores).  The helpers below split such
 # products into row blocks under that size: single-threaded, and memory-bound anyway, they
 # run as fast on an idle machine.
 _SINGLE_THREAD_PRODUCT = 1 << 18
@@ -446,14 +419,40 @@ def gauss_newton_factor(H: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(lam, 0.0))[:, None] * V.T
 
 
-def park_rotation(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """Park & Martin's rotation (review eq. 11) from the motions' rotation vectors.
+def park_rotation_from_moment(M: np.ndarray) -> np.ndarray:
+    """Park & Martin's ``R_X = (M^T M)^{-1/2} M^T`` (review eq. 11) for ``M = sum beta alpha^T``.
 
-    ``R_X = (M^T M)^{-1/2} M^T`` with ``M = sum_k beta_k alpha_k^T``, ``alpha = log R_A``,
-    ``beta = log R_B``: the orthogonal polar factor of ``M^T = U S V^T``, through the SVD so
-    that it stays defined when ``M`` has rank 2 (two motions, or all axes in one plane), where
-    the unique rotation is ``U diag(1, 1, det(U V^T)) V^T`` (what
-    :func:`axxb_cv.solvers.park.solve_park` does on its pair sums).
+    ``(M^T M)^{-1/2} M^T`` is the orthogonal polar factor of ``M^T``; taken as the nearest
+    rotation (:func:`axxb_cv.geometry.project_to_so3`) it stays defined when ``M`` has rank 2
+    (two motions, or all axes in one plane), where the unique rotation is
+    ``U diag(1, 1, det(U V^T)) V^T``; for rank 3 and ``det > 0`` it is eq. 11 exactly.
+
+    Parameters
+    ----------
+    M : ndarray, shape (3, 3)
+        ``sum_k beta_k alpha_k^T`` of the rotation vectors ``alpha = log R_A``,
+        ``beta = log R_B`` (weighted sums too).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+
+    Raises
+    ------
+    DegenerateMotionError
+        When ``M`` has rank < 2 (parallel axes, no rotation).
+    """
+    S = np.linalg.svd(M, compute_uv=False)
+    if not np.all(np.isfinite(S)) or S[1] <= 1e-12 * max(S[0], 1e-300):
+        raise DegenerateMotionError(
+            "Park's rotation is undetermined: M has rank < 2 (parallel rotation axes or no "
+            "rotation); OpenCV returns NaN here"
+        )
+    return geo.project_to_so3(M.T)
+
+
+def park_rotation(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """:func:`park_rotation_from_moment` from the motions' rotation vectors.
 
     Parameters
     ----------
@@ -469,15 +468,7 @@ def park_rotation(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
     DegenerateMotionError
         When ``M`` has rank < 2 (parallel axes, no rotation).
     """
-    M = gram_rows(beta, alpha)
-    U, S, Vt = np.linalg.svd(M.T)
-    if not np.all(np.isfinite(S)) or S[1] <= 1e-12 * max(S[0], 1e-300):
-        raise DegenerateMotionError(
-            "Park's rotation is undetermined: M has rank < 2 (parallel rotation axes or no "
-            "rotation); OpenCV returns NaN here"
-        )
-    d = 1.0 if np.linalg.det(U @ Vt) > 0 else -1.0
-    return U @ np.diag([1.0, 1.0, d]) @ Vt
+    return park_rotation_from_moment(gram_rows(beta, alpha))
 
 
 def park_from_motions(A: np.ndarray, B: np.ndarray):

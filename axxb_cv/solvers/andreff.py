@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import geometry as geo
 from ..errors import DegenerateMotionError
 from ..motions import PoseMotions
-from ..pairs import moments
-from ._common import equilibration_ratio, rank_deficient, translation_least_squares
+from ..pairs import pair_sums
+from ._common import (equilibration_ratio, rank_deficient, translation_least_squares,
+                      translation_normal_equations, translation_sums)
 
-_I3 = np.eye(3)
 _I9 = np.eye(9)
 _R3 = np.arange(3)
 # Smallest cube root of det of the joint solution's rotation block (mu R_X + noise, mu = 1 on
@@ -51,12 +52,9 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True, estimate_sc
     blocks are pair sums; the rotation block is then made a rotation as OpenCV does (scale to
     unit determinant, nearest orthogonal matrix, reflection fix).
 
-    OpenCV's rotation rows are unitless and its translation rows are in the user's unit, so
-    its answer changes between metres and millimetres.  Here the lengths are normalised
-    first, and with ``equilibrate`` (default) the length unit is then chosen so that the
-    rotation rows and the translation rows leave residuals of the same RMS: each block of
-    equations is weighted by (an estimate of) the inverse of its noise, a choice no unit can
-    change.  On noise-free data every weighting gives the exact X.
+    Lengths are normalised first, and with ``equilibrate`` (default) the translation rows are
+    re-weighted against the rotation rows as
+    :func:`~axxb_cv.solvers._common.equilibration_ratio` describes.
 
     Parameters
     ----------
@@ -126,15 +124,11 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True, estimate_sc
     noise-free data, and invariant to both length units: a camera unit ``k`` times smaller
     multiplies ``lambda`` by ``k`` and changes nothing else.
     """
-    pairs = motions.pairs
     rotA, rotB, transA, transB = motions.rot_A(), motions.rot_B(), motions.trans_A(), motions.trans_B()
-    K = float(pairs.n_pairs)
-    s_RA = rotA.sum(pairs).reshape(3, 3)
-    s_tA = transA.sum(pairs)
-    s_tB = transB.sum(pairs)
-    m_kron, m_tBtB, m_RA_tB, m_tAtB, m_RA_tA, m_tAtA = moments(pairs, None, [
-        (rotA, rotB), (transB, transB), (rotA, transB), (transA, transB), (rotA, transA),
-        (transA, transA)])
+    sums = pair_sums(motions.pairs, None, translation_sums(motions) + [
+        (rotA, rotB), (transB, transB), (transA, transB), (transA, transA)])
+    count, _, _, s_tB, _, m_RA_tB, m_kron, m_tBtB, m_tAtB, m_tAtA = sums
+    K = float(count[0])
     # sum kron(R_A, R_B)[(a, c), (b, d)] = sum R_A[a, b] R_B[c, d]
     s_kron = m_kron.reshape(3, 3, 3, 3).transpose(0, 2, 1, 3).reshape(9, 9)
     # (I - K)^T (I - K) = 2 I - K - K^T for rotations: the rotation rows' normal block.
@@ -144,13 +138,9 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True, estimate_sc
     T_RR = np.zeros((9, 9))   # kron(I3, sum t_B t_B^T)
     for r in range(3):
         T_RR[3 * r:3 * r + 3, 3 * r:3 * r + 3] = m_tBtB
-    # kron(I3, t_B) (I3 - R_A): [(r, c), k] = t_B[c] (delta_rk - R_A[r, k])
-    T_Rt = -m_RA_tB.reshape(3, 3, 3).transpose(0, 2, 1)
-    T_Rt[_R3, :, _R3] += s_tB
-    T_Rt = T_Rt.reshape(9, 3)
-    T_tt = 2.0 * K * _I3 - s_RA - s_RA.T
-    b_R = m_tAtB.reshape(9)  # kron(I3, t_B) t_A = vec(t_A t_B^T)
-    b_t = s_tA - np.trace(m_RA_tA.reshape(3, 3, 3), axis1=0, axis2=2)
+    # the translation rows' own blocks are eq. 31's (= eq. 12's) normal equations, sum
+    # (I - R_A)^T (I - R_A) and the t_A part of the right-hand side, sum (I - R_A)^T t_A (R = 0)
+    T_tt, b_t = translation_normal_equations(sums, np.zeros((3, 3)))
     tA2 = float(np.trace(m_tAtA))
     r_B = 1.0
     if estimate_scale:
@@ -158,10 +148,11 @@ def solve_andreff(motions: PoseMotions, *, equilibrate: bool = True, estimate_sc
         # t_B -> r_B t_B in every moment that holds it (they are linear in each t_B).
         s_tB, m_RA_tB, m_tAtB, m_tBtB = r_B * s_tB, r_B * m_RA_tB, r_B * m_tAtB, r_B ** 2 * m_tBtB
         T_RR *= r_B ** 2
-        T_Rt = -m_RA_tB.reshape(3, 3, 3).transpose(0, 2, 1)
-        T_Rt[_R3, :, _R3] += s_tB
-        T_Rt = T_Rt.reshape(9, 3)
-        b_R = m_tAtB.reshape(9)
+    # kron(I3, t_B) (I3 - R_A): [(r, c), k] = t_B[c] (delta_rk - R_A[r, k])
+    T_Rt = -m_RA_tB.reshape(3, 3, 3).transpose(0, 2, 1)
+    T_Rt[_R3, :, _R3] += s_tB
+    T_Rt = T_Rt.reshape(9, 3)
+    b_R = m_tAtB.reshape(9)  # kron(I3, t_B) t_A = vec(t_A t_B^T)
 
     def assemble(c):
         N = np.empty((12, 12))
@@ -314,7 +305,8 @@ def _scaled_translation(R, K, T_tt, b_t, tA2, s_tB, m_RA_tB, m_tAtB, m_tBtB, r_B
 
 def _nearest_rotation(M: np.ndarray, det: float) -> np.ndarray:
     """The rotation of a block ``M`` ~ ``mu R_X``: scaled to unit determinant (review eq. 33),
-    then the nearest orthogonal matrix (eq. 32) with OpenCV's reflection fix.
+    then the nearest rotation (eq. 32, with OpenCV's reflection fix:
+    :func:`axxb_cv.geometry.project_to_so3`).
 
     Parameters
     ----------
@@ -322,12 +314,7 @@ def _nearest_rotation(M: np.ndarray, det: float) -> np.ndarray:
     det : float
         ``det(M)``, non-zero.
     """
-    M = np.cbrt(np.copysign(1.0, det) / abs(det)) * M
-    U, _, Vt = np.linalg.svd(M)
-    R = U @ Vt
-    if np.linalg.det(R) < 0:
-        R = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
-    return R
+    return geo.project_to_so3(np.cbrt(np.copysign(1.0, det) / abs(det)) * M)
 
 
 def _share_not_about_one_point(R, T_tt, s_tB, m_RA_tB, m_tBtB) -> float:

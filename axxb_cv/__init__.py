@@ -36,13 +36,22 @@ from .robot_world import (  # noqa: F401  (A X = Z B; its constants are listed b
     calibrateRobotWorldHandEye,
 )
 from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
-from .online import OnlineHandEye
 from .registry import available_methods, register_method, unregister_method
 from . import metrics  # noqa: F401  (axxb_cv.metrics: the review's error metrics)
 from .vision import (Board, ImageCalibrationResult, calibrate_hand_eye_from_images,
                      calibrate_robot_world_hand_eye_from_images)
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # OnlineHandEye is a scikit-learn estimator: importing sklearn.base takes several times as
+    # long as the rest of the package, so its module is loaded on first use.
+    if name == "OnlineHandEye":
+        from .online import OnlineHandEye
+
+        return OnlineHandEye
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "calibrateHandEye", "patch_cv2", "unpatch_cv2",

@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
+from sklearn.base import BaseEstimator
 
 from . import geometry as geo
 from .validation import as_transform_batch, check_pose_count
 from .optional_dependencies import require_extra
 from .errors import DegenerateMotionError, InvalidInputError
-from .estimator import EstimatorMixin
 from .geometry import unvec, vec
 from .solvers.descent import (
     TETRAHEDRAL_STARTS,
@@ -56,7 +56,7 @@ def _motion_batch(value, name) -> np.ndarray:
     return as_transform_batch(np.asarray(value)[None] if one else value, name)
 
 
-class OnlineHandEye(EstimatorMixin):
+class OnlineHandEye(BaseEstimator):
     """Hand-eye calibration ``A_i X = X B_i`` updated one motion (or one batch) at a time.
 
     Parameters
@@ -129,7 +129,8 @@ class OnlineHandEye(EstimatorMixin):
     The same state is readable without the trailing underscore (``n_updates``, ...,
     ``kf`` for the filter).  The class follows scikit-learn's estimator contract:
     ``__init__`` only stores its arguments, which are checked at the first :meth:`update`;
-    ``get_params``, ``set_params`` and ``sklearn.base.clone`` work.
+    ``get_params``, ``set_params``, ``repr`` and ``sklearn.base.clone`` are scikit-learn's
+    (:class:`sklearn.base.BaseEstimator`).
 
     *Gradient.*  The cost is the review's eq. 46 with the squared Frobenius norm (smooth, and a
     quadratic in X's entries), over *all* motions seen so far, kept as running sufficient

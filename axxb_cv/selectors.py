@@ -5,7 +5,7 @@ selectors are named through the entry-point group ``axxb_cv.selectors`` of the i
 distributions.  axxb-cv itself declares ``ransac`` (``DualQuaternionRANSAC``), ``vq``
 (``VectorQuantizationSelector``) and ``info`` (``InformationSelector``); another distribution can add its own the same way.  A
 selector instance can always be passed directly: anything with ``fit(A, B)`` and
-``get_support()`` (scikit-learn's ``SelectorMixin`` contract, :mod:`axxb_cv.estimator`).
+``get_support()`` (scikit-learn's ``SelectorMixin`` contract).
 """
 from __future__ import annotations
 

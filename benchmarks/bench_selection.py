@@ -1,9 +1,9 @@
 """Vector-quantization selection against consecutive, random and all motions of a long recording.
 
 Run ``python benchmarks/bench_selection.py [--seeds 0 1 2] [--methods park tsai daniilidis]
-[--json out.json]``.
+[--json out.json]``.  Single-threaded BLAS (``threadpoolctl``), as the timing target is stated.
 
-The issue's experiment (Schmidt & Niemann, IJRR 2008; review section 4.1), once per seed:
+The experiment (Schmidt & Niemann, IJRR 2008; review section 4.1), once per seed:
 
 - a continuous eye-in-hand recording of ``--n-poses`` (2,000) poses,
   ``axxb_cv.synthetic.continuous_trajectory`` (sums of sinusoids, camera noise
@@ -15,7 +15,8 @@ The issue's experiment (Schmidt & Niemann, IJRR 2008; review section 4.1), once 
 
   * ``VQ selected``: the ``VectorQuantizationSelector(--n-select)`` motions, given the
     candidates' pose pairs (so no pose is used twice);
-  * ``VQ, no pairs``: the same selector without the pose pairs;
+  * ``info``: the ``InformationSelector(--n-select)`` motions (the same pipeline, the
+    D-optimal criterion), given the pose pairs;
   * ``consecutive``: the first ``--n-select`` motions in temporal order,
     ``(0, 4), (4, 8), ...``;
   * ``random (median)``: ``--n-select`` candidates drawn at random without replacement, the
@@ -32,6 +33,12 @@ best and median of ``--repeat`` runs per seed, after one warm-up fit in the proc
 first fit in a process also imports scikit-learn, reported separately as ``cold``).  The
 time to build the candidates is reported too.  All in one process on this machine; the
 load average is printed, since other work on the cores slows every number.
+
+The target: the selection more accurate than the random median on at least 5 of every 6
+recordings, in rotation and in translation, and at least 2x more accurate than the
+consecutive motions on every one; the summary counts both over all seeds and per block of
+6 consecutive seeds.  The selector's defaults were chosen on seeds 0-11; seeds 200-211 were
+not looked at for that.
 """
 from __future__ import annotations
 
@@ -43,15 +50,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-
+from threadpoolctl import threadpool_limits
 
 import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError
 from axxb_cv.synthetic import continuous_trajectory
+from axxb_cv.selection import InformationSelector
 from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, candidate_motions
 
-ROWS = ("VQ selected", "VQ, no pairs", "consecutive", "random (median)", "all candidates")
+ROWS = ("VQ selected", "info", "consecutive", "random (median)", "all candidates")
 
 
 def _errors(X, X_true):
@@ -83,13 +91,13 @@ def run_seed(seed, args, cold):
     fits = [_timed_fit(A, B, pairs, args.n_select, seed) for _ in range(args.repeat)]
     sel = fits[0][0]
     times = [t for _, t in fits]
-    nopairs = VectorQuantizationSelector(args.n_select, random_state=seed).fit(A, B)
+    info = InformationSelector(args.n_select, random_state=seed).fit(A, B, pairs)
     Ac, Bc, _ = candidate_motions(G, C, step=args.step, pairs="consecutive")
     Ac, Bc = Ac[:args.n_select], Bc[:args.n_select]
     rng = np.random.default_rng(10_000 + seed)
     draws = [rng.choice(len(A), size=args.n_select, replace=False) for _ in range(args.draws)]
     result = {"seed": seed, "n_candidates": len(A), "n_selected": len(sel.selected_),
-              "n_selected_no_pairs": len(nopairs.selected_), "build_s": t_build,
+              "n_selected_info": len(info.selected_), "build_s": t_build,
               "fit_s": times, "cold_fit_s": cold, "errors": {}}
     Gs, Cs = G[::args.step], C[::args.step]
     for method in args.methods:
@@ -100,7 +108,7 @@ def run_seed(seed, args, cold):
             full = None
         result["errors"][method] = {
             "VQ selected": _solve(A[sel.selected_], B[sel.selected_], X_true, method),
-            "VQ, no pairs": _solve(A[nopairs.selected_], B[nopairs.selected_], X_true, method),
+            "info": _solve(A[info.selected_], B[info.selected_], X_true, method),
             "consecutive": _solve(Ac, Bc, X_true, method),
             "random (median)": tuple(np.median(rnd, axis=0)) if rnd else None,
             "random raised": args.draws - len(rnd),
@@ -132,10 +140,10 @@ def print_tables(results, args):
         print()
         _summary(results, method)
     print("## selection time\n")
-    print("| seed | selected | selected (no pairs) | build candidates [s] | fit best [s] | fit median [s] |")
+    print("| seed | selected (VQ) | selected (info) | build candidates [s] | VQ fit best [s] | VQ fit median [s] |")
     print("|---|--:|--:|--:|--:|--:|")
     for r in results:
-        print(f"| {r['seed']} | {r['n_selected']} | {r['n_selected_no_pairs']} | {r['build_s']:.3f} | "
+        print(f"| {r['seed']} | {r['n_selected']} | {r['n_selected_info']} | {r['build_s']:.3f} | "
               f"{min(r['fit_s']):.3f} | {np.median(r['fit_s']):.3f} |")
     allfits = np.concatenate([r["fit_s"] for r in results])
     print(f"\nfit over all seeds and repeats: median {np.median(allfits):.3f} s, max {allfits.max():.3f} s; "
@@ -143,7 +151,7 @@ def print_tables(results, args):
 
 
 def _summary(results, method):
-    """How often the issue's claims hold, and the geometric-mean ratios over seeds."""
+    """How often the targets hold, and the geometric-mean ratios over seeds."""
     rnd, con = [], []
     for r in results:
         e = r["errors"][method]
@@ -170,6 +178,23 @@ def _summary(results, method):
     lines.append(f"selected at least 2x more accurate than consecutive: rotation "
                  f"{np.sum(ok[:, 0] >= 2) + raised}/{n}, translation {np.sum(ok[:, 1] >= 2) + raised}/{n} "
                  f"seeds{note}")
+    blocks = []
+    for b in range(0, n - n % 6, 6):
+        block = results[b:b + 6]
+        w = np.zeros(2, dtype=int)
+        c2 = np.zeros(2, dtype=int)
+        for r in block:
+            e = r["errors"][method]
+            sel, rm, cs = e["VQ selected"], e["random (median)"], e["consecutive"]
+            if sel is None:
+                continue
+            if rm is not None:
+                w += np.array(sel) < np.array(rm)
+            c2 += 1 if cs is None else 2.0 * np.array(sel) <= np.array(cs)
+        blocks.append(f"seeds {block[0]['seed']}-{block[-1]['seed']}: beats random {w[0]}/6, {w[1]}/6; "
+                      f">= 2x consecutive {c2[0]}/6, {c2[1]}/6")
+    if blocks:
+        lines.append("per block of 6 recordings (rotation, translation): " + "; ".join(blocks))
     for line in lines:
         print(f"- {line}")
     print()
@@ -189,9 +214,10 @@ def main(argv=None):
     parser.add_argument("--json", help="write the raw numbers to this file")
     args = parser.parse_args(argv)
     results, cold = [], None
-    for seed in args.seeds:
-        r, cold = run_seed(seed, args, cold)
-        results.append(r)
+    with threadpool_limits(1):
+        for seed in args.seeds:
+            r, cold = run_seed(seed, args, cold)
+            results.append(r)
     print_tables(results, args)
     if args.json:
         Path(args.json).write_text(json.dumps({"settings": vars(args), "results": results}, indent=2))

@@ -1,12 +1,13 @@
 """Information-based (D-optimal) choice of motions from a long recording.
 
-Beside :mod:`axxb_cv.selection.vector_quantization`: the same candidates, the same screw-
-invariant consistency test and the same k-means cells of rotation axes, but the motions are
-chosen by what they add to the information about X of the linearised ``A X = X B``
-equations, greedily maximising its determinant (a D-optimal design), with any number of
-motions per cell.  One motion per cell (Schmidt & Niemann's rule) spreads the axes, but it
-also takes a motion from every cell however little it turns; the determinant weighs the
-rotation angles against the spread of the axes in one number.
+The pipeline of :mod:`axxb_cv.selection._pipeline` (the candidates, the screw-invariant
+consistency test and the k-means cells of rotation axes that
+:class:`~axxb_cv.selection.VectorQuantizationSelector` uses too) with the criterion
+:class:`DOptimal`: the motions are chosen by what they add to the information about X of
+the linearised ``A X = X B`` equations, greedily maximising its determinant (a D-optimal
+design), with any number of motions per cell.  One motion per cell (Schmidt & Niemann's
+rule) spreads the axes, but it also takes a motion from every cell however little it turns;
+the determinant weighs the rotation angles against the spread of the axes in one number.
 
 Conventions (the README's): motions ``A_k X = X B_k``; eye-in-hand ``A_ij = inv(G_j) G_i``
 (gripper), ``B_ij = C_j inv(C_i)`` (camera), ``G`` = gripper2base, ``C`` = target2cam,
@@ -41,17 +42,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from axxb_cv.validation import as_transform_batch
-from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.estimator import SelectorMixin
+from ._pipeline import AxisClusterSelector, check_int
 
-from .ransac import recording_pairs
-from .vector_quantization import (
-    _OpenPool, _check_int, _codebook, _eligibility, _embedding_to_axes, _largest_per_cell, _pose_pairs,
-    _selected_mask, _shared_params,
-)
-
-__all__ = ["InformationSelector", "motion_information"]
+__all__ = ["InformationSelector", "DOptimal", "motion_information"]
 
 #: Eigenvalue floor of the information while it is singular (before the second motion),
 #: relative to the largest weight: far below any real contribution, so that the first steps
@@ -79,8 +72,8 @@ def motion_information(A: ArrayLike) -> np.ndarray:
     return np.einsum("kba,kbc->kac", D, D)
 
 
-def _greedy_d_optimal(axes, weights, n_select, min_separation, pose_pairs, max_uses):
-    """Greedy D-optimal order: each step adds the open motion that most increases ``log det M``.
+class DOptimal:
+    """Greedy criterion: the increase of ``log det M`` by a motion, ``M = sum c_k (I - n_k n_k^T)``.
 
     Parameters
     ----------
@@ -88,23 +81,13 @@ def _greedy_d_optimal(axes, weights, n_select, min_separation, pose_pairs, max_u
         Unit rotation axes ``n_k`` of the pool.
     weights : ndarray, shape (p,)
         ``c_k = 2 (1 - cos theta_k)``: motion ``k`` adds ``c_k (I - n_k n_k^T)`` to ``M``.
-    n_select : int
-        Largest number of motions chosen.
-    min_separation : float
-        A motion whose axis is closer than this (radians) to a chosen one is not chosen.
-    pose_pairs : ndarray of int, shape (p, 2) or None
-        Pose indices of the pool members; None to ignore poses.
-    max_uses : int
-        With `pose_pairs`, how many chosen motions may share one pose.
 
-    Returns
-    -------
-    order : ndarray of int, shape (k,)
-        Indices into the pool, in the order chosen.
-    separation : ndarray, shape (k,)
-        Angle (radians) of each chosen axis to the nearest earlier one (pi / 2 for the first).
-    gains : ndarray, shape (k,)
-        The increase of ``log det M`` at each step (the first against the floor).
+    Attributes
+    ----------
+    usable : ndarray of bool, shape (p,)
+        Members with a positive weight (the others add nothing).
+    M : ndarray, shape (3, 3)
+        The information so far, from a floor of ``1e-9`` times the largest weight.
 
     Notes
     -----
@@ -114,38 +97,36 @@ def _greedy_d_optimal(axes, weights, n_select, min_separation, pose_pairs, max_u
 
     since ``M + c (I - n n^T)`` is ``M + c I`` minus the rank-one ``c n n^T``: one 3 x 3
     eigen-decomposition per step, and the gains of all open motions in a few vector
-    operations.
+    operations.  ``log det`` is submodular, so the gains of the greedy steps never increase.
     """
-    M = _SINGULAR_FLOOR * float(np.max(weights)) * np.eye(3)
-    pool = _OpenPool(axes, weights > 0, min_separation, pose_pairs, max_uses)
-    gains = []
-    # A loop over the chosen motions (tens), each step vectorised over the pool.
-    for _ in range(n_select):
-        idx = pool.indices()
-        if idx.size == 0:
-            break
-        lam, V = np.linalg.eigh(M)
-        c = weights[idx, None]
-        y2 = (axes[idx] @ V) ** 2
-        gain = (np.sum(np.log1p(c / lam), axis=1)
+
+    def __init__(self, axes, weights):
+        self.axes, self.weights = axes, weights
+        self.M = _SINGULAR_FLOOR * float(np.max(weights)) * np.eye(3)
+        self.usable = weights > 0
+
+    def scores(self, idx):
+        """The increase of ``log det M`` by adding each of ``idx``, (q,)."""
+        lam, V = np.linalg.eigh(self.M)
+        c = self.weights[idx, None]
+        y2 = (self.axes[idx] @ V) ** 2
+        return (np.sum(np.log1p(c / lam), axis=1)
                 + np.log(np.maximum(np.sum(y2 * (lam / (lam + c)), axis=1), 1e-300)))
-        best = int(np.argmax(gain))
-        nxt = int(idx[best])
-        gains.append(float(gain[best]))
-        pool.take(nxt)
-        n = axes[nxt]
-        M = M + weights[nxt] * (np.eye(3) - np.outer(n, n))
-    return np.asarray(pool.order, dtype=np.intp), np.asarray(pool.separation), np.asarray(gains)
+
+    def add(self, k):
+        """Add pool member ``k`` to ``M``."""
+        n = self.axes[k]
+        self.M = self.M + self.weights[k] * (np.eye(3) - np.outer(n, n))
 
 
-class InformationSelector(SelectorMixin):
+class InformationSelector(AxisClusterSelector):
     """Choose the motions that carry the most information about X (greedy D-optimal design).
 
     Candidates whose gripper and camera motions agree are clustered by their rotation axes as
     by :class:`~axxb_cv.selection.VectorQuantizationSelector`; each cell offers its largest
     eligible rotations, and from this pool the motions are chosen greedily by the increase of
     ``log det`` of the information ``M = sum_k (I - R_Ak)^T (I - R_Ak)`` of the linearised
-    ``A X = X B`` equations (module docstring), any number per cell.
+    ``A X = X B`` equations (module docstring, :class:`DOptimal`), any number per cell.
 
     Parameters
     ----------
@@ -164,6 +145,9 @@ class InformationSelector(SelectorMixin):
     min_angle_deg, max_angle_deg, consistency_sigmas, min_separation_deg, max_pose_uses,
     max_fit_samples, n_init
         As for :class:`~axxb_cv.selection.VectorQuantizationSelector`.
+    residual_fraction : float in (0, 1], default 1.0
+        As for :class:`~axxb_cv.selection.VectorQuantizationSelector`; by default the
+        residual screening is skipped and the choice depends on the geometry alone.
 
     Attributes
     ----------
@@ -176,7 +160,8 @@ class InformationSelector(SelectorMixin):
     pairs_ : ndarray of int, shape (m, 2), or None
         The candidates' pose pairs: given to :meth:`fit`, recognised (all pairs of a
         recording in cv2's order, :func:`axxb_cv.selection.ransac.recording_pairs`), or None.
-    labels_, cluster_centers_, n_clusters_, eligible_mask_, rotation_angles_deg_, separation_deg_
+    labels_, cluster_centers_, n_clusters_, eligible_mask_, consistent_mask_, rotation_angles_deg_,
+    separation_deg_, noise_
         As for :class:`~axxb_cv.selection.VectorQuantizationSelector`.
 
     Raises
@@ -203,7 +188,7 @@ class InformationSelector(SelectorMixin):
 
     def __init__(self, n_select=50, *, random_state=None, n_clusters=50, pool_per_cluster=200,
                  min_angle_deg=5.0, max_angle_deg=150.0, consistency_sigmas=3.0, min_separation_deg=2.0,
-                 max_pose_uses=1, max_fit_samples=5000, n_init=1):
+                 max_pose_uses=1, max_fit_samples=5000, n_init=1, residual_fraction=1.0):
         self.n_select = n_select
         self.random_state = random_state
         self.n_clusters = n_clusters
@@ -215,75 +200,15 @@ class InformationSelector(SelectorMixin):
         self.max_pose_uses = max_pose_uses
         self.max_fit_samples = max_fit_samples
         self.n_init = n_init
+        self.residual_fraction = residual_fraction
 
-    def _get_support_mask(self):
-        return _selected_mask(self)
+    def _counts(self):
+        return check_int("n_select", self.n_select, 2), None
 
-    def _validated_params(self):
-        n_select = _check_int("n_select", self.n_select, 2)
-        k = _check_int("n_clusters", self.n_clusters, 1)
-        per_cell = _check_int("pool_per_cluster", self.pool_per_cluster, 1)
-        lo, hi, sig, sep, uses, n_fit, n_init = _shared_params(self, k)
-        return n_select, k, per_cell, lo, hi, sig, sep, uses, n_fit, n_init
+    def _criterion(self, A, B, cands, pool):
+        # The weight grows with the angle: the pool's largest rotations are the useful ones.
+        return DOptimal(cands.axes[pool], 2.0 * (1.0 - np.cos(cands.angles[pool])))
 
-    def fit(self, A: ArrayLike, B: ArrayLike, pairs: ArrayLike | None = None) -> "InformationSelector":
-        """Choose the motions of the candidates that carry the most information about X.
-
-        Parameters
-        ----------
-        A : array_like, shape (m, 4, 4)
-            Candidate gripper motions (``inv(G_j) G_i`` eye-in-hand), any length unit.
-        B : array_like, shape (m, 4, 4)
-            The corresponding camera motions (``C_j inv(C_i)``), same unit.
-        pairs : array_like of int, shape (m, 2), optional
-            The pose indices ``(i, j)`` of every candidate (the third output of
-            :func:`~axxb_cv.selection.vector_quantization.candidate_motions`); see Notes.
-
-        Returns
-        -------
-        self
-        """
-        self._fit(A, B, pairs)
-        return self
-
-    def select(self, A, B, pairs=None):
-        """Fit on the candidates and return the selected motions ``A[selected_], B[selected_]``."""
-        A, B = self._fit(A, B, pairs)
-        return A[self.selected_], B[self.selected_]
-
-    def _fit(self, A, B, pairs):
-        n_select, k, per_cell, lo, hi, sig, sep, max_uses, n_fit, n_init = self._validated_params()
-        A = as_transform_batch(A, "A")
-        B = as_transform_batch(B, "B")
-        if len(A) != len(B):
-            raise InvalidInputError(
-                f"A and B must have the same number of motions; got A: {len(A)}, B: {len(B)}")
-        pose_pairs = _pose_pairs(pairs, len(A)) if pairs is not None else recording_pairs(A, B)
-        rng = np.random.default_rng(self.random_state)
-
-        angles, axes, axis_ok, eligible = _eligibility(A, B, lo, hi, sig)
-        cand = np.flatnonzero(eligible)
-        centers, labels = _codebook(axes, axis_ok, cand, k, n_fit, n_init, rng)
-
-        # The pool: every cell's largest eligible rotations (the weight grows with the angle).
-        pool = _largest_per_cell(cand, labels[cand], angles[cand], per_cell)
-        weights = 2.0 * (1.0 - np.cos(angles[pool]))
-        order, separation, gains = _greedy_d_optimal(
-            axes[pool], weights, n_select, sep, None if pose_pairs is None else pose_pairs[pool], max_uses)
-        if order.size < 2:
-            raise DegenerateMotionError(
-                f"only {order.size} of the {cand.size} eligible candidate motions could be selected: "
-                f"no second one has an axis at least {np.degrees(sep):g} deg from the first and poses "
-                f"used fewer than max_pose_uses={max_uses} times; add motions about an axis at least "
-                "30 deg away, or allow more uses of a pose")
-        self.selected_ = pool[order]
+    def _finish(self, A, B, criterion, order, scores):
         self.information_ = np.sum(motion_information(A[self.selected_]), axis=0)
-        self.gains_ = gains
-        self.separation_deg_ = np.degrees(separation)
-        self.pairs_ = pose_pairs
-        self.labels_ = labels
-        self.cluster_centers_ = _embedding_to_axes(centers)
-        self.n_clusters_ = len(centers)
-        self.eligible_mask_ = eligible
-        self.rotation_angles_deg_ = np.degrees(angles)
-        return A, B
+        self.gains_ = scores

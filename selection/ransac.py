@@ -93,12 +93,13 @@ from axxb_cv import geometry as geo
 from axxb_cv.validation import as_pairs, as_transform_batch
 from axxb_cv.api import calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.estimator import SelectorMixin
 from axxb_cv.invariants import gaps_of, screw_invariants
 from axxb_cv.motions import PoseMotions, translation_rms
 from axxb_cv.outliers import outlier_poses
 from axxb_cv.registry import Kind, get_method, method_name
 from axxb_cv.solvers import solve_full
+
+from ._support import MotionSelector
 
 __all__ = [
     "DualQuaternionRANSAC", "dual_quaternion_hypotheses", "dynamic_max_trials", "outlier_poses",
@@ -492,7 +493,7 @@ class _Motions:
 
 
 # --------------------------------------------------------------------------- estimator
-class DualQuaternionRANSAC(SelectorMixin):
+class DualQuaternionRANSAC(MotionSelector):
     """RANSAC hand-eye calibration: hypotheses from minimal samples by the dual-quaternion method.
 
     Schmidt, Vogt & Niemann (2003), the review, section 4.1; the trial loop follows scikit-learn's
@@ -617,7 +618,7 @@ class DualQuaternionRANSAC(SelectorMixin):
         self.random_state = random_state
 
     def _get_support_mask(self):
-        """The consensus (``inlier_mask_``): scikit-learn's ``SelectorMixin.get_support``."""
+        """The consensus (``inlier_mask_``), which ``get_support`` returns."""
         return self.inlier_mask_
 
     # ------------------------------------------------------------ fitting

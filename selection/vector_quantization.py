@@ -7,8 +7,12 @@ time rotate too little and about nearly the same axis, so X from them is poor, a
 ``n (n - 1) / 2`` pairs are too many to solve with every method.  Two motions determine X
 when their rotation axes are not parallel (Tsai & Lenz), and the more the axes differ and
 the larger the rotations, the less the noise matters.  So: quantize the rotation axes of
-the candidate motions into clusters (a codebook on the sphere of axes), and keep from each
-cluster one large, self-consistent rotation.
+the candidate motions into clusters (a codebook on the sphere of axes), and keep from the
+clusters the motions that make X's predicted error smallest.
+
+The pipeline (screening, cells, pool, greedy choice) is the one
+:class:`~axxb_cv.selection.InformationSelector` runs too (:mod:`axxb_cv.selection._pipeline`);
+this module gives its criterion, :class:`PredictedError`.
 
 Conventions (the README's): motions ``A_k X = X B_k``; eye-in-hand ``A_ij = inv(G_j) G_i``
 (gripper), ``B_ij = C_j inv(C_i)`` (camera), ``G`` = gripper2base, ``C`` = target2cam,
@@ -17,193 +21,172 @@ unless a name ends in ``_deg``; lengths in the input's unit.
 """
 from __future__ import annotations
 
-import numbers
-import warnings
-
 import numpy as np
-from numpy.typing import ArrayLike
 
 from axxb_cv import geometry as geo
-from axxb_cv.validation import as_pairs, as_transform_batch, check_pose_count
-from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.estimator import SelectorMixin
 
-__all__ = ["VectorQuantizationSelector", "candidate_motions", "axis_embedding"]
+from ._pipeline import AxisClusterSelector, axis_embedding, candidate_motions, check_int
 
-# sqrt(2) on the off-diagonal entries makes the embedding an isometry of the Frobenius
-# norm on the matrices n n^T (each off-diagonal entry occurs twice in the matrix).
-_SQRT2 = np.sqrt(2.0)
-# Each cell offers its this many largest eligible rotations to the greedy choice: enough for
-# the choice to avoid used poses and to weigh axes against angles, few enough to keep the
-# greedy steps (an eigen-decomposition per pool member) fast.
-_POOL_PER_CELL = 30
-# MAD -> standard deviation for Gaussian residuals.
-_MAD_TO_SIGMA = 1.4826
+__all__ = ["VectorQuantizationSelector", "PredictedError", "candidate_motions", "axis_embedding"]
+
+#: Isotropic prior added to the sums of the criterion, relative to the largest term of one
+#: motion: far below any real contribution, it keeps the sums invertible before two motions
+#: with non-parallel axes are chosen (the first step then takes the largest rotation).
+_PRIOR = 1e-6
 
 
-def axis_embedding(axes):
-    """The sign-invariant embedding of unit axes: the upper triangle of ``n n^T``.
+class PredictedError:
+    """Greedy criterion: the predicted variance of X's rotation and translation, to first order.
 
-    Rotation axes are sign-ambiguous for selection (a rotation about ``-n`` constrains X
-    exactly as one about ``n``), and folding the sphere onto a hemisphere would cut the
-    clusters that straddle its equator.  ``n n^T`` is the same for ``n`` and ``-n``, and
-    with the off-diagonal entries scaled by ``sqrt(2)`` the Euclidean distance between
-    embeddings is the Frobenius distance ``|n n^T - m m^T|_F = sqrt(2) sin(angle(n, m))``
-    (the angle between the lines, in [0, 90] deg): k-means in this space quantizes lines.
+    For Park & Martin's two stages on motions of disjoint poses (module docstring of
+    :mod:`axxb_cv.selection.information` for the linearisation), with ``P_k = I - n_k n_k^T``,
+    ``g_k = (theta_k / 2) / sin(theta_k / 2)`` (how much the logarithm magnifies rotation noise
+    across the axis), ``D_k = R_Ak - I`` and the lever arm ``l_k = R_X t_Bk``:
 
-    Parameters
-    ----------
-    axes : ndarray, shape (m, 3)
-        Unit vectors.
+    - rotation error ``e``: ``Cov(e) = s_R^2 W^-1 S W^-1`` with ``W = sum theta_k^2 P_k`` and
+      ``S = sum theta_k^2 g_k^2 P_k``;
+    - translation error ``d`` (R_X fixed, then its error carried over):
+      ``Cov(d) = s_t^2 M^-1 + M^-1 H Cov(e) H^T M^-1`` with ``M = sum D_k^T D_k`` and
+      ``H = sum D_k^T hat(l_k)``, where the lever arms carry the rotation error into the
+      translation.
 
-    Returns
-    -------
-    ndarray, shape (m, 6)
-        ``[x^2, y^2, z^2, sqrt2 xy, sqrt2 xz, sqrt2 yz]``.
-    """
-    x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
-    return np.column_stack([x * x, y * y, z * z, _SQRT2 * x * y, _SQRT2 * x * z, _SQRT2 * y * z])
-
-
-def _embedding_to_axes(E):
-    """Principal axes of cluster means of :func:`axis_embedding` (k, 6) -> (k, 3), sign-canonical.
-
-    The mean of ``n n^T`` over a cluster is a symmetric positive semi-definite matrix whose
-    leading eigenvector is the line minimising the summed ``sin^2`` distance to the
-    cluster's axes (the cluster's mean axis).  Its sign is fixed so that the component of
-    largest magnitude is positive.
-    """
-    M = np.empty((len(E), 3, 3))
-    M[:, 0, 0], M[:, 1, 1], M[:, 2, 2] = E[:, 0], E[:, 1], E[:, 2]
-    M[:, 0, 1] = M[:, 1, 0] = E[:, 3] / _SQRT2
-    M[:, 0, 2] = M[:, 2, 0] = E[:, 4] / _SQRT2
-    M[:, 1, 2] = M[:, 2, 1] = E[:, 5] / _SQRT2
-    axes = np.linalg.eigh(M)[1][:, :, -1]
-    big = np.take_along_axis(axes, np.argmax(np.abs(axes), axis=1)[:, None], axis=1)
-    return axes * np.where(big < 0, -1.0, 1.0)
-
-
-def candidate_motions(T_gripper2base, T_target2cam, *, step=1, pairs="all"):
-    """Relative motions of a recording, vectorised, for selection.
+    A motion's score is ``-(log trace Cov(e) + log trace Cov(d))`` after adding it: large
+    angles and well-spread axes lower both terms, long lever arms raise the second, and the
+    product of the two traces weighs rotation against translation whatever the length unit.
 
     Parameters
     ----------
-    T_gripper2base : array_like, shape (n, 4, 4)
-        Robot poses ``G_i`` (gripper2base).
-    T_target2cam : array_like, shape (n, 4, 4)
-        Camera measurements ``C_i`` (target2cam).
-    step : int, default 1
-        Use every ``step``-th pose only (poses ``0, step, 2 step, ...``): a long continuous
-        recording has far more poses than its motion needs, and all pairs of every 4th of
-        2,000 poses are already 124,750 motions.
-    pairs : {"all", "consecutive"} or array_like of int, shape (m, 2), default "all"
-        Pairs ``(i, j)`` of the subsampled poses (indices into them): all ``i < j`` in
-        cv2's order, consecutive ``(i, i + 1)``, or explicit rows.
+    angles : ndarray, shape (p,)
+        Gripper rotation angles of the pool (radians, > 0).
+    axes : ndarray, shape (p, 3)
+        Their unit axes.
+    R_A : ndarray, shape (p, 3, 3)
+        Their gripper rotations.
+    levers : ndarray, shape (p, 3)
+        ``R_X t_B`` of each motion for an estimate of R_X (input unit).
+    noise_ratio : float
+        ``s_R / s_t``: rotation noise (radians) over translation noise (input unit) of a motion,
+        as the screening measures them (``noise_`` of the selectors).
+
+    Attributes
+    ----------
+    usable : ndarray of bool, shape (p,)
+        Members the greedy choice may take (all).
+    """
+
+    def __init__(self, angles, axes, R_A, levers, noise_ratio):
+        # W_k, S_k and M_k = D_k^T D_k = 2 (1 - cos theta_k) P_k are all c_k P_k: their sums
+        # with one more motion are inverted by a rank-one update (_inverse_after_adding).
+        self.axes = axes
+        self.w = angles ** 2
+        self.s = self.w * ((angles / 2.0) / np.sin(angles / 2.0)) ** 2
+        self.m = 2.0 * (1.0 - np.cos(angles))
+        D = R_A - np.eye(3)
+        self.H_k = np.einsum("kba,kbc->kac", D, geo.hat(levers))
+        self.rho2 = float(noise_ratio) ** 2
+        self.W = _PRIOR * float(np.max(self.w)) * np.eye(3)
+        self.S = self.W.copy()
+        self.M = _PRIOR * float(np.max(self.m)) * np.eye(3)
+        self.H = np.zeros((3, 3))
+        self.usable = np.ones(len(angles), dtype=bool)
+
+    def covariances(self, idx):
+        """``Cov(e) / s_R^2`` and ``Cov(d) / s_t^2`` after adding each of ``idx``, (q, 3, 3) each."""
+        n = self.axes[idx]
+        Wi = _inverse_after_adding(self.W, self.w[idx], n)
+        Sc = self.S + self.s[idx, None, None] * (np.eye(3) - n[:, :, None] * n[:, None, :])
+        Q = Wi @ Sc @ Wi
+        Mi = _inverse_after_adding(self.M, self.m[idx], n)
+        MiH = Mi @ (self.H + self.H_k[idx])
+        Cd = Mi + self.rho2 * (MiH @ Q @ np.swapaxes(MiH, 1, 2))
+        return Q, Cd
+
+    def scores(self, idx):
+        """``-(log trace Cov(e) + log trace Cov(d))`` after adding each of ``idx`` (q,) to the choice."""
+        Q, Cd = self.covariances(idx)
+        return -(np.log(np.trace(Q, axis1=1, axis2=2)) + np.log(np.trace(Cd, axis1=1, axis2=2)))
+
+    def add(self, k):
+        """Add pool member ``k`` to the sums."""
+        P = np.eye(3) - np.outer(self.axes[k], self.axes[k])
+        self.W = self.W + self.w[k] * P
+        self.S = self.S + self.s[k] * P
+        self.M = self.M + self.m[k] * P
+        self.H = self.H + self.H_k[k]
+
+    def totals(self, order):
+        """``(W, S, M, H)`` of the members ``order`` alone (no prior), each (3, 3)."""
+        n = self.axes[order]
+        P = np.eye(3) - n[:, :, None] * n[:, None, :]
+        return (np.einsum("k,kab->ab", self.w[order], P), np.einsum("k,kab->ab", self.s[order], P),
+                np.einsum("k,kab->ab", self.m[order], P), np.sum(self.H_k[order], axis=0))
+
+
+def _inverse_after_adding(M, c, n):
+    """``inv(M + c_k (I - n_k n_k^T))`` for every ``k``, by one eigen-decomposition of ``M``.
+
+    In the eigenbasis ``M = V diag(lam) V^T`` (``y = V^T n``), ``M + c (I - n n^T)`` is
+    ``diag(lam + c) - c y y^T``, whose inverse the Sherman-Morrison formula gives as
+    ``diag(1 / d) + c u u^T / (1 - c y . u)`` with ``d = lam + c`` and ``u = y / d``; the
+    denominator is ``sum_i y_i^2 lam_i / (lam_i + c) > 0`` for positive definite ``M``.
+
+    Parameters
+    ----------
+    M : ndarray, shape (3, 3)
+        Symmetric positive definite.
+    c : ndarray, shape (q,)
+        Non-negative weights.
+    n : ndarray, shape (q, 3)
+        Unit axes.
 
     Returns
     -------
-    A, B : ndarray, shape (m, 4, 4)
-        ``A_k = inv(G_j) G_i`` and ``B_k = C_j inv(C_i)`` (eye-in-hand; for eye-to-hand
-        pass base2gripper as the first argument), in the input's length unit.
-    pairs : ndarray of int, shape (m, 2)
-        The ``(i, j)`` of each motion as indices into the *original* poses.
-
-    Raises
-    ------
-    InvalidInputError
-        For malformed poses (see :func:`axxb_cv.validation.as_transform_batch`), unequal
-        lengths, a ``step`` that is not a positive integer, or invalid pairs.
+    ndarray, shape (q, 3, 3)
     """
-    G = as_transform_batch(T_gripper2base, "T_gripper2base")
-    C = as_transform_batch(T_target2cam, "T_target2cam")
-    check_pose_count({"T_gripper2base": len(G), "T_target2cam": len(C)}, minimum=2)
-    if isinstance(step, bool) or not isinstance(step, numbers.Integral) or step < 1:
-        raise InvalidInputError(f"step must be a positive integer, got {step!r}")
-    keep = np.arange(0, len(G), int(step))
-    ij = as_pairs(pairs, len(keep))
-    i, j = keep[ij[:, 0]], keep[ij[:, 1]]
-    RG, tG = G[:, :3, :3], G[:, :3, 3]
-    RC, tC = C[:, :3, :3], C[:, :3, 3]
-    A = np.zeros((len(i), 4, 4))
-    # inv(G_j) G_i = [R_j^T R_i, R_j^T (t_i - t_j)]
-    A[:, :3, :3] = np.einsum("kba,kbc->kac", RG[j], RG[i])
-    A[:, :3, 3] = np.einsum("kba,kb->ka", RG[j], tG[i] - tG[j])
-    A[:, 3, 3] = 1.0
-    B = np.zeros_like(A)
-    # C_j inv(C_i) = [R_j R_i^T, t_j - R_j R_i^T t_i]
-    B[:, :3, :3] = np.einsum("kab,kcb->kac", RC[j], RC[i])
-    B[:, :3, 3] = tC[j] - np.einsum("kab,kb->ka", B[:, :3, :3], tC[i])
-    B[:, 3, 3] = 1.0
-    return A, B, np.column_stack([i, j])
+    lam, V = np.linalg.eigh(M)
+    y = n @ V
+    d = lam + c[:, None]
+    u = y / d
+    alpha = c / np.sum(y * y * (lam / d), axis=1)
+    # V (diag(1 / d) + alpha u u^T) V^T = (V / d) V^T + alpha (V u)(V u)^T, in BLAS products.
+    Vu = u @ V.T
+    out = ((1.0 / d) @ (V.T[:, :, None] * V.T[:, None, :]).reshape(3, 9)).reshape(-1, 3, 3)
+    out += alpha[:, None, None] * (Vu[:, :, None] * Vu[:, None, :])
+    return out
 
 
-def _check_int(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise InvalidInputError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def _rotation_estimate(A, B):
+    """R_X from motions by Park's first stage: the polar factor of ``sum log(R_A) log(R_B)^T``.
 
+    Parameters
+    ----------
+    A, B : ndarray, shape (p, 4, 4)
+        Motions with non-parallel axes.
 
-def _check_float(name, value, low, high):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a number in [{low:g}, {high:g}], got {value!r}") from None
-    if not (np.isfinite(v) and low <= v <= high):
-        raise InvalidInputError(f"{name} must be a number in [{low:g}, {high:g}], got {value!r}")
-    return v
-
-
-def _selected_mask(selector) -> np.ndarray:
-    """A fitted selector's ``selected_`` motions as a mask over the candidates given to ``fit``."""
-    mask = np.zeros(len(selector.eligible_mask_), dtype=bool)
-    mask[selector.selected_] = True
-    return mask
-
-
-def _shared_params(selector, k: int):
-    """The checked parameters the axis-cluster selectors share, angles in radians.
-
-    Returns ``(min_angle, max_angle, consistency_sigmas, min_separation, max_pose_uses,
-    max_fit_samples, n_init)``; ``k`` clusters bound ``max_fit_samples`` from below.
+    Returns
+    -------
+    ndarray, shape (3, 3)
     """
-    lo = _check_float("min_angle_deg", selector.min_angle_deg, 0.0, 180.0)
-    hi = _check_float("max_angle_deg", selector.max_angle_deg, 0.0, 180.0)
-    if not lo < hi:
-        raise InvalidInputError(
-            f"min_angle_deg ({lo:g}) must be below max_angle_deg ({hi:g})")
-    sig = _check_float("consistency_sigmas", selector.consistency_sigmas, 0.0, np.inf)
-    if sig <= 0:
-        raise InvalidInputError(f"consistency_sigmas must be > 0, got {selector.consistency_sigmas!r}")
-    sep = _check_float("min_separation_deg", selector.min_separation_deg, 0.0, 90.0)
-    uses = _check_int("max_pose_uses", selector.max_pose_uses, 1)
-    n_fit = _check_int("max_fit_samples", selector.max_fit_samples, k)
-    n_init = _check_int("n_init", selector.n_init, 1)
-    return np.deg2rad(lo), np.deg2rad(hi), sig, np.deg2rad(sep), uses, n_fit, n_init
+    U, _, Vt = np.linalg.svd(geo.so3_log(A[:, :3, :3]).T @ geo.so3_log(B[:, :3, :3]))
+    R = U @ Vt
+    if np.linalg.det(R) < 0:
+        R = (U * np.array([1.0, 1.0, -1.0])) @ Vt
+    return R
 
 
-def _robust_inliers(residual, tolerance_sigmas, floor):
-    """``|r - median(r)| <= k * sigma_MAD + floor``: residuals consistent with Gaussian noise.
+class VectorQuantizationSelector(AxisClusterSelector):
+    """Motions from clusters of rotation axes that make X's predicted error smallest.
 
-    The floor keeps exact data (MAD = 0, residuals at rounding level) from being rejected.
-    """
-    med = np.median(residual)
-    sigma = _MAD_TO_SIGMA * np.median(np.abs(residual - med))
-    return np.abs(residual - med) <= tolerance_sigmas * sigma + floor
-
-
-class VectorQuantizationSelector(SelectorMixin):
-    """Keep one well-conditioned motion per cluster of rotation axes (Schmidt & Niemann 2008).
-
-    Candidates whose gripper and camera motions agree are clustered by their rotation axes,
-    and one motion per cluster is chosen greedily by the information it adds about X (see
-    Notes for the three steps).
+    Schmidt & Niemann (2008): candidates whose gripper and camera motions agree are clustered
+    by their rotation axes, each cluster offers its largest rotations, and from these the
+    motions are chosen greedily by the predicted error of X (:class:`PredictedError`), at
+    most `max_per_cluster` from one cluster (see Notes).
 
     Parameters
     ----------
     n_clusters : int, default 50
-        Size of the codebook.  With ``max_per_cluster=1`` at most this many motions are
-        selected (fewer when cells run out of eligible motions with unused poses or
-        non-parallel axes, or when fewer axes are eligible).
+        Size of the codebook, and the largest number of motions selected (fewer when the
+        pool runs out of eligible motions with unused poses or non-parallel axes).
     random_state : None, int or numpy.random.Generator
         Seeds the subsample and k-means; normalised with ``numpy.random.default_rng``.
     min_angle_deg : float, default 5.0
@@ -220,21 +203,26 @@ class VectorQuantizationSelector(SelectorMixin):
         median absolute deviation over the candidates).
     min_separation_deg : float, default 2.0
         Smallest angle between the axes of two selected motions.
-    max_per_cluster : int, default 1
-        How many motions may be chosen from one cell.  1 is Schmidt & Niemann's rule; larger
-        values let the greedy criterion put several motions into the cells of the largest
-        rotations (still at most `n_clusters` motions in all).
+    max_per_cluster : int, default 2
+        How many motions may be chosen from one cell.  1 is Schmidt & Niemann's rule; 2 lets
+        the criterion take a second motion from the cells of the largest rotations while the
+        axes still cover at least ``n_clusters / 2`` cells.
     max_pose_uses : int, default 1
-        With pose ``pairs`` given to :meth:`fit`: how many selected motions may share one
-        pose (1: the selected motions use disjoint poses).
+        How many selected motions may share one pose, when the pose pairs are known
+        (see :meth:`fit`); 1: the selected motions use disjoint poses.
     max_fit_samples : int, default 5000
         k-means is fitted on at most this many eligible axes drawn at random: a codebook of a
         few dozen cells does not need all of a recording's pairs, and the subsample bounds
-        the cost of the fit whatever the number of candidates (``benchmarks/bench_selection.py``
-        times the selection).
+        the cost of the fit whatever the number of candidates.
     n_init : int, default 1
         k-means restarts (scikit-learn's ``n_init``), fixed for reproducibility; the cells
         only need to partition the directions, not to be the best partition.
+    pool_per_cluster : int, default 60
+        Largest rotations each cell offers to the greedy choice: enough to avoid used poses
+        and to weigh axes against angles, few enough to keep the greedy steps fast.
+    residual_fraction : float in (0, 1], default 0.1
+        Share of the eligible candidates kept by the residual screening (Notes, step 1),
+        at least ``20 n_clusters`` of them; 1 skips it.
 
     Attributes
     ----------
@@ -249,12 +237,23 @@ class VectorQuantizationSelector(SelectorMixin):
     n_clusters_ : int
         Number of cells (`n_clusters`, or fewer when there are fewer distinct eligible axes).
     eligible_mask_ : ndarray of bool, shape (m,)
-        Candidates that passed step 1.
+        Candidates that passed the screw-invariant test of step 1.
+    consistent_mask_ : ndarray of bool, shape (m,)
+        Candidates that passed the residual screening too (those clustered into the pool).
     rotation_angles_deg_ : ndarray, shape (m,)
         Gripper rotation angle of every candidate, degrees.
     separation_deg_ : ndarray, shape (k,)
         For each selected motion, the angle (degrees) between its axis and the nearest axis
         selected before it (90 for the first); all ``>= min_separation_deg``.
+    pairs_ : ndarray of int, shape (m, 2), or None
+        The candidates' pose pairs: given to :meth:`fit`, recognised, or None.
+    noise_ : ndarray, shape (2,)
+        The robust noise levels of a motion the criterion used: rotation (radians) and
+        translation (input unit), from the screw-invariant gaps.
+    predicted_error_ : ndarray, shape (2,)
+        ``sqrt(trace Cov(e))`` (radians) and ``sqrt(trace Cov(d))`` (input unit) of the
+        selection under :class:`PredictedError` with `noise_`: X's expected rotation and
+        translation error, to first order, for Park's method.
 
     Raises
     ------
@@ -274,20 +273,25 @@ class VectorQuantizationSelector(SelectorMixin):
        the translation along the axis (``theta_A - theta_B`` and ``n_A . t_A - n_B . t_B``
        within `consistency_sigmas` robust standard deviations of their medians).  This
        rejects outlier poses and mismatched pairs, and the candidates whose noise happens
-       to be large.
+       to be large; the spread of the same gaps gives the noise levels `noise_`.  Then X is
+       estimated from all eligible candidates by Park's two closed-form stages, and only the
+       `residual_fraction` of them with the smallest residuals under it are kept
+       (:func:`axxb_cv.selection._pipeline.residual_screen`): the invariants see only the
+       noise along a motion's axis, the residuals the rest, which is what moves X.
     2. *Vector quantization.*  The gripper rotation axes are mapped to the sign-invariant
        embedding ``n n^T`` (:func:`axis_embedding`; ``n`` and ``-n`` are the same line) and
        quantized by k-means (scikit-learn) into `n_clusters` cells of directions, fitted on
        a random subsample of at most `max_fit_samples` eligible axes; every axis is then
        assigned to its nearest centre.
-    3. *One well-conditioned motion per cell.*  Each cell offers its largest eligible
-       rotations, and the motions are chosen greedily, one per cell (`max_per_cluster`),
-       the largest rotation first and then always the motion that most reduces the
-       predicted variance of X's rotation, ``trace((sum_k theta_k^2 (I - n_k n_k^T))^-1)``
-       (see :func:`_greedy_information`): large angles and axes far from parallel, weighed
-       in one criterion.  An axis within `min_separation_deg` of a chosen one is not chosen,
-       and with the candidates' pose ``pairs`` no pose is used more than `max_pose_uses`
-       times (motions sharing a pose share its noise, which then does not average out).
+    3. *Choice within and among the cells.*  Each cell offers its `pool_per_cluster` largest
+       eligible rotations; the lever arms ``R_X t_B`` are taken with the R_X of step 1.  The motions are then chosen greedily, each step taking the one that
+       most lowers the predicted error of X (:class:`PredictedError`): larger rotations
+       (information about X grows with the angle), axes far from those already chosen (a
+       motion says nothing about the rotation about its own axis), short lever arms (they
+       carry the rotation error into the translation).  An axis within `min_separation_deg`
+       of a chosen one is not chosen, a cell holding `max_per_cluster` chosen motions closes,
+       and with the candidates' pose pairs no pose is used more than `max_pose_uses` times
+       (motions sharing a pose share its noise, which then does not average out).
        ``selected_`` is in the order chosen, so every prefix is a good subset too.
 
     Schmidt & Niemann quantize the rotation axes of all candidate motions with a vector
@@ -295,13 +299,17 @@ class VectorQuantizationSelector(SelectorMixin):
     directions present and the non-parallelism criterion of Tsai & Lenz holds globally
     (the review, section 4.1).  Here the quantizer is k-means on the antipodally invariant
     embedding (cells of lines; folding the sphere onto a hemisphere would cut the cells
-    that straddle its equator), and the representative is chosen by the information it
-    adds rather than by its angle alone.
+    that straddle its equator), the representatives are chosen by what they do to X's
+    error rather than by their angle alone, and among the candidates consistent with the
+    recording as a whole.  Part of the gain over motions drawn at random is therefore
+    the recording's own noise: the kept motions are those measured best in it, so an X from
+    them is more accurate than the same pose pairs would give under fresh noise
+    (``benchmarks/bench_selection.py`` measures both).
 
     See Also
     --------
-    axxb_cv.selection.InformationSelector : the same candidates and cells, the motions chosen
-        by the determinant of their information about X, any number per cell.
+    axxb_cv.selection.InformationSelector : the same pipeline, the motions chosen by the
+        determinant of their information about X, any number per cell.
 
     Examples
     --------
@@ -310,9 +318,11 @@ class VectorQuantizationSelector(SelectorMixin):
     >>> X = axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_])             # doctest: +SKIP
     """
 
+    _min_clusters = 2
+
     def __init__(self, n_clusters=50, *, random_state=None, min_angle_deg=5.0, max_angle_deg=150.0,
-                 consistency_sigmas=3.0, min_separation_deg=2.0, max_per_cluster=1, max_pose_uses=1,
-                 max_fit_samples=5000, n_init=1):
+                 consistency_sigmas=3.0, min_separation_deg=2.0, max_per_cluster=2, max_pose_uses=1,
+                 max_fit_samples=5000, n_init=1, pool_per_cluster=60, residual_fraction=0.1):
         self.n_clusters = n_clusters
         self.random_state = random_state
         self.min_angle_deg = min_angle_deg
@@ -323,335 +333,25 @@ class VectorQuantizationSelector(SelectorMixin):
         self.max_pose_uses = max_pose_uses
         self.max_fit_samples = max_fit_samples
         self.n_init = n_init
+        self.pool_per_cluster = pool_per_cluster
+        self.residual_fraction = residual_fraction
 
-    def _get_support_mask(self):
-        return _selected_mask(self)
+    def _counts(self):
+        k = check_int("n_clusters", self.n_clusters, 2)
+        return k, check_int("max_per_cluster", self.max_per_cluster, 1)
 
-    # ------------------------------------------------------------------ parameters
-    def _validated_params(self):
-        k = _check_int("n_clusters", self.n_clusters, 2)
-        lo, hi, sig, sep, uses, n_fit, n_init = _shared_params(self, k)
-        per_cell = _check_int("max_per_cluster", self.max_per_cluster, 1)
-        return k, lo, hi, sig, sep, per_cell, uses, n_fit, n_init
+    def _criterion(self, A, B, cands, pool):
+        R = cands.pilot_rotation if cands.pilot_rotation is not None else _rotation_estimate(A[pool], B[pool])
+        levers = B[pool, :3, 3] @ R.T
+        s_r, s_t = cands.rotation_noise, cands.translation_noise
+        lever_scale = float(np.sqrt(np.mean(np.sum(levers ** 2, axis=1)))) or 1.0
+        ratio = s_r / max(s_t, 1e-9 * lever_scale) if s_r > 0 else 0.0
+        return PredictedError(cands.angles[pool], cands.axes[pool], A[pool, :3, :3], levers, ratio)
 
-    # ------------------------------------------------------------------ fitting
-    def fit(self, A: ArrayLike, B: ArrayLike, pairs: ArrayLike | None = None) -> "VectorQuantizationSelector":
-        """Cluster the candidates' rotation axes and choose one motion per cluster.
-
-        Parameters
-        ----------
-        A : array_like, shape (m, 4, 4)
-            Candidate gripper motions (``inv(G_j) G_i`` eye-in-hand), any length unit.
-        B : array_like, shape (m, 4, 4)
-            The corresponding camera motions (``C_j inv(C_i)``), same unit.
-        pairs : array_like of int, shape (m, 2), optional
-            The pose indices ``(i, j)`` each candidate was formed from (the third output of
-            :func:`candidate_motions`).  Recommended for motions of one recording: motions
-            that share a pose share its measurement noise, which then does not average out,
-            and the largest rotations of many cells tend to share the recording's extreme
-            poses.  With `pairs`, no pose is used by more than `max_pose_uses` selected
-            motions.
-
-        Returns
-        -------
-        self
-        """
-        self._fit(A, B, pairs)
-        return self
-
-    def _fit(self, A, B, pairs):
-        """:meth:`fit`'s work; returns the validated float64 ``A, B`` for :meth:`select`."""
-        k, lo, hi, sig, sep, per_cell, max_uses, n_fit, n_init = self._validated_params()
-        A = as_transform_batch(A, "A")
-        B = as_transform_batch(B, "B")
-        if len(A) != len(B):
-            raise InvalidInputError(
-                f"A and B must have the same number of motions; got A: {len(A)}, B: {len(B)}")
-        pose_pairs = None
-        if pairs is not None:
-            pose_pairs = _pose_pairs(pairs, len(A))
-        rng = np.random.default_rng(self.random_state)
-
-        thA, nA, axis_ok, eligible = _eligibility(A, B, lo, hi, sig)
-        self.rotation_angles_deg_ = np.degrees(thA)
-        self.eligible_mask_ = eligible
-        cand = np.flatnonzero(eligible)
-        centers, labels = _codebook(nA, axis_ok, cand, k, n_fit, n_init, rng)
-
-        # From each cell its largest eligible rotations, then the greedy information order
-        # with at most max_per_cluster per cell, disjoint poses and non-parallel axes.
-        pool = _largest_per_cell(cand, labels[cand], thA[cand], _POOL_PER_CELL)
-        selected, separation = _greedy_information(
-            nA[pool], thA[pool], labels[pool], len(centers), per_cell, sep,
-            None if pose_pairs is None else pose_pairs[pool], max_uses)
-        if selected.size < 2:
-            raise DegenerateMotionError(self._too_few_message(nA[cand], nA[pool[selected[0]]], sep, max_uses))
-        self.selected_ = pool[selected]
-        self.separation_deg_ = np.degrees(separation)
-        self.labels_ = labels
-        self.cluster_centers_ = _embedding_to_axes(centers)
-        self.n_clusters_ = len(centers)
-        return A, B
-
-    @staticmethod
-    def _too_few_message(axes, first, sep, max_uses):
-        """Why no second motion could be chosen: parallel axes, or the pose limit."""
-        spread = float(np.degrees(np.arcsin(np.sqrt(np.max(1.0 - np.clip((axes @ first) ** 2, 0.0, 1.0))))))
-        if spread < np.degrees(sep):
-            return (
-                f"all rotation axes of the {len(axes)} eligible candidate motions are within "
-                f"{spread:.2g} deg of one line (min_separation_deg={np.degrees(sep):g}): the "
-                "rotation about that axis and the translation along it are undetermined; add "
-                "motions about an axis at least 30 deg away"
-            )
-        return (
-            f"no two eligible candidate motions with axes at least {np.degrees(sep):g} deg apart "
-            f"use disjoint poses (max_pose_uses={max_uses}): allow more uses of a pose, or "
-            "record more poses"
-        )
-
-    def select(self, A, B, pairs=None):
-        """Fit on the candidates and return the selected motions.
-
-        Parameters
-        ----------
-        A, B : array_like, shape (m, 4, 4)
-            Candidate motions, as for :meth:`fit`.
-        pairs : array_like of int, shape (m, 2), optional
-            Their pose indices, as for :meth:`fit`.
-
-        Returns
-        -------
-        A_selected, B_selected : ndarray, shape (k, 4, 4)
-            The validated (float64) motions ``A[selected_]``, ``B[selected_]``, in
-            `selected_`'s order.
-        """
-        A, B = self._fit(A, B, pairs)
-        return A[self.selected_], B[self.selected_]
-
-
-def _eligibility(A, B, lo, hi, sig):
-    """Step 1 of the selection (VectorQuantizationSelector's Notes): angles, axes, eligibility.
-
-    Parameters
-    ----------
-    A, B : ndarray, shape (m, 4, 4)
-        Validated candidate motions.
-    lo, hi : float
-        Gripper rotation range of eligible candidates (radians).
-    sig : float
-        Half-width of the screw-invariant consistency test, robust standard deviations.
-
-    Returns
-    -------
-    angles : ndarray, shape (m,)
-        Gripper rotation angles (radians).
-    axes : ndarray, shape (m, 3)
-        Unit gripper rotation axes (zero where the angle is below ``lo``).
-    axis_ok : ndarray of bool, shape (m,)
-        Angle at least ``lo``: the axis is defined well enough to be quantized.
-    eligible : ndarray of bool, shape (m,)
-        In range and consistent.
-
-    Raises
-    ------
-    DegenerateMotionError
-        With fewer than two eligible candidates.
-    """
-    wA, wB = geo.so3_log(A[:, :3, :3]), geo.so3_log(B[:, :3, :3])
-    thA, thB = np.linalg.norm(wA, axis=1), np.linalg.norm(wB, axis=1)
-    axis_ok = thA >= max(lo, 1e-12)
-    nA = np.zeros_like(wA)
-    nA[axis_ok] = wA[axis_ok] / thA[axis_ok, None]
-    nB = np.divide(wB, thB[:, None], out=np.zeros_like(wB), where=thB[:, None] > 0)
-
-    # Screw invariants: A = X B X^-1 keeps the angle and the translation along the axis
-    # (n . t), so their differences measure noise and outliers without knowing X.
-    in_range = axis_ok & (thA <= hi)
-    eligible = in_range.copy()
-    if np.count_nonzero(in_range) >= 2:
-        scale = float(np.sqrt(np.mean(np.sum(A[in_range, :3, 3] ** 2, axis=1)))) or 1.0
-        e_theta = (thA - thB)[in_range]
-        pitch_A = np.einsum("ka,ka->k", nA[in_range], A[in_range, :3, 3])
-        pitch_B = np.einsum("ka,ka->k", nB[in_range], B[in_range, :3, 3])
-        e_pitch = pitch_A - pitch_B
-        eligible[in_range] = (_robust_inliers(e_theta, sig, 1e-9)
-                              & _robust_inliers(e_pitch, sig, 1e-9 * scale))
-    n_eligible = int(np.count_nonzero(eligible))
-    if n_eligible < 2:
-        raise DegenerateMotionError(
-            f"only {n_eligible} of {len(A)} candidate motions rotate between "
-            f"{np.degrees(lo):g} and {np.degrees(hi):g} deg with consistent gripper and camera "
-            f"motions (largest gripper rotation {np.degrees(thA.max(initial=0.0)):.3g} deg); at "
-            "least 2 with non-parallel axes are needed: use pose pairs further apart in time"
-        )
-    return thA, nA, axis_ok, eligible
-
-
-def _codebook(axes, axis_ok, cand, k, n_fit, n_init, rng):
-    """Step 2: k-means cells of the axes, fitted on a subsample of the eligible ones.
-
-    Returns ``(centers (c, 6), labels (m,))``: the cells' centres in the embedding of
-    :func:`axis_embedding` (empty cells dropped) and every candidate's cell (-1 where
-    ``axis_ok`` is False).
-    """
-    emb = axis_embedding(axes)
-    fit_idx = cand if cand.size <= n_fit else rng.choice(cand, size=n_fit, replace=False)
-    centers = _kmeans(emb[fit_idx], min(k, fit_idx.size), n_init, rng)
-    labels = np.full(len(axes), -1, dtype=np.intp)
-    labels[axis_ok] = _nearest(emb[axis_ok], centers)
-    return centers, labels
-
-
-def _kmeans(E, k, n_init, rng):
-    """k-means centres (scikit-learn) of embeddings E (p, 6); empty cells dropped."""
-    from sklearn.cluster import KMeans
-    from sklearn.exceptions import ConvergenceWarning
-
-    km = KMeans(n_clusters=k, n_init=n_init, random_state=int(rng.integers(2 ** 31 - 1)),
-                max_iter=100)
-    with warnings.catch_warnings():
-        # Fewer distinct axes than cells (e.g. exact, repeated motions) is handled below
-        # by dropping the cells that received no point.
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        km.fit(E)
-    used = np.unique(km.labels_)
-    return km.cluster_centers_[used]
-
-
-def _pose_pairs(pairs, m):
-    """Validate the pose indices of the candidates: integers >= 0, shape (m, 2)."""
-    arr = np.asarray(pairs)
-    if arr.shape != (m, 2):
-        raise InvalidInputError(
-            f"pairs has shape {arr.shape}; expected ({m}, 2), the pose indices (i, j) of each motion")
-    if arr.dtype.kind not in "iu":
-        raise InvalidInputError(f"pairs has dtype {arr.dtype}; expected integer pose indices")
-    bad = np.flatnonzero((arr < 0).any(axis=1))
-    if bad.size:
-        k = int(bad[0])
-        raise InvalidInputError(f"pairs[{k}] = ({arr[k, 0]}, {arr[k, 1]}) has a negative pose index")
-    return arr.astype(np.intp)
-
-
-def _nearest(E, centers, chunk=32768):
-    """Index of the nearest centre (Euclidean in the embedding) for every row of E.
-
-    ``|e - c|^2 = |e|^2 - 2 e.c + |c|^2`` and ``|e|^2`` does not depend on the centre, so the
-    argmin of ``|c|^2 - 2 e.c`` is the nearest centre; rows go in chunks so that the distance
-    matrix stays a few MB whatever the number of candidates.
-    """
-    c2 = (centers * centers).sum(axis=1)
-    out = np.empty(len(E), dtype=np.intp)
-    for s in range(0, len(E), chunk):
-        out[s:s + chunk] = np.argmin(c2[None, :] - 2.0 * (E[s:s + chunk] @ centers.T), axis=1)
-    return out
-
-
-def _largest_per_cell(cand, cells, angles, r):
-    """The ``r`` largest rotations of every cell: indices into the candidates, cell by cell."""
-    order = np.lexsort((-angles, cells))                 # by cell, then by decreasing angle
-    c = cells[order]
-    start = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    rank = np.arange(len(order)) - np.repeat(start, np.diff(np.r_[start, len(order)]))
-    return cand[order[rank < r]]
-
-
-def _greedy_information(axes, angles, cells, n_select, per_cell, min_separation, pose_pairs, max_uses):
-    """Greedy A-optimal choice of motions from the pool, under the selection's constraints.
-
-    Linearising Park & Martin's rotation fit (the review's eq. 11) about the truth, an error
-    ``R_X exp(hat(e))`` changes the residual of motion ``k`` by ``beta_k x e``
-    (``beta_k = theta_k n_k``), so motion ``k`` informs ``R_X`` with the matrix
-    ``theta_k^2 (I - n_k n_k^T)``: nothing about a rotation about its own axis, and the more
-    the larger it turns (the translation equations ``(R_A - I) t_X = ...`` have the same
-    structure, ``2 (1 - cos theta) (I - n n^T)``).  Each step adds the open motion that most
-    reduces ``trace((sum_k theta_k^2 (I - n_k n_k^T))^-1)``, the summed variance of the
-    rotation error: large angles and axes far from parallel weighed in one criterion, so
-    that every prefix of the order is a good subset too.  The first step, where the sum
-    is still singular, takes the largest rotation.
-
-    Parameters
-    ----------
-    axes : ndarray, shape (p, 3)
-        Unit rotation axes of the pool.
-    angles : ndarray, shape (p,)
-        Rotation angles (radians).
-    cells : ndarray of int, shape (p,)
-        Cell of each pool member.
-    n_select : int
-        Largest number of motions chosen.
-    per_cell : int
-        Largest number chosen from one cell.
-    min_separation : float
-        A motion whose axis is closer than this (radians) to a chosen one is not chosen.
-    pose_pairs : ndarray of int, shape (p, 2) or None
-        Pose indices of the pool members; None to ignore poses.
-    max_uses : int
-        With `pose_pairs`, how many chosen motions may share one pose.
-
-    Returns
-    -------
-    order : ndarray of int, shape (k,)
-        Indices into the pool, in the order chosen.
-    separation : ndarray, shape (k,)
-        Angle (radians) of each chosen axis to the nearest earlier one (pi / 2 for the first).
-    """
-    info = (angles ** 2)[:, None, None] * (np.eye(3) - axes[:, :, None] * axes[:, None, :])
-    # Eigenvalue floor while the sum is rank-deficient: far below any real contribution.
-    floor = 1e-12 * float(np.max(angles) ** 2)
-    M = np.zeros((3, 3))
-    pool = _OpenPool(axes, np.ones(len(axes), dtype=bool), min_separation, pose_pairs, max_uses)
-    cell_count = np.zeros(int(cells.max()) + 1, dtype=np.intp)
-    # A loop over the chosen motions (tens), each step vectorised over the pool.
-    for _ in range(n_select):
-        idx = pool.indices()
-        if idx.size == 0:
-            break
-        if not pool.order:
-            nxt = int(idx[np.argmax(angles[idx])])
-        else:
-            lam = np.linalg.eigvalsh(M + info[idx])
-            nxt = int(idx[np.argmin(np.sum(1.0 / np.maximum(lam, floor), axis=1))])
-        pool.take(nxt)
-        M += info[nxt]
-        cell_count[cells[nxt]] += 1
-        if cell_count[cells[nxt]] >= per_cell:      # a full cell closes too
-            pool.open &= cells != cells[nxt]
-    return np.asarray(pool.order, dtype=np.intp), np.asarray(pool.separation)
-
-
-class _OpenPool:
-    """The pool members a greedy selection may still choose, and what it has chosen.
-
-    Choosing a member closes it, every member whose axis lies within ``min_separation``
-    (radians) of its axis, and, with ``pose_pairs``, every member of a pose used
-    ``max_uses`` times.  ``order`` holds the chosen indices and ``separation`` the angle of
-    each chosen axis to the nearest earlier one (pi / 2 for the first).
-    """
-
-    def __init__(self, axes, open_, min_separation, pose_pairs, max_uses):
-        self.axes = axes
-        self.open = open_
-        self.limit = np.sin(min_separation) ** 2
-        self.nearest = np.full(len(axes), 1.0)   # sin^2 of the angle to the nearest chosen axis
-        self.pose_pairs = pose_pairs
-        self.max_uses = max_uses
-        self.uses = None if pose_pairs is None else np.zeros(int(pose_pairs.max()) + 1, dtype=np.intp)
-        self.order, self.separation = [], []
-
-    def indices(self) -> np.ndarray:
-        return np.flatnonzero(self.open)
-
-    def take(self, k: int) -> None:
-        self.order.append(k)
-        self.separation.append(float(np.arcsin(np.sqrt(self.nearest[k]))) if len(self.order) > 1
-                               else np.pi / 2)
-        sin2 = 1.0 - np.clip((self.axes @ self.axes[k]) ** 2, 0.0, 1.0)
-        self.nearest = np.minimum(self.nearest, sin2)
-        self.open[k] = False
-        self.open &= self.nearest >= self.limit
-        if self.uses is not None:
-            self.uses[self.pose_pairs[k]] += 1
-            full = self.uses >= self.max_uses
-            self.open &= ~(full[self.pose_pairs[:, 0]] | full[self.pose_pairs[:, 1]])
+    def _finish(self, A, B, criterion, order, scores):
+        W, S, M, H = criterion.totals(order)
+        Wi = np.linalg.pinv(W)
+        Q = self.noise_[0] ** 2 * (Wi @ S @ Wi)
+        Mi = np.linalg.pinv(M)
+        Cd = self.noise_[1] ** 2 * Mi + Mi @ H @ Q @ H.T @ Mi
+        self.predicted_error_ = np.sqrt([np.trace(Q), np.trace(Cd)])

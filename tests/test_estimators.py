@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sklearn.base import clone
+from sklearn.base import BaseEstimator, clone
 
 import axxb_cv
 from axxb_cv.selection import DualQuaternionRANSAC, InformationSelector, VectorQuantizationSelector
@@ -18,12 +18,14 @@ from axxb_cv.synthetic import continuous_trajectory, random_scene
 ])
 def test_clone_get_params_set_params(make):
     est = make()
+    assert isinstance(est, BaseEstimator)
     params = est.get_params()
     twin = clone(est)
     assert type(twin) is type(est) and twin.get_params() == params
     assert twin.set_params(random_state=7) is twin and twin.random_state == 7
     assert est.random_state == params["random_state"]           # the original is untouched
-    with pytest.raises(axxb_cv.InvalidInputError, match="unknown parameter"):
+    # scikit-learn's set_params: an unknown name is a ValueError naming the valid ones.
+    with pytest.raises(ValueError, match="Invalid parameter 'not_a_parameter'"):
         est.set_params(not_a_parameter=1)
     assert type(est).__name__ in repr(est)
 

@@ -1,6 +1,9 @@
 """Online estimators (OnlineHandEye) and the batch gradient solver (review sec. 3.5, 3.7)."""
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -19,7 +22,7 @@ from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, rando
 
 from axxb_testing import assert_transform_close, relative_motions, transform_errors
 
-# The issue's accuracy for the iterative gradient method on noise-free data (degrees, and
+# The required accuracy for the iterative gradient method on noise-free data (degrees, and
 # translation relative to |t_true|).
 GRADIENT_EXACT = dict(rot_deg=1e-4, rel_trans=1e-4)
 # Rounding-level agreement (degrees, relative translation).
@@ -383,3 +386,15 @@ def test_the_estimator_contract():
     assert est.method == "gradient"
     with pytest.raises(ValueError, match="Invalid parameter 'stepsize'"):   # scikit-learn's
         est.set_params(stepsize=1.0)
+
+
+def test_import_axxb_cv_leaves_scikit_learn_unloaded_until_online_hand_eye_is_used():
+    # OnlineHandEye is a scikit-learn estimator (sklearn.base.BaseEstimator), and importing
+    # sklearn.base takes several times as long as the rest of the package: axxb_cv loads it
+    # on the first use of the name.
+    code = ("import sys, axxb_cv\n"
+            "before = any(m.split('.')[0] == 'sklearn' for m in sys.modules)\n"
+            "est = axxb_cv.OnlineHandEye()\n"
+            "print(before, type(est).__module__, 'OnlineHandEye' in axxb_cv.__all__)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "axxb_cv.online", "True"]

@@ -1,6 +1,6 @@
 """axxb_cv.selection.ransac (DualQuaternionRANSAC, Schmidt, Vogt & Niemann 2003) and selection.invariants.
 
-The issue's acceptance numbers, on seeded scenes with 20 % of the camera poses corrupted (swapped
+The acceptance numbers, on seeded scenes with 20 % of the camera poses corrupted (swapped
 pairs and target flips of 20-180 deg): X within 1.5x the error of the same final method on the
 clean data, motion-inlier precision and recall >= 0.95, cv2's five methods on the corrupted data
 at least 5x worse; on the camodocal recording frame 36 (a ~22 deg outlier) is flagged.
@@ -170,7 +170,7 @@ def test_corrupt_poses_counts_and_kinds():
     np.testing.assert_array_equal(corrupt_poses(scene.T_target2cam, 0.2, random_state=5)[0], C)
 
 
-# ----------------------------------------------------------------------------- the issue's numbers
+# ----------------------------------------------------------------------------- the required numbers
 # The tests below were tuned on the scenes of seeds 0-7 (0-2 for the high fractions and the
 # consecutive pairs); they run on the held-out seeds 1000-1007 (1000-1002).  The 8-scene RMS
 # test is statistical (marked slow).
@@ -198,7 +198,7 @@ def _rms(errors):
 
 
 @pytest.mark.slow
-def test_twenty_percent_corrupted_poses_issue_numbers():
+def test_twenty_percent_corrupted_poses_acceptance_numbers():
     ours, clean, precision, recall = [], [], [], []
     cv2_err = {name: [] for name in CV2_FIVE}
     for seed in SEEDS:
@@ -222,12 +222,12 @@ def test_twenty_percent_corrupted_poses_issue_numbers():
     # Measured on the held-out seeds: 0.107 deg / 2.04 mm against 0.095 deg / 1.90 mm clean
     # (ratios 1.13 and 1.07; on the tuning seeds 0.112 deg / 1.74 mm against 0.095 deg / 1.78 mm,
     # 1.17 and 0.98; the consensus keeps 16 of the 20 poses), precision and recall 1.0.  RMS over
-    # 8 scenes, since one scene's clean error can be small by luck; the issue's bound is 1.5x.
+    # 8 scenes, since one scene's clean error can be small by luck; the required bound is 1.5x.
     assert rms_ours[0] <= 1.5 * rms_clean[0] and rms_ours[1] <= 1.5 * rms_clean[1], (rms_ours, rms_clean)
     for name, errs in cv2_err.items():
         rms_cv2 = _rms(np.array(errs))
         # Measured: cv2's RMS errors are >= 177x ours in rotation and >= 109x in translation on
-        # the held-out seeds (tuning seeds: 25-91 deg and 0.25-1.1 m, >= 140x ours); the issue
+        # the held-out seeds (tuning seeds: 25-91 deg and 0.25-1.1 m, >= 140x ours); the requirement
         # asks "many times worse": >= 5x.
         assert rms_cv2[0] >= 5 * rms_ours[0] and rms_cv2[1] >= 5 * rms_ours[1], (name, rms_cv2, rms_ours)
 
@@ -368,7 +368,7 @@ def test_estimator_contract():
     twin = clone(est)
     assert twin.get_params() == est.get_params() and twin is not est
     assert "min_samples=3" in repr(est)
-    with pytest.raises(InvalidInputError, match="unknown parameter 'samples'"):
+    with pytest.raises(ValueError, match="Invalid parameter 'samples'"):   # scikit-learn's
         est.set_params(samples=2)
 
 

@@ -21,7 +21,7 @@ from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, ax
 
 from axxb_testing import assert_transform_close, transform_errors
 
-# The issue's experiment: 2,000 poses, every 4th (500) -> all 124,750 pairs as candidates.
+# The benchmark's experiment (benchmarks/bench_selection.py): 2,000 poses, every 4th (500) -> all 124,750 pairs as candidates.
 N_POSES, STEP, N_SELECT, N_DRAWS = 2000, 4, 50, 20
 
 
@@ -147,11 +147,12 @@ def test_axis_embedding_is_sign_invariant_and_isometric():
     np.testing.assert_allclose(np.linalg.norm(axis_embedding(n), axis=1), 1.0, atol=1e-14)
 
 
-# ----------------------------------------------------------------------------- the issue's claim
-# The selector was tuned on the recordings of benchmarks/bench_selection.py, seeds 0-15 (the
-# issue's recording is seed 0).  The accuracy claims (statistical, marked slow) run on a
-# held-out recording, seed 1000 (selector seed 1000, random draws from seed 1001); the other
-# tests of the experiment stay on the issue's recording.
+# ----------------------------------------------------------------------------- the benchmark's claims
+# The selector was tuned on the recordings of benchmarks/bench_selection.py, seeds 0-11 (the
+# first recording is seed 0; seeds 12-29 were looked at for the choice of the residual
+# fraction).  The accuracy claims (statistical, marked slow) run on held-out recordings: seed
+# 1000 (selector seed 1000, random draws from seed 1001) and seeds 200-211; the other tests
+# of the experiment stay on the first recording.
 HELD_OUT_RECORDING = 1000
 
 
@@ -171,7 +172,7 @@ def _experiment(seed, timed=False):
 
 @pytest.fixture(scope="module")
 def experiment():
-    """The issue's recording (seed 0), its 124,750 candidates and the selection on them."""
+    """The first recording (seed 0), its 124,750 candidates and the selection on them."""
     return _experiment(0, timed=True)
 
 
@@ -195,8 +196,8 @@ def test_selected_motions_beat_consecutive_motions(held_out_experiment):
     err_sel = transform_errors(axxb_cv.solve_axxb(A[s], B[s], method="park"), X_true)
     err_con = transform_errors(axxb_cv.solve_axxb(*_consecutive(e), method="park"), X_true)
     print(f"\npark: selected {err_sel}, consecutive {err_con}")
-    # The issue: at least twice as accurate (measured on the held-out recording: 48x in
-    # rotation, 27x in translation; about 25x and 18x on the issue's recording, seed 0).
+    # The target: at least twice as accurate (measured on the held-out recording: 83x in
+    # rotation, 60x in translation; 35x and 29x on the first recording, seed 0).
     assert err_sel[0] * 2.0 <= err_con[0]
     assert err_sel[1] * 2.0 <= err_con[1]
 
@@ -206,7 +207,7 @@ def test_consecutive_motions_defeat_other_methods_that_the_selection_serves(expe
     # The consecutive motions turn by ~0.5 deg each: below Tsai's 17.25 deg floor, and too
     # little for Daniilidis' null space to survive the noise; both raise here (Daniilidis on
     # 7 of the benchmark's 16 recordings, and not on the held-out recording 1000), while both
-    # solve from the selected motions.  A fact about the issue's recording, seed 0.
+    # solve from the selected motions.  A fact about the first recording, seed 0.
     e = experiment
     s = e["sel"].selected_
     assert np.all(np.isfinite(axxb_cv.solve_axxb(e["A"][s], e["B"][s], method=method)))
@@ -225,19 +226,54 @@ def test_selected_motions_beat_random_draws(held_out_experiment, method):
     err_rnd = np.median([transform_errors(axxb_cv.solve_axxb(A[d], B[d], method=method), X_true)
                          for d in draws], axis=0)
     print(f"\n{method}: selected {err_sel}, random median {tuple(err_rnd)}")
-    # The issue: more accurate than the median of 20 random draws.  Measured on the held-out
-    # recording: 1.06x (rotation) and 1.44x (translation) with Park, 1.36x and 1.61x with
-    # Daniilidis (on the issue's recording, seed 0, with draws from seed 1: 2.2x and 1.9x,
-    # 1.35x and 1.85x).  It is not guaranteed on every recording: over the 16 seeds of
-    # benchmarks/bench_selection.py the rotation error is lower on all 16 and the translation
-    # error on 14 (Park), so the test fixes one recording.
+    # The target: more accurate than the median of 20 random draws.  Measured on the held-out
+    # recording: 1.83x (rotation) and 3.20x (translation) with Park, 2.46x and 3.67x with
+    # Daniilidis.  It is not guaranteed on every recording (one noise draw each): over the 12
+    # held-out recordings 200-211 of benchmarks/bench_selection.py the rotation error is
+    # lower on all 12 and the translation error on 11 (Park), so the test fixes one
+    # recording, and the test below bounds the counts.
     assert err_sel[0] < err_rnd[0]
     assert err_sel[1] < err_rnd[1]
 
 
+VQ_HELD_OUT = range(200, 212)
+
+
+@pytest.mark.slow
+def test_selection_beats_random_and_consecutive_on_held_out_recordings():
+    # benchmarks/bench_selection.py's targets on the 12 held-out recordings 200-211 (Park):
+    # more accurate than the median of 20 random draws on at least 5 of every 6 recordings,
+    # in rotation and in translation, and at least 2x more accurate than the consecutive
+    # motions on every one.  Bounds a tolerance below the measured ones: 12/12 and 11/12
+    # seeds better than random, geometric-mean ratios random / selected 2.46 and 2.31,
+    # >= 2x consecutive on 12/12 in both.
+    wins, con, ratios = np.zeros(2, dtype=int), np.zeros(2, dtype=int), []
+    for seed in VQ_HELD_OUT:
+        G, C, X_true = continuous_trajectory(N_POSES, rotation_noise=0.002, translation_noise=0.002,
+                                             random_state=seed)
+        A, B, pairs = candidate_motions(G, C, step=STEP)
+        s = VectorQuantizationSelector(N_SELECT, random_state=seed).fit(A, B, pairs).selected_
+        err = np.array(transform_errors(axxb_cv.solve_axxb(A[s], B[s], method="park"), X_true))
+        rng = np.random.default_rng(10_000 + seed)
+        rnd = np.median([transform_errors(axxb_cv.solve_axxb(A[d], B[d], method="park"), X_true)
+                         for d in (rng.choice(len(A), N_SELECT, replace=False) for _ in range(N_DRAWS))],
+                        axis=0)
+        Ac, Bc, _ = candidate_motions(G, C, step=STEP, pairs="consecutive")
+        err_con = np.array(transform_errors(axxb_cv.solve_axxb(Ac[:N_SELECT], Bc[:N_SELECT], method="park"),
+                                            X_true))
+        wins += err < rnd
+        con += 2.0 * err <= err_con
+        ratios.append(rnd / err)
+    g = np.exp(np.mean(np.log(ratios), axis=0))
+    print(f"\nwins vs random {wins}, >= 2x consecutive {con}, geometric-mean ratio {g}")
+    assert np.all(wins >= 10) and np.all(g >= 2.0), (wins, g)
+    assert np.all(con >= 11), con
+
+
 def test_selection_is_fast(experiment):
-    # The issue asks for under 2 s on 124,750 candidates; it takes about 0.3 s on a quiet
-    # 2-core machine.  4 s leaves room for a machine busy with other work.
+    # The target is under 2 s on 124,750 candidates (single-threaded BLAS); it takes about
+    # 1 s on a 2-core machine shared with other work (benchmarks/bench_selection.py).  4 s
+    # leaves room for a busier one.
     assert experiment["seconds"] < 4.0
 
 
@@ -249,8 +285,10 @@ def test_fitted_attributes_are_consistent(experiment):
     assert len(np.unique(s)) == len(s)
     assert sel.labels_.shape == sel.eligible_mask_.shape == sel.rotation_angles_deg_.shape == (m,)
     assert np.all(sel.eligible_mask_[s])
-    # One motion per cell, disjoint poses, axes at least 2 deg apart (90 for the first).
-    assert len(np.unique(sel.labels_[s])) == len(s)
+    # At most max_per_cluster = 2 motions per cell (so at least 25 cells), disjoint poses,
+    # axes at least 2 deg apart (90 for the first).
+    assert np.bincount(sel.labels_[s]).max() <= 2
+    assert len(np.unique(sel.labels_[s])) >= len(s) // 2
     assert len(np.unique(pairs[s])) == 2 * len(s)
     assert sel.separation_deg_[0] == 90.0 and np.all(sel.separation_deg_[1:] >= 2.0)
     # -1 exactly for rotations below min_angle_deg = 5; cells index the centres.
@@ -264,11 +302,14 @@ def test_fitted_attributes_are_consistent(experiment):
     cos = np.abs(np.einsum("ka,ka->k", w / np.linalg.norm(w, axis=1, keepdims=True),
                            sel.cluster_centers_[sel.labels_[s]]))
     assert np.min(cos) > np.cos(np.radians(30.0))
-    # Each selected motion is among the largest rotations of its cell (one of the 30 the cell
-    # offers to the greedy choice, of ~2,500 members): above the cell's 95th percentile.
+    # The residual screening keeps a tenth of the eligible candidates (the most consistent
+    # with X from all of them), and each selected motion is one of the 60 largest rotations
+    # its cell's kept members offer to the greedy choice.
+    assert np.all(sel.consistent_mask_[s]) and not np.any(sel.consistent_mask_ & ~sel.eligible_mask_)
+    assert sel.consistent_mask_.sum() == int(np.ceil(0.1 * sel.eligible_mask_.sum()))
     for k in s:
-        members = sel.eligible_mask_ & (sel.labels_ == sel.labels_[k])
-        assert sel.rotation_angles_deg_[k] >= np.percentile(sel.rotation_angles_deg_[members], 95)
+        members = sel.consistent_mask_ & (sel.labels_ == sel.labels_[k])
+        assert np.sum(sel.rotation_angles_deg_[members] > sel.rotation_angles_deg_[k]) < 60
 
 
 def test_selection_is_reproducible_and_select_returns_the_motions(experiment):
@@ -305,15 +346,27 @@ def test_selection_does_not_depend_on_the_length_unit(small):
 
 def test_inverted_motions_fall_into_the_same_cells(small):
     # (A^-1, B^-1) is a valid motion too (A^-1 X = X B^-1) with axis -n: the cells are
-    # cells of lines, so inverting half of the candidates changes nothing.
+    # cells of lines, so inverting half of the candidates leaves them as they are.  Only the
+    # lever arms change (R_X t_B becomes -R_A^T R_X t_B: an error of R_X reaches the
+    # translation of the inverted motion differently), so the choice may differ by a motion
+    # or two (measured: 19 of 20 the same) and the predicted error hardly at all.
     _, _, _, A, B, pairs = small
     flip = np.arange(len(A)) % 2 == 1
     A2, B2 = A.copy(), B.copy()
     A2[flip], B2[flip] = geo.se3_inverse(A[flip]), geo.se3_inverse(B[flip])
+    a = VectorQuantizationSelector(20, random_state=0, residual_fraction=1.0).fit(A, B, pairs)
+    b = VectorQuantizationSelector(20, random_state=0, residual_fraction=1.0).fit(A2, B2, pairs)
+    np.testing.assert_array_equal(a.labels_, b.labels_)
+    assert len(np.intersect1d(a.selected_, b.selected_)) >= 17
+    np.testing.assert_allclose(a.predicted_error_, b.predicted_error_, rtol=0.02)
+    # With the residual screening, the pilot X's translation (a least-squares fit of the
+    # translation equations, which inversion changes away from the true X) ranks the
+    # candidates slightly differently: the kept sets agree on more than 90 % (measured 96 %),
+    # and the predicted errors of the two choices within 5 % (measured 0.5 %).
     a = VectorQuantizationSelector(20, random_state=0).fit(A, B, pairs)
     b = VectorQuantizationSelector(20, random_state=0).fit(A2, B2, pairs)
-    np.testing.assert_array_equal(a.labels_, b.labels_)
-    np.testing.assert_array_equal(np.sort(a.selected_), np.sort(b.selected_))
+    assert np.sum(a.consistent_mask_ & b.consistent_mask_) > 0.9 * np.sum(a.consistent_mask_)
+    np.testing.assert_allclose(a.predicted_error_, b.predicted_error_, rtol=0.05)
 
 
 def test_noise_free_selection_gives_the_exact_X():
@@ -348,9 +401,13 @@ def test_outlier_poses_are_never_selected(small):
                            trans=5e-3)
 
 
-def test_without_pairs_poses_may_repeat_but_axes_stay_apart(small):
-    _, _, X, A, B, _ = small
+def test_without_pairs_the_recording_pairs_are_recognised(small):
+    # All pairs of the 150 subsampled poses in cv2's order: recognised (as indices of those
+    # poses), so the selection is the one made with the pairs given.
+    _, _, X, A, B, pairs = small
     sel = VectorQuantizationSelector(20, random_state=0).fit(A, B)
+    np.testing.assert_array_equal(sel.pairs_, pairs // 4)
+    np.testing.assert_array_equal(sel.selected_, VectorQuantizationSelector(20, random_state=0).fit(A, B, pairs).selected_)
     assert len(sel.selected_) == 20
     assert np.all(sel.separation_deg_[1:] >= 2.0)
     assert_transform_close(axxb_cv.solve_axxb(A[sel.selected_], B[sel.selected_]), X, rot_deg=0.3,
@@ -405,6 +462,9 @@ def test_pose_limit_is_named_when_it_is_what_prevents_a_second_motion():
     ({"max_pose_uses": 0}, "max_pose_uses"),
     ({"max_fit_samples": 5}, "max_fit_samples"),
     ({"n_init": 0}, "n_init"),
+    ({"pool_per_cluster": 0}, "pool_per_cluster"),
+    ({"residual_fraction": 0.0}, "residual_fraction"),
+    ({"residual_fraction": 1.5}, "residual_fraction"),
 ])
 def test_bad_parameters_raise_at_fit(small, params, word):
     _, _, _, A, B, _ = small
@@ -455,10 +515,10 @@ def test_motion_information_is_the_textbook_form():
 
 
 def test_information_selection_carries_more_information(experiment):
-    # Noise-free facts of the selected geometry on the issue's recording (seed 0): the
+    # Noise-free facts of the selected geometry on the first recording (seed 0): the
     # trace of M^-1 (the summed variance of X's rotation and, up to the noise ratio, of its
     # translation, for Park) is below half that of the best of 20 random draws (measured
-    # 0.37 against 0.76), and log det M above VQ's (6.9 against 5.8).
+    # 0.37 against 0.76), and log det M above VQ's (6.9 against 6.6).
     e = experiment
     A, B, pairs = e["A"], e["B"], e["pairs"]
     t0 = time.perf_counter()
@@ -547,3 +607,36 @@ def test_information_selection_beats_random_and_consecutive_on_held_out_recordin
     print(f"\nwins vs random {wins}, >= 2x consecutive {con}, geometric-mean ratio {g}")
     assert np.all(wins >= 8) and np.all(g >= 1.4), (wins, g)
     assert np.all(con >= 9), con
+
+
+# ----------------------------------------------------------------------------- residual screening
+def test_residual_screening_keeps_the_motions_measured_best(small):
+    from axxb_cv.selection._pipeline import pilot_x
+
+    G, C, X, A, B, pairs = small
+    off = VectorQuantizationSelector(20, random_state=0, residual_fraction=1.0).fit(A, B, pairs)
+    np.testing.assert_array_equal(off.consistent_mask_, off.eligible_mask_)
+    on = VectorQuantizationSelector(20, random_state=0, residual_fraction=0.2).fit(A, B, pairs)
+    e = on.eligible_mask_
+    assert on.consistent_mask_.sum() == int(np.ceil(0.2 * e.sum()))
+    assert not np.any(on.consistent_mask_ & ~e)
+    # The kept candidates are those whose gripper and camera motions agree best under the
+    # true X too (the pilot X from all candidates is close to it): their rotation residuals
+    # are smaller than those of the candidates left out, by more than a factor 1.5 (median;
+    # measured 1.78).
+    res = np.linalg.norm(geo.so3_log(A[:, :3, :3] @ X[:3, :3] @ np.swapaxes(B[:, :3, :3], 1, 2)
+                                     @ X[:3, :3].T), axis=1)
+    assert np.median(res[on.consistent_mask_]) * 1.5 < np.median(res[e & ~on.consistent_mask_])
+    # The pilot: Park's two stages, exact on exact motions.
+    G0, C0, X0 = continuous_trajectory(200, rotation_noise=0.0, translation_noise=0.0, random_state=4)
+    A0, B0, _ = candidate_motions(G0, C0, step=4)
+    R, t = pilot_x(A0, B0, geo.so3_log(A0[:, :3, :3]), geo.so3_log(B0[:, :3, :3]))
+    assert_transform_close(geo.make_transform(R, t), X0, rot_deg=1e-9, trans=1e-12)
+
+
+def test_residual_screening_is_skipped_when_the_candidates_do_not_determine_x():
+    from axxb_cv.selection._pipeline import pilot_x
+
+    scene = parallel_axis_scene(40, rotation_noise=0.0, translation_noise=0.0, random_state=0)
+    A, B, _ = candidate_motions(scene.T_gripper2base, scene.T_target2cam)
+    assert pilot_x(A, B, geo.so3_log(A[:, :3, :3]), geo.so3_log(B[:, :3, :3])) is None

@@ -14,7 +14,7 @@ in metres) and corrupts that fraction of the camera poses with
   refitted with that method; ``maximum_likelihood`` refits on the poses kept);
 - ``cv2 <method>``: ``cv2.calibrateHandEye`` on the corrupted poses, side by side in the same
   process;
-- ``clean park``: our Park on the *uncorrupted* recording, the reference the issue compares with.
+- ``clean park``: our Park on the *uncorrupted* recording, the reference to compare with.
 
 Printed: the median over the scenes of the rotation error (geodesic angle to the true X,
 degrees) and of the translation error (millimetres), with the worst scene in parentheses; then,

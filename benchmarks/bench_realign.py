@@ -1,6 +1,6 @@
 """One hour of asynchronous streams through ``axxb-realign``: the whole pipeline and each step.
 
-The target (issue 8): 360,000 hand samples at 100 Hz and 108,000 eye samples at 30 Hz
+The target: 360,000 hand samples at 100 Hz and 108,000 eye samples at 30 Hz
 realigned and calibrated in at most 10 s.
 
 Data: :func:`axxb_cv.synthetic.simulate_streams` with its default impairments (0.5 ms
@@ -67,7 +67,7 @@ from axxb_cv.association.clock import fit_clock_drift
 from axxb_cv.synthetic import simulate_streams
 
 TARGET_S = 10.0
-#: The issue's bound on the drift model's residual time error over an hour at 100 ppm.
+#: The required bound on the drift model's residual time error over an hour at 100 ppm.
 DRIFT_TARGET_S = 2e-3
 
 

@@ -1,4 +1,4 @@
-"""The three speed targets of the 1,000-pose issue, side by side with cv2 where it has a counterpart.
+"""The three speed targets at 1,000 poses and more, side by side with cv2 where it has a counterpart.
 
 1. ``axxb_cv.calibrate_hand_eye(G, C)`` (default method ``"maximum_likelihood"``) on 1,000 poses:
    target <= 200 ms.  Scenes: ``random_scene(1000, rotation_noise=2e-3, translation_noise=2e-3,

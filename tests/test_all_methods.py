@@ -14,7 +14,7 @@ from axxb_testing import assert_transform_close
 
 ALL = [m.name for m in methods()]
 CODE = {name: code for code, name in METHOD_NAMES.items()}
-# The bounds: 1e-6 deg and 1e-6 relative translation; gradient descent 1e-4.
+# The required bounds: 1e-6 deg and 1e-6 relative translation; gradient descent 1e-4.
 ROT_TOL_DEG = {name: 1e-6 for name in ALL} | {"gradient": 1e-4}
 TRANS_TOL = {name: 1e-6 for name in ALL} | {"gradient": 1e-4}   # relative to |t_true|
 

@@ -113,7 +113,7 @@ class TestSample:
         assert CROSSCHECK_KEYS <= set(c)
         assert c["agree"] is True
         assert isinstance(c["rotation_deviation_deg"], float) and isinstance(c["translation_deviation"], float)
-        # 0.37 ms measured against the 2 ms of the issue (a 30 Hz eye is a 33 ms period).
+        # 0.37 ms measured against the 2 ms required (a 30 Hz eye is a 33 ms period).
         assert abs(d["time_offset_s"] - truth.delta) < 2e-3
         # 1,000 pairs, 0.1 deg / 0.5 mm noise on both streams: measured 0.013 deg and 0.14 mm.
         assert_transform_close(X, truth.X, rot_deg=0.1, trans=1e-3)

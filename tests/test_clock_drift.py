@@ -25,7 +25,7 @@ from axxb_testing import assert_transform_close
 
 RATE = 3e-4          # 300 ppm: 270 ms over 15 minutes
 DURATION = 900.0
-TARGET = 2e-3        # seconds: the bound on |delta_est(t) - delta_true(t)|
+TARGET = 2e-3        # seconds: the required bound on |delta_est(t) - delta_true(t)|
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ class TestDriftModel:
         _, eye, truth = drifting
         c = with_drift.clock
         assert isinstance(c, ClockModel) and with_drift.model == "offset+drift"
-        # Measured 0.2 ms; the bound is the issue's.
+        # Measured 0.2 ms; the bound is the required.
         assert _time_error(drifting, with_drift.delta_at) <= TARGET
         # The rate to a few ppm and within 5 of its standard errors (measured 0.32 ppm off
         # at a standard error of 0.30 ppm); delta_0 likewise at t_0, the middle of the eye

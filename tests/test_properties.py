@@ -52,7 +52,7 @@ CV2_ARGS = ("R_gripper2base", "t_gripper2base", "R_target2cam", "t_target2cam")
 N = 8  # poses of the base scenes: enough for every method, small enough to be fast
 
 # Orthonormality the answer must have.  The library documents 1e-12; 1e-9 is the contract of
-# the issue and leaves room for the rounding of det() and R R^T themselves (about 1e-15).
+# the specification and leaves room for the rounding of det() and R R^T themselves (about 1e-15).
 ORTHO_TOL = 1e-9
 # The library's orthonormality thresholds for float64 input (documented in
 # axxb_cv.validation.as_rotation_batch): errors up to QUIET_TOL (the rounding of 4 significant

@@ -47,7 +47,7 @@ def _errors_table(setup, camera_noise, seeds=HELD_OUT, n=15):
 @pytest.mark.parametrize("camera_noise", ["anisotropic", "pnp"])
 def test_default_beats_every_cv2_method_on_realistic_noise(setup, camera_noise):
     # Median and 90th percentile, rotation and translation, no worse than the best of cv2's
-    # five; in translation at the median at least 1.3x better (the issue's target).  Held-out
+    # five; in translation at the median at least 1.3x better (the required target).  Held-out
     # benchmark ratios (100 scenes, seeds 100000-100099) in these four cells: 1.41-3.32, and
     # 1.59-3.20 for the translation medians.
     E = _errors_table(setup, camera_noise)
@@ -63,7 +63,7 @@ def test_default_beats_every_cv2_method_on_realistic_noise(setup, camera_noise):
 @pytest.mark.slow
 def test_covariance_is_calibrated_under_anisotropic_camera_noise():
     # Predicted over empirical standard deviation of each of X's six error components,
-    # over 60 held-out scenes: within 0.7-1.3 (the issue's band).
+    # over 60 held-out scenes: within 0.7-1.3 (the required band).
     xi, sd = [], []
     for seed in range(5000, 5060):
         scene = rig_scene(15, camera_noise="anisotropic", robot_noise="twist", random_state=seed)

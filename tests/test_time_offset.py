@@ -1,6 +1,6 @@
 """Time-offset recovery from the motion invariants of two asynchronous streams.
 
-The issue's target: streams at 100 Hz and 30 Hz with 0.5 ms timestamp jitter, 5 % dropped
+The target: streams at 100 Hz and 30 Hz with 0.5 ms timestamp jitter, 5 % dropped
 samples, a 2 s gap and pose noise of 0.1 deg / 0.5 mm (applied here to *both* streams, the
 harder case), any offset in [-20 s, 20 s]: the error in delta at most 2 ms.  The grid below
 runs 8 offsets spread over the range (both ends included) at two rate combinations; the
@@ -26,7 +26,7 @@ from axxb_cv.association.options import cli_text
 from axxb_cv.association.time_offset import WARNING_KINDS
 from axxb_cv.synthetic import simulate_streams
 
-TARGET = 2e-3  # seconds: the issue's bound on the error in delta
+TARGET = 2e-3  # seconds: the required bound on the error in delta
 # 8 offsets covering [-20, 20] s, including both ends and small ones.
 OFFSETS = [-20.0, -13.7, -5.21, -0.0123, 0.4, 6.66, 12.345, 20.0]
 RATES = [(100.0, 30.0), (1000.0, 60.0)]
@@ -245,7 +245,7 @@ def _rounded(stream, digits):
 
 def test_rounding_the_stamps_to_1ns_leaves_delta_alone():
     # A stamp rounded to 1 ns (a driver's integer nanoseconds) moves by less than that, and
-    # delta should move by as little: the issue's bound is 0.05 ms.  The sample streams
+    # delta should move by as little: the required bound is 0.05 ms.  The sample streams
     # (epoch stamps, 0.5 ms jitter): measured 0.00016 ms.
     hand, eye = read_poses(SAMPLE / "hand_stream.csv"), read_poses(SAMPLE / "eye_stream.csv")
     base = estimate_time_offset(hand, eye)

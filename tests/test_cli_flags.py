@@ -370,10 +370,11 @@ class TestAxxbCvMainExitCodes:
         assert proc.stdout == ""
 
     def test_calibration_failure_exits_1(self, tmp_path):
-        # Pure translations: the rotations cannot determine X (DegenerateMotionError).
+        # The robot never moves: nothing determines X (DegenerateMotionError).  (Pure
+        # translations would determine X's rotation, which calibrate_hand_eye then solves.)
         data = json.loads(RECORDING.read_text(encoding="utf-8"))
-        G = [geo.make_transform(np.eye(3), np.array(g)[:3, 3]).tolist() for g in data["T_gripper2base"]]
-        C = [geo.make_transform(np.eye(3), np.array(c)[:3, 3]).tolist() for c in data["T_target2cam"]]
+        G = [data["T_gripper2base"][0]] * len(data["T_gripper2base"])
+        C = [data["T_target2cam"][0]] * len(data["T_target2cam"])
         path, _ = _recording(tmp_path, T_gripper2base=G, T_target2cam=C)
         proc = run(path, "--method", "park", module="axxb_cv")
         assert proc.returncode == 1, proc.stderr

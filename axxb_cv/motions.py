@@ -31,11 +31,25 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _same(x):
+    """The identity map (a product's factor taken as it is)."""
+    return x
+
+
+def _product_tensor(multiply, left, right, size: int) -> np.ndarray:
+    """The coefficients of a bilinear product of geometry's, as a read-only tensor.
+
+    ``E[k, a, b]`` with ``multiply(left(p), right(q))_k = sum_ab E[k, a, b] p_a q_b``, where
+    ``left`` and ``right`` are linear maps (a conjugation, or :func:`_same`): the product of
+    the basis vectors.
+    """
+    e = np.eye(size)
+    return _read_only(multiply(left(e)[:, None, :], right(e)[None, :, :]).transpose(2, 0, 1).copy())
+
+
 # H[k, a, b]: (p q)_k = sum_ab H[k, a, b] p_a q_b for scalar-first quaternions: geometry's
 # Hamilton product of the basis quaternions.
-HAMILTON = _read_only(geo.quat_multiply(np.eye(4)[:, None, :], np.eye(4)[None, :, :])
-                      .transpose(2, 0, 1).copy())
-_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+HAMILTON = _product_tensor(geo.quat_multiply, _same, _same, 4)
 _I3 = np.eye(3)
 
 # The coefficient tensors of the bilinear quantities are constants; built once here (each
@@ -50,8 +64,11 @@ _E_TRANS_B = np.zeros((3, 12, 4))
 _E_TRANS_B[:, :3, 0] = _I3
 _E_TRANS_B[:, 3:, 1:] = -np.einsum("ac,me->acme", _I3, _I3).reshape(3, 9, 3)
 _read_only(_E_TRANS_B)
-_E_QUAT_A = _read_only(HAMILTON * _CONJ[None, :, None])
-_E_QUAT_B = _read_only(HAMILTON * _CONJ[None, None, :])
+# conj(q_Gj) q_Gi and q_Cj conj(q_Ci), and the dual-quaternion conj(d_Gj) d_Gi and d_Cj conj(d_Ci)
+_E_QUAT_A = _product_tensor(geo.quat_multiply, geo.quat_conjugate, _same, 4)
+_E_QUAT_B = _product_tensor(geo.quat_multiply, _same, geo.quat_conjugate, 4)
+_E_DUAL_A = _product_tensor(geo.dualquat_multiply, geo.dualquat_conjugate, _same, 8)
+_E_DUAL_B = _product_tensor(geo.dualquat_multiply, _same, geo.dualquat_conjugate, 8)
 _E_ONES = _read_only(np.ones((1, 1, 1)))
 # [t_G; u] (2, n, 3) to [t_G; -u]
 _SIDE_SIGNS = _read_only(np.array([1.0, -1.0]).reshape(2, 1, 1))
@@ -419,8 +436,8 @@ class PoseMotions:
         (R_Cj^T)^T (R_Ci^T)``, ``t_B = R_Cj (u_j - u_i) = (R_Cj^T)^T ((-u_i) - (-u_j))``: with
         ``Z = [R_G; R_C^T]`` and ``V = [t_G; -u]`` both sides are ``Z_j^T Z_i`` and
         ``Z_j^T (V_i - V_j)``.  For all pairs of a recording, the products of every pose with
-        every pose are two BLAS products, from which the pairs are gathered (stacked 3x3
-        products cost about 0.3 us per matrix, BLAS a few ns).
+        every pose are two BLAS products, from which the pairs are gathered (cheaper than
+        stacked 3x3 products, which cost a fixed overhead per matrix).
         """
         cache = self.__dict__.setdefault("_pair_cache", {})
         if "motions" not in cache:
@@ -637,7 +654,9 @@ class PoseMotions:
         check_rotation_scatter(scatters, self.n_motions)
 
 
-def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
+def check_rotation_scatter(scatters, count, prefix: str = "", *,
+                           sides: tuple[str, str] = ("gripper (A)", "camera (B)"),
+                           unknown: str = "X") -> None:
     """Raise :class:`DegenerateMotionError` when rotation-axis scatters cannot determine X.
 
     Parameters
@@ -649,6 +668,12 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
         Number of motions (the scatters are divided by it).
     prefix : str
         Put before each message (e.g. ``"X is undetermined: "`` for an online estimator).
+    sides : (str, str), default ("gripper (A)", "camera (B)")
+        The names of the two sets of motions in the messages, in the order of `scatters`
+        (robot-world calibration names its own poses).
+    unknown : str, default "X"
+        What the rotations would determine, as the messages name it (``"X and Z"`` for
+        robot-world calibration).
 
     Notes
     -----
@@ -669,7 +694,7 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
            for M in rows):
         return
     both = (np.linalg.eigvalsh(np.asarray(rows, dtype=float)) / K).tolist()
-    for side, ascending in zip(("gripper (A)", "camera (B)"), both):
+    for side, ascending in zip(sides, both):
         lam = ascending[::-1]
         if not all(math.isfinite(x) for x in lam):
             raise DegenerateMotionError(f"{prefix}the {side} motions are not finite")
@@ -677,7 +702,7 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
             raise DegenerateMotionError(
                 f"{prefix}the {side} motions are (almost) pure translations (RMS rotation "
                 f"{math.degrees(2 * math.asin(min(math.sqrt(max(lam[0], 0.0)), 1.0))):.2g} deg): the "
-                "rotations cannot determine X; add motions that rotate by tens of degrees"
+                f"rotations cannot determine {unknown}; add motions that rotate by tens of degrees"
             )
         spread = math.sqrt(max(lam[1], 0.0) / lam[0])
         if spread < 1e-5:
@@ -688,23 +713,6 @@ def check_rotation_scatter(scatters, count, prefix: str = "") -> None:
             )
 
 
-def _dual_hamilton(conj_left: bool) -> np.ndarray:
-    """Coefficients of the dual-quaternion product ``conj?(a) b`` or ``a conj(b)`` (8x8x8)."""
-    H = HAMILTON
-    E = np.zeros((8, 8, 8))
-    if conj_left:
-        Hc = H * _CONJ[None, :, None]
-    else:
-        Hc = H * _CONJ[None, None, :]
-    # (p, p') (q, q') = (p q, p q' + p' q)
-    E[:4, :4, :4] = Hc
-    E[4:, :4, 4:] = Hc
-    E[4:, 4:, :4] = Hc
-    return E
-
-
-_E_DUAL_A = _read_only(_dual_hamilton(conj_left=True))
-_E_DUAL_B = _read_only(_dual_hamilton(conj_left=False))
 # Both quaternion products at once, on the features [q_G, q_C] (8): block-diagonal
 # coefficients, and their (8, 8 * 8) form that PairSet.evaluate multiplies the features by.
 _E_QUAT_AB = np.zeros((8, 8, 8))

@@ -202,28 +202,44 @@ class _Batch:
         Whether the input was a list or tuple (messages then name the item).
     dtypes : list or None
         The dtype of each list item (None for Python numbers), to choose per-item
-        default thresholds; None when the input was an array.
+        default thresholds; None when the input was an array.  For a list whose items
+        stacked, read from the items when first asked for (translations never need it).
     """
 
-    __slots__ = ("stack", "items", "from_list", "dtypes", "n")
+    __slots__ = ("stack", "items", "from_list", "_dtypes", "_source", "n")
 
-    def __init__(self, stack, items, from_list, dtypes):
+    def __init__(self, stack, items, from_list, dtypes=None, source=None):
         self.stack = stack
         self.items = items
         self.from_list = from_list
-        self.dtypes = dtypes
+        self._dtypes = dtypes
+        self._source = source
         self.n = len(stack) if stack is not None else len(items)
+
+    @property
+    def dtypes(self):
+        if self._dtypes is None and self._source is not None:
+            self._dtypes = [_item_dtype(v) for v in self._source]
+        return self._dtypes
 
     def default_limits(self):
         """Default ``(quiet, refuse)`` thresholds: scalars, or per-pose arrays for mixed-dtype lists."""
-        if self.dtypes is None:
+        if self._dtypes is None and self._source is not None:
+            # (the common list of numpy arrays of one dtype, without the per-item list)
+            kinds = {getattr(v, "dtype", None) for v in self._source}
+            if len(kinds) == 1:
+                kind = next(iter(kinds))
+                if kind is None or isinstance(kind, np.dtype):
+                    return _default_limits(kind)
+        dtypes = self.dtypes
+        if dtypes is None:
             return _default_limits(self.stack.dtype)
-        kinds = set(self.dtypes)
+        kinds = set(dtypes)
         if len(kinds) == 1:
             return _default_limits(next(iter(kinds)))
         table = {d: _default_limits(d) for d in kinds}
-        quiet = np.fromiter((table[d][0] for d in self.dtypes), np.float64, self.n)
-        refuse = np.fromiter((table[d][1] for d in self.dtypes), np.float64, self.n)
+        quiet = np.fromiter((table[d][0] for d in dtypes), np.float64, self.n)
+        refuse = np.fromiter((table[d][1] for d in dtypes), np.float64, self.n)
         return quiet, refuse
 
 
@@ -239,15 +255,14 @@ def _gather(value, name: str, item_what: str) -> _Batch:
     if isinstance(value, (list, tuple)):
         if len(value) == 0:
             raise InvalidInputError(f"{name} is empty; expected at least one pose")
-        dtypes = [_item_dtype(v) for v in value]
         try:
             stack = np.asarray(value)
         except (ValueError, TypeError, OverflowError):  # items of different shapes
             stack = None
         if stack is not None and stack.dtype.kind in "biuf":
-            return _Batch(stack, None, True, dtypes)
+            return _Batch(stack, None, True, source=value)
         items = [_real_array(v, f"{name}[{i}]", f"a {item_what}") for i, v in enumerate(value)]
-        return _Batch(None, items, True, [a.dtype for a in items])
+        return _Batch(None, items, True, dtypes=[a.dtype for a in items])
     stack = _real_array(value, name, f"a list, tuple or array of {item_what}s")
     if stack.ndim == 0:
         raise InvalidInputError(
@@ -255,7 +270,7 @@ def _gather(value, name: str, item_what: str) -> _Batch:
         )
     if len(stack) == 0:
         raise InvalidInputError(f"{name} is empty (shape {stack.shape}); expected at least one pose")
-    return _Batch(stack, None, False, None)
+    return _Batch(stack, None, False)
 
 
 def _shape_error(name, batch: _Batch, index, shape, item_what, stack_what, hint=""):
@@ -288,7 +303,10 @@ def _group_items(batch: _Batch, groups: dict, name, item_what, stack_what, hint_
         shape = batch.stack.shape[1:]
         for label, (allowed, canonical) in groups.items():
             if shape in allowed:
-                arr = np.array(batch.stack, dtype=np.float64, order="C")
+                arr = batch.stack
+                # (a list's stack is already a new array; an array argument is copied)
+                if not (batch.from_list and arr.dtype == np.float64 and arr.flags.c_contiguous):
+                    arr = np.array(arr, dtype=np.float64, order="C")
                 return {label: (None, arr.reshape((batch.n,) + canonical))}
         raise _shape_error(name, batch, 0, shape, item_what, stack_what, hint_for(shape))
     members = {label: [] for label in groups}
@@ -327,6 +345,8 @@ def _first_bad(parts):
 
 def _check_finite(name, grouped: dict):
     """Raise for the first pose (over all groups) holding NaN or inf."""
+    if all(np.isfinite(arr).all() for _, arr in grouped.values()):
+        return
     parts = []
     for idx, arr in grouped.values():
         finite = np.isfinite(arr.reshape(len(arr), -1))
@@ -355,45 +375,8 @@ def _scaled_norm(v) -> float:
 
 
 # ----------------------------------------------------------------------------------
-# Rotation arithmetic (small, vectorised; the geometry module has the full set)
+# Determinants and the projection onto SO(3) of many nearly orthonormal matrices
 # ----------------------------------------------------------------------------------
-
-def _rodrigues(v: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(k, 3, 3)`` of rotation vectors ``(k, 3)``.
-
-    ``R = cos(t) I + sin(t)/t [v]x + (1 - cos(t))/t^2 v v^T`` with ``t = |v|``. The
-    two coefficients are written with ``sinc`` (``sin(t)/t = sinc(t/pi)`` and
-    ``(1 - cos t)/t^2 = sinc(t/(2 pi))^2 / 2``), which is exact at ``t = 0`` and free
-    of cancellation for small angles, so no branch is needed. A norm that overflows
-    gives NaN entries, which the caller reports.
-    """
-    with np.errstate(over="ignore", invalid="ignore"):
-        theta = np.sqrt(np.einsum("ij,ij->i", v, v))
-        # Beyond a few turns, reduce the angle modulo 2 pi along the axis first: sinc and cos
-        # of a huge argument are evaluated at slightly different angles and the matrix would
-        # stop being orthonormal (a 1e12 rad vector gave det 0.9998).
-        many_turns = theta > 4.0 * np.pi
-        if np.any(many_turns):
-            reduced = np.mod(theta, 2.0 * np.pi)
-            factor = np.where(many_turns, reduced / np.where(many_turns, theta, 1.0), 1.0)
-            v = v * factor[:, None]
-            theta = np.where(many_turns, reduced, theta)
-        a = np.sinc(theta / np.pi)
-        b = 0.5 * np.sinc(theta / (2.0 * np.pi)) ** 2
-        c = np.cos(theta)
-        R = b[:, None, None] * (v[:, :, None] * v[:, None, :])
-    R[:, 0, 0] += c
-    R[:, 1, 1] += c
-    R[:, 2, 2] += c
-    av = a[:, None] * v
-    R[:, 0, 1] -= av[:, 2]
-    R[:, 0, 2] += av[:, 1]
-    R[:, 1, 0] += av[:, 2]
-    R[:, 1, 2] -= av[:, 0]
-    R[:, 2, 0] -= av[:, 1]
-    R[:, 2, 1] += av[:, 0]
-    return R
-
 
 # Below this many matrices LAPACK's stacked determinant is cheaper than the cofactor
 # expansion's dozen array operations; above it the expansion is.
@@ -417,9 +400,9 @@ def _nearest_rotation(R: np.ndarray, err: np.ndarray) -> np.ndarray:
     Matrices close to orthonormal (``err`` up to 1e-3: float32 rounding and printed
     files of 3 or more digits, nearly every matrix projected here) reach the same
     factor with the Newton-Schulz iteration ``R <- R (3 I - R^T R) / 2``, which
-    squares the error at each step and needs no SVD: on 10,000 float32 rotations it
-    takes 9 ms where the stacked SVD takes 41 ms (measured), and validating 10,000
-    poses must stay under 10 ms.  The number of steps is chosen from the largest
+    squares the error at each step and needs no SVD: several times cheaper than the
+    stacked SVD on many matrices, which keeps the validation of large recordings
+    fast.  The number of steps is chosen from the largest
     error so that the bound on the final error is below 1e-16.  The caller has
     already rejected reflections, so the factor has determinant +1.
     """
@@ -477,60 +460,84 @@ def _user_stacklevel() -> int:
     return level
 
 
-def _check_rotations(name, idx, R, limits, suffix=""):
+def _check_rotations(name, idx, R, limits, suffix="", *, quiet_only=False) -> bool:
     """Check orthonormality then handedness of ``(k, 3, 3)`` float64 `R`; project in place.
 
     `name` is the argument (messages name its pose ``name[i]``); `suffix` follows the
     pose (``" rotation block"`` for transforms).  `limits` is ``(quiet, refuse)``, each
     a scalar or a per-pose array (indexed by pose, not by group member): errors above
     ``refuse`` raise, errors above ``quiet`` are projected with one HandEyeWarning for
-    the whole argument, smaller ones quietly.
+    the whole argument, smaller ones quietly.  With `quiet_only` nothing is raised or
+    warned: False is returned (and `R` left alone) unless every matrix passes quietly.
+    Returns True when `R` passed (and was projected).
     """
-    label = name + "[{}]"
-
-    def here(limit):
-        if np.ndim(limit) == 0:
-            return limit
-        return limit[idx if idx is not None else slice(None)]
-
-    quiet, refuse = here(limits[0]), here(limits[1])
+    quiet, refuse = limits
+    if isinstance(quiet, np.ndarray) and idx is not None:
+        quiet = quiet[idx]
+    if isinstance(refuse, np.ndarray) and idx is not None:
+        refuse = refuse[idx]
     err = geo.orthonormality_error(R)
-    # (NaN-safe: entries so large that R R^T overflows give NaN as well as inf)
-    hit = _first_bad([(idx, ~(err <= refuse), None)])
-    if hit is not None:
-        g, local, _ = hit
-        t = refuse if np.ndim(refuse) == 0 else refuse[local]
-        shown = err[local] if err[local] == err[local] else math.inf
-        raise InvalidInputError(
-            f"{label.format(g)}{suffix} is not a rotation: |R R^T - I| = {shown:.2g} "
-            f"(expected < {t:g})"
-        )
-    det = _det3(R)
-    hit = _first_bad([(idx, det < 0, None)])
-    if hit is not None:
-        g, local, _ = hit
-        raise InvalidInputError(
-            f"{label.format(g)}{suffix} is a reflection, not a rotation: det(R) = "
-            f"{det[local]:.3g} (expected +1)"
-        )
+    # One comparison with the smallest limit passes the common case; NaN fails it (entries so
+    # large that R R^T overflows give NaN as well as inf).  The determinant comes second: it
+    # would overflow for such entries.
+    worst = float(err.max())
+    det = _det3(R) if worst <= _smallest(refuse) else None
+    if det is not None and det.min() > 0 and worst <= _smallest(quiet):
+        pass  # every matrix is a rotation to within the quiet level
+    elif quiet_only:
+        return False
+    else:
+        hit = _first_bad([(idx, ~(err <= refuse), None)])
+        if hit is not None:
+            g, local, _ = hit
+            t = refuse[local] if isinstance(refuse, np.ndarray) else refuse
+            shown = err[local] if err[local] == err[local] else math.inf
+            raise InvalidInputError(
+                f"{name}[{g}]{suffix} is not a rotation: |R R^T - I| = {shown:.2g} "
+                f"(expected < {t:g})"
+            )
+        det = _det3(R) if det is None else det
+        hit = _first_bad([(idx, det < 0, None)])
+        if hit is not None:
+            g, local, _ = hit
+            raise InvalidInputError(
+                f"{name}[{g}]{suffix} is a reflection, not a rotation: det(R) = "
+                f"{det[local]:.3g} (expected +1)"
+            )
+        _warn_projected(name, idx, err, quiet, suffix)
+    if worst > PROJECTION_THRESHOLD:
+        _project_inexact(R, err)
+    return True
+
+
+def _smallest(limit) -> float:
+    """The smallest of a scalar or per-pose limit."""
+    return float(limit.min()) if isinstance(limit, np.ndarray) else limit
+
+
+def _warn_projected(name, idx, err, quiet, suffix):
+    """The one HandEyeWarning of :func:`_check_rotations` when errors `err` exceed `quiet`."""
     loud = err > quiet
-    if loud.any():
-        k = int(np.count_nonzero(loud))
-        worst = int(np.argmax(np.where(loud, err, -1.0)))
-        pose = worst if idx is None else int(idx[worst])
-        what = "rotation block" if suffix else "rotation matrix"
-        what = what if k == 1 else what.replace("matrix", "matrices").replace("block", "blocks")
-        # (an explicit tol below the quiet level leaves no warning band: quiet = refuse)
-        q = float(quiet if np.ndim(quiet) == 0 else quiet[worst])
-        source = "float16 rounding" if q == FLOAT16_ROUNDING_TOL else "rounding to 4 significant digits"
-        level = f"more than {source} explains (at most {q:g})"
-        warnings.warn(
-            f"{name}: projected {k} of {len(R)} {what} onto the nearest rotation; the largest "
-            f"|R R^T - I| is {err[worst]:.2g} ({label.format(pose)}), {level}: check how these "
-            f"poses were produced",
-            HandEyeWarning, stacklevel=_user_stacklevel(),
-        )
-    _project_inexact(R, err)
+    if not loud.any():
+        return
+    label = name + "[{}]"
+    k = int(np.count_nonzero(loud))
+    worst = int(np.argmax(np.where(loud, err, -1.0)))
+    pose = worst if idx is None else int(idx[worst])
+    if suffix:
+        what = "rotation block" if k == 1 else "rotation blocks"
+    else:
+        what = "rotation matrix" if k == 1 else "rotation matrices"
+    # (an explicit tol below the quiet level leaves no warning band: quiet = refuse)
+    q = float(quiet[worst] if isinstance(quiet, np.ndarray) else quiet)
+    source = "float16 rounding" if q == FLOAT16_ROUNDING_TOL else "rounding to 4 significant digits"
+    level = f"more than {source} explains (at most {q:g})"
+    warnings.warn(
+        f"{name}: projected {k} of {len(err)} {what} onto the nearest rotation; the largest "
+        f"|R R^T - I| is {err[worst]:.2g} ({label.format(pose)}), {level}: check how these "
+        f"poses were produced",
+        HandEyeWarning, stacklevel=_user_stacklevel(),
+    )
 
 
 def _project_inexact(R, err):
@@ -557,111 +564,95 @@ def _resolve_limits(tol, batch: _Batch):
     return np.minimum(quiet, tol), tol
 
 
-def _check_translation_norms(label, t, suffix=""):
-    """Reject translations ``(n, 3)`` whose norm exceeds :data:`MAX_TRANSLATION`."""
-    sq = np.einsum("ij,ij->i", t, t)
-    bad = np.flatnonzero(~(sq <= MAX_TRANSLATION ** 2))
-    if bad.size:
-        i = int(bad[0])
-        raise InvalidInputError(
-            f"{label.format(i)}{suffix} has magnitude {_scaled_norm(t[i]):.3g}, above "
-            f"{MAX_TRANSLATION:g}: no unit makes such a pose meaningful, and it would "
-            f"overflow the solvers' squared sums"
-        )
+def _check_translation_norms(label, t, suffix="", *, quiet_only=False) -> bool:
+    """Reject translations ``(n, 3)`` whose norm exceeds :data:`MAX_TRANSLATION`.
 
-
-# ----------------------------------------------------------------------------------
-# The common forms, checked without the general machinery
-# ----------------------------------------------------------------------------------
-# Nearly every call passes a list of (3, 3) or (3, 1) float64 arrays, or one stacked float64
-# array, that passes every check.  The general path (per-item dtypes, shape groups, index
-# bookkeeping for the messages) costs ten times the checks themselves on the 10 or 30 poses
-# of a typical recording.  The fast path below runs the same checks on the stack and accepts
-# only what the general path accepts without a word, with the same result; anything else
-# (another form, a failed check, a projection that warns) goes through the general path,
-# which raises or warns with the usual message.  Its thresholds are float64's, the strictest
-# of every dtype's (float16's are looser), so a mixed list it accepts is accepted quietly by
-# the per-item rule too.
-
-_FAST_DTYPES = (np.dtype(np.float64), np.dtype(np.float32))
-
-
-def _fast_stack(value, tail_shapes):
-    """``value`` as one numeric array whose item shape is in `tail_shapes`, or None.
-
-    Only lists and tuples of arrays that ``np.asarray`` stacks, and plain ndarrays, of
-    float64 or float32 qualify; for a list the stack is already a new array.
+    `label` is the argument's name with ``{}`` for the pose index.  With `quiet_only`
+    nothing is raised: False is returned unless every norm is finite and in range.
     """
-    kind = type(value)
-    if kind is np.ndarray:
-        stack = value
-    elif (kind is list or kind is tuple) and value:
-        try:
-            stack = np.asarray(value)
-        except (ValueError, TypeError, OverflowError):  # items of different shapes
-            return None
-    else:
+    sq = np.einsum("ij,ij->i", t, t)
+    if sq.max() <= MAX_TRANSLATION ** 2:  # (NaN fails)
+        return True
+    if quiet_only:
+        return False
+    i = int(np.flatnonzero(~(sq <= MAX_TRANSLATION ** 2))[0])
+    raise InvalidInputError(
+        f"{label.format(i)}{suffix} has magnitude {_scaled_norm(t[i]):.3g}, above "
+        f"{MAX_TRANSLATION:g}: no unit makes such a pose meaningful, and it would "
+        f"overflow the solvers' squared sums"
+    )
+
+
+# ----------------------------------------------------------------------------------
+# Several arguments at once: the cv2 entry points' common form
+# ----------------------------------------------------------------------------------
+# Nearly every cv2-style call passes lists of (3, 3) and (3, 1) float64 arrays (or stacked
+# arrays) that pass every check quietly.  Checked argument by argument, the four arguments of
+# a small calibration pay the fixed cost of every small numpy call four times, most of their
+# validation's time; :func:`as_pose_arguments` therefore first stacks all rotations and all
+# translations and runs the checks above once on each stack (``quiet_only``).  Anything else
+# (another form or dtype, a check that fails or would warn) goes argument by argument, which
+# raises or warns with the usual message.  The thresholds are float64's, the strictest of every
+# dtype's (float16's are looser), so what passes here passes each item's own rule quietly too.
+
+_JOINT_DTYPES = frozenset({np.dtype(np.float64), np.dtype(np.float32)})
+_JOINT_MATRIX_SHAPES = frozenset({(3, 3)})
+_JOINT_VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3)})
+
+
+def _joint_stack(values, item_shapes, shape):
+    """The arguments `values` as one fresh float64 array ``(total, *shape)`` and their ends in
+    it, or ``(None, None)``.
+
+    Each argument must be a non-empty list or tuple of arrays that stack, or an ndarray, of
+    float64 or float32 items whose shape is in `item_shapes`.
+    """
+    parts, ends, total = [], [], 0
+    for value in values:
+        kind = type(value)
+        if kind is list or kind is tuple:
+            if not value:
+                return None, None
+            try:
+                part = np.asarray(value)
+            except (ValueError, TypeError, OverflowError):  # items of different shapes
+                return None, None
+        elif kind is np.ndarray:
+            part = value
+        else:
+            return None, None
+        if part.ndim < 2 or not len(part) or part.shape[1:] not in item_shapes \
+                or part.dtype not in _JOINT_DTYPES:
+            return None, None
+        parts.append(part.reshape((len(part),) + shape))
+        total += len(part)
+        ends.append(total)
+    # (concatenate copies, so that no result shares memory with an argument)
+    return np.concatenate(parts, axis=0, dtype=np.float64), ends
+
+
+def _joint_pose_arguments(rotations, translations):
+    """:func:`as_pose_arguments` of arguments in the common form that all pass quietly, or None."""
+    R, r_ends = _joint_stack(rotations, _JOINT_MATRIX_SHAPES, (3, 3))
+    if R is None:
         return None
-    if stack.ndim < 2 or stack.shape[1:] not in tail_shapes or stack.dtype not in _FAST_DTYPES \
-            or len(stack) == 0:
+    t, t_ends = _joint_stack(translations, _JOINT_VECTOR_SHAPES, (3,))
+    if t is None:
         return None
-    return stack
-
-
-def _fresh_float64(stack, source):
-    """A C-contiguous float64 array of `stack` that shares no memory with `source`."""
-    if stack is not source and stack.dtype == np.float64 and stack.flags.c_contiguous:
-        return stack  # np.asarray of a list made it
-    return np.array(stack, dtype=np.float64, order="C")
-
-
-def _fast_rotation_batch(value, tol):
-    """:func:`as_rotation_batch` of a stack of matrices that passes quietly, or None."""
-    stack = _fast_stack(value, _FAST_MATRIX_SHAPES)
-    if stack is None:
+    # (NaN and inf fail both checks, so they also check finiteness)
+    if not (_check_translation_norms("", t, quiet_only=True)
+            and _check_rotations("", None, R, (ROUNDING_TOL, REFUSE_TOL), quiet_only=True)):
         return None
-    quiet = ROUNDING_TOL
-    if tol is not None:
-        if not (isinstance(tol, float) and tol > 0 and np.isfinite(tol)):
-            return None  # the general path validates it
-        quiet = min(quiet, tol)
-    return _quiet_rotations(_fresh_float64(stack, value), quiet)
+    return list(zip(_split(R, r_ends), _split(t, t_ends)))
 
 
-def _quiet_rotations(R, quiet):
-    """Fresh float64 matrices ``R (k, 3, 3)``, those above the projection threshold projected,
-    when every one is a rotation to ``quiet`` (passes without a word), else None."""
-    # NaN or inf make the error non-finite (as do entries whose products overflow), so
-    # this one comparison also checks finiteness.
-    err = geo.orthonormality_error(R)
-    worst = float(err.max())
-    if not (worst <= quiet and _det3(R).min() > 0):
-        return None
-    if worst > PROJECTION_THRESHOLD:
-        _project_inexact(R, err)
-    return R
-
-
-def _fast_translation_batch(value):
-    """:func:`as_translation_batch` of a stack of translations that passes, or None."""
-    stack = _fast_stack(value, _FAST_VECTOR_SHAPES)
-    if stack is None:
-        return None
-    return _quiet_translations(_fresh_float64(stack, value).reshape(len(stack), 3))
-
-
-def _quiet_translations(t):
-    """Fresh float64 translations ``t (k, 3)`` when every one is finite and in range, else None."""
-    # Every coordinate below MAX_TRANSLATION / sqrt(3) bounds every norm (larger coordinates
-    # take the general path, which checks the norms); NaN and inf fail the comparison too.
-    if not np.abs(t).max() <= _QUIET_COORDINATE:
-        return None
-    return t
-
-
-_QUIET_COORDINATE = MAX_TRANSLATION / math.sqrt(3.0)
-_FAST_MATRIX_SHAPES = frozenset({(3, 3)})
-_FAST_VECTOR_SHAPES = frozenset({(3,), (3, 1), (1, 3)})
+def _split(a, ends):
+    """``a`` cut at the arguments' ends (views)."""
+    start, out = 0, []
+    for end in ends:
+        out.append(a[start:end])
+        start = end
+    return out
 
 
 # ----------------------------------------------------------------------------------
@@ -712,7 +703,7 @@ def as_rotation_batch(value, name, *, tol=None):
         exceeds 1e-12 are replaced by their orthogonal polar factor, the nearest
         rotation in the Frobenius norm, so that solvers can rely on exact rotations;
         matrices already exact to 1e-12 are returned unchanged. Rotation vectors are
-        converted with the Rodrigues formula.
+        converted with the Rodrigues formula (:func:`axxb_cv.geometry.so3_exp`).
 
     Warns
     -----
@@ -741,9 +732,6 @@ def as_rotation_batch(value, name, *, tol=None):
     >>> as_rotation_batch([[0.0, 0.0, 0.0]], "R").shape
     (1, 3, 3)
     """
-    fast = _fast_rotation_batch(value, tol)
-    if fast is not None:
-        return fast
     batch = _gather(value, name, "rotation")
     limits = _resolve_limits(tol, batch)
     grouped = _group_items(
@@ -756,7 +744,9 @@ def as_rotation_batch(value, name, *, tol=None):
     label = name + "[{}]"
     if "vector" in grouped:
         vidx, vecs = grouped["vector"]
-        mats = _rodrigues(vecs)
+        # (a norm whose square overflows gives NaN entries, reported below)
+        with np.errstate(over="ignore", invalid="ignore"):
+            mats = geo.so3_exp(vecs)
         bad = ~np.isfinite(mats.reshape(len(mats), 9)).all(axis=1)
         hit = _first_bad([(vidx, bad, None)])
         if hit is not None:
@@ -806,9 +796,6 @@ def as_translation_batch(value, name):
         input; complex numbers; NaN or inf; a norm above 1e12 (no unit makes such a
         pose meaningful, and it would overflow the solvers' squared sums).
     """
-    fast = _fast_translation_batch(value)
-    if fast is not None:
-        return fast
     batch = _gather(value, name, "translation")
     grouped = _group_items(
         batch, {"vector": (_VECTOR_SHAPES, (3,))},
@@ -898,59 +885,15 @@ def as_transform_batch(value, name, *, tol=None):
     return T
 
 
-def _joint_fast(values, shapes):
-    """One stack of several arguments' items when each is a non-empty list or tuple, else None.
-
-    The fast paths' checks are per item, so several arguments are checked as one batch (one
-    numpy call per check instead of one per argument); the lengths split the result.
-    """
-    if not all((type(v) is list or type(v) is tuple) and v for v in values):
-        return None, None
-    joined = [item for v in values for item in v]
-    stack = _fast_stack(joined, shapes)
-    if stack is None:
-        return None, None
-    ends, total = [], 0
-    for v in values:
-        total += len(v)
-        ends.append(total)
-    return stack, ends
-
-
-def _fast_rotation_batches(values):
-    stack, cuts = _joint_fast(values, _FAST_MATRIX_SHAPES)
-    if stack is None:
-        return None
-    R = _quiet_rotations(_fresh_float64(stack, None), ROUNDING_TOL)
-    return None if R is None else _split(R, cuts)
-
-
-def _fast_translation_batches(values):
-    stack, cuts = _joint_fast(values, _FAST_VECTOR_SHAPES)
-    if stack is None:
-        return None
-    t = _quiet_translations(_fresh_float64(stack, None).reshape(len(stack), 3))
-    return None if t is None else _split(t, cuts)
-
-
-def _split(a, ends):
-    """``a`` cut at the arguments' ends (views; numpy.split's generality costs more)."""
-    start, out = 0, []
-    for end in ends:
-        out.append(a[start:end])
-        start = end
-    return out
-
-
 def as_pose_arguments(rotations, translations, names):
-    """Validate cv2-style pose arguments: rotations and translations of several poses sets.
+    """Validate cv2-style pose arguments: rotations and translations of several pose sets.
 
     The result is what :func:`as_rotation_batch` and :func:`as_translation_batch` give for each
-    argument, in the order ``rotations[0], translations[0], rotations[1], ...`` (which decides
-    which error is raised first).  When every argument is a list (or tuple) of float matrices
-    or vectors that passes quietly, all rotations are checked as one batch and all
-    translations as another: one numpy call per check instead of one per argument, the cost
-    of a small calibration's validation.
+    argument, checked in the order ``rotations[0], translations[0], rotations[1], ...`` (which
+    decides which error is raised first).  When every argument is a list (or tuple) of float
+    matrices or vectors, or such a stacked array, and all pass quietly, all rotations are
+    checked as one batch and all translations as another: the same checks, one numpy call
+    each instead of one per argument.
 
     Parameters
     ----------
@@ -963,10 +906,9 @@ def as_pose_arguments(rotations, translations, names):
     -------
     list of (ndarray (n_k, 3, 3), ndarray (n_k, 3))
     """
-    R = _fast_rotation_batches(rotations)
-    t = _fast_translation_batches(translations) if R is not None else None
-    if R is not None and t is not None:
-        return list(zip(R, t))
+    joint = _joint_pose_arguments(rotations, translations)
+    if joint is not None:
+        return joint
     return [(as_rotation_batch(r, rn), as_translation_batch(v, tn))
             for r, v, (rn, tn) in zip(rotations, translations, names)]
 

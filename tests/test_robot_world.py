@@ -37,6 +37,7 @@ from axxb_cv import geometry as geo
 from axxb_cv import registry
 from axxb_cv import robot_world as rw
 from axxb_cv.errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
+from axxb_cv.motions import check_rotation_scatter
 from axxb_cv.synthetic import opencv_robot_world_scene, parallel_axis_scene, pure_translation_scene
 from axxb_cv.validation import as_rotation_batch
 
@@ -340,6 +341,55 @@ def test_refusals_name_the_robot_world_poses_and_unknowns():
     assert message.startswith("X (base2world) and Z (gripper2cam) are undetermined: the camera "
                               "(A_i = world2cam) motions are (almost) pure translations")
     assert "the rotations cannot determine X and Z; add motions" in message
+
+
+# Each degenerate recording with the side the test names first: (robot poses, camera poses).
+def _degenerate_poses():
+    parallel = parallel_axis_scene(6, random_state=1006)
+    still = pure_translation_scene(6, random_state=1006)
+    good = opencv_robot_world_scene(6, random_state=3)
+    return {
+        "parallel axes": (parallel.T_target2cam, geo.se3_inverse(parallel.T_gripper2base),
+                          "all robot (B_i = base2gripper) rotation axes are parallel (axis spread "),
+        "robot translates": (good.T_world2cam, geo.se3_inverse(still.T_gripper2base),
+                             "the robot (B_i = base2gripper) motions are (almost) pure translations"),
+        "camera translates": (still.T_target2cam, good.T_base2gripper,
+                              "the camera (A_i = world2cam) motions are (almost) pure translations"),
+    }
+
+
+@pytest.mark.parametrize("case", ["parallel axes", "robot translates", "camera translates"])
+@pytest.mark.parametrize("method", METHODS)
+def test_degenerate_messages_name_only_robot_world_quantities(case, method):
+    # The determinacy test is worded for A_i X = Z B_i where it is made, not translated from the
+    # hand-eye wording: no trace of the hand-eye sides (gripper A, camera B) or of X alone.
+    A, B, start = _degenerate_poses()[case]
+    with pytest.raises(DegenerateMotionError) as info:
+        rw.solve_robot_world(A, B, method)
+    message = str(info.value)
+    assert message.startswith("X (base2world) and Z (gripper2cam) are undetermined: " + start)
+    for hand_eye in ("gripper (A)", "camera (B)", "determine X;"):
+        assert hand_eye not in message
+    if "translations" in start:
+        assert "the rotations cannot determine X and Z; add motions" in message
+
+
+def test_rotation_scatter_check_words_what_its_caller_names():
+    still = [np.zeros((3, 3)), np.eye(3)]
+    one_axis = [np.eye(3), np.diag([1.0, 0.0, 0.0])]
+    with pytest.raises(DegenerateMotionError) as info:
+        check_rotation_scatter(still, 5)
+    assert str(info.value) == (
+        "the gripper (A) motions are (almost) pure translations (RMS rotation 0 deg): the "
+        "rotations cannot determine X; add motions that rotate by tens of degrees")
+    with pytest.raises(DegenerateMotionError) as info:
+        check_rotation_scatter(still, 5, "P: ", sides=("left", "right"), unknown="U and V")
+    assert str(info.value) == (
+        "P: the left motions are (almost) pure translations (RMS rotation 0 deg): the "
+        "rotations cannot determine U and V; add motions that rotate by tens of degrees")
+    with pytest.raises(DegenerateMotionError) as info:
+        check_rotation_scatter(one_axis, 1, sides=("left", "right"), unknown="U and V")
+    assert str(info.value).startswith("all right rotation axes are parallel (axis spread 0 deg)")
 
 
 def test_unknown_method_is_refused_where_cv2_returns_zeros():

@@ -15,6 +15,7 @@ from axxb_cv.validation import (
     REFUSE_TOL,
     ROUNDING_TOL,
     as_pairs,
+    as_pose_arguments,
     as_rotation_batch,
     as_transform_batch,
     as_translation_batch,
@@ -550,8 +551,78 @@ def test_rounded_transforms_follow_the_same_rule(digits):
     np.testing.assert_array_equal(out[:, :3, 3], rounded[:, :3, 3])
 
 
+def test_projection_warning_words_one_and_several_rotation_blocks():
+    T = GT.copy()
+    T[1, :3, :3] = _round_sig(T[1, :3, :3], 3)
+    assert _err(T[1, :3, :3]) > ROUNDING_TOL
+    _, caught = _warned(as_transform_batch, T, "T")
+    assert str(caught[0].message).startswith(f"T: projected 1 of {N} rotation block onto")
+    T[4, :3, :3] = _round_sig(T[4, :3, :3], 2)
+    _, caught = _warned(as_transform_batch, T, "T", tol=1e-1)
+    assert str(caught[0].message).startswith(f"T: projected 2 of {N} rotation blocks onto")
+
+
 # The public entry points on a scene whose rotations went through a text file.
 RSCENE = opencv_scene(10, random_state=3)
+
+
+# as_pose_arguments: the cv2 arguments as users pass them, lists of (3, 3) and (3, 1) arrays.
+POSE_NAMES = (("R_gripper2base", "t_gripper2base"), ("R_target2cam", "t_target2cam"))
+
+
+def _cv2_lists():
+    R_g, t_g, R_c, t_c = RSCENE.cv2_args()
+    return [[np.array(R) for R in R_g], [np.array(t).reshape(3, 1) for t in t_g],
+            [np.array(R) for R in R_c], [np.array(t).reshape(3, 1) for t in t_c]]
+
+
+def _pose_arguments(args):
+    return as_pose_arguments((args[0], args[2]), (args[1], args[3]), POSE_NAMES)
+
+
+def test_pose_arguments_are_each_arguments_own_validation():
+    args = _cv2_lists()
+    args[2] = [_round_sig(R, 5) for R in args[2]]  # projected quietly
+    (RG_, tG_), (RC_, tC_) = _pose_arguments(args)
+    checks = [as_rotation_batch, as_translation_batch] * 2
+    names = [name for pair in POSE_NAMES for name in pair]
+    for out, value, check, name in zip((RG_, tG_, RC_, tC_), args, checks, names):
+        np.testing.assert_array_equal(out, check(value, name))
+        assert out.dtype == np.float64 and out.flags.c_contiguous
+        assert not any(np.shares_memory(out, item) for item in value)
+
+
+# One bad item per argument and the start of its message.
+BAD_POSE_ITEMS = [
+    (lambda R: 2.0 * R, "R_gripper2base[3] is not a rotation: |R R^T - I| = 3"),
+    (lambda t: t * np.nan, "t_gripper2base[3] contains NaN; expected finite numbers"),
+    (lambda R: -R, "R_target2cam[3] is a reflection, not a rotation: det(R) = -1"),
+    (lambda t: t + 1e13, "t_target2cam[3] has magnitude 1.73e+13, above 1e+12"),
+]
+
+
+@pytest.mark.parametrize("first", range(4))
+def test_pose_arguments_refuse_the_first_bad_argument_in_argument_order(first):
+    # gripper rotations, gripper translations, camera rotations, camera translations: the first
+    # bad one is named, whatever the later ones hold.
+    args = _cv2_lists()
+    for k in range(first, 4):
+        make, _ = BAD_POSE_ITEMS[k]
+        args[k][3] = make(args[k][3])
+    with pytest.raises(InvalidInputError) as info:
+        _pose_arguments(args)
+    assert str(info.value).startswith(BAD_POSE_ITEMS[first][1]), str(info.value)
+
+
+def test_pose_arguments_warn_once_per_rounded_argument_at_the_callers_line():
+    args = _cv2_lists()
+    args[2] = [_round_sig(R, 3) for R in args[2]]
+    _, caught = _warned(_pose_arguments, args)
+    assert [str(w.message).split(":")[0] for w in caught] == ["R_target2cam"]
+    assert caught[0].filename == __file__
+    args[0] = [_round_sig(R, 3) for R in args[0]]
+    _, caught = _warned(_pose_arguments, args)
+    assert [str(w.message).split(":")[0] for w in caught] == ["R_gripper2base", "R_target2cam"]
 OPENCV_METHODS = ["tsai", "park", "horaud", "andreff", "daniilidis"]
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..motions import PoseMotions, translation_rms
+from ..motions import PoseMotions, check_rotation_scatter, translation_rms
 from ..registry import Kind, Method, Problem, available_methods, get_method, method_name
 
 __all__ = ["available_methods", "solve", "solve_full", "solve_sets", "solve_robot_world",
@@ -179,32 +179,35 @@ def solve_robot_world(A, B, method: str | int = "maximum_likelihood", **options)
     return X, Z, extras
 
 
+# How the determinacy test names robot-world poses and unknowns: the robot's motions are
+# those of inv(B_i), the camera's those of A_i (:func:`_require_determined`).
+_ROBOT_WORLD_UNDETERMINED = "X (base2world) and Z (gripper2cam) are undetermined: "
+_ROBOT_WORLD_SIDES = ("robot (B_i = base2gripper)", "camera (A_i = world2cam)")
+
+
 def _require_determined(A, B) -> None:
     """Raise :class:`DegenerateMotionError` when robot-world poses cannot determine X and Z.
 
     X and Z are determined exactly when the hand-eye X of the same poses is (``A_i X = Z B_i``
     is the hand-eye loop with ``G_i = inv(B_i)``, ``C_i = A_i``, :mod:`axxb_cv.robot_world`):
-    at least 3 poses whose relative motions rotate about two different axes.
+    at least 3 poses whose relative motions rotate about two different axes.  The test is the
+    hand-eye one (:func:`axxb_cv.motions.check_rotation_scatter`), worded for this problem's
+    poses and unknowns.
     """
     n = len(A)
     if n < 3:
         raise DegenerateMotionError(
             f"at least 3 poses are needed to determine X and Z (two relative motions about "
             f"different axes); got {n}")
-    try:
-        PoseMotions(geo.se3_inverse(B), A).require_informative_rotations()
-    except DegenerateMotionError as exc:
-        # The test's messages name the hand-eye sides and unknown; here the robot's motions are
-        # those of inv(B_i) and the camera's those of A_i.
-        text = (str(exc).replace("gripper (A)", "robot (B_i = base2gripper)")
-                .replace("camera (B)", "camera (A_i = world2cam)")
-                .replace("determine X", "determine X and Z"))
-        raise DegenerateMotionError(
-            "X (base2world) and Z (gripper2cam) are undetermined: " + text) from None
+    motions = PoseMotions(geo.se3_inverse(B), A)
+    check_rotation_scatter(motions.axis_scatter(), motions.n_motions,
+                           prefix=_ROBOT_WORLD_UNDETERMINED, sides=_ROBOT_WORLD_SIDES,
+                           unknown="X and Z")
 
 
 def _checked_transform(R, t, length_scale, method) -> np.ndarray:
-    # One 3x3 matrix: its checks in Python floats (numpy's per-call cost is the larger part).
+    # One 3x3 matrix: finiteness and handedness in Python floats (numpy's per-call cost is the
+    # larger part), orthonormality by geometry's measure.
     (a, b, c), (d, e, f), (g, h, i) = _float_list(R, (3, 3))
     x, y, z = (v * length_scale for v in _float_list(t, (3,)))
     # (the sum is finite iff every entry is: it could only overflow for entries beyond 1e307,
@@ -218,12 +221,9 @@ def _checked_transform(R, t, length_scale, method) -> np.ndarray:
         )
     # Closed forms give rotations up to rounding; make them exact so that callers can rely
     # on orthonormality to 1e-12 (this moves the answer by the rounding error only).  Most
-    # already are: the SVD then costs more than the check, max |R R^T - I|.
-    error = max(abs(a * a + b * b + c * c - 1.0), abs(d * d + e * e + f * f - 1.0),
-                abs(g * g + h * h + i * i - 1.0), abs(a * d + b * e + c * f),
-                abs(a * g + b * h + c * i), abs(d * g + e * h + f * i))
-    if error > 1e-13:
-        R = np.array([[a, b, c], [d, e, f], [g, h, i]])
+    # already are: the SVD then costs more than the check.
+    R = np.array([[a, b, c], [d, e, f], [g, h, i]])
+    if geo.orthonormality_error(R) > 1e-13:
         (a, b, c), (d, e, f), (g, h, i) = geo.project_to_so3(R).tolist()
     return np.array([[a, b, c, x], [d, e, f, y], [g, h, i, z], [0.0, 0.0, 0.0, 1.0]])
 

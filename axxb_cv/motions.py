@@ -412,6 +412,14 @@ class PoseMotions:
         if name in ("quat_A", "quat_B"):
             qAB = self.explicit_quaternion_pairs()
             return qAB[:, :4] if name == "quat_A" else qAB[:, 4:]
+        if name in ("dualquat_A", "dualquat_B"):
+            # (q, t q / 2) of each motion, from its quaternion and translation at hand: the
+            # same values, and signs, as the features' products give.
+            qAB = self.explicit_quaternion_pairs()
+            t = self._explicit_translations()
+            if name == "dualquat_A":
+                return geo.dualquat_from_quat(qAB[:, :4], t[:m])
+            return geo.dualquat_from_quat(qAB[:, 4:], t[m:])
         return self.pairs.evaluate(*build())
 
     def _stacked_sides(self) -> tuple[np.ndarray, np.ndarray]:

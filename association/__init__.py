@@ -10,8 +10,9 @@ says whether the result can be trusted:
   :func:`read_poses` / :func:`write_poses` for CSV ``t,x,y,z,qx,qy,qz,qw`` (with or without
   header, comma or comma + space: the ETH hand_eye_calibration layout) and TUM files;
   malformed files raise :class:`PoseFileError` naming the file, the line and the rule.
-- :func:`screw_invariants`: rotation angle and pitch of motions, unchanged by
-  ``A = X B X^-1``, so comparable across the streams before X is known.
+- The streams are compared through the screw invariants of their motions
+  (:func:`axxb_cv.invariants.screw_invariants`: rotation angle and pitch, unchanged by
+  ``A = X B X^-1``, so comparable across the streams before X is known).
 - :func:`estimate_time_offset` -> :class:`TimeOffset`: the offset ``delta`` (the README's convention: the
   eye sample stamped ``t`` was taken at hand time ``t + delta``) that best aligns the
   invariant signals of the two streams' windowed motions; an FFT search over the whole
@@ -55,7 +56,6 @@ package uses :mod:`axxb_cv`; :mod:`axxb_cv` never imports it.
 from .bags import BagError, BagSummary, BagWarning, list_bag, read_bag_stream
 from .clock import ClockModel, DriftCheck, check_drift, fit_clock_drift
 from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
-from .invariants import screw_invariants
 from .image_stamps import match_images
 from .io import PoseFileError, PoseFileWarning, TimeUnitWarning, read_poses, write_poses
 from .realign import Realignment, realign
@@ -64,7 +64,7 @@ from .time_offset import TimeOffset, estimate_time_offset
 
 __all__ = [
     "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning", "TimeUnitWarning",
-    "screw_invariants", "estimate_time_offset", "TimeOffset",
+    "estimate_time_offset", "TimeOffset",
     "realign", "Realignment", "crosscheck", "crosscheck_streams", "CrossCheck",
     "ClockModel", "fit_clock_drift", "check_drift", "DriftCheck",
     "read_bag_stream", "list_bag", "BagSummary", "BagError", "BagWarning",

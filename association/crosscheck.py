@@ -76,7 +76,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.api import solve_axxb
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
-from .invariants import screw_invariants
+from axxb_cv.invariants import screw_invariants
 from .options import hint, hinted, library_only
 from axxb_cv.streams import PoseStream, check_eye_convention, eye_to_target2cam
 

@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from axxb_cv.invariants import relative_invariants, screw_invariants
+from axxb_cv.invariants import relative_invariants
 
-__all__ = ["screw_invariants", "windowed_invariants", "relative_invariants"]
+__all__ = ["windowed_invariants"]
 
 
 def windowed_invariants(stream, t, window, *, margin=0.0):

@@ -42,7 +42,7 @@ Clocks that also run at different rates (``model="offset+drift"``) are the subje
 
 Signals: channel ``"angle"`` is the rotation angle ``theta`` of the windowed motion; channel
 ``"screw"`` is ``sin(theta / 2) d`` with ``d`` the translation along the screw axis (the pitch
-of :func:`axxb_cv.association.screw_invariants`): the same invariant weighted so that it fades
+of :func:`axxb_cv.invariants.screw_invariants`): the same invariant weighted so that it fades
 out smoothly where the window hardly rotates (``d`` itself rests on an axis that is pure noise
 there and would dominate the correlation).  It is ``-2`` times the scalar dual part of the
 motion's dual quaternion (Daniilidis' screw congruence).  Pearson's r does not see one
@@ -62,7 +62,8 @@ from scipy.optimize import minimize_scalar
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 
-from .invariants import relative_invariants, windowed_invariants
+from axxb_cv.invariants import relative_invariants
+from .invariants import windowed_invariants
 from .options import FLAGS, hint, hinted, library_only
 from axxb_cv.streams import PoseStream
 

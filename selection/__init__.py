@@ -14,7 +14,8 @@
   largest rotations, a greedy choice; :mod:`axxb_cv.selection._pipeline`) and differ by the
   criterion of the greedy choice.
 - :func:`diagnose`: what a set of motions can and cannot determine, in plain language.
-- :func:`screw_invariants`: rotation angle and pitch of motions, which ``A = X B X^-1`` keeps.
+- The screw invariants of motions (rotation angle and pitch, which ``A = X B X^-1`` keeps) are
+  :func:`axxb_cv.invariants.screw_invariants`.
 
 The selectors are scikit-learn estimators (:class:`sklearn.base.BaseEstimator`: ``fit``
 returns ``self``, ``get_params``/``set_params``, ``clone``) with ``SelectorMixin``'s
@@ -24,11 +25,10 @@ imports it.  Simulated data for trying them are in :mod:`axxb_cv.synthetic`.
 """
 from .diagnostics import MotionDiagnosis, diagnose
 from .information import InformationSelector
-from .invariants import ScrewInvariants, screw_invariants
 from .ransac import DualQuaternionRANSAC
 from .vector_quantization import VectorQuantizationSelector
 
 __all__ = [
     "DualQuaternionRANSAC", "VectorQuantizationSelector", "InformationSelector", "diagnose",
-    "MotionDiagnosis", "screw_invariants", "ScrewInvariants",
+    "MotionDiagnosis",
 ]

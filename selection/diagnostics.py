@@ -99,12 +99,12 @@ class MotionDiagnosis:
         ``|t_A|`` and ``|t_B|``.
     pitch_A, pitch_B : ndarray, shape (m,)
         The screw pitches ``d = n . t`` (translation along the screw axis, length unit) of
-        :func:`axxb_cv.selection.invariants.screw_invariants` (``|t|`` for pure translations).
+        :func:`axxb_cv.invariants.screw_invariants` (``|t|`` for pure translations).
     angle_gap_deg : ndarray, shape (m,)
         ``|angle_A - angle_B|``: zero for exact data whatever X is.
     pitch_gap : ndarray, shape (m,)
         ``|pitch_A - pitch_B|`` (zero for exact data), up to sign near 180 deg
-        (:func:`axxb_cv.selection.invariants.invariant_gaps`); 0 for motions rotating less than
+        (:func:`axxb_cv.invariants.invariant_gaps`); 0 for motions rotating less than
         :data:`AXIS_MIN_ROTATION_DEG`, whose axes (and so pitches) are noise.
     axes_A, axes_B : ndarray, shape (m, 3)
         Unit rotation axes (zero for motions without rotation).
@@ -297,7 +297,7 @@ def diagnose(A: ArrayLike, B: ArrayLike, *, pairs: ArrayLike | None = None) -> M
     tA, tB = A[:, :3, 3], B[:, :3, 3]
     # The pitch d = n . t (translation along the screw axis, length unit) is kept by
     # A = X B X^-1, like the angle; its gaps are compared up to sign near 180 deg, where the
-    # axis sign is arbitrary (selection.invariants).
+    # axis sign is arbitrary (axxb_cv.invariants).
     rvA, thA, dA = screw_parts(A)
     rvB, thB, dB = screw_parts(B)
     nA, nB = _unit_axes(rvA, thA), _unit_axes(rvB, thB)

@@ -15,7 +15,7 @@ and tolerances do not depend on the unit.
 
 The algorithm, step by step (each constant is named below with its reason):
 
-1. Screw invariants (:mod:`axxb_cv.selection.invariants`): every motion's angle gap
+1. Screw invariants (:mod:`axxb_cv.invariants`): every motion's angle gap
    ``|theta_A - theta_B|`` and pitch gap ``|d_A - d_B|``, zero up to noise for any X.  Their
    25th percentiles give X-free noise scales (the lower quartile still measures the inliers
    when up to ~75 % of the motions are corrupted, where the median would not).  When the

@@ -19,9 +19,9 @@ def _quaternion_kernel(T1, T2):
     return invariants.relative_invariants(q1, T1[:, :3, 3], q2, T2[:, :3, 3])
 
 
-def test_the_packages_share_one_implementation():
-    assert selection.screw_invariants is invariants.screw_invariants
-    assert association.screw_invariants is invariants.screw_invariants
+def test_screw_invariants_are_exported_from_one_place():
+    assert "screw_invariants" in invariants.__all__
+    assert not hasattr(selection, "screw_invariants") and not hasattr(association, "screw_invariants")
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

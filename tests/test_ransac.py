@@ -1,4 +1,4 @@
-"""axxb_cv.selection.ransac (DualQuaternionRANSAC, Schmidt, Vogt & Niemann 2003) and selection.invariants.
+"""axxb_cv.selection.ransac (DualQuaternionRANSAC, Schmidt, Vogt & Niemann 2003) and axxb_cv.invariants.
 
 The acceptance numbers, on seeded scenes with 20 % of the camera poses corrupted (swapped
 pairs and target flips of 20-180 deg): X within 1.5x the error of the same final method on the
@@ -15,7 +15,7 @@ import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
-from axxb_cv.selection.invariants import invariant_gaps, screw_invariants
+from axxb_cv.invariants import invariant_gaps, screw_invariants
 from axxb_cv.outliers import outlier_poses
 from axxb_cv.selection.ransac import DualQuaternionRANSAC, dual_quaternion_hypotheses, dynamic_max_trials
 from axxb_cv.synthetic import corrupt_poses

@@ -21,17 +21,17 @@ says whether the result can be trusted:
   interpolated at ``t + delta``, pairs near gaps dropped, thinned to at most 1,000, and
   :func:`axxb_cv.calibrate_hand_eye` on them; a far peak with a close rival is confirmed by
   calibrating at both offsets.
-- :mod:`axxb_cv.association.clock`: clocks that drift, ``delta(t) = delta_0 + rate (t - t_0)``
+- :mod:`axxb_cv.association._clock`: clocks that drift, ``delta(t) = delta_0 + rate (t - t_0)``
   (``realign(..., clock_model="offset+drift")``, :class:`ClockModel`), and
   :func:`check_drift` (:class:`DriftCheck`), the cross-check's test for drift a model ignores.
 - :func:`crosscheck` -> :class:`CrossCheck`: X from the pairs against X from the
   correspondence-free batch method on the unpaired streams, with a verdict that names the
   likely cause when they disagree (wrong offset, wrong eye convention, bad data).
 - :func:`match_images`: images with time stamps paired with the robot poses interpolated at
-  their times (:mod:`axxb_cv.association.image_stamps`; the ``axxb-calibrate`` command's
+  their times (:mod:`axxb_cv.association._image_stamps`; the ``axxb-calibrate`` command's
   ``--match stamps``).
 - Simulated sessions with a known offset and X are :func:`axxb_cv.synthetic.simulate_streams`.
-- :mod:`axxb_cv.association.checks`: what the streams themselves give away, in
+- :mod:`axxb_cv.association._checks`: what the streams themselves give away, in
   ``Realignment.warnings``: timestamps in another unit than seconds, a hand stream much
   slower than the eye stream (the two probably swapped: X is then consistent but wrong).
 - :mod:`axxb_cv.association.options`: the one table from keywords to ``axxb-realign``
@@ -53,14 +53,14 @@ Conventions are the README's: ``T_a2b`` maps points from ``a`` to ``b``; motions
 target2cam; quaternions scalar-first inside, ``(qx, qy, qz, qw)`` in files; seconds.  This
 package uses :mod:`axxb_cv`; :mod:`axxb_cv` never imports it.
 """
-from .bags import BagError, BagSummary, BagWarning, list_bag, read_bag_stream
-from .clock import ClockModel, DriftCheck, check_drift, fit_clock_drift
-from .crosscheck import CrossCheck, crosscheck, crosscheck_streams
-from .image_stamps import match_images
-from .io import PoseFileError, PoseFileWarning, TimeUnitWarning, read_poses, write_poses
-from .realign import Realignment, realign
+from ._bags import BagError, BagSummary, BagWarning, list_bag, read_bag_stream
+from ._clock import ClockModel, DriftCheck, check_drift, fit_clock_drift
+from ._crosscheck import CrossCheck, crosscheck, crosscheck_streams
+from ._image_stamps import match_images
+from ._io import PoseFileError, PoseFileWarning, TimeUnitWarning, read_poses, write_poses
+from ._realign import Realignment, realign
 from axxb_cv.streams import PoseStream
-from .time_offset import TimeOffset, estimate_time_offset
+from ._time_offset import TimeOffset, estimate_time_offset
 
 __all__ = [
     "PoseStream", "read_poses", "write_poses", "PoseFileError", "PoseFileWarning", "TimeUnitWarning",

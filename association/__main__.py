@@ -1,7 +1,7 @@
-"""``python -m axxb_cv.association HAND EYE ...``: the ``axxb-realign`` command (:mod:`axxb_cv.association.cli`)."""
+"""``python -m axxb_cv.association HAND EYE ...``: the ``axxb-realign`` command (:mod:`axxb_cv.association._cli`)."""
 import sys
 
-from .cli import main
+from ._cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,6 +1,6 @@
 """Decoding of the ROS messages that carry poses, straight from their serialised bytes.
 
-The bag reader (:mod:`axxb_cv.association.bags`) reads thousands of small messages of a
+The bag reader (:mod:`axxb_cv.association._bags`) reads thousands of small messages of a
 few fixed layouts.  Deserialising each into Python objects costs far more than the
 numbers it holds, so the layouts read here are decoded without it:
 

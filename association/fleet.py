@@ -97,7 +97,7 @@ Exit codes
 :attr:`BatchReport.exit_code` is 0 when every recording succeeded and 1 when some failed;
 one failing recording never stops the others.  A bad manifest raises
 :class:`ManifestError` before any work, which the command reports with exit 2 (the rule of
-``axxb-realign``: :mod:`axxb_cv.association.cli`).
+``axxb-realign``: :mod:`axxb_cv.association._cli`).
 
 Example::
 
@@ -124,10 +124,10 @@ from dataclasses import dataclass, field
 
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.exit_codes import EXIT_BAD_INPUT
-from axxb_cv.optional_dependencies import has_extra, require_extra
+from axxb_cv._optional_dependencies import has_extra, require_extra
 
-from .bags import BAG_FLAGS, bag_flag, is_bag
-from .io import _current_umask, _publish, _read_utf8, _temp_file_beside
+from ._bags import BAG_FLAGS, bag_flag, is_bag
+from ._io import _current_umask, _publish, _read_utf8, _temp_file_beside
 from .options import FLAGS, STREAM_FLAGS, SWITCHES, hinted
 from .recording import (EXIT_INTERRUPTED, OptionsError, RecordingOptions, RunError, check_outputs,
                         options_from_flags, realign_recording, write_outputs)

@@ -3,7 +3,7 @@
 :func:`realign_recording` computes what ``axxb-realign HAND EYE`` computes, for two pose
 files or ROS bags named by path: it reads both (:func:`~axxb_cv.association.read_poses`,
 :func:`~axxb_cv.association.read_bag_stream`), settles their time units and checks the
-streams (:mod:`axxb_cv.association.checks`), pairs them and calibrates
+streams (:mod:`axxb_cv.association._checks`), pairs them and calibrates
 (:func:`~axxb_cv.association.realign`), cross-checks X
 (:func:`~axxb_cv.association.crosscheck`) and, when the cross-check disagrees, tries the
 other quaternion order.  It returns a :class:`RecordingRun`: the streams, the realignment,
@@ -13,7 +13,7 @@ command's exit code) instead of an exception.  :func:`write_outputs` writes what
 command's ``--json``, ``-o`` and ``--plot`` write, all or nothing, and returns the JSON
 document.
 
-The command (:mod:`axxb_cv.association.cli`) and the batch runner
+The command (:mod:`axxb_cv.association._cli`) and the batch runner
 (:mod:`axxb_cv.association.fleet`) are both built on these calls, so a recording's JSON is
 the same whichever of them wrote it.  Options are a :class:`RecordingOptions`: the
 command's flags by their argparse names, with the command's defaults;
@@ -54,19 +54,19 @@ import numpy as np
 from axxb_cv import geometry as geo
 from axxb_cv.errors import HandEyeError, InvalidInputError
 from axxb_cv.exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE
-from axxb_cv.optional_dependencies import require_extra
+from axxb_cv._optional_dependencies import require_extra
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
 
-from .bags import BAG_FLAGS, bag_flag, is_bag, read_bag_stream, with_flags
-from .checks import stream_warnings
-from .crosscheck import crosscheck
-from .invariants import windowed_invariants
-from .io import FORMATS, TimeUnitWarning, _current_umask, _publish, _temp_file_beside, _unit_name, column_order
-from .io import read_poses, write_poses
+from ._bags import BAG_FLAGS, bag_flag, is_bag, read_bag_stream, with_flags
+from ._checks import stream_warnings
+from ._crosscheck import crosscheck
+from ._invariants import windowed_invariants
+from ._io import FORMATS, TimeUnitWarning, _current_umask, _publish, _temp_file_beside, _unit_name, column_order
+from ._io import read_poses, write_poses
 from .options import FLAGS, STREAM_FLAGS, cli_only, cli_text, format_value, hint, hinted, library_only, message_of
 from .options import render
-from .realign import DEFAULT_MAX_PAIRS, realign
-from .time_offset import CHANNELS, WARNING_KINDS, default_window, estimate_time_offset
+from ._realign import DEFAULT_MAX_PAIRS, realign
+from ._time_offset import CHANNELS, WARNING_KINDS, default_window, estimate_time_offset
 
 __all__ = ["realign_recording", "write_outputs", "check_outputs", "check_output_paths", "options_from_flags",
            "build_parser", "method_of", "time_scales", "plot_formats",
@@ -76,7 +76,7 @@ __all__ = ["realign_recording", "write_outputs", "check_outputs", "check_output_
 PROG = "axxb-realign"
 #: The commands' exit code for an interrupted run (beside :mod:`axxb_cv.exit_codes`' 0, 1, 2).
 EXIT_INTERRUPTED = 130
-#: The default ``--method``: Park's closed form (the notes of :mod:`axxb_cv.association.cli`
+#: The default ``--method``: Park's closed form (the notes of :mod:`axxb_cv.association._cli`
 #: say why).
 DEFAULT_METHOD = "park"
 #: The default ``--method`` with ``--estimate-scale``: the closed form that estimates a scale.
@@ -356,7 +356,7 @@ class Note:
         (whose option hints render as keywords or as flags) or plain text.
     kind : str or None
         What it is about, when the library says: ``"time_unit"``, ``"swapped_streams"``,
-        ``"quaternion_order"``, a kind of :data:`~axxb_cv.association.time_offset.WARNING_KINDS`, ...
+        ``"quaternion_order"``, a kind of :data:`~axxb_cv.association._time_offset.WARNING_KINDS`, ...
     stream : {"hand", "eye"} or None
         The input a reading warning came from: its hints name that input's flags.
     label : str
@@ -699,7 +699,7 @@ def _time_units(paths, file_warnings, hand_scale, eye_scale):
 
     ``hand_scale`` and ``eye_scale`` are those of :func:`time_scales` (None: read off the
     stamps by :func:`~axxb_cv.association.read_poses`, which says what it found in a
-    :class:`~axxb_cv.association.io.TimeUnitWarning` in ``file_warnings``).  Two files
+    :class:`~axxb_cv.association._io.TimeUnitWarning` in ``file_warnings``).  Two files
     converted by the same factor get one warning that names ``--time-scale``, instead of
     one per file; a file whose unit cannot be told is bad input (exit 2): the error names
     the flag to add, ``--time-scale`` when both files need the same one.
@@ -738,7 +738,7 @@ def _time_units(paths, file_warnings, hand_scale, eye_scale):
 def _unclear_time_units(unclear, scales, paths):
     """The error for files whose time unit cannot be told: why, and the flag to add with its values.
 
-    ``unclear`` maps roles to their :class:`~axxb_cv.association.io.TimeUnitGuess`,
+    ``unclear`` maps roles to their :class:`~axxb_cv.association._io.TimeUnitGuess`,
     ``scales`` roles to the time scale of each file (None while unknown), ``paths`` roles
     to the files.  One flag, ``--time-scale``, when both files have the same choices; the
     unit of the other file, when it is one of the choices, is offered first.

@@ -24,7 +24,7 @@ References
 from .constants import *  # noqa: F401,F403  (the method constants)
 from .constants import METHOD_NAMES
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
-from .opencv import calibrateHandEye, patch_cv2, unpatch_cv2
+from ._opencv import calibrateHandEye, patch_cv2, unpatch_cv2
 from .robot_world import (  # noqa: F401  (A X = Z B; its constants are listed below)
     CALIB_ROBOT_WORLD_HAND_EYE_DORNAIKA_HORAUD,
     CALIB_ROBOT_WORLD_HAND_EYE_LI,
@@ -35,7 +35,7 @@ from .robot_world import (  # noqa: F401  (A X = Z B; its constants are listed b
     calibrate_robot_world_hand_eye,
     calibrateRobotWorldHandEye,
 )
-from .api import HandEyeResult, calibrate_hand_eye, solve_axxb
+from ._api import HandEyeResult, calibrate_hand_eye, solve_axxb
 from .registry import available_methods, register_method, unregister_method
 from . import metrics  # noqa: F401  (axxb_cv.metrics: the review's error metrics)
 from .vision import (Board, ImageCalibrationResult, calibrate_hand_eye_from_images,
@@ -48,7 +48,7 @@ def __getattr__(name):
     # OnlineHandEye is a scikit-learn estimator: importing sklearn.base takes several times as
     # long as the rest of the package, so its module is loaded on first use.
     if name == "OnlineHandEye":
-        from .online import OnlineHandEye
+        from ._online import OnlineHandEye
 
         return OnlineHandEye
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

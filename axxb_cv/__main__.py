@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 
 from . import geometry as geo
-from .api import calibrate_hand_eye
+from ._api import calibrate_hand_eye
 from .errors import HandEyeError, HandEyeWarning, InvalidInputError
 from .exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 

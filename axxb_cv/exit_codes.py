@@ -1,8 +1,8 @@
 """Exit codes of the package's commands: one rule for all of them.
 
 The commands are ``python -m axxb_cv`` (:mod:`axxb_cv.__main__`), ``axxb-realign``
-(:mod:`axxb_cv.association.cli`, with ``--batch`` in :mod:`axxb_cv.association.fleet_cli`)
-and ``axxb-calibrate`` (:mod:`axxb_cv.association.calibrate_cli`).  Each returns one of
+(:mod:`axxb_cv.association._cli`, with ``--batch`` in :mod:`axxb_cv.association._fleet_cli`)
+and ``axxb-calibrate`` (:mod:`axxb_cv.association._calibrate_cli`).  Each returns one of
 the codes below and never raises for bad input or a failed calibration: it prints one
 ``PROG: error: ...`` line on stderr and exits with the code.
 

@@ -447,7 +447,7 @@ def orthonormality_error(R):
 
     Notes
     -----
-    Input validation (:mod:`axxb_cv.validation`) checks rotations with it.  Below 64
+    Input validation (:mod:`axxb_cv._validation`) checks rotations with it.  Below 64
     matrices it is one stacked product ``R R^T``; from 64 on, the six distinct entries of
     ``R R^T`` as products of rows, which is faster there (stacked 3x3 products have a fixed
     cost per matrix; ``benchmarks/README.md``).

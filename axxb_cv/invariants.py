@@ -11,7 +11,7 @@ whatever X is.  These are the screw invariants (the review, section 3.4, eq. 22,
 called the pitch; Daniilidis' screw congruence theorem in dual-quaternion form: the scalar
 parts ``cos(theta / 2)`` and ``-(d / 2) sin(theta / 2)`` of the dual quaternions of ``A`` and
 ``B`` agree).  They need no estimate of X, which makes them a cheap consistency test of
-single motions (:mod:`axxb_cv.selection.ransac`) and a frame-free signal for realigning pose
+single motions (:mod:`axxb_cv.selection._ransac`) and a frame-free signal for realigning pose
 streams in time (:mod:`axxb_cv.association`).  This module is the one implementation: the
 selection and association packages, and the core's own checks, use it.
 

@@ -18,7 +18,7 @@ code and Shah's, each OpenCV's own), and share everything else: the row (:class:
 the lazy loading of solvers, the extras, the checks of a registration, the normalisation of
 a constant or a name.  Everything else derives from the rows: the ``CALIB_HAND_EYE_*``
 constants (:mod:`axxb_cv.constants`) and the ``CALIB_ROBOT_WORLD_HAND_EYE_*`` ones
-(:mod:`axxb_cv.robot_world_constants`), :data:`METHOD_NAMES` and
+(:mod:`axxb_cv._robot_world_constants`), :data:`METHOD_NAMES` and
 :data:`ROBOT_WORLD_METHOD_NAMES`, the names every entry point accepts,
 :func:`available_methods`, the constants :func:`axxb_cv.patch_cv2` adds to ``cv2``, and for
 hand-eye methods the covariance structure (``separable``), the extra a method needs
@@ -29,7 +29,7 @@ length unit of the motions and returns ``(R (3, 3), t (3,))`` or ``(R, t, extras
 :mod:`axxb_cv.solvers`):
 
 ``Kind.PAIRS``
-    ``func(motions: PoseMotions, **options)`` on the pair sums of :mod:`axxb_cv.pairs`, without
+    ``func(motions: PoseMotions, **options)`` on the pair sums of :mod:`axxb_cv._pairs`, without
     forming the motions.
 ``Kind.MOTIONS``
     ``func(A, B, **options)`` on explicit corresponding motions ``(m, 4, 4)``.
@@ -61,7 +61,7 @@ points).  :func:`axxb_cv.calibrate_robot_world_hand_eye` reads these extras when
 reports them: ``"covariance_XZ"`` (12, 12), the covariance of ``[xi_X, xi_Z]`` (without it, the
 closed forms' first-order covariance is computed), ``"translation_weight"`` (the weight of the
 translation equations against the rotation ones in the normalised unit of
-:func:`axxb_cv.motions.translation_rms`, for that covariance; 0 when the rotations come from the
+:func:`axxb_cv._motions.translation_rms`, for that covariance; 0 when the rotations come from the
 rotations alone), ``"scale"`` and ``"scale_std"`` (a camera scale estimated with X and Z), and
 ``"notes"`` (diagnostics).
 """
@@ -74,7 +74,7 @@ from enum import Enum
 from operator import attrgetter
 
 from .errors import InvalidInputError
-from .optional_dependencies import EXTRAS, has_extra, require_extra
+from ._optional_dependencies import EXTRAS, has_extra, require_extra
 
 __all__ = ["Problem", "Kind", "KINDS", "Method", "register_method", "unregister_method",
            "get_method", "methods", "available_methods", "method_name", "constant_name",
@@ -143,7 +143,7 @@ class Method:
         Hand-eye: the rotation is estimated from the rotations alone, then the translation
         given it (decides the structure of the covariance, :mod:`axxb_cv.uncertainty`).
     requires : str or None
-        The extra of the distribution the method needs (:data:`axxb_cv.optional_dependencies.EXTRAS`).
+        The extra of the distribution the method needs (:data:`axxb_cv._optional_dependencies.EXTRAS`).
     takes_length_scale : bool
         Hand-eye: the solver takes ``length_scale=`` (module notes).
     takes_setup : bool
@@ -151,7 +151,7 @@ class Method:
         notes).
     singular_at_half_turn : bool
         Hand-eye: the method's parameterisation is singular when X rotates by 180 deg (Tsai's),
-        which the entry points check for (:mod:`axxb_cv.consistency`).
+        which the entry points check for (:mod:`axxb_cv._consistency`).
     problem : Problem
         The problem it solves, ``Problem.HAND_EYE`` unless said.
     """
@@ -193,31 +193,31 @@ _MODULES: dict[str, object] = {}
 _S = "axxb_cv.solvers."
 _RW = Problem.ROBOT_WORLD
 _BUILT_IN = [
-    Method("tsai", 0, _S + "tsai:solve_tsai", Kind.PAIRS, separable=True, singular_at_half_turn=True),
-    Method("park", 1, _S + "park:solve_park", Kind.PAIRS, separable=True),
-    Method("horaud", 2, _S + "horaud:solve_horaud", Kind.PAIRS, separable=True),
-    Method("andreff", 3, _S + "andreff:solve_andreff", Kind.PAIRS),
-    Method("daniilidis", 4, _S + "daniilidis:solve_daniilidis", Kind.PAIRS),
-    Method("shiu_ahmad", 100, _S + "shiu_ahmad:solve_shiu_ahmad", Kind.MOTIONS, separable=True),
-    Method("chou_kamel", 101, _S + "chou_kamel:solve_chou_kamel", Kind.MOTIONS, separable=True),
-    Method("kronecker", 102, _S + "kronecker:solve_kronecker", Kind.MOTIONS, separable=True),
-    Method("nonlinear", 103, _S + "nonlinear:solve_nonlinear", Kind.MOTIONS, takes_length_scale=True),
-    Method("polynomial", 104, _S + "polynomial:solve_polynomial", Kind.MOTIONS, requires="convex",
+    Method("tsai", 0, _S + "_tsai:solve_tsai", Kind.PAIRS, separable=True, singular_at_half_turn=True),
+    Method("park", 1, _S + "_park:solve_park", Kind.PAIRS, separable=True),
+    Method("horaud", 2, _S + "_horaud:solve_horaud", Kind.PAIRS, separable=True),
+    Method("andreff", 3, _S + "_andreff:solve_andreff", Kind.PAIRS),
+    Method("daniilidis", 4, _S + "_daniilidis:solve_daniilidis", Kind.PAIRS),
+    Method("shiu_ahmad", 100, _S + "_shiu_ahmad:solve_shiu_ahmad", Kind.MOTIONS, separable=True),
+    Method("chou_kamel", 101, _S + "_chou_kamel:solve_chou_kamel", Kind.MOTIONS, separable=True),
+    Method("kronecker", 102, _S + "_kronecker:solve_kronecker", Kind.MOTIONS, separable=True),
+    Method("nonlinear", 103, _S + "_nonlinear:solve_nonlinear", Kind.MOTIONS, takes_length_scale=True),
+    Method("polynomial", 104, _S + "_polynomial:solve_polynomial", Kind.MOTIONS, requires="convex",
            takes_length_scale=True),
-    Method("convex_kronecker", 105, _S + "convex:solve_convex_kronecker", Kind.MOTIONS,
+    Method("convex_kronecker", 105, _S + "_convex:solve_convex_kronecker", Kind.MOTIONS,
            requires="convex", takes_length_scale=True),
-    Method("convex_dual_quaternion", 106, _S + "convex:solve_convex_dual_quaternion", Kind.MOTIONS,
+    Method("convex_dual_quaternion", 106, _S + "_convex:solve_convex_dual_quaternion", Kind.MOTIONS,
            requires="convex", takes_length_scale=True),
-    Method("gradient", 107, _S + "gradient:solve_gradient", Kind.MOTIONS, takes_length_scale=True),
-    Method("batch", 108, _S + "batch:solve_batch", Kind.SETS, separable=True),
-    Method("maximum_likelihood", 109, _S + "maximum_likelihood:solve_maximum_likelihood",
+    Method("gradient", 107, _S + "_gradient:solve_gradient", Kind.MOTIONS, takes_length_scale=True),
+    Method("batch", 108, _S + "_batch:solve_batch", Kind.SETS, separable=True),
+    Method("maximum_likelihood", 109, _S + "_maximum_likelihood:solve_maximum_likelihood",
            Kind.POSES, takes_length_scale=True, takes_setup=True),
     # Robot-world: OpenCV's two with its values, ours from 100 as the hand-eye ones.
-    Method("shah", 0, _S + "shah:solve_shah", Kind.POSE_PARTS, problem=_RW),
-    Method("li", 1, _S + "li:solve_li", Kind.POSE_PARTS, problem=_RW),
-    Method("dornaika_horaud", 100, _S + "dornaika_horaud:solve_dornaika_horaud", Kind.POSE_PARTS,
+    Method("shah", 0, _S + "_shah:solve_shah", Kind.POSE_PARTS, problem=_RW),
+    Method("li", 1, _S + "_li:solve_li", Kind.POSE_PARTS, problem=_RW),
+    Method("dornaika_horaud", 100, _S + "_dornaika_horaud:solve_dornaika_horaud", Kind.POSE_PARTS,
            problem=_RW),
-    Method("maximum_likelihood", 101, _S + "robot_world_likelihood:solve_maximum_likelihood",
+    Method("maximum_likelihood", 101, _S + "_robot_world_likelihood:solve_maximum_likelihood",
            Kind.POSES, problem=_RW),
 ]
 

@@ -1070,7 +1070,7 @@ def _subspace_variance(direction, null, basis, sub_cov) -> float:
 
 def _classify_pairs(pairs, n):
     """The pose pairs ``(m, 2)`` of the classifying motions (``None``: see _CLASSIFY_PAIRS)."""
-    from .validation import as_pairs
+    from ._validation import as_pairs
 
     if pairs is not None:
         return as_pairs(pairs, n)
@@ -1118,10 +1118,10 @@ def _pose_step(X, Y, p):
 
 
 def _pose_residuals(H, C, X, Y, sigma):
-    """Whitened residuals (6 n,) of the loops (:func:`~axxb_cv.solvers.maximum_likelihood.
+    """Whitened residuals (6 n,) of the loops (:func:`~axxb_cv.solvers._maximum_likelihood.
     ml_residuals`: ``[log(R_hat R_C^T), t_hat - t_C]`` of the predicted ``X^-1 H^-1 Y``) and
     the predicted poses ``R_hat (n, 3, 3)``, ``t_hat (n, 3)``."""
-    from .solvers.maximum_likelihood import ml_residuals
+    from .solvers._maximum_likelihood import ml_residuals
 
     r, R_hat, t_hat = ml_residuals(H, C, X, Y)
     w = np.array([1.0 / sigma[0]] * 3 + [1.0 / sigma[1]] * 3)
@@ -1215,7 +1215,7 @@ def calibrate_restricted(T_gripper2base, T_target2cam, *, setup: str = "eye_in_h
     form (:func:`solve_restricted`), then refines X's determined components jointly with the
     other fixed transform Y by maximum likelihood on the absolute poses, the loops
     ``H_i X C_i = Y`` (Ulrich & Steger 2016 for SCARA robots; the pose formulation of
-    :mod:`axxb_cv.solvers.maximum_likelihood`).  The poses have independent errors, so the
+    :mod:`axxb_cv.solvers._maximum_likelihood`).  The poses have independent errors, so the
     covariance is honest whatever pairs the motions used, where the motion-based
     :func:`restricted_maximum_likelihood` on all pairs claims several times too small a
     variance.
@@ -1289,7 +1289,7 @@ def calibrate_restricted(T_gripper2base, T_target2cam, *, setup: str = "eye_in_h
     wobble it is of the order of a metre, and a fit that used it would give such answers.
     """
     frame = _check_setup(setup)
-    from .validation import as_transform_batch
+    from ._validation import as_transform_batch
 
     G = as_transform_batch(T_gripper2base, "T_gripper2base")
     C = as_transform_batch(T_target2cam, "T_target2cam")
@@ -1327,7 +1327,7 @@ def calibrate_restricted(T_gripper2base, T_target2cam, *, setup: str = "eye_in_h
     Y = _loop_mean(Hn, Cn, X)
     Dn = (np.asarray(mc.a, dtype=float).reshape(3, 1) if sol.kind == "single_axis" else _I3.copy())
     fixed_n = [fixed[0], None if fixed[1] is None else fixed[1] / s]
-    from .solvers.maximum_likelihood import ml_residuals
+    from .solvers._maximum_likelihood import ml_residuals
 
     r0 = ml_residuals(Hn, Cn, X, Y)[0]
     sigma = [fixed_n[k] if fixed_n[k] is not None else
@@ -1470,7 +1470,7 @@ def restricted_cramer_rao_bound(T_gripper2base, X, Y, *, setup: str = "eye_in_ha
         of :func:`calibrate_restricted`.
     """
     _check_setup(setup)
-    from .validation import as_transform_batch
+    from ._validation import as_transform_batch
 
     G = as_transform_batch(T_gripper2base, "T_gripper2base")
     X = np.asarray(X, dtype=float)
@@ -1590,7 +1590,7 @@ def calibrate_restricted_robot_world(T_world2cam, T_base2gripper, *, Z_prior=Non
     -------
     RestrictedRobotWorld
     """
-    from .validation import as_transform_batch
+    from ._validation import as_transform_batch
 
     A = as_transform_batch(T_world2cam, "T_world2cam")
     Bp = as_transform_batch(T_base2gripper, "T_base2gripper")

@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import geometry as geo
-from .validation import as_transform_batch
+from ._validation import as_transform_batch
 from .errors import InvalidInputError
-from .robust_stats import median
+from ._robust_stats import median
 
 __all__ = ["PoseStream", "DEFAULT_GAP_FACTOR", "EYE_CONVENTIONS", "check_eye_convention", "eye_to_target2cam"]
 
@@ -83,7 +83,7 @@ class PoseStream:
         Timestamps in seconds, finite and strictly increasing, ``n >= 2``.
     T : array_like, shape (n, 4, 4)
         One rigid transform per timestamp (any length unit).  Validated with
-        :func:`axxb_cv.validation.as_transform_batch`: rotation blocks orthonormal to
+        :func:`axxb_cv._validation.as_transform_batch`: rotation blocks orthonormal to
         1e-6 (projected onto SO(3) beyond 1e-12), bottom rows ``[0, 0, 0, 1]``.
     max_gap : float, optional
         Consecutive samples further apart than this (seconds) delimit a gap, across

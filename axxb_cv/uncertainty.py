@@ -35,7 +35,7 @@ sums over the poses paired with ``p`` of a few per-pose features (``R_C``, ``hat
 partner sums are prefix sums over the poses, over a pair list sparse adjacency products.  So
 the cost is O(n) in the number of poses and the memory O(n), where the motions themselves take
 O(n^2), plus one O(m) pass, in bounded blocks, for the sums of squared residuals
-(:func:`axxb_cv.residuals.residual_blocks`), never forming the motions themselves.
+(:func:`axxb_cv._residuals.residual_blocks`), never forming the motions themselves.
 
 The estimator is idealised by its structure: rotation from the rotation residuals alone and
 then translation given the rotation, for the methods that solve in that order (Tsai, Park,
@@ -71,9 +71,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import geometry as geo
-from .motions import PoseMotions
+from ._motions import PoseMotions
 from .registry import get_method
-from .residuals import residual_blocks
+from ._residuals import residual_blocks
 
 __all__ = ["covariance", "scale_covariance", "motion_covariance", "MAX_COVARIANCE_MOTIONS"]
 

@@ -27,9 +27,9 @@ import numpy as np
 from axxb_cv import HandEyeWarning, calibrate_hand_eye, calibrate_hand_eye_from_images
 from axxb_cv import geometry as geo
 from axxb_cv.synthetic.images import image_scene
-from axxb_cv.vision.camera import distortion8
-from axxb_cv.vision.detection import Detection
-from axxb_cv.vision.pnp import solve_view_poses
+from axxb_cv.vision._camera import distortion8
+from axxb_cv.vision._detection import Detection
+from axxb_cv.vision._pnp import solve_view_poses
 from axxb_cv.vision.refinement import fisher_covariance, refine_reprojection
 
 #: Seeds of the reported trials (the code was tuned on seeds 0-99 of other scenes).
@@ -182,7 +182,7 @@ def table_speed(args):
         spent["refine"] = spent.get("refine", 0.0) + time.perf_counter() - t
         return out
 
-    import axxb_cv.vision.calibrate as calibrate_module
+    import axxb_cv.vision._calibrate as calibrate_module
     calibrate_module.refine_reprojection = timed
     try:
         t0 = time.perf_counter()

@@ -14,12 +14,12 @@ target (5 % drops leave 95 samples a second at 100 Hz).  Both streams are writte
 
 Timed (wall clock, ``time.perf_counter``, best and median of ``--repeat`` runs):
 
-- **full CLI**: ``axxb_cv.association.cli.main([HAND, EYE, --json ..., -o ..., --no-progress])`` in
+- **full CLI**: ``axxb_cv.association._cli.main([HAND, EYE, --json ..., -o ..., --no-progress])`` in
   this process, stdout discarded: reading both files, the time offset, pairing, Park on the
   1,000 pairs (499,500 motions), the residuals, the cross-check against the batch method,
   and writing the JSON and the two aligned CSV files atomically.  And the same with
   ``--plot`` (matplotlib's import included in the first run only).
-- **as a command**: ``python -m axxb_cv.association.cli`` in a subprocess, i.e. the above plus the
+- **as a command**: ``python -m axxb_cv.association._cli`` in a subprocess, i.e. the above plus the
   interpreter's start and the imports (numpy, scipy, OpenCV, ...: about 0.7 s here).
 - **each step** of it through the library calls the CLI makes: ``read_poses`` (hand,
   eye), ``estimate_time_offset``, ``realign(delta=...)`` (pairing and calibration),
@@ -62,8 +62,8 @@ import numpy as np
 from axxb_cv import geometry as geo
 from axxb_cv.association import (PoseStream, crosscheck, estimate_time_offset, read_poses,
                          realign, write_poses)
-from axxb_cv.association.cli import main as cli_main
-from axxb_cv.association.clock import fit_clock_drift
+from axxb_cv.association._cli import main as cli_main
+from axxb_cv.association._clock import fit_clock_drift
 from axxb_cv.synthetic import simulate_streams
 
 TARGET_S = 10.0
@@ -205,10 +205,10 @@ def main(argv=None) -> int:
         rows.append(("full CLI (--json, -o)", best, med))
         best_p, med_p, _ = timed(lambda: run_cli(base + ["--plot", os.path.join(out, "f.png")]), args.repeat)
         rows.append(("full CLI (--json, -o, --plot)", best_p, med_p))
-        command = [sys.executable, "-m", "axxb_cv.association.cli"] + base
+        command = [sys.executable, "-m", "axxb_cv.association._cli"] + base
         best_s, med_s, _ = timed(lambda: subprocess.run(command, check=True, stdout=subprocess.DEVNULL),
                                  args.repeat)
-        rows.append(("python -m axxb_cv.association.cli (subprocess)", best_s, med_s))
+        rows.append(("python -m axxb_cv.association._cli (subprocess)", best_s, med_s))
 
         steps = {}
         b, m, h = timed(lambda: read_poses(hand_path), args.repeat)

@@ -57,7 +57,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError
 from axxb_cv.synthetic import continuous_trajectory
 from axxb_cv.selection import InformationSelector
-from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, candidate_motions
+from axxb_cv.selection._vector_quantization import VectorQuantizationSelector, candidate_motions
 
 ROWS = ("VQ selected", "info", "consecutive", "random (median)", "all candidates")
 

@@ -45,7 +45,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError
 from axxb_cv.synthetic import continuous_trajectory
 from axxb_cv.selection import InformationSelector, VectorQuantizationSelector
-from axxb_cv.selection.vector_quantization import candidate_motions
+from axxb_cv.selection._vector_quantization import candidate_motions
 
 NOISE = 0.002
 ROWS = ("info", "VQ", "random", "consecutive")

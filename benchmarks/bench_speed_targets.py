@@ -212,12 +212,12 @@ def bench_covariance(name, scene, repeat):
 def realign_command():
     """``axxb-realign`` as installed, else the module it runs."""
     exe = shutil.which("axxb-realign")
-    return [exe] if exe else [sys.executable, "-m", "axxb_cv.association.cli"]
+    return [exe] if exe else [sys.executable, "-m", "axxb_cv.association._cli"]
 
 
 def bench_realign(repeat, out_dir):
     """Target 3: the command as a child process, and the same CLI call in this process."""
-    from axxb_cv.association.cli import main as cli_main
+    from axxb_cv.association._cli import main as cli_main
     out = str(Path(out_dir) / "realign.json")
     args = [str(STREAMS[0]), str(STREAMS[1]), "--method", "nonlinear", "--json", out]
     runs = [child_run(realign_command() + args) for _ in range(repeat)]

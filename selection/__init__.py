@@ -6,7 +6,7 @@
   follow the index gap, for poses that drift (visual odometry).
 - :class:`VectorQuantizationSelector`: for long recordings, motions from clusters of rotation
   axes (Schmidt & Niemann 2008) chosen by X's predicted error;
-  :func:`axxb_cv.selection.vector_quantization.candidate_motions` forms the candidates.
+  :func:`axxb_cv.selection._vector_quantization.candidate_motions` forms the candidates.
 - :class:`InformationSelector`: for the same candidates, the motions that carry the most
   information about X, a greedy D-optimal design on the linearised ``A X = X B`` equations.
 
@@ -23,10 +23,10 @@ returns ``self``, ``get_params``/``set_params``, ``clone``) with ``SelectorMixin
 ``"ransac"``, ``"vq"`` and ``"info"``.  This package builds on :mod:`axxb_cv`; the core never
 imports it.  Simulated data for trying them are in :mod:`axxb_cv.synthetic`.
 """
-from .diagnostics import MotionDiagnosis, diagnose
-from .information import InformationSelector
-from .ransac import DualQuaternionRANSAC
-from .vector_quantization import VectorQuantizationSelector
+from ._diagnostics import MotionDiagnosis, diagnose
+from ._information import InformationSelector
+from ._ransac import DualQuaternionRANSAC
+from ._vector_quantization import VectorQuantizationSelector
 
 __all__ = [
     "DualQuaternionRANSAC", "VectorQuantizationSelector", "InformationSelector", "diagnose",

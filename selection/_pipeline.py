@@ -41,10 +41,10 @@ from numpy.typing import ArrayLike
 
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.validation import as_pairs, as_transform_batch, check_pose_count
+from axxb_cv._validation import as_pairs, as_transform_batch, check_pose_count
 
 from ._support import MotionSelector
-from .ransac import recording_pairs
+from ._ransac import recording_pairs
 
 __all__ = ["candidate_motions", "axis_embedding", "AxisClusterSelector"]
 
@@ -87,7 +87,7 @@ def candidate_motions(T_gripper2base, T_target2cam, *, step=1, pairs="all"):
     Raises
     ------
     InvalidInputError
-        For malformed poses (see :func:`axxb_cv.validation.as_transform_batch`), unequal
+        For malformed poses (see :func:`axxb_cv._validation.as_transform_batch`), unequal
         lengths, a ``step`` that is not a positive integer, or invalid pairs.
     """
     G = as_transform_batch(T_gripper2base, "T_gripper2base")
@@ -617,7 +617,7 @@ class AxisClusterSelector(MotionSelector):
             tend to share the recording's extreme poses: with the pairs, no pose is used by
             more than ``max_pose_uses`` selected motions.  Without them, motions that are all
             pairs of a recording in cv2's order (as ``calibrate_hand_eye(select=...)`` forms
-            them) are recognised (:func:`axxb_cv.selection.ransac.recording_pairs`).
+            them) are recognised (:func:`axxb_cv.selection._ransac.recording_pairs`).
 
         Returns
         -------

@@ -1,4 +1,4 @@
-"""Pose streams from ROS bags (``axxb_cv.association.bags``).
+"""Pose streams from ROS bags (``axxb_cv.association._bags``).
 
 Bags of the three formats (ROS 1 ``.bag``, ROS 2 sqlite3, ROS 2 mcap) are written here with
 rosbags' own writers from simulated streams, as tf (a moving hand link, static links down to
@@ -27,9 +27,9 @@ from rosbags.rosbag1 import Writer as Writer1  # noqa: E402
 from rosbags.rosbag2 import StoragePlugin, Writer as Writer2  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 
-from axxb_cv.association import bags  # noqa: E402
-from axxb_cv.association.bags import BagError, BagWarning, list_bag, read_bag_stream  # noqa: E402
-from axxb_cv.association.io import PoseFileError  # noqa: E402
+from axxb_cv.association import _bags as bags  # noqa: E402
+from axxb_cv.association._bags import BagError, BagWarning, list_bag, read_bag_stream  # noqa: E402
+from axxb_cv.association._io import PoseFileError  # noqa: E402
 
 FORMATS = ("ros1", "sqlite3", "mcap")
 NS = 1_000_000_000
@@ -554,7 +554,7 @@ def _sample_bag(tmp_path, fmt):
 def test_realign_on_a_bag_equals_the_csv_path(tmp_path, fmt):
     import json
 
-    from axxb_cv.association import cli
+    from axxb_cv.association import _cli as cli
 
     bag = _sample_bag(tmp_path, fmt)
     assert cli.main([str(SAMPLE / "hand_stream.csv"), str(SAMPLE / "eye_stream.csv"),
@@ -570,7 +570,7 @@ def test_realign_on_a_bag_equals_the_csv_path(tmp_path, fmt):
 
 
 def test_list_prints_the_topics_and_exits_0(tmp_path, capsys):
-    from axxb_cv.association import cli
+    from axxb_cv.association import _cli as cli
 
     bag = _sample_bag(tmp_path, "mcap")
     assert cli.main(["--list", str(bag)]) == 0
@@ -579,7 +579,7 @@ def test_list_prints_the_topics_and_exits_0(tmp_path, capsys):
 
 
 def test_a_missing_topic_exits_2_naming_the_nearest(tmp_path, capsys):
-    from axxb_cv.association import cli
+    from axxb_cv.association import _cli as cli
 
     bag = _sample_bag(tmp_path, "sqlite3")
     assert cli.main([str(bag), str(bag), "--hand-topic", "/hands", "--eye-topic", "/eye",

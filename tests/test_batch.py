@@ -13,7 +13,7 @@ import pytest
 
 import axxb_cv
 from axxb_cv import DegenerateMotionError, geometry as geo
-from axxb_cv.solvers.batch import _mean_and_covariance, solve_batch
+from axxb_cv.solvers._batch import _mean_and_covariance, solve_batch
 from axxb_cv.synthetic import pure_translation_scene
 
 from axxb_testing import assert_transform_close, transform_errors

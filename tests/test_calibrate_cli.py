@@ -1,4 +1,4 @@
-"""``axxb-calibrate`` (:mod:`axxb_cv.association.calibrate_cli`) run as a subprocess, and
+"""``axxb-calibrate`` (:mod:`axxb_cv.association._calibrate_cli`) run as a subprocess, and
 :func:`axxb_cv.association.match_images`.
 
 The accuracy tests run on ``sample_data/images`` when it is there (16 views with
@@ -23,7 +23,7 @@ cv2 = pytest.importorskip("cv2")
 
 from axxb_cv import geometry as geo  # noqa: E402
 from axxb_cv.association import PoseStream, match_images, write_poses  # noqa: E402
-from axxb_cv.association.image_stamps import read_image_stamps, stamps_for_images  # noqa: E402
+from axxb_cv.association._image_stamps import read_image_stamps, stamps_for_images  # noqa: E402
 
 SAMPLE = os.path.join(os.path.dirname(__file__), os.pardir, "sample_data", "images")
 BOARD = "chessboard:9x6:0.025"
@@ -38,7 +38,7 @@ def run(*args, cwd=None):
     checkout (``python -m`` puts its working folder first on ``sys.path``, where the
     checkout's ``axxb_cv/`` lacks the subpackages the install maps in) and without
     ``PYTHONPATH``."""
-    cmd = [sys.executable, "-m", "axxb_cv.association.calibrate_cli", *map(str, args)]
+    cmd = [sys.executable, "-m", "axxb_cv.association._calibrate_cli", *map(str, args)]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd or tempfile.gettempdir(),
                        env=env, timeout=120)

@@ -22,7 +22,7 @@ import pytest
 
 from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.association import read_poses
-from axxb_cv.association import cli, recording
+from axxb_cv.association import _cli as cli, recording
 
 from axxb_datasets import dataset_path, require
 from axxb_testing import ETH_REFERENCE, assert_transform_close
@@ -55,8 +55,8 @@ def _env():
     return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
 
 
-def run_module(*args, module="axxb_cv.association.cli"):
-    """``python -m axxb_cv.association.cli ARGS`` -> CompletedProcess (text, captured)."""
+def run_module(*args, module="axxb_cv.association._cli"):
+    """``python -m axxb_cv.association._cli ARGS`` -> CompletedProcess (text, captured)."""
     return subprocess.run([sys.executable, "-m", module, *map(str, args)], capture_output=True, text=True,
                           env=_env(), cwd=OUTSIDE, timeout=300)
 

@@ -30,8 +30,8 @@ import numpy as np
 import pytest
 
 from axxb_cv import geometry as geo
-from axxb_cv.association import cli, estimate_time_offset, read_poses, realign
-from axxb_cv.association.checks import PLAUSIBLE_RATE_HZ, stream_warnings
+from axxb_cv.association import _cli as cli, estimate_time_offset, read_poses, realign
+from axxb_cv.association._checks import PLAUSIBLE_RATE_HZ, stream_warnings
 from axxb_cv.association.options import FLAGS, STREAM_FLAGS, HintedText, cli_text, hint, hinted, library_only
 from axxb_cv.synthetic import simulate_streams
 from axxb_cv.errors import InvalidInputError
@@ -296,7 +296,7 @@ def test_a_figure_matplotlib_fails_to_write_exits_1_and_writes_nothing(tmp_path,
 def test_every_command_shares_the_exit_codes():
     import axxb_cv.__main__ as axxb_main
     from axxb_cv import exit_codes
-    from axxb_cv.association import calibrate_cli
+    from axxb_cv.association import _calibrate_cli as calibrate_cli
     assert (exit_codes.EXIT_OK, exit_codes.EXIT_FAILURE, exit_codes.EXIT_BAD_INPUT) == (0, 1, 2)
     for module in (axxb_main, cli, calibrate_cli):
         for name in ("EXIT_OK", "EXIT_BAD_INPUT"):

@@ -28,9 +28,9 @@ import numpy as np
 import pytest
 
 from axxb_cv import geometry as geo
-from axxb_cv.association import PoseStream, cli, read_poses, write_poses
+from axxb_cv.association import PoseStream, _cli as cli, read_poses, write_poses
 from axxb_cv.association import fleet
-from axxb_cv.association.bags import BAG_FLAGS, BagError, bag_flag, read_bag_stream, with_flags
+from axxb_cv.association._bags import BAG_FLAGS, BagError, bag_flag, read_bag_stream, with_flags
 from axxb_cv.association.fleet import (DuplicateNameError, ManifestError, MissingColumnError, derive_names,
                                        read_manifest, run_batch)
 from axxb_cv.errors import InvalidInputError

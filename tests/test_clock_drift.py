@@ -17,7 +17,7 @@ import pytest
 
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.association import crosscheck, estimate_time_offset, realign
-from axxb_cv.association.clock import ClockModel, check_drift, fit_clock_drift, warp_eye_times
+from axxb_cv.association._clock import ClockModel, check_drift, fit_clock_drift, warp_eye_times
 from axxb_cv.association.options import cli_text
 from axxb_cv.synthetic import simulate_streams
 

@@ -15,12 +15,12 @@ import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.diagnostics import format_axis
+from axxb_cv._diagnostics import format_axis
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
-from axxb_cv.selection import diagnostics as diag_module
-from axxb_cv.selection.diagnostics import MotionDiagnosis, diagnose
-from axxb_cv.selection.ransac import DualQuaternionRANSAC
-from axxb_cv.selection.vector_quantization import VectorQuantizationSelector
+from axxb_cv.selection import _diagnostics as diag_module
+from axxb_cv.selection._diagnostics import MotionDiagnosis, diagnose
+from axxb_cv.selection._ransac import DualQuaternionRANSAC
+from axxb_cv.selection._vector_quantization import VectorQuantizationSelector
 
 from axxb_datasets import load_camodocal, load_eth_streams, load_moveit, load_visp, require
 

@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 from axxb_cv import geometry as geo
-from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, cli, estimate_time_offset, read_poses
-from axxb_cv.association.io import TIME_UNITS, TimeUnitWarning, column_order, guess_time_unit
+from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, _cli as cli, estimate_time_offset, read_poses
+from axxb_cv.association._io import TIME_UNITS, TimeUnitWarning, column_order, guess_time_unit
 from axxb_cv.errors import HandEyeWarning
 from axxb_cv.synthetic import simulate_streams
 

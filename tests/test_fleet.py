@@ -23,11 +23,11 @@ import shutil
 
 import pytest
 
-from axxb_cv.association import PoseStream, cli, write_poses
+from axxb_cv.association import PoseStream, _cli as cli, write_poses
 from axxb_cv.association import fleet
 from axxb_cv.association.fleet import (SUMMARY_COLUMNS, DuplicateNameError, ManifestError, MissingColumnError,
                                        UnknownOptionError, read_manifest, run_batch)
-from axxb_cv.association import cli, fleet_cli
+from axxb_cv.association import _cli as cli, _fleet_cli as fleet_cli
 from axxb_cv.association.fleet import Recording, run_recording
 from axxb_cv.association.recording import STEPS, Note, RecordingOptions, RunError
 from axxb_cv.errors import InvalidInputError

@@ -13,9 +13,9 @@ import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.motions import PoseMotions
-from axxb_cv.solvers.convex import solve_convex_dual_quaternion, solve_convex_kronecker
-from axxb_cv.solvers.polynomial import solve_polynomial
+from axxb_cv._motions import PoseMotions
+from axxb_cv.solvers._convex import solve_convex_dual_quaternion, solve_convex_kronecker
+from axxb_cv.solvers._polynomial import solve_polynomial
 from axxb_cv.synthetic import (opencv_scene, parallel_axis_scene, pure_translation_scene,
                                random_scene)
 

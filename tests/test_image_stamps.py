@@ -3,7 +3,7 @@
 A free-running camera is simulated without rendering: a smooth camera path in front of the
 board (sums of sinusoids in the tilts, the depth and the lateral offsets, so the board stays
 in view), the robot pose that closes the hand-eye loop at every instant, the robot sampled at
-100 Hz, and each frame's :class:`~axxb_cv.vision.detection.Detection` built from the board's
+100 Hz, and each frame's :class:`~axxb_cv.vision._detection.Detection` built from the board's
 corners projected at the frame's true time, with pixel noise; the frame is stamped on a clock
 that is ``DELTA`` behind the robot's.  Stills are simulated likewise, at the rests of a robot
 that moves from station to station.
@@ -22,9 +22,9 @@ from axxb_cv.errors import DegenerateMotionError, InvalidInputError  # noqa: E40
 from axxb_cv.streams import PoseStream  # noqa: E402
 from axxb_cv.synthetic.images import default_camera, project  # noqa: E402
 from axxb_cv.vision import calibrate_hand_eye_from_images, parse_board  # noqa: E402
-from axxb_cv.vision.detection import Detection  # noqa: E402
+from axxb_cv.vision._detection import Detection  # noqa: E402
 
-from axxb_cv.association.image_stamps import MIN_OFFSET_VIEWS, estimate_image_time_offset, match_images  # noqa: E402
+from axxb_cv.association._image_stamps import MIN_OFFSET_VIEWS, estimate_image_time_offset, match_images  # noqa: E402
 
 BOARD = "chessboard:9x6:0.025"
 SIZE = (640, 480)

@@ -2,10 +2,10 @@
 
 Read with :mod:`ast` from the checkout's files: every ``import`` or ``from ... import`` of a
 sibling module, at module level or inside a function, is an edge of the graph; the graph
-must have no cycle.  The command (``cli``) dispatches ``--batch`` to ``fleet_cli``, which
-drives ``fleet``, and both ``cli`` and ``fleet`` are built on ``recording``; the estimate of
-the time offset (``time_offset``) offers the drift model of ``clock``, and both rest on the
-search of ``offset_search``.
+must have no cycle.  The command (``_cli``) dispatches ``--batch`` to ``_fleet_cli``, which
+drives ``fleet``, and both ``_cli`` and ``fleet`` are built on ``recording``; the estimate of
+the time offset (``_time_offset``) offers the drift model of ``_clock``, and both rest on the
+search of ``_offset_search``.
 """
 from __future__ import annotations
 
@@ -77,10 +77,10 @@ def test_no_module_of_association_imports_itself_through_others():
 
 
 def test_the_check_sees_lazy_imports_and_finds_cycles():
-    lazy = "def main():\n    from .fleet_cli import main as batch\n    from . import cli, options\n"
-    assert sibling_imports(lazy) == {"fleet_cli", "cli", "options"}
-    assert sibling_imports("from axxb_cv.association import read_poses\nimport axxb_cv.association.io\n") == {
-        "__init__", "io"}
+    lazy = "def main():\n    from ._fleet_cli import main as batch\n    from . import _cli, options\n"
+    assert sibling_imports(lazy) == {"_fleet_cli", "_cli", "options"}
+    assert sibling_imports("from axxb_cv.association import read_poses\nimport axxb_cv.association._io\n") == {
+        "__init__", "_io"}
     assert sibling_imports("from ..streams import PoseStream\nimport numpy\n") == set()
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
@@ -88,9 +88,9 @@ def test_the_check_sees_lazy_imports_and_finds_cycles():
 
 def test_the_layers_of_the_command_and_of_the_time_offset():
     graph = import_graph()
-    assert {"cli", "fleet", "fleet_cli", "recording", "clock", "time_offset", "offset_search"} <= set(graph)
-    assert {"fleet_cli", "recording"} <= graph["cli"] and "fleet" in graph["fleet_cli"]
-    assert "recording" in graph["fleet"] and not {"cli", "fleet_cli"} & graph["fleet"]
-    assert not {"cli", "fleet", "fleet_cli"} & graph["recording"]
-    assert {"clock", "offset_search"} <= graph["time_offset"] and "offset_search" in graph["clock"]
-    assert "time_offset" not in graph["clock"] and not {"clock", "time_offset"} & graph["offset_search"]
+    assert {"_cli", "fleet", "_fleet_cli", "recording", "_clock", "_time_offset", "_offset_search"} <= set(graph)
+    assert {"_fleet_cli", "recording"} <= graph["_cli"] and "fleet" in graph["_fleet_cli"]
+    assert "recording" in graph["fleet"] and not {"_cli", "_fleet_cli"} & graph["fleet"]
+    assert not {"_cli", "fleet", "_fleet_cli"} & graph["recording"]
+    assert {"_clock", "_offset_search"} <= graph["_time_offset"] and "_offset_search" in graph["_clock"]
+    assert "_time_offset" not in graph["_clock"] and not {"_clock", "_time_offset"} & graph["_offset_search"]

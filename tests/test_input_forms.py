@@ -179,7 +179,7 @@ def test_cv2_misreads_row_vector_translations_we_do_not(container, method):
         t_error = np.abs(t_cv.ravel() - CLEAN.t_true).max()
     wrong = not np.isfinite(t_error) or t_error > 1e-3
     assert wrong, (f"cv2 {cv2.__version__} now reads (1, 3) translations right "
-                   f"(error {t_error:.2g}): update the notes in axxb_cv/validation.py")
+                   f"(error {t_error:.2g}): update the notes in axxb_cv/_validation.py")
 
 
 # ------------------------------------------------------------------------------ float32

@@ -9,7 +9,7 @@ import pytest
 cv2 = pytest.importorskip("cv2")
 
 from axxb_cv.errors import InvalidInputError  # noqa: E402
-from axxb_cv.vision.intrinsics import (Intrinsics, as_intrinsics, estimate_intrinsics,  # noqa: E402
+from axxb_cv.vision._intrinsics import (Intrinsics, as_intrinsics, estimate_intrinsics,  # noqa: E402
                                        read_intrinsics)
 
 K = np.array([[512.5, 0.0, 321.25], [0.0, 508.75, 239.5], [0.0, 0.0, 1.0]])
@@ -193,7 +193,7 @@ def test_as_intrinsics_validates():
 
 def test_estimate_intrinsics_recovers_the_camera():
     images = pytest.importorskip("axxb_cv.synthetic.images")
-    from axxb_cv.vision.detection import detect_views
+    from axxb_cv.vision._detection import detect_views
 
     sc = images.image_scene("chessboard:9x6:0.025", 10, image_size=(640, 480), random_state=11)
     dets = detect_views(sc.images, sc.board, workers=0)

@@ -3,7 +3,9 @@
 - The core (``axxb_cv`` outside its ``selection`` and ``association`` subpackages) imports
   nothing from either, lazily or not: named selectors reach it as entry-point plug-ins.
 - ``axxb_cv.selection`` may use the core, never ``axxb_cv.association``.
-- No module imports a private module (``_name``) or a private name of another package.
+- Private modules (``_name``) and private names are shared within a layer (the core,
+  ``selection``, ``association``), and the two layers that build on the core may use
+  the core's; ``selection`` and ``association`` never use each other's.
 
 Read with :mod:`ast` from the checkout's files, so lazy imports inside functions count too.
 """
@@ -85,34 +87,51 @@ def test_selection_never_imports_association(module, package, path):
     assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 
 
+def _layer(package: str) -> str:
+    """The layer a package belongs to: the core (``axxb_cv`` and its solvers, vision and
+    synthetic subpackages), ``selection`` or ``association``."""
+    for layer in ("axxb_cv.selection", "axxb_cv.association"):
+        if _is_under(package, layer):
+            return layer
+    return "axxb_cv"
+
+
+def _may_use_privates_of(package: str, owner: str) -> bool:
+    """Private modules and names are shared within a layer, and a layer that builds on the
+    core (selection, association) may use the core's; nothing else crosses."""
+    return _layer(owner) in (_layer(package), "axxb_cv")
+
+
 def _private_imports(module, package, path):
     for line, target, names in _imports(path, module, package):
         if not target.startswith("axxb_cv"):
             continue
         owner = _package_of(target)
+        if _may_use_privates_of(package, owner):
+            continue
         private_module = any(part.startswith("_") and not part.startswith("__")
                              for part in target.split(".")[1:])
-        if private_module and owner != package:
+        if private_module:
             yield line, target
         for name in names:
-            if name.startswith("_") and not name.startswith("__") and owner != package:
+            if name.startswith("_") and not name.startswith("__"):
                 yield line, f"{target}.{name}"
 
 
 @pytest.mark.parametrize("module, package, path", MODULES, ids=[m for m, _, _ in MODULES])
-def test_no_private_name_crosses_a_package(module, package, path):
+def test_no_private_name_crosses_a_layer(module, package, path):
     bad = list(_private_imports(module, package, path))
-    assert not bad, f"{path.relative_to(ROOT)} imports private names of another package: {bad}"
+    assert not bad, f"{path.relative_to(ROOT)} imports private names of another layer: {bad}"
 
 
 def test_the_checks_see_the_whole_source():
     names = {m for m, _, _ in MODULES}
-    assert {"axxb_cv.api", "axxb_cv.selection.ransac", "axxb_cv.association.cli",
-            "axxb_cv.solvers.park", "axxb_cv.synthetic"} <= names
+    assert {"axxb_cv._api", "axxb_cv.selection._ransac", "axxb_cv.association._cli",
+            "axxb_cv.solvers._park", "axxb_cv.synthetic"} <= names
     # A relative import is resolved against the importer's package.
-    resolved = {t for _, t, _ in _imports(ROOT / "axxb_cv" / "solvers" / "park.py",
-                                           "axxb_cv.solvers.park", "axxb_cv.solvers")}
-    assert "axxb_cv.solvers._common" in resolved and "axxb_cv.motions" in resolved
+    resolved = {t for _, t, _ in _imports(ROOT / "axxb_cv" / "solvers" / "_park.py",
+                                           "axxb_cv.solvers._park", "axxb_cv.solvers")}
+    assert "axxb_cv.solvers._common" in resolved and "axxb_cv._motions" in resolved
 
 
 def _import_graph():
@@ -145,12 +164,12 @@ def _reachable(graph, start):
     return seen
 
 
-FACADE_AND_ROBOT_WORLD = ["axxb_cv.opencv", "axxb_cv.robot_world", "axxb_cv.robot_world_api",
-                          "axxb_cv.robot_world_constants", "axxb_cv.robot_world_diagnostics",
-                          "axxb_cv.robot_world_uncertainty", "axxb_cv.solvers",
-                          "axxb_cv.solvers.shah", "axxb_cv.solvers.li",
-                          "axxb_cv.solvers.dornaika_horaud",
-                          "axxb_cv.solvers.robot_world_likelihood",
+FACADE_AND_ROBOT_WORLD = ["axxb_cv._opencv", "axxb_cv.robot_world", "axxb_cv._robot_world_api",
+                          "axxb_cv._robot_world_constants", "axxb_cv._robot_world_diagnostics",
+                          "axxb_cv._robot_world_uncertainty", "axxb_cv.solvers",
+                          "axxb_cv.solvers._shah", "axxb_cv.solvers._li",
+                          "axxb_cv.solvers._dornaika_horaud",
+                          "axxb_cv.solvers._robot_world_likelihood",
                           "axxb_cv.registry"]
 
 
@@ -161,4 +180,4 @@ def test_no_import_cycle_runs_through_the_facades_or_robot_world(module):
     graph = _import_graph()
     assert module in graph
     assert module not in _reachable(graph, module), f"{module} imports itself through its imports"
-    assert "axxb_cv.robot_world" not in _reachable(graph, "axxb_cv.opencv")
+    assert "axxb_cv.robot_world" not in _reachable(graph, "axxb_cv._opencv")

@@ -7,7 +7,7 @@ must answer exactly as the LAPACK test does.
 import numpy as np
 import pytest
 
-from axxb_cv.linalg3 import eigenvalue_ratio_bounds, solve_spd3, solve_spd3_floats
+from axxb_cv._linalg3 import eigenvalue_ratio_bounds, solve_spd3, solve_spd3_floats
 from axxb_cv.solvers._common import rank_deficient, rank_deficient3
 
 

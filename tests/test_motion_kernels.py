@@ -12,8 +12,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from axxb_cv import geometry as geo
-from axxb_cv.motions import HAMILTON, PoseMotions
-from axxb_cv.pairs import pair_sums
+from axxb_cv._motions import HAMILTON, PoseMotions
+from axxb_cv._pairs import pair_sums
 from axxb_cv.synthetic import opencv_scene
 
 # Rounding of products of a few unit-size numbers: 1e-13 leaves three orders of headroom and
@@ -91,7 +91,7 @@ def test_motions_from_rotations_and_translations_equal_those_from_the_poses():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_daniilidis_two_sided_blocks_are_the_stacked_rows_normal_blocks(seed):
-    from axxb_cv.solvers import daniilidis
+    from axxb_cv.solvers import _daniilidis as daniilidis
 
     motions = _motions(seed)
     R = Rotation.random(random_state=seed + 10).as_matrix()

@@ -10,7 +10,7 @@ import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.motions import PoseMotions
+from axxb_cv._motions import PoseMotions
 from axxb_cv.solvers import solve
 from axxb_cv.synthetic import random_scene
 

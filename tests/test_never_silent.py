@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, HandEyeWarning
-from axxb_cv.input_mistakes import INCONSISTENT_PREFIX
+from axxb_cv._input_mistakes import INCONSISTENT_PREFIX
 from axxb_cv.synthetic import random_rig_scene, random_scene
 
 PYTHONIC_ENTRIES = ("calibrate_hand_eye", "calibrate_robot_world_hand_eye")

@@ -12,7 +12,7 @@ import pytest
 import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.geometry import so3_right_jacobian, so3_right_jacobian_inverse
-from axxb_cv.solvers.nonlinear import solve_nonlinear
+from axxb_cv.solvers._nonlinear import solve_nonlinear
 from axxb_cv.synthetic import (opencv_scene, parallel_axis_scene, pure_translation_scene,
                                random_scene)
 

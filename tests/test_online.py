@@ -10,14 +10,14 @@ import pytest
 import axxb_cv
 from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
-from axxb_cv.online import OnlineHandEye
-from axxb_cv.solvers.descent import (
+from axxb_cv._online import OnlineHandEye
+from axxb_cv.solvers._descent import (
     TETRAHEDRAL_STARTS,
     MotionMoments,
     _cost_gradient,
     descend,
 )
-from axxb_cv.solvers.gradient import solve_gradient
+from axxb_cv.solvers._gradient import solve_gradient
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
 from axxb_testing import assert_transform_close, relative_motions, transform_errors
@@ -397,4 +397,4 @@ def test_import_axxb_cv_leaves_scikit_learn_unloaded_until_online_hand_eye_is_us
             "est = axxb_cv.OnlineHandEye()\n"
             "print(before, type(est).__module__, 'OnlineHandEye' in axxb_cv.__all__)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "axxb_cv.online", "True"]
+    assert out.stdout.split() == ["False", "axxb_cv._online", "True"]

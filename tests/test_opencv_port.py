@@ -86,7 +86,7 @@ OUTSIDE_THE_BOUNDS = {
              "poses' distributions, not which gripper pose goes with which camera pose",
 }
 
-# A projection warning (axxb_cv.validation) starts "<argument>: projected <k> of <n> rotation".
+# A projection warning (axxb_cv._validation) starts "<argument>: projected <k> of <n> rotation".
 _PROJECTION = "projected "
 
 

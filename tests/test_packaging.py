@@ -69,7 +69,7 @@ def test_no_top_level_name_but_axxb_cv(tmp_path):
     # `selection` would clash with it.
     run_plain("""
         import sys
-        import axxb_cv, axxb_cv.selection, axxb_cv.association, axxb_cv.association.cli
+        import axxb_cv, axxb_cv.selection, axxb_cv.association, axxb_cv.association._cli
         from axxb_cv.selection import DualQuaternionRANSAC
         stray = [m for m in sys.modules if m.split('.')[0] in ('selection', 'association')]
         assert not stray, stray

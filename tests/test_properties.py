@@ -55,12 +55,12 @@ N = 8  # poses of the base scenes: enough for every method, small enough to be f
 # the specification and leaves room for the rounding of det() and R R^T themselves (about 1e-15).
 ORTHO_TOL = 1e-9
 # The library's orthonormality thresholds for float64 input (documented in
-# axxb_cv.validation.as_rotation_batch): errors up to QUIET_TOL (the rounding of 4 significant
+# axxb_cv._validation.as_rotation_batch): errors up to QUIET_TOL (the rounding of 4 significant
 # digits) are projected quietly, up to REFUSE_TOL with a HandEyeWarning, larger ones refused.
 # Perturbations are classified against them.
 QUIET_TOL = 2e-4
 REFUSE_TOL = 5e-3
-# Largest accepted translation norm (axxb_cv.validation.MAX_TRANSLATION).
+# Largest accepted translation norm (axxb_cv._validation.MAX_TRANSLATION).
 MAX_TRANSLATION = 1e12
 
 
@@ -161,7 +161,7 @@ class Expect:
 
 # The projection warnings of the latest _call, judged by the next _judge.
 _PROJECTION_WARNINGS: list = []
-# Start of the projection warning (axxb_cv.validation._check_rotations): "R_target2cam:
+# Start of the projection warning (axxb_cv._validation._check_rotations): "R_target2cam:
 # projected 2 of 8 rotation matrices onto the nearest rotation; ...".
 _PROJECTION_MESSAGE = r"[\w.\[\]]+: projected \d+ of \d+ rotation (matri|block)"
 
@@ -1188,7 +1188,7 @@ def test_other_methods_give_valid_answers_or_degenerate_motion(method, n, setup,
 def test_subnormal_translations_raise_without_a_warning():
     # All camera translations equal to the smallest subnormal: Andreff's rotation block is
     # singular, which the library reports, but np.linalg.det first warns "divide by zero
-    # encountered in det" (axxb_cv/solvers/andreff.py, the det of the rotation block).
+    # encountered in det" (axxb_cv/solvers/_andreff.py, the det of the rotation block).
     RG = Rotation.random(3, random_state=0).as_matrix()
     RC = Rotation.random(3, random_state=1226).as_matrix()
     tG = np.array([[2.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -1201,7 +1201,7 @@ def test_constant_translations_give_diagnostics_without_a_warning():
     # A gripper that only rotates in place (every translation the same) and a camera at the
     # target's origin: centring leaves only the rounding of the mean (length_scale 2.5e-10),
     # the translation moments come out slightly negative, and motion_diagnostics takes their
-    # square root: "invalid value encountered in sqrt" (axxb_cv/diagnostics.py, ra and rb).
+    # square root: "invalid value encountered in sqrt" (axxb_cv/_diagnostics.py, ra and rb).
     n = 3
     R = Rotation.random(n, random_state=0).as_matrix()
     G = np.tile(np.eye(4), (n, 1, 1))
@@ -1217,7 +1217,7 @@ def test_constant_translations_give_diagnostics_without_a_warning():
 def test_subnormal_translation_spread_gives_no_overflow(method):
     # Every gripper translation the same and the camera translations subnormal: the motions'
     # translation spread is ~5e-324, which becomes PoseMotions.length_scale, and
-    # axxb_cv/motions.py divides the centring offsets (~1) by it: "overflow encountered in
+    # axxb_cv/_motions.py divides the centring offsets (~1) by it: "overflow encountered in
     # divide", offsets of inf; maximum_likelihood, which uses the offsets, then fails with
     # numpy's LinAlgError ("SVD did not converge") instead of a HandEyeError.
     R = Rotation.random(3, random_state=0).as_matrix()

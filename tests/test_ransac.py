@@ -1,4 +1,4 @@
-"""axxb_cv.selection.ransac (DualQuaternionRANSAC, Schmidt, Vogt & Niemann 2003) and axxb_cv.invariants.
+"""axxb_cv.selection._ransac (DualQuaternionRANSAC, Schmidt, Vogt & Niemann 2003) and axxb_cv.invariants.
 
 The acceptance numbers, on seeded scenes with 20 % of the camera poses corrupted (swapped
 pairs and target flips of 20-180 deg): X within 1.5x the error of the same final method on the
@@ -16,8 +16,8 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 from axxb_cv.invariants import invariant_gaps, screw_invariants
-from axxb_cv.outliers import outlier_poses
-from axxb_cv.selection.ransac import DualQuaternionRANSAC, dual_quaternion_hypotheses, dynamic_max_trials
+from axxb_cv._outliers import outlier_poses
+from axxb_cv.selection._ransac import DualQuaternionRANSAC, dual_quaternion_hypotheses, dynamic_max_trials
 from axxb_cv.synthetic import corrupt_poses
 
 from axxb_datasets import load_camodocal, require
@@ -329,7 +329,7 @@ def test_fixed_threshold_and_attributes():
     # The residuals are HandEyeResult's for the same X.
     A, B = _motions(scene.T_gripper2base, C)
     ref = axxb_cv.calibrate_hand_eye(scene.T_gripper2base, C, method="park")
-    from axxb_cv.residuals import motion_residuals
+    from axxb_cv._residuals import motion_residuals
     rot, trans = motion_residuals(ref._motions, est.X_)
     np.testing.assert_allclose(est.rotation_residuals_deg_, rot, atol=1e-9)
     np.testing.assert_allclose(est.translation_residuals_, trans, atol=1e-12)
@@ -525,7 +525,7 @@ def test_one_threshold_for_all_flags_good_poses_under_drift():
 
 
 def test_pairs_are_recognised_or_given():
-    from axxb_cv.selection.ransac import recording_pairs
+    from axxb_cv.selection._ransac import recording_pairs
     scene, C, _, _ = _drifting_case(2)
     G = scene.T_gripper2base[:40]
     C = C[:40]

@@ -13,7 +13,7 @@ import pytest
 from axxb_cv import calibrate_hand_eye, geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.association import PoseStream, crosscheck, crosscheck_streams, estimate_time_offset, realign
-from axxb_cv.association.crosscheck import batch_motion_sets
+from axxb_cv.association._crosscheck import batch_motion_sets
 from axxb_cv.synthetic import simulate_streams
 
 from axxb_testing import ETH_REFERENCE, assert_transform_close

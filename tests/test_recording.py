@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from axxb_cv.association import PoseStream, cli, read_poses, recording, write_poses
+from axxb_cv.association import PoseStream, _cli as cli, read_poses, recording, write_poses
 from axxb_cv.association.recording import (STEPS, Note, OptionsError, RecordingOptions, RunError, build_parser,
                                            options_from_flags, realign_recording, write_outputs)
 from axxb_cv.errors import InvalidInputError

@@ -19,8 +19,8 @@ from scipy.spatial.transform import Rotation
 import axxb_cv
 from axxb_cv import DegenerateMotionError
 from axxb_cv import geometry as geo
-from axxb_cv.motions import matrix_of_quaternion
-from axxb_cv.solvers import daniilidis
+from axxb_cv._motions import matrix_of_quaternion
+from axxb_cv.solvers import _daniilidis as daniilidis
 from axxb_cv.synthetic import opencv_scene, parallel_axis_scene, random_scene
 
 from axxb_testing import assert_transform_close

@@ -88,7 +88,7 @@ def test_every_built_in_row_is_registered_with_all_its_properties():
 
 def test_the_pythonic_entry_passes_its_setup_to_a_method_that_takes_it(monkeypatch):
     seen = []
-    import axxb_cv.solvers.maximum_likelihood as ml
+    import axxb_cv.solvers._maximum_likelihood as ml
 
     real = ml.solve_maximum_likelihood
 

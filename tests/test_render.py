@@ -34,7 +34,7 @@ from axxb_cv import geometry as geo  # noqa: E402
 from axxb_cv.synthetic import images  # noqa: E402
 from axxb_cv.synthetic.images import (  # noqa: E402
     feature_points_3d, image_scene, marker_corner_order, project, render_view)
-from axxb_cv.vision.boards import parse_board  # noqa: E402
+from axxb_cv.vision._boards import parse_board  # noqa: E402
 
 SIZE = (640, 480)
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-5)

@@ -37,9 +37,9 @@ from axxb_cv import geometry as geo
 from axxb_cv import registry
 from axxb_cv import robot_world as rw
 from axxb_cv.errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
-from axxb_cv.motions import check_rotation_scatter
+from axxb_cv._motions import check_rotation_scatter
 from axxb_cv.synthetic import opencv_robot_world_scene, parallel_axis_scene, pure_translation_scene
-from axxb_cv.validation import as_rotation_batch
+from axxb_cv._validation import as_rotation_batch
 
 import axxb_datasets
 
@@ -134,7 +134,7 @@ def test_importing_the_package_loads_no_robot_world_solver(tmp_path):
             "names = ('shah', 'li', 'dornaika_horaud', 'robot_world_likelihood'); "
             "loaded = [n for n in names if 'axxb_cv.solvers.' + n in sys.modules]; "
             "rw.solve_li; "
-            "print(loaded, 'axxb_cv.solvers.li' in sys.modules)")
+            "print(loaded, 'axxb_cv.solvers._li' in sys.modules)")
     out = subprocess.run([sys.executable, "-I", "-c", code], cwd=tmp_path, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr

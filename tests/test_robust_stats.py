@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from axxb_cv.robust_stats import mad_sigma, median
+from axxb_cv._robust_stats import mad_sigma, median
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 10, 11, 1000])

@@ -27,13 +27,13 @@ import pytest
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.api import SCALE_METHODS
-from axxb_cv.diagnostics import UNIT_FACTOR, screw_scale
+from axxb_cv._api import SCALE_METHODS
+from axxb_cv._diagnostics import UNIT_FACTOR, screw_scale
 from axxb_cv.errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
-from axxb_cv.motions import PoseMotions
+from axxb_cv._motions import PoseMotions
 from axxb_cv.registry import get_method
 from axxb_cv.selection import DualQuaternionRANSAC
-from axxb_cv.solvers.andreff import solve_andreff
+from axxb_cv.solvers._andreff import solve_andreff
 from axxb_cv.synthetic import opencv_scene, random_scene, rig_scene
 
 import axxb_datasets

@@ -15,9 +15,9 @@ from scipy.spatial.transform import Rotation
 import axxb_cv
 from axxb_cv import DegenerateMotionError, HandEyeError
 from axxb_cv import geometry as geo
-from axxb_cv.solvers.chou_kamel import solve_chou_kamel
-from axxb_cv.solvers.kronecker import solve_kronecker
-from axxb_cv.solvers.shiu_ahmad import solve_shiu_ahmad
+from axxb_cv.solvers._chou_kamel import solve_chou_kamel
+from axxb_cv.solvers._kronecker import solve_kronecker
+from axxb_cv.solvers._shiu_ahmad import solve_shiu_ahmad
 from axxb_cv.synthetic import parallel_axis_scene, pure_translation_scene, random_scene
 
 from axxb_testing import assert_transform_close, relative_motions, transform_errors

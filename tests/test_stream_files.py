@@ -17,7 +17,7 @@ import pytest
 from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, read_poses, write_poses
-from axxb_cv.association.io import MAX_DISORDER_PERIODS, order_stamps
+from axxb_cv.association._io import MAX_DISORDER_PERIODS, order_stamps
 
 
 def _write(tmp_path, name, text):

@@ -18,7 +18,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import InvalidInputError
 from axxb_cv.association import PoseFileError, PoseFileWarning, PoseStream, read_poses, write_poses
 from axxb_cv.invariants import screw_invariants
-from axxb_cv.association.invariants import windowed_invariants
+from axxb_cv.association._invariants import windowed_invariants
 from axxb_cv.invariants import relative_invariants
 from axxb_cv.association.options import cli_text
 from axxb_cv.synthetic import simulate_streams

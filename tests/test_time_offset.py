@@ -23,7 +23,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.association import PoseStream, estimate_time_offset, read_poses
 from axxb_cv.association.options import cli_text
-from axxb_cv.association.time_offset import WARNING_KINDS
+from axxb_cv.association._time_offset import WARNING_KINDS
 from axxb_cv.synthetic import simulate_streams
 
 TARGET = 2e-3  # seconds: the required bound on the error in delta

@@ -1,4 +1,4 @@
-"""Tests of axxb_cv.validation: accepted input forms, conversions and error messages."""
+"""Tests of axxb_cv._validation: accepted input forms, conversions and error messages."""
 from __future__ import annotations
 
 import re
@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 import axxb_cv
 from axxb_cv import geometry as geo
-from axxb_cv.validation import (
+from axxb_cv._validation import (
     REFUSE_TOL,
     ROUNDING_TOL,
     as_pairs,

@@ -17,7 +17,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
 from axxb_cv.synthetic import parallel_axis_scene
 from axxb_cv.synthetic import ContinuousTrajectory, continuous_trajectory
-from axxb_cv.selection.vector_quantization import VectorQuantizationSelector, axis_embedding, candidate_motions
+from axxb_cv.selection._vector_quantization import VectorQuantizationSelector, axis_embedding, candidate_motions
 
 from axxb_testing import assert_transform_close, transform_errors
 
@@ -496,8 +496,8 @@ def test_bad_motions_raise(small):
 # determinant of M = sum (I - R_A)^T (I - R_A).  Its defaults were chosen on the recordings of
 # seeds 0-9 (benchmarks/bench_selection_information.py); the accuracy test runs on the held-out
 # recordings 100-109, which the benchmark reports separately.
-from axxb_cv.selection import InformationSelector                      # noqa: E402
-from axxb_cv.selection.information import motion_information          # noqa: E402
+from axxb_cv.selection import InformationSelector  # noqa: E402
+from axxb_cv.selection._information import motion_information  # noqa: E402
 
 INFO_HELD_OUT = range(100, 110)
 INFO_DRAWS = 10

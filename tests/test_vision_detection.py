@@ -21,9 +21,9 @@ if not hasattr(cv2, "aruco") or not hasattr(cv2.aruco, "CharucoDetector"):
 from axxb_cv import geometry as geo  # noqa: E402
 from axxb_cv.errors import InvalidInputError  # noqa: E402
 from axxb_cv.synthetic.images import image_scene, project, render_view  # noqa: E402
-from axxb_cv.vision.boards import parse_board  # noqa: E402
-from axxb_cv.vision.detection import Detection, detect_board, detect_views  # noqa: E402
-from axxb_cv.vision.pnp import half_turn, solve_view_poses  # noqa: E402
+from axxb_cv.vision._boards import parse_board  # noqa: E402
+from axxb_cv.vision._detection import Detection, detect_board, detect_views  # noqa: E402
+from axxb_cv.vision._pnp import half_turn, solve_view_poses  # noqa: E402
 
 SIZE = (640, 480)
 
@@ -147,7 +147,7 @@ def test_parallel_detection_from_a_script_without_a_main_guard(tmp_path, scenes)
     script = tmp_path / "detect.py"
     script.write_text(textwrap.dedent("""
         import sys
-        from axxb_cv.vision.detection import detect_views
+        from axxb_cv.vision._detection import detect_views
 
         dets = detect_views(sys.argv[1:], "chessboard:9x6:0.025", workers=2, progress=False)
         print(",".join(str(len(d.ids)) if d.ok else "bad" for d in dets))

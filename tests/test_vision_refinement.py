@@ -12,8 +12,8 @@ import pytest
 
 from axxb_cv import geometry as geo
 from axxb_cv.synthetic.images import image_scene
-from axxb_cv.vision.boards import parse_board
-from axxb_cv.vision.camera import distortion8, project
+from axxb_cv.vision._boards import parse_board
+from axxb_cv.vision._camera import distortion8, project
 from axxb_cv.vision import refinement as rf
 
 SETUPS = ("eye_in_hand", "eye_to_hand")

@@ -177,7 +177,7 @@ def test_random_state_reaches_the_selector():
 def test_the_consistency_fit_is_that_of_the_formed_motions(n):
     # pose_fit works on per-pose matrices (one product below 65 poses, gathers above); it
     # must give the RMS residual angle and angle gap of the motions themselves.
-    from axxb_cv.consistency import check_pairs, pose_fit
+    from axxb_cv._consistency import check_pairs, pose_fit
 
     scene = _noisy(n=n, seed=3)
     G, C, X = scene.T_gripper2base, scene.T_target2cam, scene.X_true

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..motions import PoseMotions, check_rotation_scatter, translation_rms
+from .._motions import PoseMotions, check_rotation_scatter, translation_rms
 from ..registry import Kind, Method, Problem, available_methods, get_method, method_name
 
 __all__ = ["available_methods", "solve", "solve_full", "solve_sets", "solve_robot_world",
@@ -145,7 +145,7 @@ def solve_robot_world(A, B, method: str | int = "maximum_likelihood", **options)
         A name or constant (:data:`axxb_cv.registry.ROBOT_WORLD_METHOD_NAMES`).
     **options
         The method's options (``equilibrate`` for Li; maximum likelihood's, see
-        :func:`axxb_cv.solvers.robot_world_likelihood.solve_maximum_likelihood`); Shah and
+        :func:`axxb_cv.solvers._robot_world_likelihood.solve_maximum_likelihood`); Shah and
         Dornaika-Horaud take none.
 
     Returns
@@ -191,7 +191,7 @@ def _require_determined(A, B) -> None:
     X and Z are determined exactly when the hand-eye X of the same poses is (``A_i X = Z B_i``
     is the hand-eye loop with ``G_i = inv(B_i)``, ``C_i = A_i``, :mod:`axxb_cv.robot_world`):
     at least 3 poses whose relative motions rotate about two different axes.  The test is the
-    hand-eye one (:func:`axxb_cv.motions.check_rotation_scatter`), worded for this problem's
+    hand-eye one (:func:`axxb_cv._motions.check_rotation_scatter`), worded for this problem's
     poses and unknowns.
     """
     n = len(A)

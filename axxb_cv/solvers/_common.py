@@ -10,10 +10,10 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..linalg3 import eigenvalue_ratio_bounds, solve_spd3
-from ..robust_stats import mad_sigma
-from ..motions import PoseMotions
-from ..pairs import pair_sums
+from .._linalg3 import eigenvalue_ratio_bounds, solve_spd3
+from .._robust_stats import mad_sigma
+from .._motions import PoseMotions
+from .._pairs import pair_sums
 
 #: The robust losses of :func:`scipy.optimize.least_squares`.
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
@@ -58,7 +58,7 @@ def rank_deficient3(S, tol: float = RANK_TOL) -> bool:
     """:func:`rank_deficient` of the eigenvalues of a symmetric 3x3 normal matrix ``S``.
 
     A matrix whose certified eigenvalue-ratio bound
-    (:func:`axxb_cv.linalg3.eigenvalue_ratio_bounds`) clears ``4 tol`` is full rank without
+    (:func:`axxb_cv._linalg3.eigenvalue_ratio_bounds`) clears ``4 tol`` is full rank without
     asking LAPACK (the factor covers LAPACK's own rounding of the small eigenvalue); every
     other matrix gets the LAPACK test, so the answer is the same either way.
 
@@ -266,12 +266,12 @@ def translation_sums(motions: PoseMotions, k=None) -> list:
     motions : PoseMotions
     k : int, optional
         Index of the pair weight to use, for a weight function returning a tuple
-        (:func:`axxb_cv.pairs.pair_sums`).
+        (:func:`axxb_cv._pairs.pair_sums`).
 
     Returns
     -------
     list
-        Specs for :func:`axxb_cv.pairs.pair_sums`.
+        Specs for :func:`axxb_cv._pairs.pair_sums`.
     """
     rotA, transA, transB = motions.rot_A(), motions.trans_A(), motions.trans_B()
     specs = [(motions.ones(),), (rotA,), (transA,), (transB,), (rotA, transA), (rotA, transB)]
@@ -474,7 +474,7 @@ def park_rotation(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
 def park_from_motions(A: np.ndarray, B: np.ndarray):
     """Park & Martin (review eqs. 11-12) on explicit motions, for the refiners' start values.
 
-    What :func:`axxb_cv.solvers.park.solve_park` computes on
+    What :func:`axxb_cv.solvers._park.solve_park` computes on
     ``PoseMotions.from_motions(A, B)``, to rounding, without building that object (whose
     per-pair features cost far more than the motions themselves for large ``m``): the rotation
     vectors ``g(w) v`` of the motions' unit quaternions ``(w, v)`` (:func:`half_angle_log_factor`)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import warnings
 
 from ..errors import DegenerateMotionError, InvalidInputError
-from ..optional_dependencies import require_extra
+from .._optional_dependencies import require_extra
 
 __all__ = ["import_cvxpy", "solve_conic"]
 

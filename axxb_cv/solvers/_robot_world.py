@@ -5,8 +5,8 @@ linear in the translations,
 
     t_Z - R_Ai t_X = t_Ai - R_Z t_Bi                                                (6)
 
-(3 rows per pose, 6 unknowns), which every closed form (:mod:`~axxb_cv.solvers.shah`,
-:mod:`~axxb_cv.solvers.li`, :mod:`~axxb_cv.solvers.dornaika_horaud`) solves by least squares
+(3 rows per pose, 6 unknowns), which every closed form (:mod:`~axxb_cv.solvers._shah`,
+:mod:`~axxb_cv.solvers._li`, :mod:`~axxb_cv.solvers._dornaika_horaud`) solves by least squares
 (:func:`translations`).
 """
 from __future__ import annotations

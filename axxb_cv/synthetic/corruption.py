@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import geometry as geo
-from ..validation import as_transform_batch
+from .._validation import as_transform_batch
 from ..errors import InvalidInputError
 
 __all__ = ["corrupt_poses"]

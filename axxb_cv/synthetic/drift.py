@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import InvalidInputError
-from ..validation import as_transform_batch
+from .._validation import as_transform_batch
 
 __all__ = ["DriftingPoses", "drifting_poses"]
 
@@ -101,7 +101,7 @@ def drifting_poses(T_target2cam, *, rotation_drift=1e-3, translation_drift=1e-3,
     Raises
     ------
     InvalidInputError
-        For malformed poses (see :func:`axxb_cv.validation.as_transform_batch`) or a negative
+        For malformed poses (see :func:`axxb_cv._validation.as_transform_batch`) or a negative
         or non-finite level.
 
     Notes

@@ -1,6 +1,6 @@
 """Seeded renders of calibration-board images with exact ground truth.
 
-:func:`render_view` draws one grey-level image of a :class:`~axxb_cv.vision.boards.Board`
+:func:`render_view` draws one grey-level image of a :class:`~axxb_cv.vision._boards.Board`
 (chessboard, marker chessboard, ChArUco, asymmetric circle grid) seen by a pinhole camera with
 OpenCV's distortion model; :func:`image_scene` draws a whole hand-eye recording (robot poses,
 the true X and target pose, the images and the true projections of the feature points).
@@ -66,9 +66,9 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import InvalidInputError
-from ..vision.boards import Board, parse_board
-from ..vision.camera import distortion8
-from ..vision.intrinsics import as_intrinsics
+from ..vision._boards import Board, parse_board
+from ..vision._camera import distortion8
+from ..vision._intrinsics import as_intrinsics
 
 __all__ = [
     "render_view", "feature_points_3d", "project", "image_scene", "ImageScene",
@@ -227,8 +227,8 @@ def _reflectance(board: Board, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 # the camera
 # ----------------------------------------------------------------------------------------
 def _camera(camera_matrix, dist_coeffs):
-    """Validated ``(K (3, 3), k (8,))``: the checks of :func:`axxb_cv.vision.intrinsics.as_intrinsics`,
-    the coefficients as the camera model's eight (:func:`axxb_cv.vision.camera.distortion8`)."""
+    """Validated ``(K (3, 3), k (8,))``: the checks of :func:`axxb_cv.vision._intrinsics.as_intrinsics`,
+    the coefficients as the camera model's eight (:func:`axxb_cv.vision._camera.distortion8`)."""
     intr = as_intrinsics(camera_matrix, dist_coeffs)
     return intr.camera_matrix, distortion8(intr.dist_coeffs)
 
@@ -401,7 +401,7 @@ def render_view(board, camera_matrix, dist_coeffs, T_target2cam, image_size, *, 
     Parameters
     ----------
     board : Board or str
-        The target (a :class:`~axxb_cv.vision.boards.Board` or its spec string, e.g.
+        The target (a :class:`~axxb_cv.vision._boards.Board` or its spec string, e.g.
         ``"chessboard:9x6:0.025:markers"``).  Its frame is the target frame; lengths in any
         unit, the same as ``T_target2cam``'s translation.
     camera_matrix : array_like, shape (3, 3)

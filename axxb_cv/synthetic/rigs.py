@@ -59,7 +59,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import InvalidInputError
-from ..optional_dependencies import require_extra
+from .._optional_dependencies import require_extra
 from .scenes import _check_n, _check_setup, _scaled, scene_of
 
 __all__ = [

@@ -4,7 +4,7 @@ A long recording of a smoothly moving robot (a video, a tracker stream) is the s
 Schmidt & Niemann's vector quantization addresses (the review, section 4.1): thousands of poses,
 consecutive ones nearly alike, so that motions between neighbours in time rotate too little
 to determine X, while the set of all pairs is huge.  :func:`continuous_trajectory` draws such
-a recording; :func:`axxb_cv.selection.vector_quantization.candidate_motions` turns it into motions.
+a recording; :func:`axxb_cv.selection._vector_quantization.candidate_motions` turns it into motions.
 
 Conventions (the README's)
 --------------------------

@@ -4,11 +4,11 @@ refinement (:func:`calibrate_hand_eye_from_images`).
 Detection and PnP need OpenCV (the ``[vision]`` extra; an environment's own ``cv2`` with
 its ``aruco`` module is used as it is).
 """
-from .boards import Board, parse_board
-from .calibrate import (ImageCalibrationResult, calibrate_hand_eye_from_images,
+from ._boards import Board, parse_board
+from ._calibrate import (ImageCalibrationResult, calibrate_hand_eye_from_images,
                         calibrate_robot_world_hand_eye_from_images)
-from .detection import Detection, detect_views
-from .intrinsics import Intrinsics, estimate_intrinsics, read_intrinsics
+from ._detection import Detection, detect_views
+from ._intrinsics import Intrinsics, estimate_intrinsics, read_intrinsics
 
 __all__ = ["Board", "parse_board", "calibrate_hand_eye_from_images", "ImageCalibrationResult",
            "calibrate_robot_world_hand_eye_from_images",

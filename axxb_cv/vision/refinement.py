@@ -40,7 +40,7 @@ import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from .camera import project
+from ._camera import project
 
 __all__ = ["Refinement", "refine_reprojection", "fisher_covariance", "HUBER_K"]
 

@@ -23,7 +23,7 @@ from .errors import DegenerateMotionError, InvalidInputError
 from ._linalg3 import eigenvalue_ratio_bounds
 from ._pairs import Bilinear, DeferredBilinear, PairSet
 
-__all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "matrix_of_quaternion", "translation_rms"]
+__all__ = ["PoseMotions", "HAMILTON", "check_rotation_scatter", "translation_rms"]
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -72,10 +72,6 @@ _E_DUAL_B = _product_tensor(geo.dualquat_multiply, _same, geo.dualquat_conjugate
 _E_ONES = _read_only(np.ones((1, 1, 1)))
 # [t_G; u] (2, n, 3) to [t_G; -u]
 _SIDE_SIGNS = _read_only(np.array([1.0, -1.0]).reshape(2, 1, 1))
-
-#: :func:`axxb_cv.geometry.matrix_from_quat`, under the name the closed-form solvers import.
-matrix_of_quaternion = geo.matrix_from_quat
-
 
 def translation_rms(*translations: np.ndarray) -> float:
     """The length unit of a set of motions: the RMS of ``|t|`` over the rows of all arrays.
@@ -716,8 +712,9 @@ def check_rotation_scatter(scatters, count, prefix: str = "", *,
         if spread < 1e-5:
             raise DegenerateMotionError(
                 f"{prefix}all {side} rotation axes are parallel (axis spread "
-                f"{np.degrees(spread):.2g} deg): the rotation about that axis and the translation "
-                "along it are undetermined; add motions about an axis at least 30 deg away"
+                f"{np.degrees(spread):.2g} deg): the rotation equations leave the rotation about "
+                "that axis free, and nothing fixes the translation along it; add motions about an "
+                "axis at least 30 deg away"
             )
 
 

@@ -19,7 +19,6 @@ from scipy.spatial.transform import Rotation
 import axxb_cv
 from axxb_cv import DegenerateMotionError
 from axxb_cv import geometry as geo
-from axxb_cv._motions import matrix_of_quaternion
 from axxb_cv.solvers import _daniilidis as daniilidis
 from axxb_cv.synthetic import opencv_scene, parallel_axis_scene, random_scene
 
@@ -97,7 +96,7 @@ def _answer(TT):
     dq, shortfall = daniilidis._null_space_solution(TT)
     dq = np.asarray(dq)
     n = np.linalg.norm(dq[:4])
-    return matrix_of_quaternion(dq[:4]), daniilidis._translation_of(dq[:4] / n, dq[4:] / n), shortfall
+    return geo.matrix_from_quat(dq[:4]), daniilidis._translation_of(dq[:4] / n, dq[4:] / n), shortfall
 
 
 def test_daniilidis_double_root_continues_the_real_roots():
@@ -146,7 +145,7 @@ def test_daniilidis_root_choice_does_not_depend_on_the_null_basis(angle):
     TT, q, qd = _exact_null_space(angle)
     R, t, shortfall = _answer(TT)
     assert shortfall == 0.0
-    assert geo.rotation_distance_deg(R, matrix_of_quaternion(q)) < 1e-9
+    assert geo.rotation_distance_deg(R, geo.matrix_from_quat(q)) < 1e-9
     np.testing.assert_allclose(t, daniilidis._translation_of(q, qd), atol=1e-9)
 
 

@@ -38,7 +38,7 @@ import numpy as np
 from .. import geometry as geo
 from ..errors import DegenerateMotionError
 from .._linalg3 import solve_spd3
-from .._motions import PoseMotions, matrix_of_quaternion
+from .._motions import PoseMotions
 from .._pairs import moments, pair_sums
 from ._common import (equilibration_ratio, rank_deficient3, sign_agreement,
                       translation_normal_equations, translation_sums)
@@ -163,7 +163,7 @@ def solve_daniilidis(motions: PoseMotions, *, equilibrate: bool = True):
             "accepted as noise: no combination of the null vectors is a dual quaternion, so no "
             "X fits these motions (OpenCV returns NaN here)"
         )
-    R = matrix_of_quaternion(dq[:4])
+    R = geo.matrix_from_quat(dq[:4])
     if not equilibrate:
         return R, _translation_of(dq[:4], dq[4:])
     return R, _translation_two_sided(sums[2:], R)

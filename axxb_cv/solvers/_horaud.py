@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import geometry as geo
 from ..errors import DegenerateMotionError
-from .._motions import HAMILTON, PoseMotions, matrix_of_quaternion
+from .._motions import HAMILTON, PoseMotions
 from ._common import sign_agreement, translation_least_squares
 
 # (Q(r)^T W(s))[p, q] = sum_ab r_a s_b sum_k H[k, a, p] H[k, q, b]: the contraction of the
@@ -57,5 +58,5 @@ def solve_horaud(motions: PoseMotions):
             "Horaud's rotation is undetermined: the two smallest eigenvalues coincide "
             "(parallel rotation axes or no rotation)"
         )
-    R = matrix_of_quaternion(V[:, 0])
+    R = geo.matrix_from_quat(V[:, 0])
     return R, translation_least_squares(motions, R)

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import geometry as geo
 from ..errors import DegenerateMotionError
 from .._linalg3 import solve_spd3
-from .._motions import PoseMotions, matrix_of_quaternion
+from .._motions import PoseMotions
 from .._pairs import pair_sums
 from ._common import (rank_deficient3, sign_agreement, translation_from_sums,
                       translation_sums)
@@ -105,4 +106,4 @@ def _rotation_of(N: np.ndarray, rhs: np.ndarray, Mgg: np.ndarray) -> np.ndarray:
     # P = 2 P' / sqrt(1 + |P'|^2) (eq. 14), |P| = 2 sin(theta/2) < 2: P / 2 is the vector part
     # of a unit quaternion with w > 0.
     v = P_prime / np.sqrt(1.0 + P_prime @ P_prime)
-    return matrix_of_quaternion(np.concatenate([[np.sqrt(max(1.0 - v @ v, 0.0))], v]))
+    return geo.matrix_from_quat(np.concatenate([[np.sqrt(max(1.0 - v @ v, 0.0))], v]))

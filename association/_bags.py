@@ -67,7 +67,6 @@ import difflib
 import functools
 import os
 import shlex
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,6 +75,7 @@ import numpy as np
 from axxb_cv import geometry as geo
 from axxb_cv import _optional_dependencies as _optional
 from axxb_cv.errors import InvalidInputError
+from axxb_cv._warning_context import warn
 from axxb_cv.streams import PoseStream
 
 from . import _rosmsg
@@ -421,7 +421,7 @@ def _poses(path, where, values, t, keys):
                              f"{tuple(q_xyzw[k].tolist())}; it is not a rotation (an orientation left unset?)", **keys)
     far = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_NORM_WARNING)
     if far.size:
-        warnings.warn(f"{path}: {where}: {far.size} quaternion(s) far from unit norm (| |q| - 1 | up to "
+        warn(f"{path}: {where}: {far.size} quaternion(s) far from unit norm (| |q| - 1 | up to "
                       f"{np.max(np.abs(norm[far] - 1.0)):.3g}), normalised", BagWarning, stacklevel=4)
     q = np.concatenate([q_xyzw[:, 3:], q_xyzw[:, :3]], axis=1) / norm[:, None]
     return values[:, :3].copy(), q
@@ -444,11 +444,11 @@ def _in_order(path, where, t, positions, q, keys, use_receive_time):
         raise BagError(path, BagText(f"{where}: all {len(t)} messages have the stamp {float(t[0])!r}; a stream needs "
                                      "at least 2 distinct times", *unset), **keys)
     if so.late.size:
-        warnings.warn(f"{path}: {where}: {disorder_message(so)}", BagWarning, stacklevel=4)
+        warn(f"{path}: {where}: {disorder_message(so)}", BagWarning, stacklevel=4)
     if so.duplicates.size:
         d, k = so.duplicates, so.duplicate_of
         n_diff = int(np.count_nonzero(~_same_poses(positions[d], q[d], positions[k], q[k])))
-        warnings.warn(f"{path}: {where}: {duplicate_message(d.size, n_diff)}", BagWarning, stacklevel=4)
+        warn(f"{path}: {where}: {duplicate_message(d.size, n_diff)}", BagWarning, stacklevel=4)
     keep = so.keep
     return t[keep], positions[keep], q[keep]
 
@@ -702,7 +702,7 @@ def _static_transform(path, link):
     if len(link.values) > 1:
         allv = np.asarray(link.values, dtype=np.float64)
         if np.ptp(allv, axis=0).max() > 1e-9:
-            warnings.warn(f"{path}: {link.name}: {len(link.values)} messages with different transforms; the last is "
+            warn(f"{path}: {link.name}: {len(link.values)} messages with different transforms; the last is "
                           "used", BagWarning, stacklevel=4)
     return geo.make_transform(geo.matrix_from_quat(q), positions)[0]
 

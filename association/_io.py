@@ -72,13 +72,13 @@ import io as _io
 import os
 import re
 import tempfile
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from axxb_cv import geometry as geo
 from axxb_cv.errors import HandEyeWarning, InvalidInputError
+from axxb_cv._warning_context import warn
 
 from .options import FLAGS, format_value, hint, hinted
 from axxb_cv.streams import PoseStream
@@ -926,6 +926,13 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         bad = np.flatnonzero(counts != n_fields)
         if bad.size:
             diagnose(data_lines()[int(bad[0]):])
+    # numpy warns of a text without data (a process-wide warning filter would be needed to
+    # silence it, which threads share); our message comes first instead.  Only a text whose
+    # first non-blank character after the header is a comment (or nothing) is split to check.
+    after = text.split("\n", skip)
+    rest = after[skip] if len(after) > skip else ""
+    if rest.lstrip()[:1] in ("", "#") and not data_lines():
+        raise PoseFileError(p, None, "0 pose line(s); a stream needs at least 2")
     data = None
     for attempt in (0, 1):
         # First on the text as it is (fast); then, if numpy stumbled on something the format
@@ -934,11 +941,9 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         if lay.decimal_comma:
             source = source.replace(",", ".")
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # numpy's messages are replaced by ours
-                data = np.loadtxt(_io.StringIO(source), delimiter=delimiter, comments="#",
-                                  skiprows=skip if attempt == 0 else 0, ndmin=2, dtype=np.float64,
-                                  usecols=order if wide else None)
+            data = np.loadtxt(_io.StringIO(source), delimiter=delimiter, comments="#",
+                              skiprows=skip if attempt == 0 else 0, ndmin=2, dtype=np.float64,
+                              usecols=order if wide else None)
             if not wide and data.shape[1] != 8 and len(data):
                 raise ValueError("columns")
             break
@@ -965,7 +970,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         guess = guess_time_unit(data[:, 0])
         note = _time_unit_warning(p, guess)
         if note is not None:
-            warnings.warn(note, stacklevel=2)
+            warn(note, stacklevel=2)
     scale = time_scale if time_scale is not None else (guess.time_scale or 1.0)
     t = data[:, 0] * scale
     q_xyzw = data[:, 4:8]
@@ -978,7 +983,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
     far = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_NORM_WARNING)
     if far.size:
         worst = float(np.max(np.abs(norm[far] - 1.0)))
-        warnings.warn(f"{p}:{lineno(int(far[0]))}: {far.size} quaternion(s) far from unit norm (| |q| - 1 | up to "
+        warn(f"{p}:{lineno(int(far[0]))}: {far.size} quaternion(s) far from unit norm (| |q| - 1 | up to "
                       f"{worst:.3g}), normalised", PoseFileWarning, stacklevel=2)
     q_wxyz = np.concatenate([q_xyzw[:, 3:], q_xyzw[:, :3]], axis=1) / norm[:, None]
     positions = data[:, 1:4]
@@ -996,11 +1001,11 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
                                                 f"{float(data[kept, 0])!r} (line {lineno(kept)}); without repeated "
                                                 "timestamps 1 pose is left, and a stream needs at least 2")
         if so.late.size:
-            warnings.warn(f"{p}:{lineno(int(so.late[0]))}: {disorder_message(so)}", PoseFileWarning, stacklevel=2)
+            warn(f"{p}:{lineno(int(so.late[0]))}: {disorder_message(so)}", PoseFileWarning, stacklevel=2)
         if so.duplicates.size:
             d, k = so.duplicates, so.duplicate_of
             n_diff = int(np.count_nonzero(~_same_poses(positions[d], q_wxyz[d], positions[k], q_wxyz[k])))
-            warnings.warn(f"{p}:{lineno(int(d.min()))}: {duplicate_message(d.size, n_diff)}", PoseFileWarning,
+            warn(f"{p}:{lineno(int(d.min()))}: {duplicate_message(d.size, n_diff)}", PoseFileWarning,
                           stacklevel=2)
         t, positions, q_wxyz = t[so.keep], positions[so.keep], q_wxyz[so.keep]
     unread = time_scale == 1.0 or (guess is not None and not guess.candidates)
@@ -1012,7 +1017,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         top = float(np.max(np.abs(t)))
         k = int(np.clip(np.floor((np.log10(top) - 9.0) / 3.0), 1, 3))
         suggested = 10.0 ** (-3 * k)
-        warnings.warn(hinted(f"{p}: timestamps reach {top:.3g}, which as seconds is beyond 30,000 years; if they "
+        warn(hinted(f"{p}: timestamps reach {top:.3g}, which as seconds is beyond 30,000 years; if they "
                              f"are {_unit_name(suggested)}, pass ", hint("time_scale", suggested), kind="time_unit"),
                       PoseFileWarning, stacklevel=2)
     return PoseStream.from_arrays(t, positions, q_wxyz, max_gap=max_gap,

@@ -28,13 +28,13 @@ pairs, since they pair unrelated motions.
 """
 from __future__ import annotations
 
-import warnings as _warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from axxb_cv._api import HandEyeResult, calibrate_hand_eye
 from axxb_cv.errors import DegenerateMotionError, InvalidInputError
+from axxb_cv._warning_context import ignored_warnings
 
 from ._checks import stream_warnings
 from ._clock import fit_clock_drift
@@ -411,8 +411,7 @@ def _realign(hand, eye, notes, *, delta, max_offset, eye_convention, subsample, 
 
     def fit(candidate):
         # The candidate that loses would warn of a bad fit: the comparison is silent.
-        with _warnings.catch_warnings():
-            _warnings.simplefilter("ignore")
+        with ignored_warnings():
             try:
                 return float(calibrate(_constant(candidate))[4].rms_rotation_deg)
             except (InvalidInputError, DegenerateMotionError):

@@ -32,9 +32,9 @@ Example::
     for note in run.warnings:
         print(note)             # the command's spelling (flags); note.text("library") for keywords
 
-A run records the warnings of the library with :func:`warnings.catch_warnings`, whose
-filters and hook belong to the whole process (before Python 3.14): runs in threads of one
-process therefore take turns, while runs in separate processes go side by side.
+A run records the library's warnings in a context of its own (a context variable, not
+the process's warning filters): runs in threads of one process go side by side, each with its
+own warnings.  Other libraries' warnings reach Python's :mod:`warnings` as usual.
 """
 from __future__ import annotations
 
@@ -44,9 +44,7 @@ import functools
 import json
 import math
 import os
-import threading
 import time
-import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -55,6 +53,7 @@ from axxb_cv import geometry as geo
 from axxb_cv.errors import HandEyeError, InvalidInputError
 from axxb_cv.exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE
 from axxb_cv._optional_dependencies import require_extra
+from axxb_cv._warning_context import ignored_warnings, recorded_warnings
 from axxb_cv.streams import EYE_CONVENTIONS, PoseStream
 
 from ._bags import BAG_FLAGS, bag_flag, is_bag, read_bag_stream, with_flags
@@ -94,9 +93,6 @@ _LIST_HAND = object()
 # The plot's signal panels show at most this much of the recording (seconds): an hour at
 # full length would be a solid band.
 _PLOT_SPAN = 60.0
-# Python's warning filters and hook are the process's: a run records its warnings through
-# them, so runs in threads of one process take turns.
-_WARNING_STATE = threading.Lock()
 
 
 # ----------------------------------------------------------------------------------
@@ -588,8 +584,7 @@ def realign_recording(hand, eye, options: RecordingOptions | None = None, *, pro
     file_warnings, checks, later = [], [], []
     streams = {"hand": None, "eye": None}
     r = c = crosscheck_error = error = exception = None
-    with _WARNING_STATE, warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with recorded_warnings() as caught:
         try:
             for role in ("hand", "eye"):
                 step(f"reading {FLAGS[role]}")
@@ -652,8 +647,7 @@ def _read(path, role, o, scale, sink):
     ``(role, message)``."""
     # A warning of its own per file: read_poses does not know whether it reads HAND or
     # EYE, and its time-scale hint must name the flag of that file.
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with recorded_warnings() as caught:
         try:
             if is_bag(path):
                 if scale is not None and scale != 1.0:
@@ -804,8 +798,7 @@ def _quaternion_order_note(paths, o, hand, eye, r, realign_options):
         return None
     flipped = {"hand": _scalar_first(hand) if "hand" in files else None,
                "eye": _scalar_first(eye) if "eye" in files else None}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the trials' own warnings are not the run's
+    with ignored_warnings():  # the trials' own warnings are not the run's
         to = r.time_offset
         plain = to is not None and to.model == "offset" and tuple(to.channels) == CHANNELS
         base = to.score if plain else _offset_score(hand, eye, o.max_offset)

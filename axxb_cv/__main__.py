@@ -13,13 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
 
 import numpy as np
 
 from . import geometry as geo
 from ._api import calibrate_hand_eye
 from .errors import HandEyeError, HandEyeWarning, InvalidInputError
+from ._warning_context import ignored_warnings
 from .exit_codes import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK
 
 # The exit codes are re-exported: axxb_cv.exit_codes defines them.
@@ -77,8 +77,7 @@ def main(argv=None) -> int:
         X_true = _x_true(data, path)
         try:
             # The diagnostics are printed below, once: not also as Python warnings on stderr.
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", HandEyeWarning)
+            with ignored_warnings(HandEyeWarning):
                 result = calibrate_hand_eye(data["T_gripper2base"], data["T_target2cam"],
                                             method=args.method, setup=setup)
         except TypeError as exc:  # the validation's answer to e.g. a string where poses belong

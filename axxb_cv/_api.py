@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import inspect
-import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -16,6 +15,7 @@ from .registry import Kind, get_method, method_name
 from ._diagnostics import failure_notes, motion_diagnostics, probable_cause, translation_notes
 from ._input_mistakes import INCONSISTENT_PREFIX
 from .errors import DegenerateMotionError, HandEyeError, HandEyeWarning, InvalidInputError
+from ._warning_context import warn
 from ._motions import PoseMotions
 from ._outliers import outlier_poses as flag_outlier_poses
 from ._residuals import ResidualSummary, motion_residuals
@@ -313,7 +313,7 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
             restricted = _restricted_result(G_input, C, motions, pairs, name, setup, X_prior)
             if restricted is not None:
                 for line in restricted.diagnostics:
-                    warnings.warn(line, HandEyeWarning, stacklevel=2)
+                    warn(line, HandEyeWarning, stacklevel=2)
                 return restricted
             notes = failure_notes(motions, *motions.t_input, api="pythonic", setup=setup,
                                   names=("T_gripper2base", "T_target2cam"))
@@ -326,7 +326,7 @@ def calibrate_hand_eye(T_gripper2base: ArrayLike, T_target2cam: ArrayLike, *,
         result.diagnostics = _diagnostics(result, motions, name, setup) + ([note] if note else [])
     for line in result.diagnostics:
         if not line.startswith("selection ("):
-            warnings.warn(line, HandEyeWarning, stacklevel=2)
+            warn(line, HandEyeWarning, stacklevel=2)
     return result
 
 

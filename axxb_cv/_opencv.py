@@ -12,7 +12,6 @@ be edited.  Both take the method constants of their problem's registry rows
 """
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 
@@ -23,6 +22,7 @@ from ._diagnostics import check_answer, failure_notes
 from .constants import CALIB_HAND_EYE_TSAI
 from .registry import Kind, Problem, constant_name, get_method, method_name, methods
 from .errors import DegenerateMotionError, HandEyeWarning
+from ._warning_context import warn
 from ._motions import PoseMotions
 from ._optional_dependencies import require_extra
 from ._pairs import single_threaded_blas
@@ -135,7 +135,7 @@ def calibrateHandEye(R_gripper2base, t_gripper2base, R_target2cam, t_target2cam,
         # Tsai's singular point explains a misfit better than the general causes do.
         notes = [line for line in notes if not line.startswith("X does not fit the motions:")] + [note]
     for line in notes:
-        warnings.warn(line, HandEyeWarning, stacklevel=2)
+        warn(line, HandEyeWarning, stacklevel=2)
     R = np.ascontiguousarray(X[:3, :3])
     t = np.ascontiguousarray(X[:3, 3:4])
     return _fill(R_cam2gripper, R), _fill(t_cam2gripper, t)
@@ -230,7 +230,7 @@ def calibrateRobotWorldHandEye(R_world2cam, t_world2cam, R_base2gripper, t_base2
             raise
         raise DegenerateMotionError("; ".join([str(exc)] + notes)) from exc
     for note in robot_world_answer_notes(A, B, Z, name, "cv2", rotations):
-        warnings.warn(note, HandEyeWarning, stacklevel=2)
+        warn(note, HandEyeWarning, stacklevel=2)
     return (_fill(R_base2world, np.ascontiguousarray(X[:3, :3])),
             _fill(t_base2world, np.ascontiguousarray(X[:3, 3:4])),
             _fill(R_gripper2cam, np.ascontiguousarray(Z[:3, :3])),

@@ -8,7 +8,6 @@ the registry's robot-world rows (:mod:`axxb_cv.registry`), run by
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +16,7 @@ from numpy.typing import ArrayLike
 
 from . import geometry as geo
 from .errors import HandEyeError, DegenerateMotionError, HandEyeWarning
+from ._warning_context import warn
 from ._motions import translation_rms
 from ._residuals import ResidualSummary
 from ._robot_world_constants import robot_world_method_name
@@ -170,7 +170,7 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
         restricted = _restricted_result(A, B, name, Z_prior)
         if restricted is not None:
             for line in restricted.diagnostics:
-                warnings.warn(line, HandEyeWarning, stacklevel=2)
+                warn(line, HandEyeWarning, stacklevel=2)
             return restricted
         notes = failure_notes(A, B, "pythonic")
         if not notes:
@@ -198,7 +198,7 @@ def calibrate_robot_world_hand_eye(T_world2cam: ArrayLike, T_base2gripper: Array
         translation_residuals=np.linalg.norm(r[:, 3:], axis=1),
         covariance=cov, diagnostics=notes, extras=extras)
     for line in notes:
-        warnings.warn(line, HandEyeWarning, stacklevel=2)
+        warn(line, HandEyeWarning, stacklevel=2)
     return result
 
 

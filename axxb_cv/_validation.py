@@ -46,13 +46,13 @@ from __future__ import annotations
 import math
 import numbers
 import sys
-import warnings
 from collections.abc import Mapping
 
 import numpy as np
 
 from . import geometry as geo
 from .errors import HandEyeWarning, InvalidInputError
+from ._warning_context import warn
 
 __all__ = [
     "as_rotation_batch",
@@ -532,7 +532,7 @@ def _warn_projected(name, idx, err, quiet, suffix):
     q = float(quiet[worst] if isinstance(quiet, np.ndarray) else quiet)
     source = "float16 rounding" if q == FLOAT16_ROUNDING_TOL else "rounding to 4 significant digits"
     level = f"more than {source} explains (at most {q:g})"
-    warnings.warn(
+    warn(
         f"{name}: projected {k} of {len(err)} {what} onto the nearest rotation; the largest "
         f"|R R^T - I| is {err[worst]:.2g} ({label.format(pose)}), {level}: check how these "
         f"poses were produced",

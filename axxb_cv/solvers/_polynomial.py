@@ -60,12 +60,12 @@ a global minimiser (the smallest eigenvalue of ``S`` is reported).
 """
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 
 from .. import geometry as geo
 from ..errors import DegenerateMotionError, InvalidInputError
+from .._warning_context import warn
 from .._motions import HAMILTON
 from ._common import motion_dual_quaternions
 from ._conic import import_cvxpy, solve_conic
@@ -352,7 +352,7 @@ def solve_polynomial(A, B, *, solver=None, on_loose="raise", rank_tol=1e-6, gap_
                        "inaccurate to certify; try solver='CLARABEL'")
         if on_loose == "raise":
             raise DegenerateMotionError(reason)
-        warnings.warn(reason + "; returning the best extracted solution", UserWarning,
+        warn(reason + "; returning the best extracted solution", UserWarning,
                       stacklevel=2)
     T = geo.transform_from_dualquat(x)
     extras = {"certificate": certificate, "solver": name, "status": status,

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,6 +20,7 @@ from .. import geometry as geo
 from .._diagnostics import screw_scale
 from .._api import HandEyeResult, calibrate_hand_eye
 from ..errors import DegenerateMotionError, HandEyeWarning, InvalidInputError
+from .._warning_context import ignored_warnings, warn
 from .._validation import as_transform_batch
 from ._boards import Board, parse_board
 from ._camera import distortion8
@@ -324,7 +324,7 @@ def calibrate_hand_eye_from_images(images, T_gripper2base, board: "str | Board",
         refinement=fit, detections=fixed)
     result.diagnostics = notes
     for line in notes:
-        warnings.warn(line, HandEyeWarning, stacklevel=2)
+        warn(line, HandEyeWarning, stacklevel=2)
     return result
 
 
@@ -351,8 +351,7 @@ def _pose_based_start(G, C, setup, notes, board) -> HandEyeResult:
     The camera's lengths are the board's, so a unit mismatch there is the robot file's: the
     note says which unit the robot's translations must be in.
     """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", HandEyeWarning)
+    with ignored_warnings(HandEyeWarning):
         try:
             start = calibrate_hand_eye(G, C, method="maximum_likelihood", setup=setup)
         except DegenerateMotionError as exc:
@@ -438,8 +437,7 @@ def calibrate_robot_world_hand_eye_from_images(images, T_base2gripper, board: "s
                                 "(the camera on the gripper, the world = the target): no setup option")
     options.pop("setup", None)
     B_all = as_transform_batch(T_base2gripper, "T_base2gripper")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", HandEyeWarning)
+    with ignored_warnings(HandEyeWarning):
         he = calibrate_hand_eye_from_images(images, geo.se3_inverse(B_all), board, **options)
     X = geo.se3_inverse(he.Y)             # base2world = inv(target2base)
     Z = geo.se3_inverse(he.X)             # gripper2cam = inv(cam2gripper)
@@ -458,5 +456,5 @@ def calibrate_robot_world_hand_eye_from_images(images, T_base2gripper, board: "s
         translation_residuals=np.linalg.norm(r[:, 3:], axis=1), covariance=M @ C @ M.T,
         diagnostics=list(he.diagnostics), extras={"images": he})
     for line in result.diagnostics:
-        warnings.warn(line, HandEyeWarning, stacklevel=2)
+        warn(line, HandEyeWarning, stacklevel=2)
     return result

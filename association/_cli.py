@@ -73,13 +73,9 @@ the warning is also in the JSON's ``warnings``.  The summary gives both rates.
 
 Method
 ------
-The default is ``--method park`` (Park & Martin's closed form), not
-``calibrate_hand_eye``'s default ``maximum_likelihood``: on realigned streams the pairs are
-many and spread over the recording, so the closed form is about as accurate, and on the
-inconsistent pairs this tool exists to catch (a wrong ``--eye-convention``) it is much
-faster: it is one solve, while maximum likelihood iterates on data that no X fits.
-``benchmarks/bench_realign.py`` times the steps on an hour of simulated streams, with the
-errors of X against the simulation's truth.
+The default is :func:`~axxb_cv.association.realign`'s (``--method park``, ``andreff`` with
+``--estimate-scale``; its ``method`` says why a closed form and not ``calibrate_hand_eye``'s
+``maximum_likelihood``).
 
 ``--method maximum_likelihood`` (or any method of ``calibrate_hand_eye``) is one flag away.
 

@@ -43,7 +43,20 @@ from axxb_cv.streams import EYE_CONVENTIONS, PoseStream, check_eye_convention, e
 from ._offset_search import _RIVAL_FRACTION, TimeOffset, _check_stream, refine_near
 from ._time_offset import check_clock_model, estimate_time_offset
 
-__all__ = ["Realignment", "realign", "EYE_CONVENTIONS", "DEFAULT_MAX_PAIRS"]
+__all__ = ["Realignment", "realign", "EYE_CONVENTIONS", "DEFAULT_MAX_PAIRS", "DEFAULT_METHOD",
+           "DEFAULT_SCALE_METHOD", "default_method"]
+
+#: The method of :func:`realign` (and ``axxb-realign``) when none is given: Park's closed form
+#: (``realign``'s ``method`` says why) ...
+DEFAULT_METHOD = "park"
+#: ... and with ``estimate_scale``, the closed form that estimates the eye's length scale.
+DEFAULT_SCALE_METHOD = "andreff"
+
+
+def default_method(estimate_scale: bool) -> str:
+    """:data:`DEFAULT_SCALE_METHOD` with ``estimate_scale``, else :data:`DEFAULT_METHOD`."""
+    return DEFAULT_SCALE_METHOD if estimate_scale else DEFAULT_METHOD
+
 
 #: Pairs calibrated at most by default: once the pairs are many and spread over the
 #: recording, X improves only as one over the square root of their number, while the
@@ -220,7 +233,7 @@ def _choose(n: int, subsample, max_pairs) -> np.ndarray:
 
 def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, max_offset: float = 20.0,
             eye_convention: str = "target2cam", subsample: int | None = None,
-            max_pairs: int = DEFAULT_MAX_PAIRS, gap_margin: float | None = None, method: str = "park",
+            max_pairs: int = DEFAULT_MAX_PAIRS, gap_margin: float | None = None, method: str | int | None = None,
             setup: str = "eye_in_hand", pairs: str = "all", time_offset_options: dict | None = None,
             estimate_scale: bool = False, clock_model: str = "offset", **options) -> Realignment:
     """Pair two asynchronous pose streams and calibrate X on the pairs.
@@ -252,9 +265,10 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
         Seconds of clearance required from gaps: a pair is dropped when its hand time is
         within ``gap_margin`` of a hand gap or of the hand stream's ends, or its eye time
         within ``gap_margin`` of an eye gap.  Default: 2 hand periods.
-    method : str or int
-        Passed to :func:`axxb_cv.calibrate_hand_eye`.  The default is Park's closed form
-        (also ``axxb-realign``'s): one pass, whatever the data.  Maximum likelihood
+    method : str or int, optional
+        Passed to :func:`axxb_cv.calibrate_hand_eye`.  The default (None) is Park's closed
+        form, ``"andreff"`` with ``estimate_scale`` (the closed form that estimates a scale),
+        as for ``axxb-realign``: one pass, whatever the data.  Maximum likelihood
         (``"maximum_likelihood"``, ``calibrate_hand_eye``'s own default) is about as accurate
         on realigned streams, whose many pairs average the noise out, but it iterates, and
         on inconsistent pairs (the wrong eye convention, which
@@ -271,8 +285,8 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
         ``grid_step``, ...).
     estimate_scale : bool, default False
         The eye's translations are known only up to a factor ``lambda`` (monocular visual
-        odometry): estimate it with X (``method="andreff"`` or ``"maximum_likelihood"``;
-        another method raises :class:`~axxb_cv.errors.InvalidInputError`).  The time offset
+        odometry): estimate it with X (``method="andreff"``, the default then, or
+        ``"maximum_likelihood"``; another method raises :class:`~axxb_cv.errors.InvalidInputError`).  The time offset
         then uses the rotation angle alone (``channels=("angle",)``, unless
         ``time_offset_options`` says otherwise); ``Realignment.scale`` is the estimate.
     clock_model : {"offset", "offset+drift"}
@@ -320,6 +334,8 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
     if time_offset_options and "model" in time_offset_options:
         raise InvalidInputError("time_offset_options has 'model'; pass clock_model= to realign instead")
     notes = stream_warnings(hand, eye)
+    if method is None:
+        method = default_method(estimate_scale)
     try:
         if estimate_scale:
             options = dict(options, estimate_scale=True)

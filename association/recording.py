@@ -64,7 +64,7 @@ from ._io import FORMATS, TimeUnitWarning, _current_umask, _publish, _temp_file_
 from ._io import read_poses, write_poses
 from .options import FLAGS, STREAM_FLAGS, cli_only, cli_text, format_value, hint, hinted, library_only, message_of
 from .options import render
-from ._realign import DEFAULT_MAX_PAIRS, realign
+from ._realign import DEFAULT_MAX_PAIRS, DEFAULT_METHOD, DEFAULT_SCALE_METHOD, default_method, realign
 from ._time_offset import CHANNELS, WARNING_KINDS, default_window, estimate_time_offset
 
 __all__ = ["realign_recording", "write_outputs", "check_outputs", "check_output_paths", "options_from_flags",
@@ -75,11 +75,6 @@ __all__ = ["realign_recording", "write_outputs", "check_outputs", "check_output_
 PROG = "axxb-realign"
 #: The commands' exit code for an interrupted run (beside :mod:`axxb_cv.exit_codes`' 0, 1, 2).
 EXIT_INTERRUPTED = 130
-#: The default ``--method``: Park's closed form (the notes of :mod:`axxb_cv.association._cli`
-#: say why).
-DEFAULT_METHOD = "park"
-#: The default ``--method`` with ``--estimate-scale``: the closed form that estimates a scale.
-DEFAULT_SCALE_METHOD = "andreff"
 #: The steps of :func:`realign_recording`, as it reports them to ``progress`` and in
 #: :attr:`RecordingRun.timings`.
 STEPS = ("reading HAND", "reading EYE", "time offset, pairs, X", "residuals", "cross-check")
@@ -156,12 +151,11 @@ class OptionsError(InvalidInputError):
 
 
 def method_of(options) -> str:
-    """The method to run: ``method``, else :data:`DEFAULT_SCALE_METHOD` with ``estimate_scale``
-    and :data:`DEFAULT_METHOD` without (``options``: :class:`RecordingOptions` or the
-    command's arguments)."""
+    """The method to run: ``method``, else :func:`realign`'s default for ``estimate_scale``
+    (``options``: :class:`RecordingOptions` or the command's arguments)."""
     if options.method is not None:
         return options.method
-    return DEFAULT_SCALE_METHOD if options.estimate_scale else DEFAULT_METHOD
+    return default_method(options.estimate_scale)
 
 
 def time_scales(options) -> tuple[float | None, float | None]:

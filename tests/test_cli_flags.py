@@ -401,8 +401,14 @@ class TestRealignExitCodes:
 # ----------------------------------------------------------------------------------
 # the default method
 # ----------------------------------------------------------------------------------
-def test_default_method_is_the_library_realign_default_and_help_says_why():
-    assert cli.DEFAULT_METHOD == inspect.signature(realign).parameters["method"].default == "park"
+def test_default_method_is_the_library_realign_default_and_help_says_why(vo_eye):
+    # One rule for the library and the command: park, andreff when the scale is estimated
+    # (the default method must be able to do what the other options ask).
+    hand, eye = read_poses(HAND), read_poses(EYE)
+    options = dict(delta=SAMPLE_DELTA, max_pairs=200)
+    assert realign(hand, eye, **options).result.method == cli.DEFAULT_METHOD == "park"
+    scaled = realign(hand, read_poses(vo_eye), estimate_scale=True, **options)
+    assert scaled.result.method == cli.DEFAULT_SCALE_METHOD == "andreff"
     proc = run("--help")
     assert proc.returncode == 0
     help_text = " ".join(proc.stdout.split())

@@ -286,8 +286,9 @@ def realign(hand: PoseStream, eye: PoseStream, *, delta: float | None = None, ma
     estimate_scale : bool, default False
         The eye's translations are known only up to a factor ``lambda`` (monocular visual
         odometry): estimate it with X (``method="andreff"``, the default then, or
-        ``"maximum_likelihood"``; another method raises :class:`~axxb_cv.errors.InvalidInputError`).  The time offset
-        then uses the rotation angle alone (``channels=("angle",)``, unless
+        ``"maximum_likelihood"``; another method raises
+        :class:`~axxb_cv.errors.InvalidInputError`).  The time offset then uses the rotation
+        angle alone (``channels=("angle",)``, unless
         ``time_offset_options`` says otherwise); ``Realignment.scale`` is the estimate.
     clock_model : {"offset", "offset+drift"}
         ``"offset"``: one offset for the recording.  ``"offset+drift"``: clocks that also

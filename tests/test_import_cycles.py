@@ -3,10 +3,10 @@
 Read with :mod:`ast` from the checkout's files: every ``import`` or ``from ... import`` of a
 module of the project (core, selection, association; a package's ``__init__`` when a name is
 taken from the package), at module level or inside a function, is an edge of the graph; the
-graph must have no cycle.  Within ``axxb_cv.association``:  The command (``_cli``) dispatches ``--batch`` to ``_fleet_cli``, which
-drives ``fleet``, and both ``_cli`` and ``fleet`` are built on ``recording``; the estimate of
-the time offset (``_time_offset``) offers the drift model of ``_clock``, and both rest on the
-search of ``_offset_search``.
+graph must have no cycle.  Within ``axxb_cv.association``, the command (``_cli``) dispatches
+``--batch`` to ``_fleet_cli``, which drives ``fleet``, and both ``_cli`` and ``fleet`` are built
+on ``recording``; the estimate of the time offset (``_time_offset``) offers the drift model of
+``_clock``, and both rest on the search of ``_offset_search``.
 """
 from __future__ import annotations
 

@@ -33,7 +33,6 @@ unless a name ends in ``_deg``; lengths in the input's unit.
 from __future__ import annotations
 
 import numbers
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -426,15 +425,13 @@ def codebook(axes, axis_ok, cand, k, n_fit, n_init, rng):
 def _kmeans(E, k, n_init, rng):
     """k-means centres (scikit-learn) of embeddings ``E (p, 6)``; empty cells dropped."""
     from sklearn.cluster import KMeans
-    from sklearn.exceptions import ConvergenceWarning
 
+    # No more cells than distinct axes (exact, repeated motions): scikit-learn would warn,
+    # and silencing it takes the process's warning filters, which threads share.
+    k = min(k, len(np.unique(E, axis=0)))
     km = KMeans(n_clusters=k, n_init=n_init, random_state=int(rng.integers(2 ** 31 - 1)),
                 max_iter=100)
-    with warnings.catch_warnings():
-        # Fewer distinct axes than cells (e.g. exact, repeated motions) is handled below
-        # by dropping the cells that received no point.
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        km.fit(E)
+    km.fit(E)
     used = np.unique(km.labels_)
     return km.cluster_centers_[used]
 

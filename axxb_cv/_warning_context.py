@@ -8,7 +8,9 @@ their own blocks, so runs in threads of one process each record their own warnin
 touching the process's warning filters and hook, which :func:`warnings.catch_warnings`
 replaces for every thread at once (before Python 3.14) and which concurrent blocks would
 leave scrambled.  Other libraries' warnings are not ours to route: they reach Python's
-machinery as usual.
+machinery as usual.  A new thread starts with an empty context, so a block does not reach
+into threads started inside it (the library's worker threads, numeric kernels and image
+detection, do not warn).
 """
 from __future__ import annotations
 

@@ -6,6 +6,7 @@
 - Private modules (``_name``) and private names are shared within a layer (the core,
   ``selection``, ``association``), and the two layers that build on the core may use
   the core's; ``selection`` and ``association`` never use each other's.
+- No module imports itself through others, anywhere in the project.
 
 Read with :mod:`ast` from the checkout's files, so lazy imports inside functions count too.
 """
@@ -173,11 +174,27 @@ FACADE_AND_ROBOT_WORLD = ["axxb_cv._opencv", "axxb_cv.robot_world", "axxb_cv._ro
                           "axxb_cv.registry"]
 
 
+GRAPH = _import_graph()
+
+
+@pytest.mark.parametrize("module", sorted(GRAPH))
+def test_no_module_imports_itself_through_others(module):
+    # Anywhere in the project (core, selection, association), lazy imports included.
+    assert module not in _reachable(GRAPH, module), f"{module} imports itself through its imports"
+
+
 @pytest.mark.parametrize("module", FACADE_AND_ROBOT_WORLD)
-def test_no_import_cycle_runs_through_the_facades_or_robot_world(module):
-    # The cv2 façades and the robot-world modules import one way: robot_world gathers the
-    # names of the others, none of which imports it (nor, lazily, one another in a circle).
-    graph = _import_graph()
-    assert module in graph
-    assert module not in _reachable(graph, module), f"{module} imports itself through its imports"
-    assert "axxb_cv.robot_world" not in _reachable(graph, "axxb_cv._opencv")
+def test_the_facades_and_robot_world_import_one_way(module):
+    # The cv2 façades and the robot-world modules: robot_world gathers the names of the
+    # others, none of which imports it.
+    assert module in GRAPH and GRAPH[module]
+    assert "axxb_cv.robot_world" not in _reachable(GRAPH, module) | _reachable(GRAPH, "axxb_cv._opencv")
+
+
+def test_the_graph_sees_lazy_package_and_relative_imports():
+    assert {"axxb_cv._motions", "axxb_cv.solvers", "axxb_cv._warning_context"} <= GRAPH["axxb_cv._opencv"]
+    # axxb_cv's lazy OnlineHandEye (module __getattr__), the command's batch dispatch
+    assert "axxb_cv._online" in GRAPH["axxb_cv"]
+    assert "axxb_cv.association._fleet_cli" in GRAPH["axxb_cv.association._cli"]
+    cycle = {"a": {"b"}, "b": {"c"}, "c": {"a"}}
+    assert "a" in _reachable(cycle, "a") and "c" not in _reachable({"c": {"d"}}, "c")

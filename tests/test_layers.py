@@ -7,6 +7,7 @@
   ``selection``, ``association``), and the two layers that build on the core may use
   the core's; ``selection`` and ``association`` never use each other's.
 - No module imports itself through others, anywhere in the project.
+- The public modules (no part of the name private) are exactly those the README names.
 
 Read with :mod:`ast` from the checkout's files, so lazy imports inside functions count too.
 """
@@ -198,3 +199,31 @@ def test_the_graph_sees_lazy_package_and_relative_imports():
     assert "axxb_cv.association._fleet_cli" in GRAPH["axxb_cv.association._cli"]
     cycle = {"a": {"b"}, "b": {"c"}, "c": {"a"}}
     assert "a" in _reachable(cycle, "a") and "c" not in _reachable({"c": {"d"}}, "c")
+
+
+def _documented_public_modules() -> set:
+    """The modules the README's "What is public" paragraph names (``axxb_cv...`` in backticks;
+    ``.options`` after ``axxb_cv.association.recording`` is relative to that package)."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index("What is public is what this README documents")
+    paragraph = text[start:text.index("\n\n", start)]
+    names = set()
+    for word in paragraph.split("`")[1::2]:
+        if word.startswith("axxb_cv"):
+            names.add(word)
+        elif word.startswith(".") and word[1:].isidentifier():
+            names.add("axxb_cv.association" + word)
+    return names
+
+
+def test_the_public_modules_are_those_the_readme_names():
+    documented = _documented_public_modules()
+    modules = {m for m, _, _ in MODULES}
+    assert documented <= modules, f"named but missing: {sorted(documented - modules)}"
+    public = {m for m in modules if not any(p.startswith("_") for p in m.split("."))}
+    # a documented subpackage's public submodules (axxb_cv.synthetic.scenes, ...) are its
+    # own; the three packages' modules are named one by one
+    tops = {"axxb_cv", "axxb_cv.selection", "axxb_cv.association"}
+    undocumented = {m for m in public - documented
+                    if not any(m.startswith(d + ".") for d in documented - tops)}
+    assert not undocumented, f"public but not in the README: {sorted(undocumented)}"

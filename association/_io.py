@@ -1013,7 +1013,7 @@ def read_poses(path: str | os.PathLike, format: str = "auto", *, columns=None, m
         # Seconds given (or no unit fits the stamps), and as seconds they are absurd: the
         # unit their size suggests (1.7e12 is milliseconds, 1.7e18 nanoseconds).  Kind
         # "time_unit": the command line replaces this by its comparison of both files
-        # (association.checks).
+        # (association._checks).
         top = float(np.max(np.abs(t)))
         k = int(np.clip(np.floor((np.log10(top) - 9.0) / 3.0), 1, 3))
         suggested = 10.0 ** (-3 * k)

@@ -78,7 +78,7 @@ EXIT_INTERRUPTED = 130
 #: The steps of :func:`realign_recording`, as it reports them to ``progress`` and in
 #: :attr:`RecordingRun.timings`.
 STEPS = ("reading HAND", "reading EYE", "time offset, pairs, X", "residuals", "cross-check")
-# The kinds of warning association.checks gives; a run makes the checks itself.
+# The kinds of warning association._checks gives; a run makes the checks itself.
 _CHECK_KINDS = ("time_unit", "swapped_streams")
 # A file re-read with the quaternions scalar-first is calibrated only when its time-offset
 # score (a correlation, at most 1) beats that of the file as read by this much.

@@ -10,7 +10,7 @@ The experiment (Schmidt & Niemann, IJRR 2008; review section 4.1), once per seed
   ``--rotation-noise`` rad per rotation-vector component and ``--translation-noise`` m per
   translation component, default 0.002 each);
 - candidates: all pairs of every ``--step``-th (4th) pose, 124,750 motions
-  (``selection.vector_quantization.candidate_motions``);
+  (``axxb_cv.selection._pipeline.candidate_motions``);
 - X from, per method (``axxb_cv.solve_axxb``):
 
   * ``VQ selected``: the ``VectorQuantizationSelector(--n-select)`` motions, given the

@@ -377,7 +377,8 @@ def _restricted_class(A, B, notes, advice):
         where = f"{format_axis(mc.a)} (gripper frame)"
         notes.append(
             f"motion class: one rotation axis - every rotating motion turns about {where} "
-            f"(axes spread {mc.axis_spread_deg:.2g} deg): a SCARA, palletising or pick-and-place "
+            f"(its axes, gripper's and camera's, within {mc.axis_spread_deg:.2g} deg RMS, noise "
+            "included): a SCARA, palletising or pick-and-place "
             "robot, or one joint moved.  X's rotation and its translation across the axis are "
             "determined, its translation along the axis is not, whatever the solver.  If the robot "
             "cannot rotate about another axis, calibrate with calibrate_hand_eye(..., "
